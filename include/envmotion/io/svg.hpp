@@ -11,9 +11,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <span>
 #include <string>
 #include <string_view>
+#include <utility>
 
 namespace envmotion::io {
 
@@ -100,6 +102,14 @@ public:
         } else {
             detail::append(body_, "<g id=\"", escape(id), "\">\n");
         }
+        ++open_;
+    }
+    /// Starts a plain group with the given attributes in order (values are XML-escaped), e.g.
+    /// {{"class", "figure"}, {"data-frame", "10"}}, so readers and tests can find it.
+    void begin_group_attributes(std::initializer_list<std::pair<std::string_view, std::string_view>> attributes) {
+        body_ += "<g";
+        for (const auto& [name, value] : attributes) detail::append(body_, " ", name, "=\"", escape(value), "\"");
+        body_ += ">\n";
         ++open_;
     }
     void end_group() {
