@@ -279,7 +279,7 @@ TEST_CASE("metrics: evaluate, combine frame-weighted, JSON round trip and the ma
         expect[f] = 1;
         ceiling[f] = 1.55;
     }
-    EvalContext<double> ctx;
+    EvalContext ctx;
     ctx.fps = 30;
     ctx.expected_crouch = expect;
     ctx.ceiling = ceiling;
@@ -311,7 +311,7 @@ TEST_CASE("metrics: evaluate, combine frame-weighted, JSON round trip and the ma
 
     // Combining: the second part is the identical motion over 5 frames.
     auto small = static_motion(5, s.size(), 9);
-    EvalContext<double> ctx2;
+    EvalContext ctx2;
     const auto m2 = evaluate(s, g, small.view(), small.view(), ctx2);
     CHECK(m2.mpjpe_cm.all == 0.0);
     CHECK(m2.posture.frames() == 0);
@@ -368,7 +368,7 @@ TEST_CASE("metrics: a real CMU clip against itself, shifted, and its head top ag
     const auto& s = clip.skeleton();
     const auto g = cmu31_joint_groups(s);
     const auto gt = motion_from_clip(clip);
-    EvalContext<double> ctx;
+    EvalContext ctx;
     const auto same = evaluate(s, g, gt.view(), gt.view(), ctx);
     for (double v : {same.mpjpe_cm.all, same.mpjpe_cm.upper, same.mpjpe_cm.lower, same.mpjpe_cm.root, same.mpjre_deg.all})
         CHECK(v == 0.0);

@@ -445,7 +445,6 @@ CounterfactualResult counterfactual(const skeleton::Skeleton<T>& s, const JointG
 // Everything together
 
 /// Per-frame context of one evaluated clip.
-template <class T>
 struct EvalContext {
     double fps = 30;
     /// One label per frame, non-zero = crouch expected (sensor sees a ceiling low enough); empty: no posture metric.
@@ -458,7 +457,7 @@ struct EvalOptions {
     SkatingOptions skating;
     HeadOptions head;
     /// Foot joints by name (present ones are used).
-    std::vector<std::string_view> feet{cmu31_foot_names.begin(), cmu31_foot_names.end()};
+    std::vector<std::string> feet{cmu31_foot_names.begin(), cmu31_foot_names.end()};
     /// Crouch label: head top below standing_head_top - posture_threshold (metres). The dataset's
     /// crouch copies lower the head at least 0.13 m (ceiling >= 0.08 m below the standing head top,
     /// 0.05 m clearance) while walking bobs it by a few centimetres.
@@ -488,7 +487,7 @@ struct EvalMetrics {
 /// mismatched sizes, invalid_argument on missing joints or fps <= 0.
 template <class T>
 EvalMetrics evaluate(const skeleton::Skeleton<T>& s, const JointGroups& g, const MotionView<T>& pred, const MotionView<T>& gt,
-                     const EvalContext<T>& ctx, const EvalOptions& o = {}) {
+                     const EvalContext& ctx, const EvalOptions& o = {}) {
     detail::check_pair(s, pred, gt, "evaluate");
     EvalMetrics m;
     m.frames = gt.frames;
@@ -496,7 +495,8 @@ EvalMetrics evaluate(const skeleton::Skeleton<T>& s, const JointGroups& g, const
     m.mpjpe_cm = mpjpe_cm(s, g, pred, gt);
     m.jitter = jitter(pred, ctx.fps);
     m.jitter_gt = jitter(gt, ctx.fps);
-    const auto feet = foot_joints(s, o.feet);
+    const std::vector<std::string_view> foot_names(o.feet.begin(), o.feet.end());
+    const auto feet = foot_joints(s, foot_names);
     m.skating = foot_skating(pred, std::span<const std::size_t>(feet), o.skating);
     m.skating_gt = foot_skating(gt, std::span<const std::size_t>(feet), o.skating);
     const auto h_pred = head_top_heights(s, pred, o.head), h_gt = head_top_heights(s, gt, o.head);
