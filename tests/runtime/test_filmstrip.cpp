@@ -323,3 +323,21 @@ TEST_CASE("filmstrip: a real CMU walk") {
     CHECK(count(figure_group(doc, 0), "<circle") == 1);
     check_python_parses(doc, "cmu");
 }
+
+TEST_CASE("filmstrip: float positions (the driver's scalar) draw the same pixels") {
+    const auto w = walker(23);
+    skeleton::SkeletonBuilder<float> b;
+    for (std::size_t j = 0; j < w.skel.size(); ++j)
+        b.add_joint(w.skel.name(j), w.skel.parent(j) < 0 ? std::nullopt : std::optional<std::size_t>(static_cast<std::size_t>(w.skel.parent(j))),
+                    w.skel.offset(j).cast<float>(), {});
+    const auto sf = b.build();
+    std::vector<math::Vec3<float>> pf;
+    for (const auto& p : w.positions) pf.push_back(p.cast<float>());
+    sensor::Scene<float> scene;
+    scene.add("beam", {{-1, 1.6f, 1}, {1, 2.5f, 2}});
+    const std::string doc = filmstrip_svg(sf, std::span<const math::Vec3<float>>(pf), w.frames, scene, fixed_options());
+    CHECK(xml_problem(doc) == "");
+    CHECK(count(doc, "class=\"figure\"") == 5);
+    CHECK(figure_group(doc, 0).find("<line x1=\"70.00\" y1=\"140.00\" x2=\"70.00\" y2=\"90.00\"") != std::string::npos);
+    CHECK(doc.find("<rect x=\"170.00\" y=\"-20.00\" width=\"100.00\" height=\"90.00\"") != std::string::npos);
+}

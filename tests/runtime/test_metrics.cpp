@@ -398,3 +398,28 @@ TEST_CASE("metrics: a real CMU clip against itself, shifted, and its head top ag
     CHECK(same.standing_head_top > 1.4);
     CHECK(same.standing_head_top < 2.0);
 }
+
+TEST_CASE("metrics: float motions (the driver's scalar) give the same answers") {
+    const auto sd = cmu31_skeleton();
+    skeleton::SkeletonBuilder<float> b;
+    for (std::size_t j = 0; j < sd.size(); ++j)
+        b.add_joint(sd.name(j), sd.parent(j) < 0 ? std::nullopt : std::optional<std::size_t>(static_cast<std::size_t>(sd.parent(j))),
+                    sd.offset(j).cast<float>(), std::vector<skeleton::Channel>(sd.channels(j).begin(), sd.channels(j).end()));
+    b.set_end_site(*sd.find("Head"), math::Vec3<float>(0, 0.1f, 0));
+    const auto s = b.build();
+    const auto g = cmu31_joint_groups(s);
+    const auto gd = static_motion(12, s.size(), 5);
+    Motion<float> gt;
+    gt.frames = gd.frames;
+    gt.joints = gd.joints;
+    for (const auto& p : gd.positions) gt.positions.push_back(p.cast<float>());
+    for (const auto& q : gd.rotations) gt.rotations.push_back(q.cast<float>());
+    auto pred = gt;
+    for (auto& p : pred.positions) p += math::Vec3<float>(0, 0.1f, 0);
+    const auto m = evaluate(s, g, pred.view(), gt.view(), EvalContext{});
+    CHECK(m.mpjpe_cm.all == doctest::Approx(10.0).epsilon(1e-5));
+    CHECK(m.mpjre_deg.all == 0.0);
+    CHECK(m.penetration.ceiling_frames == 0);
+    const auto hd = head_top_heights(sd, gd.view()), hf = head_top_heights(s, gt.view());
+    for (std::size_t f = 0; f < hd.size(); ++f) CHECK(hf[f] == doctest::Approx(hd[f]).epsilon(1e-5));
+}
