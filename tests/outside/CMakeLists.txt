@@ -12,4 +12,23 @@ add_test(NAME outside_bvh_threejs
     -DNODE=${ENVMOTION_NODE} -DNPM=${ENVMOTION_NPM} -DTHREE_VERSION=${ENVMOTION_THREE_VERSION}
     -DCLI=$<TARGET_FILE:envmotion_cli> -DDATA_DIR=${ENVMOTION_DATA_DIR} -DWORK=${_dir}
     -P "${_dir}/run_bvh_threejs.cmake")
-set_tests_properties(outside_bvh_threejs PROPERTIES LABELS "outside" SKIP_RETURN_CODE 77 TIMEOUT 300)
+set_tests_properties(outside_bvh_threejs PROPERTIES LABELS "outside" SKIP_RETURN_CODE 77 TIMEOUT 300
+                     SKIP_REGULAR_EXPRESSION "outside_bvh_threejs: skipping")
+
+# three.js GLTFLoader + AnimationMixer (node): a .gltf and a .glb written by `envmotion gltf` from a
+# real CMU clip must give the same world joint positions as envmotion's FK, and the skinned bone
+# mesh must follow the joints; the Khronos glTF-Validator (npm) must find no error or warning.
+set(ENVMOTION_GLTF_VALIDATOR_VERSION "2.0.0-dev.3.10" CACHE STRING "gltf-validator version the glTF check installs from npm")
+configure_file(gltf_threejs.mjs "${_dir}/gltf_threejs.mjs" COPYONLY)
+configure_file(gltf_validate.mjs "${_dir}/gltf_validate.mjs" COPYONLY)
+configure_file(run_gltf_threejs.cmake "${_dir}/run_gltf_threejs.cmake" COPYONLY)
+add_test(NAME outside_gltf_threejs
+  COMMAND ${CMAKE_COMMAND}
+    -DNODE=${ENVMOTION_NODE} -DNPM=${ENVMOTION_NPM} -DTHREE_VERSION=${ENVMOTION_THREE_VERSION}
+    -DGLTF_VALIDATOR_VERSION=${ENVMOTION_GLTF_VALIDATOR_VERSION}
+    -DCLI=$<TARGET_FILE:envmotion_cli> -DDATA_DIR=${ENVMOTION_DATA_DIR} -DWORK=${_dir}
+    -P "${_dir}/run_gltf_threejs.cmake")
+set_tests_properties(outside_gltf_threejs PROPERTIES LABELS "outside" SKIP_RETURN_CODE 77 TIMEOUT 300
+                     SKIP_REGULAR_EXPRESSION "outside_gltf_threejs: skipping")
+# Both node checks install three.js into the same folder: never run them at the same time.
+set_tests_properties(outside_bvh_threejs outside_gltf_threejs PROPERTIES RESOURCE_LOCK envmotion_outside_node_modules)

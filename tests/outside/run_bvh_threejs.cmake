@@ -10,7 +10,12 @@ macro(_missing what)
     message(FATAL_ERROR "outside_bvh_threejs: ${what} (required under CI=true)")
   endif()
   message("outside_bvh_threejs: skipping: ${what}")
-  cmake_language(EXIT 77)
+  # cmake_language(EXIT) needs CMake 3.29; older ones stop the script and ctest's
+  # SKIP_REGULAR_EXPRESSION on the message above marks the test skipped.
+  if(CMAKE_VERSION VERSION_GREATER_EQUAL 3.29)
+    cmake_language(EXIT 77)
+  endif()
+  return()
 endmacro()
 if(NOT NODE OR NOT NPM)
   _missing("node/npm not found")
