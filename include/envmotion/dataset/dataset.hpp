@@ -336,6 +336,26 @@ inline void compute_stats(const std::vector<float>& rows, std::size_t dim, const
 }
 }  // namespace detail
 
+namespace detail {
+/// "train" / "dev" per file: the first max(1, round(dev_fraction * n)) of a shuffle go to dev.
+inline std::vector<std::string> assign_splits(std::size_t n, double dev_fraction, std::mt19937_64& rng) {
+    std::vector<std::size_t> order(n);
+    std::iota(order.begin(), order.end(), 0);
+    std::shuffle(order.begin(), order.end(), rng);
+    std::vector<std::string> split(n, "train");
+    const auto n_dev = std::max<std::size_t>(n > 1 ? 1 : 0, static_cast<std::size_t>(std::lround(dev_fraction * static_cast<double>(n))));
+    for (std::size_t i = 0; i < n_dev && i < n; ++i) split[order[i]] = "dev";
+    return split;
+}
+}  // namespace detail
+
+/// The split build_dataset gives each of n files (in the order given) for a seed and dev
+/// fraction: "train" or "dev". Lets evaluation pick the dev clips of a model's dataset.
+inline std::vector<std::string> file_splits(std::size_t n, std::uint64_t seed = 1, double dev_fraction = 0.2) {
+    std::mt19937_64 rng(seed);
+    return detail::assign_splits(n, dev_fraction, rng);
+}
+
 /// Builds the training data from BVH files (see DatasetOptions; README/docs explain each stage):
 /// clean + scale + resample -> align the path with +Z -> [mirror] -> [crouch copy with a ceiling
 /// over its walking middle] -> virtual seated operator (upright spine by default, imitating the
@@ -402,13 +422,7 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
 
     // Splits by source file (all copies of a take stay together).
     std::mt19937_64 rng(o.seed);
-    std::vector<std::size_t> order(files.size());
-    std::iota(order.begin(), order.end(), 0);
-    std::shuffle(order.begin(), order.end(), rng);
-    std::vector<std::string> split(files.size(), "train");
-    const auto n_dev = std::max<std::size_t>(files.size() > 1 ? 1 : 0,
-                                             static_cast<std::size_t>(std::lround(o.dev_fraction * static_cast<double>(files.size()))));
-    for (std::size_t i = 0; i < n_dev && i < files.size(); ++i) split[order[i]] = "dev";
+    const std::vector<std::string> split = detail::assign_splits(files.size(), o.dev_fraction, rng);
     std::vector<char> crouch_take(files.size(), 0);
     {
         std::vector<std::size_t> c_order(files.size());

@@ -1,0 +1,491 @@
+// runtime::AvatarDriver: per frame, upper-body input + root path + scene -> sensor -> network ->
+// decoding -> forward kinematics -> the avatar's full-body pose. noexcept, allocation-free.
+// SPDX-License-Identifier: MIT
+#ifndef ENVMOTION_RUNTIME_AVATAR_DRIVER_HPP
+#define ENVMOTION_RUNTIME_AVATAR_DRIVER_HPP
+
+#include <envmotion/error.hpp>
+#include <envmotion/input/kinect_adapter.hpp>
+#include <envmotion/io/weights.hpp>
+#include <envmotion/math/encoding.hpp>
+#include <envmotion/runtime/network.hpp>
+#include <envmotion/sensor/broad_phase.hpp>
+#include <envmotion/sensor/cube_grid.hpp>
+#include <envmotion/sensor/scene.hpp>
+#include <envmotion/skeleton/forward_kinematics.hpp>
+#include <envmotion/skeleton/joint_map.hpp>
+#include <envmotion/skeleton/skeleton_builder.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace envmotion::runtime {
+
+/// The sensor every envmotion model is trained with: the paper's 5 x 5 x 2 = 50 cubes.
+using Sensor = sensor::CubeGrid<5, 5, 2, float>;
+inline constexpr std::size_t upper_joint_count = 17;
+
+/// One frame of upper-body input in the Kinect adapter's convention (input::UpperBodyPose:
+/// joint_sets::kinect_v2_upper order; rotations[0] the pelvis frame in avatar space, the others
+/// local bone rotations). confidence 0 = missing.
+struct UpperBodyFrame {
+    std::array<math::Quat<float>, upper_joint_count> rotations;
+    std::array<float, upper_joint_count> confidence;
+    UpperBodyFrame() noexcept {
+        rotations.fill(math::Quat<float>::Identity());
+        confidence.fill(1.0f);
+    }
+};
+
+/// Where the avatar is this frame: a point of its path on the floor (y is ignored: the floor
+/// height comes from the scene / options) and its heading (radians about +Y, 0 = facing +Z,
+/// pi/2 = facing +X). World frame: metres, +Y up, right-handed.
+struct RootMotion {
+    math::Vec3<float> position = math::Vec3<float>::Zero();
+    float heading = 0.0f;
+};
+
+/// The scene as the sensor queries it: boxes in a bounding-volume hierarchy plus the floor
+/// height. Built once (offline), shared read-only by any number of drivers and threads.
+class SceneIndex {
+public:
+    SceneIndex() : bvh_(std::span<const math::Aabb<float>>{}) {}
+    template <class T>
+    explicit SceneIndex(const sensor::Scene<T>& scene) : SceneIndex(to_float(scene.boxes()), scene.floor_height().value_or(T(0))) {}
+    SceneIndex(std::vector<math::Aabb<float>> boxes, double floor_height)
+        : boxes_(std::move(boxes)), bvh_(std::span<const math::Aabb<float>>(boxes_)), floor_(static_cast<float>(floor_height)) {
+        if (!std::isfinite(floor_)) ENVMOTION_THROW(invalid_argument, "SceneIndex: floor_height: expected a finite height");
+        for (std::size_t i = 0; i < boxes_.size(); ++i)
+            if (!boxes_[i].valid() || !boxes_[i].min.allFinite() || !boxes_[i].max.allFinite())
+                ENVMOTION_THROW(invalid_argument, "SceneIndex: box " + std::to_string(i) + ": expected finite min < max on every axis");
+    }
+    const sensor::BoxBvh<float>& bvh() const noexcept { return bvh_; }
+    std::span<const math::Aabb<float>> boxes() const noexcept { return boxes_; }
+    float floor_height() const noexcept { return floor_; }
+    bool empty() const noexcept { return boxes_.empty(); }
+
+private:
+    template <class T>
+    static std::vector<math::Aabb<float>> to_float(std::span<const math::Aabb<T>> b) {
+        std::vector<math::Aabb<float>> out;
+        out.reserve(b.size());
+        for (const auto& x : b) out.push_back(math::Aabb<float>::from_min_max(x.min.template cast<float>(), x.max.template cast<float>()));
+        return out;
+    }
+    std::vector<math::Aabb<float>> boxes_;
+    sensor::BoxBvh<float> bvh_;
+    float floor_ = 0.0f;
+};
+
+/// Everything a model file says that the driver needs, validated once; immutable and shared by
+/// every avatar (std::shared_ptr<const DriverModel>).
+struct DriverModel {
+    std::string name;                        ///< file name or a caller's label
+    std::shared_ptr<const Network> network;  ///< shared weights
+    math::RotationEncoding encoding = math::RotationEncoding::expmap;
+    std::size_t values_per_joint = 3;
+    std::shared_ptr<const skeleton::Skeleton<float>> skeleton;  ///< output skeleton, metres
+    std::vector<float> input_mean, input_inv_std;                ///< network input = (x - mean) * inv_std
+    std::vector<float> output_mean, output_std;                  ///< model output = y * std + mean
+    bool with_sensor = false;
+    Sensor::Layout sensor_layout;
+    sensor::ValueMode sensor_mode = sensor::ValueMode::binary;
+    std::size_t root_height_channel = 0;
+    double fps = 30.0;
+    /// Head joint height above the floor when standing (metres): standing head top from the
+    /// training data minus the head-top offset, else from the rest pose.
+    float standing_head_height = 1.34f;
+    std::size_t head_joint = 0;
+    std::vector<std::size_t> foot_joints;  ///< LeftFoot, RightFoot, LeftToeBase, RightToeBase (those present)
+
+    std::size_t input_size() const noexcept { return network ? network->input() : 0; }
+    std::size_t output_size() const noexcept { return network ? network->output() : 0; }
+    std::size_t joints() const noexcept { return skeleton ? skeleton->size() : 0; }
+
+    /// From a model file written by `envmotion train` (metadata: output_joints, normalisation,
+    /// sensor layout, extra.target_parents / target_offsets / root_height_channel / fps /
+    /// standing_head_top). Errors name the file and the field.
+    static std::shared_ptr<const DriverModel> from_file(const io::ModelFile& mf, const std::string& name,
+                                                        NetworkKernel kernel = NetworkKernel::automatic,
+                                                        float head_top_offset = 0.086f);
+    static std::shared_ptr<const DriverModel> load(const std::filesystem::path& path, NetworkKernel kernel = NetworkKernel::automatic) {
+        return from_file(io::read_model_file(path), path.string(), kernel);
+    }
+};
+
+/// How the root height is finalised after forward kinematics.
+enum class GroundContact {
+    none,   ///< the network's root-height channel alone
+    clamp,  ///< then shift the body so the lowest foot joint is between min and max foot height
+};
+
+struct DriverOptions {
+    GroundContact ground = GroundContact::clamp;
+    /// Lowest foot joint (ankles, toe joints) height range above the floor kept by clamp. The
+    /// shared CMU walks keep their lowest foot joint 0.7 - 7.7 cm above the floor (median 4.5 cm).
+    float min_foot_height = 0.0f;
+    float max_foot_height = 0.10f;
+    /// Input rotations with confidence below this (or non-finite, or not unit) are replaced by
+    /// the last good value of that joint (identity before the first).
+    float min_confidence = 0.25f;
+    /// Posture label: crouched when the head joint is this far below its standing height.
+    float crouch_below = 0.15f;
+};
+
+/// Status bits of a frame (FullBodyPose::flags).
+enum DriverFlag : std::uint32_t {
+    input_held = 1u << 0,     ///< some upper-body rotations were held (see held_inputs)
+    root_held = 1u << 1,      ///< the root motion was not finite: the last good one was used
+    output_held = 1u << 2,    ///< the network output was not finite: last pose held, network reset
+    sensor_on = 1u << 3,      ///< at least one sensor cell is on
+    ground_adjusted = 1u << 4 ///< ground contact moved the body
+};
+
+/// The driver's output for one frame (owned by the driver, valid until the next step).
+struct FullBodyPose {
+    std::uint64_t frame = 0;
+    std::vector<math::Quat<float>> local_rotations;  ///< per joint; the root's in world space
+    std::vector<math::Vec3<float>> local_translations;  ///< per joint; the root's = world root position
+    std::vector<math::Transform<float>> world;        ///< world transform of every joint
+    float network_root_height = 0.0f;  ///< the network's root-height channel (metres above the floor)
+    float ground_offset = 0.0f;        ///< vertical shift applied by ground contact (metres)
+    float head_height = 0.0f;          ///< head joint above the floor (metres)
+    bool crouched = false;             ///< head_height < standing - crouch_below
+    std::array<float, Sensor::cell_count> sensor{};  ///< the sensor values fed to the network
+    std::uint32_t held_inputs = 0;     ///< bit j: upper joint j was held this frame
+    std::uint32_t flags = 0;           ///< DriverFlag bits
+    math::Vec3<float> position(std::size_t j) const noexcept { return world[j].translation; }
+};
+
+/// Drives one avatar. Construct from a shared DriverModel (allocates every buffer); then per
+/// frame step() is noexcept and allocates nothing. Many drivers may share one model and one
+/// scene; a driver itself is not thread-safe (one per avatar / thread).
+class AvatarDriver {
+public:
+    explicit AvatarDriver(std::shared_ptr<const DriverModel> model, DriverOptions options = {})
+        : model_(std::move(model)), options_(options) {
+        if (!model_ || !model_->network || !model_->skeleton) ENVMOTION_THROW(invalid_argument, "AvatarDriver: model is incomplete");
+        state_ = model_->network->make_state();
+        sensor_.emplace(model_->sensor_layout);
+        scene_ = std::make_shared<const SceneIndex>();
+        const std::size_t J = model_->joints();
+        x_.assign(model_->input_size(), 0.0f);
+        out_.assign(model_->output_size(), 0.0f);
+        last_good_out_.assign(model_->output_size(), 0.0f);
+        pose_.local_rotations.assign(J, math::Quat<float>::Identity());
+        pose_.local_translations.resize(J);
+        for (std::size_t j = 0; j < J; ++j) pose_.local_translations[j] = model_->skeleton->offset(j);
+        pose_.world.assign(J, math::Transform<float>{});
+        reset();
+    }
+
+    const DriverModel& model() const noexcept { return *model_; }
+    const std::shared_ptr<const DriverModel>& model_ptr() const noexcept { return model_; }
+    const DriverOptions& options() const noexcept { return options_; }
+    void set_options(const DriverOptions& o) noexcept { options_ = o; }
+    const FullBodyPose& pose() const noexcept { return pose_; }
+    const std::shared_ptr<const SceneIndex>& scene() const noexcept { return scene_; }
+
+    /// The scene the sensor sees (shared; may change between frames). Null = empty scene.
+    void set_scene(std::shared_ptr<const SceneIndex> scene) noexcept {
+        scene_ = scene ? std::move(scene) : empty_scene();
+    }
+    /// Forces every sensor cell to a value (counterfactuals: 0 = "nothing around"), or back to
+    /// the scene with nullopt.
+    void force_sensor(std::optional<float> value) noexcept { forced_sensor_ = value; }
+
+    /// Start of a new sequence: network state, held values and the frame counter.
+    void reset() noexcept {
+        state_->reset();
+        held_.fill(math::Quat<float>::Identity());
+        last_root_ = RootMotion{};
+        have_output_ = false;
+        pose_.frame = 0;
+    }
+
+    /// One frame. noexcept, no allocation.
+    const FullBodyPose& step(const UpperBodyFrame& in, const RootMotion& root_in) noexcept {
+        const DriverModel& m = *model_;
+        pose_.flags = 0;
+        pose_.held_inputs = 0;
+        // 1. Upper body: hold joints that are missing or not finite.
+        std::array<math::Quat<float>, upper_joint_count> rot;
+        for (std::size_t j = 0; j < upper_joint_count; ++j) {
+            const math::Quat<float>& q = in.rotations[j];
+            const float n2 = q.coeffs().squaredNorm();
+            const bool good = std::isfinite(n2) && std::abs(n2 - 1.0f) < 0.02f && in.confidence[j] >= options_.min_confidence &&
+                              std::isfinite(in.confidence[j]);
+            if (good) {
+                held_[j] = q.normalized();
+            } else {
+                pose_.held_inputs |= 1u << j;
+            }
+            rot[j] = held_[j];
+        }
+        if (pose_.held_inputs) pose_.flags |= input_held;
+        // 2. Root: hold when not finite.
+        RootMotion root = root_in;
+        if (!std::isfinite(root.position.x()) || !std::isfinite(root.position.z()) || !std::isfinite(root.heading)) {
+            root = last_root_;
+            pose_.flags |= root_held;
+        }
+        last_root_ = root;
+        const float floor = scene_->floor_height();
+        // 3. Network input: encoded rotations, then the sensor cells.
+        const std::size_t pose_dim = upper_joint_count * m.values_per_joint;
+        input::encode_upper_body<float>(std::span<const math::Quat<float>, 17>(rot), std::span<float>(x_.data(), pose_dim), m.encoding);
+        if (m.with_sensor) {
+            if (forced_sensor_) {
+                pose_.sensor.fill(*forced_sensor_);
+            } else {
+                sensor_->place(sensor::Placement<float>::from_heading(math::Vec3<float>(root.position.x(), floor, root.position.z()), root.heading));
+                sensor_->update(scene_->bvh(), std::span<float, Sensor::cell_count>(pose_.sensor), m.sensor_mode);
+            }
+            std::copy(pose_.sensor.begin(), pose_.sensor.end(), x_.begin() + static_cast<std::ptrdiff_t>(pose_dim));
+        } else {
+            pose_.sensor.fill(0.0f);
+        }
+        for (float c : pose_.sensor)
+            if (c > 0.0f) {
+                pose_.flags |= sensor_on;
+                break;
+            }
+        for (std::size_t k = 0; k < x_.size(); ++k) x_[k] = (x_[k] - m.input_mean[k]) * m.input_inv_std[k];
+        // 4. Network, de-normalised; a non-finite output holds the last good one.
+        const auto y = state_->step(x_);
+        bool finite = true;
+        for (std::size_t k = 0; k < y.size(); ++k) {
+            out_[k] = y[k] * m.output_std[k] + m.output_mean[k];
+            finite = finite && std::isfinite(out_[k]);
+        }
+        if (!finite) {
+            std::copy(last_good_out_.begin(), last_good_out_.end(), out_.begin());
+            state_->reset();
+            pose_.flags |= output_held;
+        } else {
+            std::copy(out_.begin(), out_.end(), last_good_out_.begin());
+        }
+        have_output_ = true;
+        // 5. Decode: local rotations, the root's from the heading frame to the world.
+        const std::size_t J = m.joints(), v = m.values_per_joint;
+        for (std::size_t j = 0; j < J; ++j)
+            pose_.local_rotations[j] = math::decode_rotation<float>(std::span<const float>(out_.data() + j * v, v), m.encoding);
+        const math::Quat<float> yaw(Eigen::AngleAxis<float>(root.heading, math::Vec3<float>::UnitY()));
+        pose_.local_rotations[0] = (yaw * pose_.local_rotations[0]).normalized();
+        pose_.network_root_height = out_[m.root_height_channel];
+        pose_.local_translations[0] = math::Vec3<float>(root.position.x(), floor + pose_.network_root_height, root.position.z());
+        // 6. Forward kinematics and ground contact.
+        skeleton::forward_kinematics(*m.skeleton, std::span<const math::Quat<float>>(pose_.local_rotations),
+                                     std::span<const math::Vec3<float>>(pose_.local_translations), std::span<math::Transform<float>>(pose_.world));
+        pose_.ground_offset = 0.0f;
+        if (options_.ground == GroundContact::clamp && !m.foot_joints.empty()) {
+            float low = std::numeric_limits<float>::infinity();
+            for (std::size_t f : m.foot_joints) low = std::min(low, pose_.world[f].translation.y() - floor);
+            float shift = 0.0f;
+            if (low < options_.min_foot_height) shift = options_.min_foot_height - low;
+            else if (low > options_.max_foot_height) shift = options_.max_foot_height - low;
+            if (shift != 0.0f && std::isfinite(shift)) {
+                pose_.ground_offset = shift;
+                pose_.local_translations[0].y() += shift;
+                for (auto& w : pose_.world) w.translation.y() += shift;
+                pose_.flags |= ground_adjusted;
+            }
+        }
+        pose_.head_height = pose_.world[m.head_joint].translation.y() - floor;
+        pose_.crouched = pose_.head_height < m.standing_head_height - options_.crouch_below;
+        ++pose_.frame;
+        return pose_;
+    }
+
+    /// Live Kinect v2 input: 25 joint positions in avatar space (metres; see input::CameraToAvatar)
+    /// and tracking states, solved by the driver's own KinectAdapter, then step(). noexcept, no allocation.
+    const FullBodyPose& step_kinect(std::span<const math::Vec3<float>, 25> positions, std::span<const skeleton::TrackingState, 25> states,
+                                    const RootMotion& root) noexcept {
+        adapter_.solve(positions, states, {}, kinect_pose_);
+        UpperBodyFrame f;
+        f.rotations = kinect_pose_.rotations;
+        f.confidence = kinect_pose_.confidence;
+        return step(f, root);
+    }
+    input::KinectAdapter<float>& kinect_adapter() noexcept { return adapter_; }
+
+    /// The last network output, de-normalised (model output channels).
+    std::span<const float> output() const noexcept { return out_; }
+    /// The last network input, normalised.
+    std::span<const float> network_input() const noexcept { return x_; }
+
+private:
+    static std::shared_ptr<const SceneIndex> empty_scene() {
+        static const auto s = std::make_shared<const SceneIndex>();
+        return s;
+    }
+
+    std::shared_ptr<const DriverModel> model_;
+    DriverOptions options_;
+    std::unique_ptr<NetworkState> state_;
+    std::optional<Sensor> sensor_;
+    std::shared_ptr<const SceneIndex> scene_;
+    std::optional<float> forced_sensor_;
+    std::vector<float> x_, out_, last_good_out_;
+    std::array<math::Quat<float>, upper_joint_count> held_{};
+    RootMotion last_root_;
+    bool have_output_ = false;
+    FullBodyPose pose_;
+    input::KinectAdapter<float> adapter_;
+    input::UpperBodyPose<float> kinect_pose_;
+};
+
+// ---- DriverModel::from_file ----------------------------------------------------------------
+
+namespace detail {
+inline const nlohmann::json& require_field(const nlohmann::json& j, const char* key, const std::string& name) {
+    if (!j.is_object() || !j.contains(key))
+        ENVMOTION_THROW(parse_error, name + ": metadata field 'extra." + std::string(key) +
+                                         "' is missing (expected a model written by `envmotion train`)");
+    return j[key];
+}
+inline Sensor::Layout sensor_layout_from_json(const nlohmann::json& s, const std::string& name) {
+    auto field = [&](const char* k) -> const nlohmann::json& {
+        if (!s.contains(k)) ENVMOTION_THROW(parse_error, name + ": metadata field 'sensor." + std::string(k) + "' is missing");
+        return s[k];
+    };
+    auto number = [&](const nlohmann::json& v, const std::string& what) {
+        if (!v.is_number()) ENVMOTION_THROW(parse_error, name + ": metadata field 'sensor." + what + "': expected a number, found " + v.type_name());
+        return v.get<float>();
+    };
+    for (const char* k : {"columns", "rows", "layers"}) {
+        const auto& v = field(k);
+        const int want = std::string(k) == "layers" ? 2 : 5;
+        if (!v.is_number_integer() || v.get<int>() != want)
+            ENVMOTION_THROW(dimension_error, name + ": metadata field 'sensor." + std::string(k) + "': expected " + std::to_string(want) +
+                                                 " (the 5 x 5 x 2 sensor), found " + v.dump());
+    }
+    Sensor::Layout l;
+    l.cell_edge = number(field("cell_edge"), "cell_edge");
+    const auto& c = field("center_offset");
+    if (!c.is_array() || c.size() != 3) ENVMOTION_THROW(parse_error, name + ": metadata field 'sensor.center_offset': expected 3 numbers");
+    for (int k = 0; k < 3; ++k) l.center_offset[k] = number(c[static_cast<std::size_t>(k)], "center_offset[" + std::to_string(k) + "]");
+    const auto& r = field("layer_ranges");
+    if (!r.is_array() || r.size() != 2) ENVMOTION_THROW(parse_error, name + ": metadata field 'sensor.layer_ranges': expected 2 [bottom, top] pairs");
+    for (std::size_t i = 0; i < 2; ++i) {
+        if (!r[i].is_array() || r[i].size() != 2)
+            ENVMOTION_THROW(parse_error, name + ": metadata field 'sensor.layer_ranges[" + std::to_string(i) + "]': expected [bottom, top]");
+        l.layers[i] = {number(r[i][0], "layer_ranges[" + std::to_string(i) + "][0]"), number(r[i][1], "layer_ranges[" + std::to_string(i) + "][1]")};
+    }
+    l.validate();
+    return l;
+}
+}  // namespace detail
+
+inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::ModelFile& mf, const std::string& name, NetworkKernel kernel,
+                                                                 float head_top_offset) {
+    auto m = std::make_shared<DriverModel>();
+    const auto& md = mf.metadata;
+    m->name = name;
+    m->network = make_network(mf, kernel);
+    m->encoding = md.rotation_encoding;
+    m->values_per_joint = math::values_per_joint(md.rotation_encoding);
+    const std::size_t in = m->network->input(), out = m->network->output(), v = m->values_per_joint;
+    const auto& x = md.extra;
+    // Output skeleton.
+    const auto& joints = md.output_joints;
+    const auto parents = detail::require_field(x, "target_parents", name);
+    const auto offsets = detail::require_field(x, "target_offsets", name);
+    if (joints.empty()) ENVMOTION_THROW(parse_error, name + ": metadata field 'output_joints' is empty");
+    if (!parents.is_array() || parents.size() != joints.size() || !offsets.is_array() || offsets.size() != joints.size())
+        ENVMOTION_THROW(dimension_error, name + ": metadata fields 'extra.target_parents' / 'extra.target_offsets': expected " +
+                                             std::to_string(joints.size()) + " entries (one per output joint)");
+    if (joints.size() * v + 1 != out)
+        ENVMOTION_THROW(dimension_error, name + ": the network has " + std::to_string(out) + " outputs, expected " +
+                                             std::to_string(joints.size()) + " joints x " + std::to_string(v) + " values + root height = " +
+                                             std::to_string(joints.size() * v + 1));
+    skeleton::SkeletonBuilder<float> b;
+    for (std::size_t j = 0; j < joints.size(); ++j) {
+        const auto& p = parents[j];
+        const auto& o = offsets[j];
+        if (!p.is_number_integer() || p.get<long>() >= static_cast<long>(j) || (j > 0 && p.get<long>() < 0) || (j == 0 && p.get<long>() != -1))
+            ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.target_parents[" + std::to_string(j) +
+                                             "]': expected the index of an earlier joint (-1 for the root), found " + p.dump());
+        if (!o.is_array() || o.size() != 3 || !o[0].is_number() || !o[1].is_number() || !o[2].is_number())
+            ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.target_offsets[" + std::to_string(j) + "]': expected 3 numbers, found " + o.dump());
+        const math::Vec3<float> off(o[0].get<float>(), o[1].get<float>(), o[2].get<float>());
+        b.add_joint(joints[j], j == 0 ? std::nullopt : std::optional<std::size_t>(static_cast<std::size_t>(p.get<long>())), off,
+                    skeleton::SkeletonBuilder<float>::bvh_default_channels(j == 0));
+    }
+    std::vector<std::size_t> order;
+    auto skel = b.build(&order);
+    for (std::size_t j = 0; j < order.size(); ++j)
+        if (order[j] != j)
+            ENVMOTION_THROW(parse_error, name + ": metadata 'output_joints' are not in depth-first order (joint '" + joints[j] + "')");
+    m->skeleton = std::make_shared<const skeleton::Skeleton<float>>(std::move(skel));
+    const auto head = m->skeleton->find("Head");
+    if (!head) ENVMOTION_THROW(parse_error, name + ": the output skeleton has no joint 'Head'");
+    m->head_joint = *head;
+    for (const char* f : {"LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase"})
+        if (auto j = m->skeleton->find(f)) m->foot_joints.push_back(*j);
+    m->root_height_channel = x.contains("root_height_channel") && x["root_height_channel"].is_number_integer()
+                                 ? x["root_height_channel"].get<std::size_t>()
+                                 : out - 1;
+    if (m->root_height_channel != out - 1)
+        ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.root_height_channel': expected " + std::to_string(out - 1) + " (the last output)");
+    if (x.contains("fps") && x["fps"].is_number()) m->fps = x["fps"].get<double>();
+    // Normalisation (empty = identity).
+    auto norm = [&](const std::vector<float>& src, std::size_t n, float identity, const char* field) {
+        if (src.empty()) return std::vector<float>(n, identity);
+        if (src.size() != n)
+            ENVMOTION_THROW(dimension_error, name + ": metadata field 'normalisation." + std::string(field) + "': expected " + std::to_string(n) +
+                                                 " values, found " + std::to_string(src.size()));
+        return src;
+    };
+    m->input_mean = norm(md.input_mean, in, 0.0f, "input_mean");
+    m->input_inv_std = norm(md.input_std, in, 1.0f, "input_std");
+    for (std::size_t k = 0; k < in; ++k) {
+        if (!(m->input_inv_std[k] > 0.0f) || !std::isfinite(m->input_inv_std[k]))
+            ENVMOTION_THROW(parse_error, name + ": metadata field 'normalisation.input_std[" + std::to_string(k) + "]': expected > 0");
+        m->input_inv_std[k] = 1.0f / m->input_inv_std[k];
+    }
+    m->output_mean = norm(md.output_mean, out, 0.0f, "output_mean");
+    m->output_std = norm(md.output_std, out, 1.0f, "output_std");
+    // Inputs: 17 rotations, then (optionally) the 50 sensor cells.
+    const std::size_t pose_dim = upper_joint_count * v;
+    if (in == pose_dim + Sensor::cell_count) {
+        m->with_sensor = true;
+        if (!md.sensor.is_object() || md.sensor.empty())
+            ENVMOTION_THROW(parse_error, name + ": the model takes sensor inputs but its metadata field 'sensor' is empty");
+        m->sensor_layout = detail::sensor_layout_from_json(md.sensor, name);
+        if (md.sensor.contains("mode") && md.sensor["mode"] == "graded") m->sensor_mode = sensor::ValueMode::graded;
+    } else if (in != pose_dim) {
+        ENVMOTION_THROW(dimension_error, name + ": the network takes " + std::to_string(in) + " inputs, expected " + std::to_string(pose_dim) +
+                                             " (17 rotations) or " + std::to_string(pose_dim + Sensor::cell_count) + " (+ 50 sensor cells)");
+    }
+    // Standing head height (posture label).
+    if (x.contains("standing_head_top") && x["standing_head_top"].is_number() && x["standing_head_top"].get<double>() > 0.5) {
+        m->standing_head_height = static_cast<float>(x["standing_head_top"].get<double>()) - head_top_offset;
+    } else {
+        std::vector<math::Transform<float>> w(m->skeleton->size());
+        std::vector<math::Quat<float>> r(m->skeleton->size(), math::Quat<float>::Identity());
+        std::vector<math::Vec3<float>> t(m->skeleton->size());
+        for (std::size_t j = 0; j < t.size(); ++j) t[j] = m->skeleton->offset(j);
+        skeleton::forward_kinematics(*m->skeleton, std::span<const math::Quat<float>>(r), std::span<const math::Vec3<float>>(t), std::span(w));
+        float low = std::numeric_limits<float>::infinity();
+        for (auto f : m->foot_joints) low = std::min(low, w[f].translation.y());
+        m->standing_head_height = w[m->head_joint].translation.y() - (std::isfinite(low) ? low : 0.0f);
+    }
+    return m;
+}
+
+}  // namespace envmotion::runtime
+
+#endif
