@@ -270,6 +270,21 @@ TEST_CASE("gltf: rotation signs are kept continuous across frames") {
     for (std::size_t k = 0; k < 4; ++k) CHECK(q[2][k] == doctest::Approx(q[1][k]));
 }
 
+TEST_CASE("gltf: a float clip gives the same document as a double clip") {
+    const Gltf d(io::format_gltf(io::parse_bvh<double>(kTiny, "tiny.bvh")));
+    const Gltf f(io::format_gltf(io::parse_bvh<float>(kTiny, "tiny.bvh")));
+    json a = d.j, b = f.j;
+    a.erase("buffers");
+    b.erase("buffers");
+    CHECK(a == b);
+    REQUIRE(d.bin.size() == f.bin.size());
+    for (std::size_t acc = 0; acc < d.j["accessors"].size(); ++acc) {
+        const auto x = d.read(acc), y = f.read(acc);
+        for (std::size_t e = 0; e < x.size(); ++e)
+            for (std::size_t c = 0; c < x[e].size(); ++c) CHECK(x[e][c] == doctest::Approx(y[e][c]).epsilon(1e-6));
+    }
+}
+
 TEST_CASE("gltf: glb container holds the same JSON and buffer") {
     const auto clip = io::parse_bvh<double>(kTiny, "tiny.bvh");
     const std::string glb = io::format_glb(clip);
