@@ -79,3 +79,9 @@ endif()
 if(ENVMOTION_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
 endif()
+
+# libFuzzer harnesses for every parser (clang only; docs/fuzzing.md).
+option(ENVMOTION_FUZZ "Build the libFuzzer harnesses (tests/fuzz) and the fuzz-smoke ctest label (clang)" OFF)
+if(ENVMOTION_FUZZ)
+  include(cmake/envmotion_fuzz.cmake)
+endif()
