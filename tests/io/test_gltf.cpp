@@ -285,6 +285,16 @@ TEST_CASE("gltf: a float clip gives the same document as a double clip") {
     }
 }
 
+TEST_CASE("gltf: a clip without frames gives the skeleton, skin and mesh but no animation") {
+    const auto tiny = io::parse_bvh<double>(kTiny, "tiny.bvh");
+    const skeleton::Clip<double> empty(tiny.skeleton_ptr(), 0.5, 0);
+    const Gltf g(io::format_gltf(empty));
+    CHECK_FALSE(g.j.contains("animations"));
+    CHECK(g.j["nodes"].size() == 3);
+    CHECK(g.j["skins"][0]["joints"] == json::array({0, 1}));
+    CHECK(g.j["asset"]["extras"]["frames"] == 0);
+}
+
 TEST_CASE("gltf: glb container holds the same JSON and buffer") {
     const auto clip = io::parse_bvh<double>(kTiny, "tiny.bvh");
     const std::string glb = io::format_glb(clip);
