@@ -123,6 +123,34 @@ struct DriverModel {
     static std::shared_ptr<const DriverModel> load(const std::filesystem::path& path, NetworkKernel kernel = NetworkKernel::automatic) {
         return from_file(io::read_model_file(path), path.string(), kernel);
     }
+
+    /// The same model driving another body of the same joint layout (e.g. the avatar's own
+    /// proportions, or a CMU subject's skeleton): local rotations transfer, bone offsets and End
+    /// Sites come from `s`. invalid_argument unless the joint names and parents match in order.
+    std::shared_ptr<const DriverModel> with_skeleton(const skeleton::Skeleton<float>& s) const {
+        if (s.size() != joints())
+            ENVMOTION_THROW(invalid_argument, name + ": with_skeleton: expected " + std::to_string(joints()) + " joints, found " + std::to_string(s.size()));
+        for (std::size_t j = 0; j < s.size(); ++j)
+            if (s.name(j) != skeleton->name(j) || s.parent(j) != skeleton->parent(j))
+                ENVMOTION_THROW(invalid_argument, name + ": with_skeleton: joint " + std::to_string(j) + " is '" + s.name(j) +
+                                                      "' (parent " + std::to_string(s.parent(j)) + "), the model's is '" + skeleton->name(j) +
+                                                      "' (parent " + std::to_string(skeleton->parent(j)) + ")");
+        auto m = std::make_shared<DriverModel>(*this);
+        m->skeleton = std::make_shared<const skeleton::Skeleton<float>>(s);
+        return m;
+    }
+
+    /// The same model with another network of the same input and output sizes (baselines,
+    /// other kernels).
+    std::shared_ptr<const DriverModel> with_network(std::shared_ptr<const Network> n, std::string new_name) const {
+        if (!n || n->input() != input_size() || n->output() != output_size())
+            ENVMOTION_THROW(invalid_argument, name + ": with_network: expected a network " + std::to_string(input_size()) + " -> " +
+                                                  std::to_string(output_size()));
+        auto m = std::make_shared<DriverModel>(*this);
+        m->network = std::move(n);
+        m->name = std::move(new_name);
+        return m;
+    }
 };
 
 /// How the root height is finalised after forward kinematics.
