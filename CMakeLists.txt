@@ -60,6 +60,7 @@ endif()
 
 # envmotion::openni2, only with ENVMOTION_WITH_OPENNI2=ON (the core never depends on it).
 include(cmake/envmotion_openni2.cmake)
+include(cmake/envmotion_c_api.cmake)  # envmotion_c: the C ABI shared library (docs/c_api.md)
 
 if(ENVMOTION_INSTALL)
   include(cmake/envmotion_install.cmake)
