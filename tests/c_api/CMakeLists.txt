@@ -1,0 +1,54 @@
+# The C ABI (envmotion_c) tested from C99 and from C# under Mono (docs/c_api.md).
+#   c_api_reference      the C++ driver's output on the shared input pattern -> reference.txt (fixture)
+#   c_api_no_alloc       5000 frames through the C API allocate nothing after warm-up
+#   c_api_c99            tests/c_api/test_c_api.c, strict C99, against reference.txt
+#   c_api_exports        the library exports the em_* functions and nothing else
+#   c_api_csharp         P/Invoke from C# (mcs + mono); SKIP (77) without Mono unless CI=true
+if(NOT TARGET envmotion_c)  # ENVMOTION_BUILD_C_API=OFF
+  return()
+endif()
+include(CheckLanguage)
+check_language(C)
+if(NOT CMAKE_C_COMPILER)
+  message(STATUS "envmotion: no C compiler, the C API tests are not built")
+  return()
+endif()
+enable_language(C)
+
+set(_em_model "${PROJECT_SOURCE_DIR}/examples/models/default.emw")
+set(_em_ref "${CMAKE_CURRENT_BINARY_DIR}/reference.txt")
+
+add_executable(c_api_reference c_api_reference.cpp)
+target_link_libraries(c_api_reference PRIVATE envmotion_c envmotion::envmotion envmotion_project_options)
+target_include_directories(c_api_reference PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/tests/support")
+add_test(NAME c_api_reference COMMAND c_api_reference --write "${_em_model}" "${_em_ref}")
+set_tests_properties(c_api_reference PROPERTIES FIXTURES_SETUP em_c_api_reference LABELS "unit;c_api")
+add_test(NAME c_api_no_alloc COMMAND c_api_reference --check-allocations "${_em_model}")
+set_tests_properties(c_api_no_alloc PROPERTIES LABELS "unit;c_api")
+
+add_executable(test_c_api_c99 test_c_api.c)
+target_link_libraries(test_c_api_c99 PRIVATE envmotion_c)
+if(NOT WIN32)
+  target_link_libraries(test_c_api_c99 PRIVATE m)
+endif()
+target_include_directories(test_c_api_c99 PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+set_target_properties(test_c_api_c99 PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(test_c_api_c99 PRIVATE -std=c99 -Wall -Wextra -pedantic -Werror)
+endif()
+target_compile_definitions(test_c_api_c99 PRIVATE EMT_DEFAULT_MODEL="${_em_model}" EMT_DEFAULT_REFERENCE="${_em_ref}")
+add_test(NAME c_api_c99 COMMAND test_c_api_c99 "${_em_model}" "${_em_ref}")
+set_tests_properties(c_api_c99 PROPERTIES FIXTURES_REQUIRED em_c_api_reference LABELS "unit;c_api")
+
+# The dynamic symbol table: em_* only (version script cmake/envmotion_c.map).
+find_program(ENVMOTION_NM NAMES nm)
+if(ENVMOTION_NM AND NOT WIN32 AND NOT APPLE)
+  add_test(NAME c_api_exports COMMAND ${CMAKE_COMMAND} -DNM=${ENVMOTION_NM} -DLIB=$<TARGET_FILE:envmotion_c>
+    -DHEADER=${PROJECT_SOURCE_DIR}/include/envmotion/c_api.h -P "${CMAKE_CURRENT_SOURCE_DIR}/check_exports.cmake")
+  set_tests_properties(c_api_exports PROPERTIES LABELS "unit;c_api")
+endif()
+
+# C# through P/Invoke, the way Unity calls native plugins.
+add_test(NAME c_api_csharp COMMAND sh "${CMAKE_CURRENT_SOURCE_DIR}/run_csharp.sh" "${CMAKE_CURRENT_SOURCE_DIR}/CApiTest.cs"
+  "${CMAKE_CURRENT_BINARY_DIR}/csharp" $<TARGET_FILE:envmotion_c> "${_em_model}" "${_em_ref}")
+set_tests_properties(c_api_csharp PROPERTIES FIXTURES_REQUIRED em_c_api_reference SKIP_RETURN_CODE 77 LABELS "unit;c_api;csharp")

@@ -1,0 +1,118 @@
+// Reference for the C and C# tests: the C++ runtime::AvatarDriver on the shared input pattern,
+// written to a text file (every float with 9 significant digits, so it round-trips exactly).
+// Second mode: steps through the C API (libenvmotion_c) with every heap allocation of the
+// process counted (operator new replaced here, interposed for the library too) and checks that
+// nothing is allocated per frame after warm-up.
+// SPDX-License-Identifier: MIT
+#include <envmotion/c_api.h>
+#include <envmotion/runtime/avatar_driver.hpp>
+
+#include "alloc_counter.hpp"
+#include "c_api_pattern.h"
+
+#include <cstdio>
+#include <cstring>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace rt = envmotion::runtime;
+
+namespace {
+
+int write_reference(const char* model_path, const char* out_path) {
+    auto model = rt::DriverModel::load(model_path);
+    rt::AvatarDriver d(model);
+    std::vector<envmotion::math::Aabb<float>> boxes;
+    for (int b = 0; b < EMT_BOXES; ++b)
+        boxes.push_back(envmotion::math::Aabb<float>::from_min_max({emt_box_min[3 * b], emt_box_min[3 * b + 1], emt_box_min[3 * b + 2]},
+                                                                   {emt_box_max[3 * b], emt_box_max[3 * b + 1], emt_box_max[3 * b + 2]}));
+    d.set_scene(std::make_shared<const rt::SceneIndex>(std::move(boxes), 0.0));
+    std::FILE* f = std::fopen(out_path, "w");
+    if (!f) {
+        std::fprintf(stderr, "c_api_reference: cannot write %s\n", out_path);
+        return 1;
+    }
+    const std::size_t J = model->joints();
+    std::fprintf(f, "envmotion-c-api-reference 1 joints %zu frames %d\n", J, EMT_FRAMES);
+    float q[17 * 4], rx, rz, h;
+    rt::UpperBodyFrame in;
+    for (int t = 0; t < EMT_FRAMES; ++t) {
+        emt_frame(t, q, &rx, &rz, &h);
+        for (std::size_t j = 0; j < 17; ++j) in.rotations[j] = envmotion::math::Quat<float>(q[4 * j], q[4 * j + 1], q[4 * j + 2], q[4 * j + 3]);
+        rt::RootMotion root;
+        root.position = envmotion::math::Vec3<float>(rx, 0.0f, rz);
+        root.heading = h;
+        const auto& p = d.step(in, root);
+        int on = 0;
+        for (float c : p.sensor) on += c > 0.0f ? 1 : 0;
+        // frame flags held_inputs crouched sensor_on_count head_height network_root_height ground_offset, quats, positions
+        std::fprintf(f, "%llu %u %u %d %d %.9g %.9g %.9g", static_cast<unsigned long long>(p.frame), p.flags, p.held_inputs,
+                     p.crouched ? 1 : 0, on, static_cast<double>(p.head_height), static_cast<double>(p.network_root_height),
+                     static_cast<double>(p.ground_offset));
+        for (std::size_t j = 0; j < J; ++j) {
+            const auto& r = p.local_rotations[j];
+            std::fprintf(f, " %.9g %.9g %.9g %.9g", static_cast<double>(r.w()), static_cast<double>(r.x()), static_cast<double>(r.y()),
+                         static_cast<double>(r.z()));
+        }
+        for (std::size_t j = 0; j < J; ++j) {
+            const auto& x = p.world[j].translation;
+            std::fprintf(f, " %.9g %.9g %.9g", static_cast<double>(x.x()), static_cast<double>(x.y()), static_cast<double>(x.z()));
+        }
+        std::fprintf(f, "\n");
+    }
+    std::fclose(f);
+    std::printf("c_api_reference: %d frames x %zu joints from %s -> %s\n", EMT_FRAMES, J, model_path, out_path);
+    return 0;
+}
+
+int check_allocations(const char* model_path) {
+    em_driver* d = em_driver_create(model_path);
+    if (!d) {
+        std::fprintf(stderr, "c_api_reference: %s\n", em_last_error());
+        return 1;
+    }
+    if (em_driver_set_scene_boxes(d, emt_box_min, emt_box_max, EMT_BOXES, 0.0f) != EM_OK) return 1;
+    const std::size_t J = em_driver_joint_count(d);
+    std::vector<float> lq(J * 4), wp(J * 3), wq(J * 4);
+    float q[17 * 4], conf[17], kin[25 * 3], rx, rz, h;
+    std::uint8_t st[25];
+    for (int k = 0; k < 25; ++k) {
+        kin[3 * k] = 0.01f * static_cast<float>(k);
+        kin[3 * k + 1] = 0.8f + 0.03f * static_cast<float>(k);
+        kin[3 * k + 2] = 0.0f;
+        st[k] = EM_KINECT_TRACKED;
+    }
+    for (float& c : conf) c = 1.0f;
+    em_frame_info info;
+    auto frame = [&](int t) {
+        emt_frame(t % EMT_FRAMES, q, &rx, &rz, &h);
+        if (t % 97 == 0) q[4 * 7] = std::numeric_limits<float>::quiet_NaN();  // held input
+        conf[12] = t % 89 == 0 ? 0.0f : 1.0f;                                   // missing joint
+        if (t % 3 == 0) {
+            st[7] = t % 2 ? EM_KINECT_TRACKED : EM_KINECT_NOT_TRACKED;
+            return em_driver_step_kinect(d, kin, st, rx, rz, h, lq.data(), wp.data(), &info);
+        }
+        const em_status s = em_driver_step(d, q, conf, rx, rz, h, lq.data(), wp.data(), &info);
+        em_driver_world_rotations(d, wq.data());
+        return s;
+    };
+    for (int t = 0; t < 50; ++t) frame(t);  // warm-up (first use of the thread's error buffer, lazy init)
+    const std::size_t before = g_allocations.load();
+    int bad = 0;
+    for (int t = 50; t < 5050; ++t) bad += frame(t) != EM_OK;
+    const std::size_t allocated = g_allocations.load() - before;
+    em_driver_destroy(d);
+    std::printf("c_api_reference: 5000 frames through the C API: %zu heap allocations, %d failed steps\n", allocated, bad);
+    return allocated == 0 && bad == 0 ? 0 : 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    if (argc == 4 && std::strcmp(argv[1], "--write") == 0) return write_reference(argv[2], argv[3]);
+    if (argc == 3 && std::strcmp(argv[1], "--check-allocations") == 0) return check_allocations(argv[2]);
+    std::fprintf(stderr, "usage: c_api_reference --write MODEL OUT.txt | --check-allocations MODEL\n");
+    return 2;
+}

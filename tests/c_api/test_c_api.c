@@ -1,0 +1,467 @@
+/* The C ABI from C99: joint names, the corridor run against the C++ driver's reference output,
+ * the sensor counterfactual, every error path, NaN input, and the Unity coordinate conversion
+ * (docs/c_api.md) checked numerically.
+ * Usage: test_c_api_c99 [MODEL.emw REFERENCE.txt]   (defaults from compile definitions)
+ * SPDX-License-Identifier: MIT */
+#include <envmotion/c_api.h>
+
+#include "c_api_pattern.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifndef EMT_DEFAULT_MODEL
+#define EMT_DEFAULT_MODEL "default.emw"
+#endif
+#ifndef EMT_DEFAULT_REFERENCE
+#define EMT_DEFAULT_REFERENCE "reference.txt"
+#endif
+
+#define MAXJ 64
+
+static const char* g_model_path = EMT_DEFAULT_MODEL;
+static int g_checks = 0;
+static int g_failures = 0;
+
+#define CHECK(cond)                                                                  \
+    do {                                                                             \
+        ++g_checks;                                                                  \
+        if (!(cond)) {                                                               \
+            ++g_failures;                                                            \
+            fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
+        }                                                                            \
+    } while (0)
+#define CHECK_ERROR(status_expr, want_status, substring)                                                                  \
+    do {                                                                                                                  \
+        const int s_ = (status_expr);                                                                                     \
+        ++g_checks;                                                                                                       \
+        if (s_ != (want_status) || em_last_status() != (want_status) || !strstr(em_last_error(), (substring))) {          \
+            ++g_failures;                                                                                                 \
+            fprintf(stderr, "%s:%d: expected status %d with '%s', got %d / %d '%s'\n", __FILE__, __LINE__, (want_status), \
+                    (substring), s_, em_last_status(), em_last_error());                                                  \
+        }                                                                                                                 \
+    } while (0)
+
+static int all_finite(const float* v, size_t n) {
+    size_t i;
+    for (i = 0; i < n; ++i)
+        if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+/* ---- quaternion helpers (w, x, y, z), double ---- */
+static void quat_mul(const double* a, const double* b, double* r) {
+    r[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3];
+    r[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2];
+    r[2] = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1];
+    r[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0];
+}
+/* v' = R(q) v with the rotation matrix of a unit quaternion (the formula Unity's Quaternion * Vector3 uses too). */
+static void quat_rotate(const double* q, const double* v, double* r) {
+    const double w = q[0], x = q[1], y = q[2], z = q[3];
+    r[0] = (1 - 2 * (y * y + z * z)) * v[0] + 2 * (x * y - w * z) * v[1] + 2 * (x * z + w * y) * v[2];
+    r[1] = 2 * (x * y + w * z) * v[0] + (1 - 2 * (x * x + z * z)) * v[1] + 2 * (y * z - w * x) * v[2];
+    r[2] = 2 * (x * z - w * y) * v[0] + 2 * (y * z + w * x) * v[1] + (1 - 2 * (x * x + y * y)) * v[2];
+}
+/* The documented envmotion -> Unity conversion. */
+static void pos_to_unity(const double* p, double* u) {
+    u[0] = -p[0];
+    u[1] = p[1];
+    u[2] = p[2];
+}
+static void quat_to_unity(const double* q, double* u) {
+    u[0] = q[0];
+    u[1] = q[1];
+    u[2] = -q[2];
+    u[3] = -q[3];
+}
+static double quat_distance(const double* a, const double* b) { /* accepts q and -q */
+    double dp = 0, dm = 0;
+    int k;
+    for (k = 0; k < 4; ++k) {
+        dp = fmax(dp, fabs(a[k] - b[k]));
+        dm = fmax(dm, fabs(a[k] + b[k]));
+    }
+    return fmin(dp, dm);
+}
+
+static void test_unity_conversion(em_driver* d, const float* lq, size_t J) {
+    /* 1. For rotations about many axes and vectors: R(to_unity(q)) to_unity(v) == to_unity(R(q) v). */
+    double worst = 0, worst_wrong = 0;
+    int i, k;
+    for (i = 0; i < 200; ++i) {
+        const double ax = sin(1.3 * i + 0.1), ay = cos(0.7 * i + 0.4), az = sin(0.37 * i + 2.0);
+        const double n = sqrt(ax * ax + ay * ay + az * az), angle = 0.05 * i - 3.0;
+        const double q[4] = {cos(0.5 * angle), ax / n * sin(0.5 * angle), ay / n * sin(0.5 * angle), az / n * sin(0.5 * angle)};
+        const double v[3] = {cos(0.11 * i), 0.5 - 0.01 * i, sin(0.23 * i) * 2.0};
+        double qu[4], vu[3], rv[3], rvu[3], want[3];
+        quat_to_unity(q, qu);
+        pos_to_unity(v, vu);
+        quat_rotate(q, v, rv);
+        pos_to_unity(rv, want);
+        quat_rotate(qu, vu, rvu);
+        for (k = 0; k < 3; ++k) worst = fmax(worst, fabs(rvu[k] - want[k]));
+        /* Negative control: the conjugate (w, -x, -y, -z), a common wrong guess, does not do it. */
+        qu[1] = -q[1];
+        qu[2] = -q[2];
+        qu[3] = -q[3];
+        quat_rotate(qu, vu, rvu);
+        for (k = 0; k < 3; ++k) worst_wrong = fmax(worst_wrong, fabs(rvu[k] - want[k]));
+    }
+    printf("unity conversion: rotate-then-convert vs convert-then-rotate, worst %.3g over 200 cases (conjugate instead: %.3g)\n",
+           worst, worst_wrong);
+    CHECK(worst < 1e-12);
+    CHECK(worst_wrong > 0.5);
+
+    /* 2. On the driver's output: world(j) = world(parent) * local(j) holds before and after conversion
+     *    (the map is a homomorphism), and a world rotation applied to the converted forward axis
+     *    matches the converted envmotion result. */
+    {
+        float wq[MAXJ * 4];
+        double worst_e = 0, worst_u = 0;
+        size_t j;
+        CHECK(em_driver_world_rotations(d, wq) == EM_OK);
+        for (j = 1; j < J; ++j) {
+            const int p = em_driver_joint_parent(d, j);
+            double wp[4], l[4], w[4], r[4], wpu[4], lu[4], wu[4], ru[4];
+            for (k = 0; k < 4; ++k) {
+                wp[k] = wq[4 * (size_t)p + (size_t)k];
+                l[k] = lq[4 * j + (size_t)k];
+                w[k] = wq[4 * j + (size_t)k];
+            }
+            quat_mul(wp, l, r);
+            worst_e = fmax(worst_e, quat_distance(r, w));
+            quat_to_unity(wp, wpu);
+            quat_to_unity(l, lu);
+            quat_to_unity(w, wu);
+            quat_mul(wpu, lu, ru);
+            worst_u = fmax(worst_u, quat_distance(ru, wu));
+        }
+        printf("unity conversion: world = parent world * local, worst %.3g (envmotion) %.3g (Unity)\n", worst_e, worst_u);
+        CHECK(worst_e < 1e-5);
+        CHECK(worst_u < 1e-5);
+    }
+
+    /* 3. Heading: envmotion heading h faces (sin h, 0, cos h); Unity yaw psi = -h faces (sin psi, 0, cos psi)
+     *    = the converted direction, and the converted yaw quaternion is Unity's yaw(-h). */
+    {
+        double worst_h = 0;
+        for (i = 0; i < 64; ++i) {
+            const double h = -3.1 + 0.1 * i, psi = -h;
+            const double fe[3] = {sin(h), 0, cos(h)}, yaw_e[4] = {cos(0.5 * h), 0, sin(0.5 * h), 0};
+            const double yaw_u_want[4] = {cos(0.5 * psi), 0, sin(0.5 * psi), 0}, z[3] = {0, 0, 1};
+            double fu[3], fe_conv[3], yaw_u[4], fz[3];
+            pos_to_unity(fe, fe_conv);
+            fu[0] = sin(psi);
+            fu[1] = 0;
+            fu[2] = cos(psi);
+            quat_to_unity(yaw_e, yaw_u);
+            quat_rotate(yaw_e, z, fz); /* envmotion: yaw(h) turns +Z into the facing direction */
+            for (k = 0; k < 3; ++k) worst_h = fmax(worst_h, fmax(fabs(fu[k] - fe_conv[k]), fabs(fz[k] - fe[k])));
+            worst_h = fmax(worst_h, quat_distance(yaw_u, yaw_u_want));
+        }
+        CHECK(worst_h < 1e-12);
+    }
+}
+
+/* ---- the reference file written by the C++ driver (c_api_reference --write) ---- */
+typedef struct {
+    size_t joints;
+    int frames;
+    double* rows; /* frames x (8 + 7 J) */
+} reference;
+
+static int read_reference(const char* path, reference* r) {
+    FILE* f = fopen(path, "r");
+    size_t n, i;
+    if (!f) return 0;
+    if (fscanf(f, "envmotion-c-api-reference 1 joints %lu frames %d", (unsigned long*)&r->joints, &r->frames) != 2) {
+        fclose(f);
+        return 0;
+    }
+    n = (size_t)r->frames * (8 + 7 * r->joints);
+    r->rows = (double*)malloc(n * sizeof(double));
+    for (i = 0; i < n; ++i)
+        if (fscanf(f, "%lf", &r->rows[i]) != 1) {
+            fclose(f);
+            return 0;
+        }
+    fclose(f);
+    return 1;
+}
+
+static void test_errors(const char* model_path) {
+    float q[17 * 4], out[MAXJ * 4];
+    em_frame_info info;
+    const float bmin[6] = {0, 0, 0, 0, 0, 0}, bmax[6] = {1, 1, 1, 1, -1, 1};
+    em_driver* d;
+    em_model* m;
+    int k;
+    for (k = 0; k < 17; ++k) {
+        q[4 * k] = 1;
+        q[4 * k + 1] = q[4 * k + 2] = q[4 * k + 3] = 0;
+    }
+    /* Missing model file: NULL, the message names the file. */
+    CHECK(em_driver_create("/nonexistent/dir/missing_model.emw") == NULL);
+    CHECK(strstr(em_last_error(), "missing_model.emw") != NULL);
+    CHECK(em_last_status() == EM_ERROR_IO);
+    printf("missing model: %s\n", em_last_error());
+    CHECK(em_model_load("/nonexistent/other_missing.emw") == NULL);
+    CHECK(strstr(em_last_error(), "other_missing.emw") != NULL);
+    /* A file that is not a model: parse error naming it. */
+    CHECK(em_driver_create(__FILE__) == NULL);
+    CHECK(em_last_status() == EM_ERROR_PARSE || em_last_status() == EM_ERROR_IO);
+    CHECK(strstr(em_last_error(), "test_c_api.c") != NULL);
+    /* NULL everywhere. */
+    CHECK(em_driver_create(NULL) == NULL);
+    CHECK(em_last_status() == EM_ERROR_INVALID_ARGUMENT);
+    CHECK(em_driver_create_shared(NULL) == NULL);
+    CHECK(strstr(em_last_error(), "em_driver_create_shared: model is NULL") != NULL);
+    CHECK(em_model_load(NULL) == NULL);
+    CHECK_ERROR(em_driver_step(NULL, q, NULL, 0, 0, 0, out, NULL, &info), EM_ERROR_INVALID_ARGUMENT, "em_driver_step: driver is NULL");
+    CHECK_ERROR(em_driver_step_kinect(NULL, q, NULL, 0, 0, 0, NULL, NULL, NULL), EM_ERROR_INVALID_ARGUMENT, "driver is NULL");
+    CHECK_ERROR(em_driver_set_scene_boxes(NULL, bmin, bmax, 1, 0), EM_ERROR_INVALID_ARGUMENT, "driver is NULL");
+    CHECK_ERROR(em_driver_reset(NULL), EM_ERROR_INVALID_ARGUMENT, "em_driver_reset: driver is NULL");
+    CHECK_ERROR(em_driver_force_sensor(NULL, 1, 0), EM_ERROR_INVALID_ARGUMENT, "driver is NULL");
+    CHECK_ERROR(em_driver_world_rotations(NULL, out), EM_ERROR_INVALID_ARGUMENT, "driver is NULL");
+    CHECK(em_driver_joint_count(NULL) == 0 && em_last_status() == EM_ERROR_INVALID_ARGUMENT);
+    CHECK(em_driver_joint_name(NULL, 0) == NULL && em_last_status() == EM_ERROR_INVALID_ARGUMENT);
+    CHECK(em_driver_joint_parent(NULL, 0) == -2 && em_last_status() == EM_ERROR_INVALID_ARGUMENT);
+    CHECK(em_driver_input_size(NULL) == 0 && em_last_status() == EM_ERROR_INVALID_ARGUMENT);
+    CHECK(em_model_joint_count(NULL) == 0 && em_last_status() == EM_ERROR_INVALID_ARGUMENT);
+    em_driver_destroy(NULL); /* no-ops */
+    em_model_destroy(NULL);
+    CHECK(em_last_status() == EM_OK && em_last_error()[0] == '\0');
+    CHECK(em_upper_joint_name(17) == NULL && em_last_status() == EM_ERROR_INVALID_ARGUMENT);
+
+    m = em_model_load(model_path);
+    CHECK(m != NULL);
+    if (!m) return;
+    /* A model handle passed as a driver is recognised. */
+    CHECK_ERROR(em_driver_reset((em_driver*)(void*)m), EM_ERROR_INVALID_ARGUMENT, "not a live em_driver handle");
+    d = em_driver_create_shared(m);
+    CHECK(d != NULL);
+    if (!d) return;
+    em_model_destroy(m); /* the driver keeps the model alive */
+    CHECK(em_driver_joint_count(d) == 31);
+    CHECK(em_driver_joint_name(d, 31) == NULL && strstr(em_last_error(), "joint index out of range"));
+    CHECK(em_driver_joint_parent(d, 1000) == -2);
+    /* Null outputs/inputs. */
+    CHECK_ERROR(em_driver_step(d, NULL, NULL, 0, 0, 0, NULL, NULL, NULL), EM_ERROR_INVALID_ARGUMENT, "upper_quats is NULL");
+    CHECK_ERROR(em_driver_step_kinect(d, NULL, NULL, 0, 0, 0, NULL, NULL, NULL), EM_ERROR_INVALID_ARGUMENT, "positions is NULL");
+    CHECK_ERROR(em_driver_world_rotations(d, NULL), EM_ERROR_INVALID_ARGUMENT, "out_world_quats is NULL");
+    CHECK(em_driver_step(d, q, NULL, 0, 0, 0, NULL, NULL, NULL) == EM_OK); /* every output optional */
+    CHECK(em_last_status() == EM_OK && em_last_error()[0] == '\0');        /* success clears the error */
+    /* Bad boxes: min > max on y of box 1; NULL arrays; non-finite floor. The old scene stays. */
+    {
+        const float good_min[3] = {-1, 1.2f, -1}, good_max[3] = {1, 2.5f, 1};
+        const float nan = (float)NAN;
+        em_frame_info before, after;
+        CHECK(em_driver_set_scene_boxes(d, good_min, good_max, 1, 0) == EM_OK);
+        CHECK(em_driver_step(d, q, NULL, 0, 0, 0, NULL, NULL, &before) == EM_OK);
+        CHECK(before.sensor_on_count > 0);
+        CHECK_ERROR(em_driver_set_scene_boxes(d, bmin, bmax, 2, 0), EM_ERROR_INVALID_ARGUMENT, "box 1");
+        printf("bad box: %s\n", em_last_error());
+        CHECK_ERROR(em_driver_set_scene_boxes(d, NULL, bmax, 2, 0), EM_ERROR_INVALID_ARGUMENT, "NULL with count > 0");
+        CHECK_ERROR(em_driver_set_scene_boxes(d, good_min, good_max, 1, nan), EM_ERROR_INVALID_ARGUMENT, "floor_height");
+        CHECK(em_driver_step(d, q, NULL, 0, 0, 0, NULL, NULL, &after) == EM_OK);
+        CHECK(after.sensor_on_count == before.sensor_on_count);
+        CHECK(em_driver_set_scene_boxes(d, NULL, NULL, 0, 0) == EM_OK); /* empty scene */
+        CHECK(em_driver_step(d, q, NULL, 0, 0, 0, NULL, NULL, &after) == EM_OK);
+        CHECK(after.sensor_on_count == 0 && (after.flags & EM_FLAG_SENSOR_ON) == 0);
+        CHECK_ERROR(em_driver_force_sensor(d, 1, nan), EM_ERROR_INVALID_ARGUMENT, "finite");
+    }
+    /* Kinect: a bad tracking state; NULL states = all tracked. */
+    {
+        float pos[25 * 3];
+        unsigned char st[25];
+        for (k = 0; k < 25; ++k) {
+            pos[3 * k] = 0.01f * (float)k;
+            pos[3 * k + 1] = 0.8f + 0.03f * (float)k;
+            pos[3 * k + 2] = 0;
+            st[k] = EM_KINECT_TRACKED;
+        }
+        st[4] = 7;
+        CHECK_ERROR(em_driver_step_kinect(d, pos, st, 0, 0, 0, NULL, NULL, NULL), EM_ERROR_INVALID_ARGUMENT, "states");
+        CHECK(em_driver_step_kinect(d, pos, NULL, 0, 0, 0, out, NULL, &info) == EM_OK);
+        CHECK(all_finite(out, 31 * 4));
+    }
+    em_driver_destroy(d);
+}
+
+static void test_nan_inputs(em_driver* d) {
+    float q[17 * 4], conf[17], lq[MAXJ * 4], wp[MAXJ * 3], lq_ref[MAXJ * 4], wp_ref[MAXJ * 3], rx, rz, h;
+    em_frame_info info;
+    em_driver* ref;
+    em_model* m;
+    size_t J = em_driver_joint_count(d), i;
+    int t;
+    /* A second driver on the same model sees the good value where d sees NaN: the held value must be it. */
+    CHECK(em_driver_reset(d) == EM_OK);
+    CHECK(em_driver_set_scene_boxes(d, emt_box_min, emt_box_max, EMT_BOXES, 0) == EM_OK);
+    m = em_model_load(g_model_path);
+    ref = em_driver_create_shared(m);
+    em_model_destroy(m);
+    CHECK(ref != NULL);
+    if (!ref) return;
+    CHECK(em_driver_set_scene_boxes(ref, emt_box_min, emt_box_max, EMT_BOXES, 0) == EM_OK);
+    for (i = 0; i < 17; ++i) conf[i] = 1.0f;
+    for (t = 0; t < 10; ++t) {
+        emt_frame(t, q, &rx, &rz, &h);
+        em_driver_step(d, q, conf, rx, rz, h, lq, wp, &info);
+        em_driver_step(ref, q, conf, rx, rz, h, lq_ref, wp_ref, NULL);
+    }
+    /* Frame 10: ElbowLeft NaN, WristLeft Inf, Neck missing (confidence 0) in d; ref gets frame 9's values
+     * for those joints (which is what d holds). */
+    {
+        float q9[17 * 4], qref[17 * 4];
+        emt_frame(9, q9, &rx, &rz, &h);
+        emt_frame(10, q, &rx, &rz, &h);
+        memcpy(qref, q, sizeof q);
+        for (i = 0; i < 4; ++i) {
+            qref[4 * 5 + i] = q9[4 * 5 + i];
+            qref[4 * 6 + i] = q9[4 * 6 + i];
+            qref[4 * 2 + i] = q9[4 * 2 + i];
+        }
+        q[4 * 5 + 1] = (float)NAN;
+        q[4 * 6 + 0] = (float)INFINITY;
+        conf[2] = 0.0f;
+        CHECK(em_driver_step(d, q, conf, rx, rz, h, lq, wp, &info) == EM_OK);
+        CHECK((info.flags & EM_FLAG_INPUT_HELD) != 0);
+        CHECK(info.held_inputs == ((1u << 5) | (1u << 6) | (1u << 2)));
+        CHECK(all_finite(lq, J * 4) && all_finite(wp, J * 3));
+        CHECK(em_driver_step(ref, qref, NULL, rx, rz, h, lq_ref, wp_ref, NULL) == EM_OK);
+        CHECK(memcmp(wp, wp_ref, J * 3 * sizeof(float)) == 0);
+        CHECK(memcmp(lq, lq_ref, J * 4 * sizeof(float)) == 0);
+        conf[2] = 1.0f;
+    }
+    /* NaN root and NaN heading: held, flagged, finite. */
+    emt_frame(11, q, &rx, &rz, &h);
+    CHECK(em_driver_step(d, q, conf, (float)NAN, rz, h, lq, wp, &info) == EM_OK);
+    CHECK((info.flags & EM_FLAG_ROOT_HELD) != 0 && all_finite(wp, J * 3));
+    CHECK(fabs(wp[2] - 0.04f * 10) < 1e-5); /* the root stays at frame 10's z */
+    CHECK(em_driver_step(d, q, conf, rx, rz, (float)NAN, lq, wp, &info) == EM_OK);
+    CHECK((info.flags & EM_FLAG_ROOT_HELD) != 0 && all_finite(lq, J * 4));
+    /* All-NaN input and NaN confidences. */
+    for (i = 0; i < 17 * 4; ++i) q[i] = (float)NAN;
+    for (i = 0; i < 17; ++i) conf[i] = (float)NAN;
+    CHECK(em_driver_step(d, q, conf, rx, rz, h, lq, wp, &info) == EM_OK);
+    CHECK(info.held_inputs == 0x1ffffu && all_finite(lq, J * 4) && all_finite(wp, J * 3) && isfinite(info.head_height));
+    em_driver_destroy(ref);
+}
+
+int main(int argc, char** argv) {
+    const char* ref_path = EMT_DEFAULT_REFERENCE;
+    reference ref;
+    em_model* model;
+    em_driver *d, *off;
+    size_t J, j;
+    int t, k, have_head = 0;
+    float q[17 * 4], lq[MAXJ * 4], wp[MAXJ * 3], lq_off[MAXJ * 4], wp_off[MAXJ * 3], rx, rz, h;
+    double worst_q = 0, worst_p = 0, worst_info = 0;
+    double head_open = 0, head_ceil = 0, head_ceil_off = 0;
+    int n_open = 0, n_ceil = 0, flags_mismatch = 0, sensor_frames = 0;
+    em_frame_info info, info_off;
+
+    if (argc == 3) {
+        g_model_path = argv[1];
+        ref_path = argv[2];
+    }
+    printf("envmotion C API %s, model %s\n", em_version(), g_model_path);
+    CHECK(strcmp(em_version(), "0.1.0") == 0 || strchr(em_version(), '.') != NULL);
+    CHECK(em_upper_joint_name(0) && strcmp(em_upper_joint_name(0), "SpineBase") == 0);
+    CHECK(em_upper_joint_name(3) && strcmp(em_upper_joint_name(3), "Head") == 0);
+    CHECK(em_upper_joint_name(16) && strcmp(em_upper_joint_name(16), "ThumbRight") == 0);
+
+    test_errors(g_model_path);
+
+    if (!read_reference(ref_path, &ref)) {
+        fprintf(stderr, "cannot read the reference %s (written by c_api_reference --write)\n", ref_path);
+        return 1;
+    }
+    model = em_model_load(g_model_path);
+    if (!model) {
+        fprintf(stderr, "%s\n", em_last_error());
+        return 1;
+    }
+    d = em_driver_create_shared(model);
+    off = em_driver_create_shared(model);
+    em_model_destroy(model);
+    if (!d || !off) return 1;
+    J = em_driver_joint_count(d);
+    CHECK(J == ref.joints && J <= MAXJ);
+    CHECK(em_driver_input_size(d) == 101);
+    CHECK(strcmp(em_driver_joint_name(d, 0), "Hips") == 0);
+    CHECK(em_driver_joint_parent(d, 0) == -1);
+    for (j = 0; j < J; ++j) {
+        const char* name = em_driver_joint_name(d, j);
+        CHECK(name != NULL && name[0] != '\0');
+        if (name && strcmp(name, "Head") == 0) have_head = 1;
+        if (j > 0) CHECK(em_driver_joint_parent(d, j) >= 0 && (size_t)em_driver_joint_parent(d, j) < j);
+    }
+    CHECK(have_head);
+    CHECK(strcmp(em_driver_joint_name(d, 4), "LeftFoot") == 0);
+    CHECK(em_driver_joint_name(d, 0) == em_driver_joint_name(d, 0)); /* stable pointer */
+
+    CHECK(em_driver_set_scene_boxes(d, emt_box_min, emt_box_max, EMT_BOXES, 0.0f) == EM_OK);
+    CHECK(em_driver_set_scene_boxes(off, emt_box_min, emt_box_max, EMT_BOXES, 0.0f) == EM_OK);
+    CHECK(em_driver_force_sensor(off, 1, 0.0f) == EM_OK);
+    for (t = 0; t < EMT_FRAMES; ++t) {
+        const double* row = ref.rows + (size_t)t * (8 + 7 * J);
+        emt_frame(t, q, &rx, &rz, &h);
+        CHECK(em_driver_step(d, q, NULL, rx, rz, h, lq, wp, &info) == EM_OK);
+        CHECK(em_driver_step(off, q, NULL, rx, rz, h, lq_off, wp_off, &info_off) == EM_OK);
+        CHECK(all_finite(lq, J * 4) && all_finite(wp, J * 3));
+        /* Against the C++ driver. */
+        if ((double)info.frame != row[0] || (double)info.flags != row[1] || (double)info.held_inputs != row[2] ||
+            (double)info.crouched != row[3] || (double)info.sensor_on_count != row[4])
+            ++flags_mismatch;
+        worst_info = fmax(worst_info, fabs(info.head_height - (float)row[5]));
+        worst_info = fmax(worst_info, fabs(info.network_root_height - (float)row[6]));
+        worst_info = fmax(worst_info, fabs(info.ground_offset - (float)row[7]));
+        for (k = 0; k < (int)(4 * J); ++k) worst_q = fmax(worst_q, fabs(lq[k] - (float)row[8 + k]));
+        for (k = 0; k < (int)(3 * J); ++k) worst_p = fmax(worst_p, fabs(wp[k] - (float)row[8 + 4 * J + (size_t)k]));
+        /* Posture: the head joint height, open part (z < 2.5 or z > 7) vs under the ceiling (after 0.5 m in). */
+        sensor_frames += (info.flags & EM_FLAG_SENSOR_ON) != 0;
+        CHECK((info_off.flags & EM_FLAG_SENSOR_ON) == 0 && info_off.sensor_on_count == 0);
+        if (rz > 1.0f && rz < 2.5f) {
+            head_open += info.head_height;
+            ++n_open;
+        } else if (rz > EMT_CEIL_Z0 + 0.5 && rz < EMT_CEIL_Z1) {
+            head_ceil += info.head_height;
+            head_ceil_off += info_off.head_height;
+            ++n_ceil;
+        }
+    }
+    printf("C API vs C++ driver over %d frames: worst |dq| %.3g, |dp| %.3g m, info %.3g, flag mismatches %d\n", EMT_FRAMES, worst_q,
+           worst_p, worst_info, flags_mismatch);
+    CHECK(flags_mismatch == 0);
+    CHECK(worst_q <= 1e-6);
+    CHECK(worst_p <= 1e-6);
+    CHECK(worst_info <= 1e-6);
+    head_open /= n_open;
+    head_ceil /= n_ceil;
+    head_ceil_off /= n_ceil;
+    printf("head height: open %.3f m (%d frames), under the 1.25 m ceiling %.3f m with the sensor, %.3f m forced off (%d frames); "
+           "sensor on in %d frames\n",
+           head_open, n_open, head_ceil, head_ceil_off, n_ceil, sensor_frames);
+    CHECK(n_open > 20 && n_ceil > 20);
+    CHECK(sensor_frames > n_ceil && sensor_frames < EMT_FRAMES);
+    /* The sensor reaches the network through the C API: the head is lower under the ceiling than in
+     * the open, and lower than the same run with the sensor forced off, by at least 5 cm (the crouch
+     * data's ceiling margin). Forced off, the network sees the same input under the ceiling as in the open. */
+    CHECK(head_ceil < head_open - 0.05);
+    CHECK(head_ceil < head_ceil_off - 0.05);
+    CHECK(fabs(head_ceil_off - head_open) < 0.02);
+
+    test_unity_conversion(d, lq, J);
+    test_nan_inputs(d);
+
+    em_driver_destroy(d);
+    em_driver_destroy(off);
+    free(ref.rows);
+    printf("%d checks, %d failures\n", g_checks, g_failures);
+    return g_failures ? 1 : 0;
+}
