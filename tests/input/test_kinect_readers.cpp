@@ -228,3 +228,18 @@ TEST_CASE("ntu skeleton: malformed input names file, line, field, expected and f
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(io::parse_ntu_skeleton<double>(replace_line(good, 3, "id 0 1 1 0 1 0 0.05 -0.02 2"), "n.skeleton"),
                                        "n.skeleton:3:1: field 'bodyID' of body 1 of frame 1 (of 1): expected a non-negative integer, found 'id'");
 }
+
+TEST_CASE("ntu skeleton: a frame count larger than the file is an error before anything is allocated (fuzz finding)") {
+    // Found by tests/fuzz/fuzz_ntu: "2002200200\n" made the reader size its frame list from the
+    // count (48 GB) before reading a single frame.
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(io::parse_ntu_skeleton<double>("2002200200\n", "n.skeleton"),
+                                       "[envmotion.parse_error] n.skeleton:1: field 'frame count': expected at most 0 (each frame needs a "
+                                       "body-count line and 0 lines follow), found 2002200200");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(io::parse_ntu_skeleton<double>("18446744073709551615\n0\n\n0\n", "n.skeleton"),
+                                       "n.skeleton:1: field 'frame count': expected at most 2 (each frame needs a body-count line and 2 "
+                                       "lines follow), found 18446744073709551615");
+    // As many frames as lines is still read (every frame empty).
+    const auto rec = io::parse_ntu_skeleton<double>("3\n0\n0\n0\n", "n.skeleton");
+    CHECK(rec.frames() == 3);
+    CHECK(rec.empty_frames == 3);
+}

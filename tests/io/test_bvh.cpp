@@ -250,3 +250,37 @@ TEST_CASE("bvh: malformed files give the exact error (file, line, expected, foun
     }
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(io::read_bvh<double>("/nonexistent/x.bvh"), "[envmotion.io_error] /nonexistent/x.bvh: cannot open for reading");
 }
+
+TEST_CASE("bvh: a Frames: count beyond the file's lines is an error before the clip is allocated (fuzz finding)") {
+    // The reader sized the clip from `Frames:` before reading the frames: a 20-line file saying
+    // "Frames: 4000000000" asked for ~400 GB. It now counts the frame lines first.
+    const std::string huge = replace(kTiny, "Frames: 2", "Frames: 4000000000");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(io::parse_bvh<double>(huge, "big.bvh"),
+                                       "[envmotion.parse_error] big.bvh: 'Frames: 4000000000' but found 2 frame lines");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(io::parse_bvh<float>(replace(kTiny, "Frames: 2", "Frames: 18446744073709551615"), "big.bvh"),
+                                       "big.bvh: 'Frames: 18446744073709551615' but found 2 frame lines");
+    // Blank lines between frames are not frame lines; the count still matches.
+    const auto clip = io::parse_bvh<double>(replace(kTiny, "0 0 0 0 0 0 0 0 0\n", "0 0 0 0 0 0 0 0 0\n \t\n\n"), "ok.bvh");
+    CHECK(clip.frames() == 2);
+    CHECK(clip.translations(1)[0].x() == 10.0);
+}
+
+TEST_CASE("bvh: nesting deeper than bvh_max_depth is a parse error, not a stack overflow (fuzz finding)") {
+    // The joint reader recurses once per level: 50,000 nested JOINTs (2 MB) overflowed the stack.
+    auto nested = [](std::size_t depth) {
+        std::string s = "HIERARCHY\nROOT r\n{\nOFFSET 0 0 0\nCHANNELS 0\n";
+        for (std::size_t i = 0; i < depth; ++i) s += "JOINT j" + std::to_string(i) + "\n{\nOFFSET 0 1 0\nCHANNELS 0\n";
+        for (std::size_t i = 0; i <= depth; ++i) s += "}\n";
+        return s + "MOTION\nFrames: 0\nFrame Time: 1\n";
+    };
+    const std::size_t max = io::detail::bvh_max_depth;
+    // Exactly the limit still reads.
+    const auto ok = io::parse_bvh<double>(nested(max), "deep.bvh");
+    CHECK(ok.skeleton().size() == max + 1);
+    CHECK(ok.skeleton().parent(max) == static_cast<int>(max - 1));
+    // One more level is refused at the JOINT that goes too deep (line 5 + 4 * max + 1).
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(io::parse_bvh<double>(nested(max + 1), "deep.bvh"),
+                                       "[envmotion.parse_error] deep.bvh:" + std::to_string(5 + 4 * max + 1) +
+                                           ": expected at most 1000 levels of nested JOINTs, found 'JOINT'");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(io::parse_bvh<float>(nested(50000), "deep.bvh"), "levels of nested JOINTs");
+}

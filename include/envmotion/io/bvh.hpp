@@ -9,6 +9,7 @@
 #include <envmotion/skeleton/pose.hpp>
 #include <envmotion/skeleton/skeleton_builder.hpp>
 
+#include <algorithm>
 #include <cstddef>
 #include <filesystem>
 #include <memory>
@@ -107,9 +108,13 @@ private:
     std::size_t last_line_ = 1;
 };
 
+/// Deepest joint nesting parse_bvh accepts (the root is depth 0). Real skeletons are < 40 deep;
+/// the joint reader recurses per level, and 50,000 nested JOINTs (a 2 MB file) overflowed the stack.
+inline constexpr std::size_t bvh_max_depth = 1000;
+
 template <class T>
 void parse_bvh_joint(BvhHierarchyReader& r, skeleton::SkeletonBuilder<T>& b, const std::string& name,
-                     std::optional<std::size_t> parent) {
+                     std::optional<std::size_t> parent, std::size_t depth = 0) {
     r.expect("{");
     r.expect("OFFSET");
     math::Vec3<T> offset;
@@ -137,7 +142,9 @@ void parse_bvh_joint(BvhHierarchyReader& r, skeleton::SkeletonBuilder<T>& b, con
         if (t.text == "}") return;
         if (t.text == "JOINT") {
             const BvhToken& n = r.next("joint name");
-            parse_bvh_joint(r, b, std::string(n.text), self);
+            if (depth + 1 > bvh_max_depth)
+                r.fail("at most " + std::to_string(bvh_max_depth) + " levels of nested JOINTs", &t);
+            parse_bvh_joint(r, b, std::string(n.text), self, depth + 1);
         } else if (t.text == "End") {
             r.expect("Site");
             if (has_end_site) r.fail("one End Site per joint", &t);
@@ -216,6 +223,15 @@ skeleton::Clip<T> parse_bvh(std::string_view text, const std::string& source) {
         ENVMOTION_THROW(parse_error, source + ":" + std::to_string(time_line.number) +
                                          ": expected 'Frame Time: <seconds > 0>', found " + detail::quoted(time_line.text));
 
+    // The clip is sized from `Frames:` before the frames are read: check the count against the
+    // lines that follow first, so a short file claiming billions of frames is a parse error,
+    // not a multi-gigabyte allocation.
+    std::size_t frame_lines = 0;
+    for (std::size_t k = li; k < lines.size(); ++k)
+        if (std::any_of(lines[k].text.begin(), lines[k].text.end(), [](char c) { return !detail::is_space(c); })) ++frame_lines;
+    if (frame_count > frame_lines)
+        ENVMOTION_THROW(parse_error, source + ": 'Frames: " + std::to_string(frame_count) + "' but found " +
+                                         std::to_string(frame_lines) + " frame lines");
     skeleton::Clip<T> clip(skel, frame_time, frame_count);
     const std::size_t C = skel->channel_count();
     // Values come in file order; the builder keeps file order for BVH (it is depth-first).

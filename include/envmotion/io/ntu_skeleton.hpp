@@ -53,6 +53,8 @@ public:
             if (!split_ws(l.text).empty()) lines_.push_back(l);
     }
     bool done() const noexcept { return next_ >= lines_.size(); }
+    /// Non-blank lines not taken yet.
+    std::size_t remaining() const noexcept { return lines_.size() - next_; }
     /// The next non-blank line; at end of file a parse_error saying what was expected.
     const Line& take(const std::string& expected) {
         if (done()) ENVMOTION_THROW(parse_error, source_ + ": expected " + expected + ", found end of file");
@@ -93,7 +95,14 @@ NtuSkeletonFile<T> parse_ntu_skeleton_bodies(std::string_view text, const std::s
     NtuSkeletonFile<T> file;
     file.source = source;
     detail::LineCursor cur(text, source);
-    const std::size_t frames = detail::ntu_count(cur, "frame count", "");
+    std::string count_at;
+    const std::size_t frames = detail::ntu_count(cur, "frame count", "", &count_at);
+    // Every frame has at least its body-count line: a larger count cannot be right, and sizing
+    // the frame list from it would let one short line ask for gigabytes.
+    if (frames > cur.remaining())
+        ENVMOTION_THROW(parse_error, count_at + ": field 'frame count': expected at most " + std::to_string(cur.remaining()) +
+                                         " (each frame needs a body-count line and " + std::to_string(cur.remaining()) +
+                                         " lines follow), found " + std::to_string(frames));
     file.frames.resize(frames);
     for (std::size_t f = 0; f < frames; ++f) {
         const std::string of_frame = " of frame " + std::to_string(f + 1) + " (of " + std::to_string(frames) + ")";
