@@ -317,6 +317,22 @@ TEST_CASE("recorded upper-body CSV: round trip through the kinect-convert schema
     conf.rows[1].back() = 3.0;
     em::io::write_csv_table(conf, dir / "conf.csv");
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(rt::read_upper_body_csv(dir / "conf.csv"), "conf.csv:3: column 'ThumbRight_conf': expected a confidence in [0, 1], found 3");
+    auto back = t;
+    back.rows[2][1] = 0.0;
+    em::io::write_csv_table(back, dir / "back.csv");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(rt::read_upper_body_csv(dir / "back.csv"), "back.csv:4: column 'time': expected a time after the previous row's");
+    // A dropped frame (a step of 2/30 s between rows 1 and 2): resampled onto 30 fps by time,
+    // the missing frame is halfway between its neighbours.
+    auto dropped = t;
+    for (std::size_t f = 2; f < 4; ++f) dropped.rows[f][1] = static_cast<double>(f + 1) / 30.0;
+    em::io::write_csv_table(dropped, dir / "dropped.csv");
+    const auto ds = rt::load_pose_source(dir / "dropped.csv");
+    REQUIRE(ds.data().size() == 5);
+    CHECK(ds.fps() == doctest::Approx(30.0));
+    for (std::size_t j = 0; j < 17; ++j) {
+        ENVMOTION_CHECK_QUAT_EQ(ds.data()[2].rotations[j].cast<double>(), want[1][j].slerp(0.5, want[2][j]), 1e-5);
+        ENVMOTION_CHECK_QUAT_EQ(ds.data()[4].rotations[j].cast<double>(), want[3][j], 1e-6);
+    }
 }
 
 TEST_CASE("drive(): a whole BVH input, the summary and the motion clip agree with the per-frame poses") {

@@ -78,18 +78,31 @@ public:
     const std::optional<skeleton::Clip<double>>& source_clip() const noexcept { return clip_; }
     void set_source_clip(skeleton::Clip<double> c) { clip_ = std::move(c); }
 
-    /// The same motion at another frame rate (slerp between neighbouring frames; confidence the
-    /// minimum of the two). Used when a recording's rate differs from the model's.
+    /// Frame times in seconds from the first frame when the recording is not uniformly spaced
+    /// (dropped frames); empty = frame i at i / fps.
+    const std::vector<double>& times() const noexcept { return times_; }
+    void set_times(std::vector<double> t) {
+        if (!t.empty() && t.size() != frames_.size())
+            ENVMOTION_THROW(dimension_error, description_ + ": expected one time per frame");
+        times_ = std::move(t);
+    }
+
+    /// The same motion sampled uniformly at `fps` (slerp between the neighbouring recorded
+    /// frames by their times; confidence the minimum of the two). Used when a recording's rate
+    /// differs from the model's or frames were dropped.
     RecordedPoseSource resampled(double fps) const {
         if (!(fps > 0.0)) ENVMOTION_THROW(invalid_argument, "RecordedPoseSource::resampled: fps must be > 0");
-        const double duration = static_cast<double>(frames_.size() - 1) / fps_;
+        auto time_of = [&](std::size_t i) { return times_.empty() ? static_cast<double>(i) / fps_ : times_[i]; };
+        const double duration = time_of(frames_.size() - 1);
         const auto n = static_cast<std::size_t>(std::floor(duration * fps + 1e-9)) + 1;
         std::vector<UpperBodyFrame> out(n);
+        std::size_t i0 = 0;
         for (std::size_t i = 0; i < n; ++i) {
-            const double s = static_cast<double>(i) / fps * fps_;
-            const auto i0 = std::min(frames_.size() - 1, static_cast<std::size_t>(s));
+            const double t = static_cast<double>(i) / fps;
+            while (i0 + 1 < frames_.size() && time_of(i0 + 1) <= t) ++i0;
             const std::size_t i1 = std::min(frames_.size() - 1, i0 + 1);
-            const float a = static_cast<float>(s - static_cast<double>(i0));
+            const double span = time_of(i1) - time_of(i0);
+            const float a = span > 0.0 ? static_cast<float>(std::clamp((t - time_of(i0)) / span, 0.0, 1.0)) : 0.0f;
             for (std::size_t j = 0; j < upper_joint_count; ++j) {
                 out[i].rotations[j] = frames_[i0].rotations[j].slerp(a, frames_[i1].rotations[j]);
                 out[i].confidence[j] = std::min(frames_[i0].confidence[j], frames_[i1].confidence[j]);
@@ -108,13 +121,15 @@ private:
     std::size_t cursor_ = 0;
     std::optional<RootPath> path_;
     std::optional<skeleton::Clip<double>> clip_;
+    std::vector<double> times_;
 };
 
 /// Recorded upper-body CSV (what `envmotion kinect convert` writes; docs: README "Recorded input"):
 ///   frame,time,<Joint>_r0,<Joint>_r1,<Joint>_r2,...  for the 17 joints of
 ///   joint_sets::kinect_v2_upper, in any column order, then optional <Joint>_conf columns
 ///   (0..1; missing = 1). Rotation values in `encoding` (expmap: axis * angle in radians;
-///   rot6d: _r0.._r5). `time` in seconds, uniform steps (the frame rate comes from them).
+///   rot6d: _r0.._r5). `time` in seconds, increasing; the frame rate is 1 / the median step and
+///   longer steps (dropped frames) keep their times (load_pose_source resamples uniformly).
 /// Errors name the file, line and column.
 inline RecordedPoseSource read_upper_body_csv(const std::filesystem::path& path,
                                               math::RotationEncoding encoding = math::RotationEncoding::expmap) {
@@ -138,17 +153,26 @@ inline RecordedPoseSource read_upper_body_csv(const std::filesystem::path& path,
         cc[j] = col(name + "_conf", false);
     }
     if (t.rows.empty()) ENVMOTION_THROW(parse_error, file + ": expected at least 1 data row, found none");
+    // Times must increase; dropped frames (longer steps) are fine: the source keeps every
+    // frame's time and resampling puts the frames where they were recorded.
     double fps = 30.0;
+    std::vector<double> times(t.rows.size());
+    bool uniform = true;
     if (t.rows.size() >= 2) {
-        const double step = (t.rows.back()[time_col] - t.rows.front()[time_col]) / static_cast<double>(t.rows.size() - 1);
-        if (!(step > 0.0)) ENVMOTION_THROW(parse_error, file + ": column 'time': expected increasing times, found a step of " + detail::short_number(step) + " s");
+        std::vector<double> steps;
         for (std::size_t r = 1; r < t.rows.size(); ++r) {
             const double d = t.rows[r][time_col] - t.rows[r - 1][time_col];
-            if (std::abs(d - step) > 0.25 * step)
-                ENVMOTION_THROW(parse_error, file + ":" + std::to_string(r + 2) + ": column 'time': expected a uniform step of " + detail::short_number(step) +
-                                                 " s, found " + detail::short_number(d) + " s");
+            if (!(d > 0.0))
+                ENVMOTION_THROW(parse_error, file + ":" + std::to_string(r + 2) + ": column 'time': expected a time after the previous row's " +
+                                                 detail::short_number(t.rows[r - 1][time_col]) + " s, found " + detail::short_number(t.rows[r][time_col]) + " s");
+            steps.push_back(d);
         }
-        fps = 1.0 / step;
+        std::vector<double> sorted = steps;
+        std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+        const double median = sorted[sorted.size() / 2];
+        fps = 1.0 / median;
+        for (double d : steps) uniform = uniform && std::abs(d - median) <= 0.25 * median;
+        for (std::size_t r = 0; r < t.rows.size(); ++r) times[r] = t.rows[r][time_col] - t.rows[0][time_col];
     }
     std::vector<UpperBodyFrame> frames(t.rows.size());
     std::array<double, 6> vals{};
@@ -167,7 +191,9 @@ inline RecordedPoseSource read_upper_body_csv(const std::filesystem::path& path,
             frames[r].confidence[j] = c;
         }
     }
-    return RecordedPoseSource(std::move(frames), fps, file + " (recorded upper-body CSV)");
+    RecordedPoseSource src(std::move(frames), fps, file + " (recorded upper-body CSV)");
+    if (!uniform) src.set_times(std::move(times));
+    return src;
 }
 
 /// A Kinect v2 recording (camera space) through the Kinect adapter: the same path as live input.
@@ -187,7 +213,13 @@ inline RecordedPoseSource upper_body_from_kinect(const io::KinectRecording<doubl
         }
     }
     const auto timing = io::kinect_timing(rec.timestamps);
-    return RecordedPoseSource(std::move(frames), timing.fps > 0 ? timing.fps : 30.0, rec.source + " (Kinect v2 recording)");
+    RecordedPoseSource src(std::move(frames), timing.fps > 0 ? timing.fps : 30.0, rec.source + " (Kinect v2 recording)");
+    if (timing.dropped_frames > 0 && rec.timestamps.size() == rec.frames()) {
+        std::vector<double> t(rec.frames());
+        for (std::size_t f = 0; f < t.size(); ++f) t[f] = static_cast<double>(rec.timestamps[f] - rec.timestamps[0]) * 1e-7;
+        src.set_times(std::move(t));
+    }
+    return src;
 }
 
 /// How a BVH clip becomes driver input.
@@ -261,7 +293,7 @@ inline RecordedPoseSource load_pose_source(const std::filesystem::path& path, co
     else if (kind == "ntu") s.emplace(upper_body_from_kinect(io::read_ntu_skeleton<double>(path), kinect_pitch_rad));
     else if (kind == "upper_csv") s.emplace(read_upper_body_csv(path, csv_encoding));
     else s.emplace(upper_body_from_kinect(io::read_kinect_csv<double>(path), kinect_pitch_rad));
-    if (std::abs(s->fps() - o.fps) > 0.01 * o.fps) return s->resampled(o.fps);
+    if (std::abs(s->fps() - o.fps) > 0.01 * o.fps || !s->times().empty()) return s->resampled(o.fps);
     return std::move(*s);
 }
 

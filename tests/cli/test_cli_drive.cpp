@@ -1,0 +1,176 @@
+// `envmotion drive`, `figure` and `eval` end to end: outputs parse back and agree with each
+// other; errors are clear.
+// SPDX-License-Identifier: MIT
+#include <envmotion/io/bvh.hpp>
+#include <envmotion/io/csv.hpp>
+#include <envmotion/skeleton/forward_kinematics.hpp>
+
+#include "cli_runner.hpp"
+#include "test_support.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <cstdlib>
+#include <fstream>
+#include <string>
+
+using envmotion::test::run_cli;
+namespace em = envmotion;
+
+namespace {
+std::string repo(const std::string& rel) { return (std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / rel).string(); }
+
+std::size_t count(const std::string& text, const std::string& what) {
+    std::size_t n = 0;
+    for (auto p = text.find(what); p != std::string::npos; p = text.find(what, p + 1)) ++n;
+    return n;
+}
+
+/// Well-formed XML: tags nest and close (a small check; comments, declarations and
+/// self-closing tags understood).
+bool well_formed(const std::string& x) {
+    std::vector<std::string> stack;
+    for (std::size_t i = x.find('<'); i != std::string::npos; i = x.find('<', i + 1)) {
+        if (x.compare(i, 4, "<!--") == 0) {
+            i = x.find("-->", i);
+            if (i == std::string::npos) return false;
+            continue;
+        }
+        if (x.compare(i, 2, "<?") == 0 || x.compare(i, 2, "<!") == 0) continue;
+        const auto end = x.find('>', i);
+        if (end == std::string::npos) return false;
+        const std::string tag = x.substr(i + 1, end - i - 1);
+        if (tag.empty()) return false;
+        if (tag[0] == '/') {
+            if (stack.empty() || stack.back() != tag.substr(1)) return false;
+            stack.pop_back();
+        } else if (tag.back() != '/') {
+            stack.push_back(tag.substr(0, tag.find_first_of(" \t\n")));
+        }
+        i = end;
+    }
+    return stack.empty();
+}
+}  // namespace
+
+TEST_CASE("drive: a real clip through the bundled corridor; the BVH, CSV, SVG and summary agree") {
+    ENVMOTION_REQUIRE_DATA(bvh, "mocap/cmu/05_01.bvh");
+    const auto dir = envmotion::test::temp_dir("cli_drive");
+    const auto r = run_cli("drive --model " + repo("examples/models/default.emw") + " --input " + bvh.string() + " --scene " +
+                           repo("examples/scenes/corridor.json") + " --out " + (dir / "run").string() + " --every 10");
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    CHECK(r.out.find((dir / "run" / "motion.bvh").string()) != std::string::npos);  // says where the outputs are
+    const auto summary = nlohmann::json::parse(envmotion::test::read_text(dir / "run" / "summary.json"));
+    const std::size_t frames = summary["frames"];
+    CHECK(frames == 150);  // 4.98 s at 30 fps after the T-pose frame
+    CHECK(summary["per_frame"]["head_height_m"].size() == frames);
+    CHECK(summary["sensor_on_frames"].get<std::size_t>() > 30);
+    CHECK(summary["crouch_frames"].get<std::size_t>() > 5);  // the low ceiling makes the seated input crouch
+    // BVH read back: the model's joints, metres, the frames of the summary, FK = motion.csv positions.
+    const auto clip = em::io::read_bvh<double>(dir / "run" / "motion.bvh");
+    CHECK(clip.frames() == frames);
+    CHECK(clip.skeleton().find("Head").has_value());
+    CHECK(clip.skeleton().name(0) == "Hips");
+    const auto csv = em::io::read_csv_table(dir / "run" / "motion.csv");
+    REQUIRE(csv.rows.size() == frames);
+    std::vector<em::math::Vec3<double>> pos(clip.frames() * clip.joints());
+    em::skeleton::clip_positions(clip, std::span(pos));
+    const auto& s = clip.skeleton();
+    double worst = 0;
+    for (std::size_t f = 0; f < frames; ++f)
+        for (std::size_t j = 0; j < s.size(); ++j) {
+            const auto c = std::find(csv.columns.begin(), csv.columns.end(), s.name(j) + "_x") - csv.columns.begin();
+            const em::math::Vec3<double> p(csv.rows[f][static_cast<std::size_t>(c)], csv.rows[f][static_cast<std::size_t>(c) + 1],
+                                           csv.rows[f][static_cast<std::size_t>(c) + 2]);
+            worst = std::max(worst, (p - pos[f * s.size() + j]).norm());
+        }
+    CHECK(worst < 1e-4);
+    // The filmstrip: well-formed, one figure per sampled frame (0, 10, ..., 140).
+    const auto svg = envmotion::test::read_text(dir / "run" / "filmstrip.svg");
+    CHECK(well_formed(svg));
+    CHECK(count(svg, "class=\"figure\"") == 15);
+    if (std::system("python3 -c 'import xml.etree.ElementTree' > /dev/null 2>&1") == 0) {
+        const std::string cmd = "python3 -c 'import sys, xml.etree.ElementTree as E; E.parse(sys.argv[1])' " + (dir / "run" / "filmstrip.svg").string();
+        CHECK(std::system(cmd.c_str()) == 0);
+    }
+}
+
+TEST_CASE("figure: the same input through the open and the low-ceiling corridor; only the ceiling makes it crouch") {
+    ENVMOTION_REQUIRE_DATA(bvh, "mocap/cmu/05_01.bvh");
+    const auto dir = envmotion::test::temp_dir("cli_figure");
+    const auto r = run_cli("figure --model " + repo("examples/models/default.emw") + " --input " + bvh.string() + " --open " +
+                           repo("examples/scenes/open.json") + " --obstacle " + repo("examples/scenes/corridor.json") + " --out " + dir.string());
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    const auto open = nlohmann::json::parse(envmotion::test::read_text(dir / "open" / "summary.json"));
+    const auto low = nlohmann::json::parse(envmotion::test::read_text(dir / "obstacle" / "summary.json"));
+    CHECK(open["sensor_on_frames"] == 0);
+    CHECK(open["crouch_frames"] == 0);
+    CHECK(low["crouch_frames"].get<std::size_t>() > 5);
+    double min_open = 9, min_low = 9;
+    for (double h : open["per_frame"]["head_height_m"]) min_open = std::min(min_open, h);
+    for (double h : low["per_frame"]["head_height_m"]) min_low = std::min(min_low, h);
+    CHECK(min_low < min_open - 0.1);  // crouch-walk under the ceiling, upright in the open
+    const auto fig = envmotion::test::read_text(dir / "figure.svg");
+    CHECK(well_formed(fig));
+    CHECK(count(fig, "class=\"figure\"") == 30);  // two strips of 15
+}
+
+TEST_CASE("drive: a recorded upper-body CSV written by `kinect convert` from a real recording") {
+    ENVMOTION_REQUIRE_DATA(kin, "kinect/microsoft_labanotationsuite/Ges01_wavehand.csv");
+    const auto dir = envmotion::test::temp_dir("cli_drive_csv");
+    REQUIRE(run_cli("kinect convert " + kin.string() + " --out " + (dir / "upper.csv").string()).exit_code == 0);
+    const auto r = run_cli("drive --model " + repo("examples/models/default.emw") + " --input " + (dir / "upper.csv").string() +
+                           " --path straight:0.8 --out " + (dir / "run").string());
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    const auto in = em::io::read_csv_table(dir / "upper.csv");
+    const auto summary = nlohmann::json::parse(envmotion::test::read_text(dir / "run" / "summary.json"));
+    CHECK(summary["frames"].get<double>() == doctest::Approx(static_cast<double>(in.rows.size())).epsilon(0.02));
+    // The bundled sample is the same kind of file.
+    const auto s = run_cli("drive --model " + repo("examples/models/default.emw") + " --input " + repo("examples/data/wavehand_upper.csv") +
+                           " --scene " + repo("examples/scenes/corridor.json") + " --path straight:1.0 --out " + (dir / "sample").string());
+    INFO(s.err);
+    CHECK(s.exit_code == 0);
+}
+
+TEST_CASE("drive: usage and input errors") {
+    const auto m = repo("examples/models/default.emw");
+    auto r = run_cli("drive --input x.bvh --out /tmp/x");
+    CHECK(r.exit_code == 2);
+    CHECK(r.err.find("missing required option --model") != std::string::npos);
+    r = run_cli("drive --model " + m + " --input nowhere.bvh --out /tmp/x");
+    CHECK(r.exit_code == 1);
+    CHECK(r.err.find("nowhere.bvh") != std::string::npos);
+    ENVMOTION_REQUIRE_DATA(bvh, "mocap/cmu/07_01.bvh");
+    r = run_cli("drive --model " + m + " --input " + bvh.string() + " --path zigzag:1 --out /tmp/x");
+    CHECK(r.exit_code == 2);
+    CHECK(r.err.find("--path 'zigzag:1': expected straight:SPEED") != std::string::npos);
+    r = run_cli("drive --model " + bvh.string() + " --input " + bvh.string() + " --out /tmp/x");
+    CHECK(r.exit_code == 1);
+    CHECK(r.err.find("07_01.bvh") != std::string::npos);
+}
+
+TEST_CASE("eval: every method on a dev clip; the oracle upper body of 'mean lower body' has zero upper-body rotation error") {
+    ENVMOTION_REQUIRE_DATA(dir_probe, "mocap/cmu/07_09.bvh");
+    const auto dir = envmotion::test::temp_dir("cli_eval");
+    const auto r = run_cli("eval --model " + repo("examples/models/default.emw") + " --baseline " + repo("examples/models/nosensor.emw") +
+                           " --bvh " + dir_probe.parent_path().string() + " --clips 07_09 --out " + dir.string());
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    const auto j = nlohmann::json::parse(envmotion::test::read_text(dir / "report.json"));
+    const auto& methods = j["all"]["methods"];
+    REQUIRE(methods.size() == 4);
+    CHECK(methods[0]["name"] == "default");
+    CHECK(methods[1]["name"] == "nosensor");
+    CHECK(methods[2]["name"] == "nearest neighbour");
+    CHECK(methods[3]["name"] == "mean lower body");
+    CHECK(methods[3]["metrics"]["mpjre_deg"]["upper"].get<double>() == doctest::Approx(0.0).epsilon(1e-9));
+    CHECK(methods[0]["metrics"]["mpjre_deg"]["all"].get<double>() > 0.5);
+    CHECK(j["takes"].size() == 2);  // upright + crouch copy
+    CHECK(j["takes"][1]["variant"] == "crouch");
+    CHECK(methods[0]["metrics"].contains("counterfactual"));
+    const auto md = envmotion::test::read_text(dir / "report.md");
+    CHECK(md.find("| metric | default | nosensor | nearest neighbour | mean lower body | ground truth |") != std::string::npos);
+}
