@@ -3,7 +3,8 @@ find_package(benchmark 1.7 REQUIRED)
 file(GLOB _em_bench_srcs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp")
 add_executable(envmotion_benchmarks ${_em_bench_srcs})
 target_link_libraries(envmotion_benchmarks PRIVATE envmotion::envmotion benchmark::benchmark_main envmotion_project_options)
-target_compile_definitions(envmotion_benchmarks PRIVATE ENVMOTION_BENCH_DATA_DIR="${ENVMOTION_DATA_DIR}")
+target_compile_definitions(envmotion_benchmarks PRIVATE ENVMOTION_BENCH_DATA_DIR="${ENVMOTION_DATA_DIR}"
+  ENVMOTION_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # Optional peer: the same LSTM+Dense step in LibTorch (Debian libtorch-dev), benchmark paper_fp32_libtorch.
 option(ENVMOTION_BENCH_LIBTORCH "Add paper_fp32_libtorch to the benchmarks (needs libtorch-dev)" OFF)

@@ -1,0 +1,124 @@
+// runtime::AvatarDriver per frame (sensor + network + decoding + FK + ground contact) on the
+// shipped model, against the network step alone (the baseline: what the driver adds is the
+// ratio); and the worst frame of a 10,000-frame run (real-time guarantee, issue 8).
+// SPDX-License-Identifier: MIT
+#include <envmotion/runtime/avatar_driver.hpp>
+
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <chrono>
+#include <ctime>
+#include <cmath>
+#include <filesystem>
+#include <vector>
+
+using namespace envmotion;
+
+namespace {
+
+std::shared_ptr<const runtime::DriverModel> shipped_model() {
+    static const auto m = runtime::DriverModel::load(std::filesystem::path(ENVMOTION_BENCH_SOURCE_DIR) / "examples/models/default.emw");
+    return m;
+}
+
+std::shared_ptr<const runtime::SceneIndex> corridor() {
+    static const auto s = [] {
+        sensor::Scene<double> sc;
+        sc.add("wall_left", math::Aabb<double>::from_min_max({1.6, 0, -1}, {1.8, 2.6, 400}));
+        sc.add("wall_right", math::Aabb<double>::from_min_max({-1.8, 0, -1}, {-1.6, 2.6, 400}));
+        for (int i = 0; i < 100; ++i)
+            sc.add("ceiling_" + std::to_string(i), math::Aabb<double>::from_min_max({-1.6, 1.25, 4.0 * i + 1.6}, {1.6, 2.6, 4.0 * i + 3.2}));
+        return std::make_shared<const runtime::SceneIndex>(sc);
+    }();
+    return s;
+}
+
+runtime::UpperBodyFrame arm_swing(int t) {
+    runtime::UpperBodyFrame f;
+    const float ph = 0.2f * static_cast<float>(t);
+    f.rotations[5] = math::Quat<float>(Eigen::AngleAxis<float>(0.5f * std::sin(ph), math::Vec3<float>::UnitX()));
+    f.rotations[9] = math::Quat<float>(Eigen::AngleAxis<float>(0.5f * std::cos(ph), math::Vec3<float>::UnitX()));
+    return f;
+}
+
+// Baseline: the shipped network's step alone (same model, same kernel).
+void driver_network_only_baseline(benchmark::State& state) {
+    const auto m = shipped_model();
+    auto net = m->network->make_state();
+    std::vector<float> x(m->input_size(), 0.1f);
+    int t = 0;
+    for (auto _ : state) {
+        x[static_cast<std::size_t>(t) % x.size()] = 0.01f * static_cast<float>(t % 13);
+        ++t;
+        benchmark::DoNotOptimize(net->step(x).data());
+    }
+    state.SetItemsProcessed(state.iterations());
+    state.SetLabel(m->network->kernel());
+}
+
+// The whole frame: sensor over a 102-box corridor (BVH), normalisation, network, decoding, FK.
+void driver_step(benchmark::State& state) {
+    runtime::AvatarDriver d(shipped_model());
+    d.set_scene(corridor());
+    int t = 0;
+    for (auto _ : state) {
+        const auto in = arm_swing(t);
+        runtime::RootMotion root;
+        root.position = math::Vec3<float>(0, 0, 0.04f * static_cast<float>(t % 10000));
+        ++t;
+        benchmark::DoNotOptimize(d.step(in, root).head_height);
+    }
+    state.SetItemsProcessed(state.iterations());
+}
+
+double thread_cpu_us() noexcept {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) * 1e-3;
+}
+
+// 10,000 frames per iteration; counters: median, p99 and worst single frame in wall time (what a
+// render loop sees, including preemption on a shared machine) and in thread CPU time (the
+// driver's own work), microseconds.
+void driver_10000_frames_worst_case(benchmark::State& state) {
+    runtime::AvatarDriver d(shipped_model());
+    d.set_scene(corridor());
+    std::vector<double> us(10000), cpu(10000);
+    double worst = 0, p99 = 0, median = 0, worst_cpu = 0, p99_cpu = 0;
+    for (auto _ : state) {
+        d.reset();
+        for (int t = 0; t < 10000; ++t) {
+            const auto in = arm_swing(t);
+            runtime::RootMotion root;
+            root.position = math::Vec3<float>(0, 0, 0.04f * static_cast<float>(t));
+            const double c0 = thread_cpu_us();
+            const auto a = std::chrono::steady_clock::now();
+            benchmark::DoNotOptimize(d.step(in, root).head_height);
+            const auto b = std::chrono::steady_clock::now();
+            cpu[static_cast<std::size_t>(t)] = thread_cpu_us() - c0;
+            us[static_cast<std::size_t>(t)] = std::chrono::duration<double, std::micro>(b - a).count();
+        }
+        std::vector<double> s = us, c = cpu;
+        std::sort(s.begin(), s.end());
+        std::sort(c.begin(), c.end());
+        worst = std::max(worst, s.back());
+        p99 = std::max(p99, s[9899]);
+        median = s[5000];
+        worst_cpu = std::max(worst_cpu, c.back());
+        p99_cpu = std::max(p99_cpu, c[9899]);
+    }
+    state.counters["median_us"] = median;
+    state.counters["p99_us"] = p99;
+    state.counters["worst_us"] = worst;
+    state.counters["p99_cpu_us"] = p99_cpu;
+    state.counters["worst_cpu_us"] = worst_cpu;
+    state.counters["budget_90Hz_us"] = 1e6 / 90.0;
+    state.SetItemsProcessed(state.iterations() * 10000);
+}
+
+}  // namespace
+
+BENCHMARK(driver_network_only_baseline);
+BENCHMARK(driver_step);
+BENCHMARK(driver_10000_frames_worst_case)->Unit(benchmark::kMillisecond)->Iterations(3);

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Installs everything envmotion's build, tests and examples need, from Debian 12 packages (root or sudo).
+# Used by the README's first command and by .ci/run.
+set -euo pipefail
+export DEBIAN_FRONTEND=noninteractive
+SUDO=""
+[ "$(id -u)" -ne 0 ] && SUDO="sudo"
+$SUDO apt-get update
+$SUDO apt-get install -y --no-install-recommends \
+  cmake make g++-12 clang-14 libclang-rt-14-dev python3 pkg-config \
+  libeigen3-dev libxsimd-dev doctest-dev libbenchmark-dev nlohmann-json3-dev libopenni2-dev \
+  mono-mcs mono-runtime
+# node + npm for the three.js outside-reader checks (the machine may already have a newer node).
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  $SUDO apt-get install -y --no-install-recommends nodejs npm
+fi
