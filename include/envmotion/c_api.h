@@ -124,6 +124,10 @@ EM_API size_t em_driver_joint_count(const em_driver* driver) EM_NOEXCEPT;
 EM_API const char* em_driver_joint_name(const em_driver* driver, size_t i) EM_NOEXCEPT;
 /** Parent of output joint i: -1 for the root, else an index < i; -2 on error. */
 EM_API int em_driver_joint_parent(const em_driver* driver, size_t i) EM_NOEXCEPT;
+/** Rest offset of output joint i from its parent (x, y, z metres, envmotion frame; the root's is
+ *  its rest position) into out_xyz[3]: with the world rotations, world_position(i) =
+ *  world_position(parent) + R(world_rotation(parent)) * offset(i). For building a matching rig. */
+EM_API em_status em_driver_joint_offset(const em_driver* driver, size_t i, float* out_xyz) EM_NOEXCEPT;
 /** Network input size: 101 (17 x 3 rotation values + 50 sensor cells) or 51 (no sensor); 0 on error. */
 EM_API size_t em_driver_input_size(const em_driver* driver) EM_NOEXCEPT;
 

@@ -312,6 +312,26 @@ EM_API int em_driver_joint_parent(const em_driver* driver, size_t i) noexcept {
     return m.skeleton->parent(i);
 }
 
+EM_API em_status em_driver_joint_offset(const em_driver* driver, size_t i, float* out_xyz) noexcept {
+    namespace d = envmotion::capi::detail;
+    d::clear_error();
+    if (!d::check_driver(driver, "em_driver_joint_offset")) return EM_ERROR_INVALID_ARGUMENT;
+    const auto& m = driver->driver.model();
+    if (i >= m.joints()) {
+        d::set_argument_error("em_driver_joint_offset", "joint index out of range (expected < em_driver_joint_count)");
+        return EM_ERROR_INVALID_ARGUMENT;
+    }
+    if (!out_xyz) {
+        d::set_argument_error("em_driver_joint_offset", "out_xyz is NULL");
+        return EM_ERROR_INVALID_ARGUMENT;
+    }
+    const auto o = m.skeleton->offset(i);
+    out_xyz[0] = o.x();
+    out_xyz[1] = o.y();
+    out_xyz[2] = o.z();
+    return EM_OK;
+}
+
 EM_API size_t em_driver_input_size(const em_driver* driver) noexcept {
     namespace d = envmotion::capi::detail;
     d::clear_error();

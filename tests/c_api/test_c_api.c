@@ -87,6 +87,74 @@ static double quat_distance(const double* a, const double* b) { /* accepts q and
     return fmin(dp, dm);
 }
 
+/* world_position(j) = world_position(parent) + R(world_rotation(parent)) * offset(j), from the API alone;
+ * and the same after the Unity conversion of positions, rotations and offsets. */
+static void test_offsets(em_driver* d, const float* wp, size_t J) {
+    float wq[MAXJ * 4], o[3];
+    double worst = 0, worst_u = 0;
+    size_t j;
+    int k;
+    CHECK(em_driver_world_rotations(d, wq) == EM_OK);
+    for (j = 1; j < J; ++j) {
+        const size_t p = (size_t)em_driver_joint_parent(d, j);
+        double qp[4], off[3], r[3], qpu[4], offu[3], ru[3], pu[3], ju[3], pe[3], je[3];
+        CHECK(em_driver_joint_offset(d, j, o) == EM_OK);
+        for (k = 0; k < 4; ++k) qp[k] = wq[4 * p + (size_t)k];
+        for (k = 0; k < 3; ++k) {
+            off[k] = o[k];
+            pe[k] = wp[3 * p + (size_t)k];
+            je[k] = wp[3 * j + (size_t)k];
+        }
+        quat_rotate(qp, off, r);
+        for (k = 0; k < 3; ++k) worst = fmax(worst, fabs(pe[k] + r[k] - je[k]));
+        quat_to_unity(qp, qpu);
+        pos_to_unity(off, offu);
+        pos_to_unity(pe, pu);
+        pos_to_unity(je, ju);
+        quat_rotate(qpu, offu, ru);
+        for (k = 0; k < 3; ++k) worst_u = fmax(worst_u, fabs(pu[k] + ru[k] - ju[k]));
+    }
+    printf("forward kinematics from the API's offsets and world rotations: worst %.3g m (envmotion), %.3g m (Unity)\n", worst, worst_u);
+    CHECK(worst < 1e-5 && worst_u < 1e-5);
+    CHECK_ERROR(em_driver_joint_offset(d, J, o), EM_ERROR_INVALID_ARGUMENT, "out of range");
+    CHECK_ERROR(em_driver_joint_offset(d, 0, NULL), EM_ERROR_INVALID_ARGUMENT, "out_xyz is NULL");
+    CHECK_ERROR(em_driver_joint_offset(NULL, 0, o), EM_ERROR_INVALID_ARGUMENT, "driver is NULL");
+}
+
+/* A Unity box (Bounds min/max) converts to envmotion min = (-max.x, min.y, min.z), max = (-min.x, max.y, max.z):
+ * a point is inside the Unity box iff its converted point is inside the converted box; the sensor sees it. */
+static void test_unity_box(em_driver* d) {
+    const double umin[3] = {-2.0, 1.3, 3.0}, umax[3] = {-0.5, 2.0, 4.0};
+    float emin[3], emax[3];
+    int i, k, agree = 1;
+    em_frame_info info;
+    float q[17 * 4], rx, rz, h;
+    emin[0] = (float)-umax[0];
+    emax[0] = (float)-umin[0];
+    for (k = 1; k < 3; ++k) {
+        emin[k] = (float)umin[k];
+        emax[k] = (float)umax[k];
+    }
+    for (i = 0; i < 1000; ++i) {
+        const double pu[3] = {-3.0 + 0.0037 * i * 1.7, 1.0 + 0.0013 * i, 2.5 + 0.0021 * i};
+        double pe[3];
+        int in_u = 1, in_e = 1;
+        pos_to_unity(pu, pe); /* the map is its own inverse */
+        for (k = 0; k < 3; ++k) {
+            in_u = in_u && pu[k] >= umin[k] && pu[k] <= umax[k];
+            in_e = in_e && pe[k] >= emin[k] && pe[k] <= emax[k];
+        }
+        agree = agree && in_u == in_e;
+    }
+    CHECK(agree);
+    /* The box is at Unity x < 0: the avatar's left in Unity (+X right); envmotion has the left at +X. */
+    CHECK(emin[0] > 0.0f);
+    CHECK(em_driver_set_scene_boxes(d, emin, emax, 1, 0) == EM_OK);
+    emt_frame(0, q, &rx, &rz, &h);
+    CHECK(em_driver_step(d, q, NULL, 0.0f, 3.5f, 0.0f, NULL, NULL, &info) == EM_OK);
+    CHECK(info.sensor_on_count > 0);
+}
+
 static void test_unity_conversion(em_driver* d, const float* lq, size_t J) {
     /* 1. For rotations about many axes and vectors: R(to_unity(q)) to_unity(v) == to_unity(R(q) v). */
     double worst = 0, worst_wrong = 0;
@@ -457,11 +525,40 @@ int main(int argc, char** argv) {
     CHECK(fabs(head_ceil_off - head_open) < 0.02);
 
     test_unity_conversion(d, lq, J);
+    test_offsets(d, wp, J);
+    test_unity_box(d);
     test_nan_inputs(d);
 
     em_driver_destroy(d);
     em_driver_destroy(off);
     free(ref.rows);
+
+    /* The no-sensor model: 51 inputs; boxes are accepted and change nothing. */
+    {
+        char path[4096];
+        const char* slash = strrchr(g_model_path, '/');
+        const size_t dir = slash ? (size_t)(slash - g_model_path) + 1 : 0;
+        em_driver* ns;
+        if (dir + 16 < sizeof path) {
+            memcpy(path, g_model_path, dir);
+            strcpy(path + dir, "nosensor.emw");
+            ns = em_driver_create(path);
+            CHECK(ns != NULL);
+            if (ns) {
+                float a[MAXJ * 3], b[MAXJ * 3];
+                CHECK(em_driver_input_size(ns) == 51);
+                emt_frame(0, q, &rx, &rz, &h);
+                CHECK(em_driver_step(ns, q, NULL, 0.0f, 4.5f, 0.0f, NULL, a, &info) == EM_OK);
+                CHECK(info.sensor_on_count == 0);
+                CHECK(em_driver_reset(ns) == EM_OK);
+                CHECK(em_driver_set_scene_boxes(ns, emt_box_min, emt_box_max, EMT_BOXES, 0.0f) == EM_OK);
+                CHECK(em_driver_step(ns, q, NULL, 0.0f, 4.5f, 0.0f, NULL, b, &info) == EM_OK);
+                CHECK(info.frame == 1 && info.sensor_on_count == 0 && (info.flags & EM_FLAG_SENSOR_ON) == 0);
+                CHECK(memcmp(a, b, sizeof(float) * 3 * em_driver_joint_count(ns)) == 0);
+                em_driver_destroy(ns);
+            }
+        }
+    }
     printf("%d checks, %d failures\n", g_checks, g_failures);
     return g_failures ? 1 : 0;
 }
