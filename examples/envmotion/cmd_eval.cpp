@@ -197,6 +197,19 @@ int eval_cmd(Args& a) {
     for (std::size_t i = 1; i < methods.size(); ++i) md << (i > 1 ? ", " : "") << methods[i].name;
     md << " (mean lower body = upper body from the ground truth, lower body, root rotation and height from the training mean)\n\n"
        << "## All takes\n\n" << rt::markdown_table(std::span<const rt::NamedMetrics>(all)) << "\n";
+    md << "## Per take: MPJPE all (cm) and posture accuracy (%)\n\n| take | frames |";
+    for (const auto& m : methods) md << " " << m.name << " |";
+    md << " posture " << methods[0].name << " | posture ground truth |\n|---|---:|";
+    for (std::size_t i = 0; i < methods.size() + 2; ++i) md << "---:|";
+    md << "\n";
+    for (const auto& t : takes_json) {
+        md << "| " << t["take"].get<std::string>() << " | " << t["frames"].get<std::size_t>() << " |";
+        for (const auto& m : methods) md << " " << rt::detail::cell(t["methods"][m.name]["mpjpe_cm"]["all"].get<double>()) << " |";
+        const auto& p = t["methods"][methods[0].name]["posture"];
+        auto pct = [](const nlohmann::ordered_json& v) { return v.is_number() ? rt::detail::cell(100.0 * v.get<double>(), 1.0, 1) : std::string("n/a"); };
+        md << " " << pct(p["predicted"]["accuracy"]) << " | " << pct(p["ground_truth"]["accuracy"]) << " |\n";
+    }
+    md << "\n";
     if (!crouch.empty()) md << "## Crouch takes (ceiling over the walking middle)\n\n" << rt::markdown_table(std::span<const rt::NamedMetrics>(crouch)) << "\n";
     if (!upright.empty()) md << "## Upright takes\n\n" << rt::markdown_table(std::span<const rt::NamedMetrics>(upright)) << "\n";
     md << "Evaluated in " << rt::detail::cell(seconds) << " s.\n";

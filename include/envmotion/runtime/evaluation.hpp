@@ -140,7 +140,9 @@ inline double overhead_ceiling(const sensor::Scene<double>& scene, double x, dou
 
 /// The takes of one clip (metres, the model's rate, path along +Z): upright in a generated scene
 /// (walls, clutter, shelves; ceilings only over real low postures) and, when it walks long
-/// enough, a crouched copy under a ceiling over its walking middle (as the dataset makes them).
+/// enough, a crouched copy under a ceiling over its walking middle (as the dataset makes them) —
+/// unless the path comes within 1.2 m of that ceiling more than 1.5 s outside the crouch segment
+/// (an upright target under the ceiling would contradict the crouch one).
 /// With `given_scene`, one take in that scene whose target is the clip itself.
 inline std::vector<EvalTake> make_eval_takes(const skeleton::Clip<double>& clip, const std::string& name, const EvalTakeOptions& o,
                                              const sensor::Scene<double>* given_scene = nullptr) {
@@ -185,6 +187,21 @@ inline std::vector<EvalTake> make_eval_takes(const skeleton::Clip<double>& clip,
             const auto blend = static_cast<std::size_t>(std::lround(co.blend_in_seconds * clip.fps()));
             const std::size_t c_first = first > blend / 2 ? first - blend / 2 : 0;
             add("crouch", cr.clip, cr.weights, {dataset::CeilingSpan<double>{c_first, end, ceiling}});
+            // A path that comes back under the ceiling outside the crouch segment (long wandering
+            // takes) would put an upright ground truth under it: no consistent target, no take.
+            const auto& sc = out.back().scene;
+            const std::size_t guard = static_cast<std::size_t>(std::lround(1.5 * clip.fps()));
+            for (std::size_t f = 0; f < F && !out.back().name.empty(); ++f) {
+                if (f + guard >= c_first && f < end + guard) continue;
+                const double x = path[f].x(), z = path[f].z();
+                for (std::size_t b = 0; b < sc.size(); ++b)
+                    if (sc.name(b).rfind("ceiling", 0) == 0 && x > sc.box(b).min.x() - 1.2 && x < sc.box(b).max.x() + 1.2 &&
+                        z > sc.box(b).min.z() - 1.2 && z < sc.box(b).max.z() + 1.2) {
+                        out.back().name.clear();
+                        break;
+                    }
+            }
+            if (out.back().name.empty()) out.pop_back();
         }
     }
     return out;
