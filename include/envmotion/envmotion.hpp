@@ -27,6 +27,7 @@
 
 #include <envmotion/io/bvh.hpp>
 #include <envmotion/io/csv.hpp>
+#include <envmotion/io/gltf.hpp>
 #include <envmotion/io/kinect_csv.hpp>
 #include <envmotion/io/npz.hpp>
 #include <envmotion/io/ntu_skeleton.hpp>
@@ -66,5 +67,13 @@
 #include <envmotion/train/progress.hpp>
 #include <envmotion/train/tbptt.hpp>
 #include <envmotion/train/trainer.hpp>
+#include <envmotion/runtime/network.hpp>
+#include <envmotion/runtime/avatar_driver.hpp>
+#include <envmotion/runtime/root_path.hpp>
+#include <envmotion/runtime/pose_source.hpp>
+#include <envmotion/runtime/drive.hpp>
+#include <envmotion/runtime/metrics.hpp>
+#include <envmotion/runtime/filmstrip.hpp>
+#include <envmotion/runtime/evaluation.hpp>
 
 #endif
