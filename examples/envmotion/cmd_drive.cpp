@@ -25,6 +25,7 @@ void print_summary(const std::string& label, const nlohmann::ordered_json& s, co
               << fmt(s["step_us"]["median"].get<double>(), 1) << " us (" << s["kernel"].get<std::string>() << ")\n"
               << "  " << (dir / "motion.bvh").string() << "\n  " << (dir / "motion.csv").string() << "\n  "
               << (dir / "filmstrip.svg").string() << "\n  " << (dir / "summary.json").string() << "\n";
+    if (std::filesystem::exists(dir / "motion.gltf")) std::cout << "  " << (dir / "motion.gltf").string() << "\n";
 }
 
 int drive_cmd(Args& a) {
@@ -48,7 +49,7 @@ int drive_cmd(Args& a) {
     const std::string title = std::filesystem::path(input).filename().string() + " through " +
                               (scene_file ? std::filesystem::path(*scene_file).filename().string() : std::string("an empty scene")) +
                               (sensor_off ? " (sensor forced off)" : "");
-    const auto s = write_drive_outputs(out, r, *model, scene, title, o.every);
+    const auto s = write_drive_outputs(out, r, *model, scene, title, o.every, o.gltf);
     print_summary("drove " + std::filesystem::path(input).filename().string() + " with " + std::filesystem::path(model_file).filename().string(), s, out);
     return 0;
 }
@@ -77,7 +78,7 @@ int figure_cmd(Args& a) {
         runs.push_back(em::runtime::drive(driver, src, path, dopt));
         titles.push_back(name + " scene (" + std::filesystem::path(file).filename().string() + ")");
         const auto dir = std::filesystem::path(out) / name;
-        const auto s = write_drive_outputs(dir, runs.back(), *model, scenes.back(), titles.back(), o.every);
+        const auto s = write_drive_outputs(dir, runs.back(), *model, scenes.back(), titles.back(), o.every, o.gltf);
         print_summary(name, s, dir);
     }
     std::vector<em::sensor::Scene<float>> drawn;
@@ -109,7 +110,7 @@ const Register r_drive{{"drive", "drive the avatar from recorded upper-body inpu
                                     "--out DIR          output folder (created)\n"
                                     "--sensor-off       feed the network an all-zero sensor (counterfactual)\n") +
                             drive_input_help(),
-                        {"sensor-off"}, drive_cmd}};
+                        {"sensor-off", "gltf"}, drive_cmd}};
 
 const Register r_figure{{"figure", "the paper's figure: the same input through an open scene and under an overhead obstacle",
                          std::string("usage: envmotion figure --model M.emw --input FILE --open OPEN.json --obstacle LOW.json --out DIR [options]\n\n"
@@ -119,6 +120,6 @@ const Register r_figure{{"figure", "the paper's figure: the same input through a
                                      "Example: envmotion figure --model examples/models/default.emw --input ../shared/data/mocap/cmu/05_01.bvh\n"
                                      "         --open examples/scenes/open.json --obstacle examples/scenes/corridor.json --out out/figure\n\n") +
                              drive_input_help(),
-                         {}, figure_cmd}};
+                         {"gltf"}, figure_cmd}};
 
 }  // namespace

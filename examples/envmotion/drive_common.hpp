@@ -8,6 +8,7 @@
 
 #include <envmotion/io/bvh.hpp>
 #include <envmotion/io/csv.hpp>
+#include <envmotion/io/gltf.hpp>
 #include <envmotion/io/scene_json.hpp>
 #include <envmotion/runtime/drive.hpp>
 #include <envmotion/runtime/filmstrip.hpp>
@@ -34,9 +35,11 @@ struct DriveInputOptions {
     em::runtime::DriverOptions driver;
     std::size_t max_frames = static_cast<std::size_t>(-1);
     std::size_t every = 10;
+    bool gltf = false;
 
     static DriveInputOptions from(Args& a) {
         DriveInputOptions o;
+        o.gltf = a.flag("gltf");
         o.bvh.scale = a.positive("scale", 0.056444);
         o.path_spec = a.option("path");
         const std::string spine = a.option("seated-spine").value_or("upright");
@@ -77,7 +80,8 @@ inline const char* drive_input_help() {
            "--kinect-pitch DEG the Kinect's downward tilt for Kinect recordings (default 0)\n"
            "--ground G         clamp (default: lowest foot joint kept 0-10 cm above the floor) or none\n"
            "--frames N         drive at most N frames\n"
-           "--every K          filmstrip: a figure every K frames (default 10)\n";
+           "--every K          filmstrip: a figure every K frames (default 10)\n"
+           "--gltf             also write DIR/motion.gltf (glTF 2.0: skinned bone mesh + animation, docs/gltf.md)\n";
 }
 
 inline em::runtime::RecordedPoseSource load_input(const std::string& file, const DriveInputOptions& o, double model_fps) {
@@ -133,12 +137,13 @@ inline em::io::CsvTable motion_table(const em::runtime::DriveResult& r) {
     return t;
 }
 
-/// Writes DIR/motion.bvh, motion.csv, filmstrip.svg and summary.json; returns the summary.
+/// Writes DIR/motion.bvh, motion.csv, filmstrip.svg, summary.json (and motion.gltf); returns the summary.
 inline nlohmann::ordered_json write_drive_outputs(const std::filesystem::path& dir, const em::runtime::DriveResult& r,
                                                   const em::runtime::DriverModel& m, const em::sensor::Scene<double>& scene,
-                                                  const std::string& title, std::size_t every) {
+                                                  const std::string& title, std::size_t every, bool gltf = false) {
     std::filesystem::create_directories(dir);
     em::io::write_bvh(r.motion, dir / "motion.bvh");
+    if (gltf) em::io::write_gltf(r.motion, dir / "motion.gltf");
     em::io::write_csv_table(motion_table(r), dir / "motion.csv");
     em::runtime::FilmstripOptions fo;
     fo.every_k = every;

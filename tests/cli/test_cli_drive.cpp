@@ -130,9 +130,14 @@ TEST_CASE("drive: a recorded upper-body CSV written by `kinect convert` from a r
     CHECK(summary["frames"].get<double>() == doctest::Approx(static_cast<double>(in.rows.size())).epsilon(0.02));
     // The bundled sample is the same kind of file.
     const auto s = run_cli("drive --model " + repo("examples/models/default.emw") + " --input " + repo("examples/data/wavehand_upper.csv") +
-                           " --scene " + repo("examples/scenes/corridor.json") + " --path straight:1.0 --out " + (dir / "sample").string());
+                           " --scene " + repo("examples/scenes/corridor.json") + " --path straight:1.0 --gltf --out " + (dir / "sample").string());
     INFO(s.err);
-    CHECK(s.exit_code == 0);
+    REQUIRE(s.exit_code == 0);
+    // --gltf: a glTF 2.0 document with one animation and the model's 31 joints.
+    const auto g = nlohmann::json::parse(envmotion::test::read_text(dir / "sample" / "motion.gltf"));
+    CHECK(g["asset"]["version"] == "2.0");
+    CHECK(g["animations"].size() == 1);
+    CHECK(g["skins"][0]["joints"].size() == 31);
 }
 
 TEST_CASE("drive: usage and input errors") {
