@@ -1,12 +1,16 @@
 // Model file: round trips, typed loading with self-test, and malformed files failing clearly.
 // SPDX-License-Identifier: MIT
+#include <envmotion/io/npz.hpp>
+#include <envmotion/io/safetensors.hpp>
 #include <envmotion/io/weights.hpp>
 
 #include "nn_test_util.hpp"
 #include "test_support.hpp"
 
 #include <cmath>
+#include <cstdint>
 #include <cstring>
+#include <string>
 #include <vector>
 
 using namespace envmotion;
@@ -242,4 +246,75 @@ TEST_CASE("weights file: the writer refuses NaN weights and inconsistent self-te
     auto mf2 = small_file();
     mf2.self_test->outputs.pop_back();
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(io::serialize_model_file(mf2), "self-test of 12 steps needs 84 inputs and 60 outputs, found 84 and 59");
+}
+
+// ---- fuzz findings in the outside-format readers (tests/fuzz/fuzz_model) -------------------------
+
+namespace {
+std::vector<unsigned char> bytes_of(const std::string& s) { return {s.begin(), s.end()}; }
+
+std::string safetensors_bytes(const std::string& header, std::size_t data_bytes) {
+    std::string out;
+    const std::uint64_t n = header.size();
+    for (int k = 0; k < 8; ++k) out += static_cast<char>((n >> (8 * k)) & 0xFFu);
+    return out + header + std::string(data_bytes, '\0');
+}
+
+/// One stored ZIP member holding an .npy v1.0 with the given header text and data bytes.
+std::string npz_bytes(const std::string& npy_header, std::size_t data_bytes) {
+    std::string npy = "\x93NUMPY";
+    npy += '\x01';
+    npy += '\x00';
+    npy += static_cast<char>(npy_header.size() & 0xFFu);
+    npy += static_cast<char>(npy_header.size() >> 8);
+    npy += npy_header + std::string(data_bytes, '\0');
+    const std::uint32_t crc = io::detail::crc32(reinterpret_cast<const unsigned char*>(npy.data()), npy.size());
+    std::string zip;
+    auto le = [&](std::uint32_t v, int n) {
+        for (int k = 0; k < n; ++k) zip += static_cast<char>((v >> (8 * k)) & 0xFFu);
+    };
+    le(0x04034b50u, 4);
+    le(20, 2);
+    le(0, 2);
+    le(0, 2);
+    le(0, 4);
+    le(crc, 4);
+    le(static_cast<std::uint32_t>(npy.size()), 4);
+    le(static_cast<std::uint32_t>(npy.size()), 4);
+    le(5, 2);
+    le(0, 2);
+    return zip + "a.npy" + npy;
+}
+}  // namespace
+
+TEST_CASE("safetensors: a shape whose element count wraps around 2^64 is a parse error (fuzz finding)") {
+    // [2^62 + 1] x F32 "needs" (2^62 + 1) * 4 = 4 bytes after wrapping: the offsets matched and the
+    // tensor was sized from 2^62 + 1 elements (std::length_error escaped the reader).
+    const auto b = bytes_of(safetensors_bytes(R"({"a":{"dtype":"F32","shape":[4611686018427387905],"data_offsets":[0,4]}})", 4));
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(io::parse_safetensors(b, "w.safetensors"),
+                                       "[envmotion.parse_error] w.safetensors: tensor 'a': shape [4611686018427387905] of F32 needs more "
+                                       "than the 4 data bytes of the file");
+    // A shape that fits is still read.
+    const auto ok = bytes_of(safetensors_bytes(R"({"a":{"dtype":"F32","shape":[1,1],"data_offsets":[0,4]}})", 4));
+    const auto t = io::parse_safetensors(ok, "w.safetensors");
+    CHECK(t.at("a").shape == std::vector<std::size_t>{1, 1});
+    CHECK(t.at("a").data == std::vector<float>{0.0f});
+}
+
+TEST_CASE("npz: a header key with no value, and shapes whose product wraps, are parse errors (fuzz findings)") {
+    // "{'descr':     " (the value missing at the end of the header) indexed past the string.
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(io::parse_npz(bytes_of(npz_bytes("{'descr':     ", 0)), "w.npz"),
+                                       "w.npz: member 'a.npy': npy header: expected a value after 'descr'");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(io::parse_npz(bytes_of(npz_bytes("{'descr': '<f4", 0)), "w.npz"),
+                                       "w.npz: member 'a.npy': npy header: unterminated value of 'descr'");
+    // (2^32, 2^32) wrapped the element count to 0: accepted as a tensor of that shape with no data.
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(
+        io::parse_npz(bytes_of(npz_bytes("{'descr': '<f4', 'fortran_order': False, 'shape': (4294967296, 4294967296), }", 0)), "w.npz"),
+        "w.npz: member 'a.npy': npy shape (4294967296, 4294967296): expected non-negative integers whose product fits the 0 data bytes");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(
+        io::parse_npz(bytes_of(npz_bytes("{'descr': '<f4', 'fortran_order': False, 'shape': (x2,), }", 8)), "w.npz"),
+        "npy shape (x2,): expected non-negative integers");
+    const auto t = io::parse_npz(bytes_of(npz_bytes("{'descr': '<f4', 'fortran_order': False, 'shape': (2,), }", 8)), "w.npz");
+    CHECK(t.at("a").shape == std::vector<std::size_t>{2});
+    CHECK(t.at("a").data.size() == 2);
 }

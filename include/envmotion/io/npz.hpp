@@ -7,7 +7,10 @@
 #include <envmotion/io/detail/weights_bytes.hpp>
 #include <envmotion/io/detail/weights_tensors.hpp>
 
+#include <algorithm>
+#include <cerrno>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <span>
@@ -31,11 +34,19 @@ inline Tensor parse_npy(const unsigned char* data, std::size_t size, const std::
         const auto k = h.find("'" + key + "'");
         if (k == std::string::npos) ENVMOTION_THROW(parse_error, where + ": npy header lacks '" + key + "': " + h);
         const auto colon = h.find(':', k);
-        std::size_t b = h.find_first_not_of(' ', colon + 1);
+        const std::size_t b = colon == std::string::npos ? std::string::npos : h.find_first_not_of(' ', colon + 1);
+        // (The header is untrusted: a key at its very end used to index past the string.)
+        if (b == std::string::npos)
+            ENVMOTION_THROW(parse_error, where + ": npy header: expected a value after '" + key + "': " + h);
         std::size_t e;
-        if (h[b] == '\'') e = h.find('\'', b + 1) + 1;
-        else if (h[b] == '(') e = h.find(')', b) + 1;
-        else e = h.find_first_of(",}", b);
+        if (h[b] == '\'' || h[b] == '(') {
+            e = h.find(h[b] == '(' ? ')' : '\'', b + 1);
+            if (e == std::string::npos)
+                ENVMOTION_THROW(parse_error, where + ": npy header: unterminated value of '" + key + "': " + h);
+            ++e;
+        } else {
+            e = std::min(h.find_first_of(",}", b), h.size());
+        }
         return h.substr(b, e - b);
     };
     const std::string descr = value_of("descr");
@@ -51,7 +62,14 @@ inline Tensor parse_npy(const unsigned char* data, std::size_t size, const std::
         const std::string num = shape.substr(pos, e - pos);
         if (num.find_first_not_of(' ') != std::string::npos) {
             char* end = nullptr;
+            errno = 0;
             const unsigned long long v = std::strtoull(num.c_str(), &end, 10);
+            const bool digits_only = num.find_first_not_of(" 0123456789") == std::string::npos;
+            const std::size_t limit = r.remaining() / (descr == "'<f4'" ? 4 : 8);
+            // Checked: shape (2^32, 2^32) wrapped the element count to 0 and was accepted.
+            if (!digits_only || errno == ERANGE || end == num.c_str() || (v != 0 && count > limit / v))
+                ENVMOTION_THROW(parse_error, where + ": npy shape " + shape + ": expected non-negative integers whose product fits the " +
+                                                 std::to_string(r.remaining()) + " data bytes");
             t.shape.push_back(static_cast<std::size_t>(v));
             count *= t.shape.back();
         }

@@ -51,6 +51,11 @@ inline TensorMap parse_safetensors(std::span<const unsigned char> bytes, const s
         for (const auto& s : d["shape"]) {
             if (!s.is_number_unsigned()) ENVMOTION_THROW(parse_error, file + ": tensor '" + name + "': shape must hold non-negative integers");
             t.shape.push_back(s.get<std::size_t>());
+            // Checked: a wrapped product (shape [2^62 + 1] x F32 "needs" 4 bytes) sized the
+            // tensor from the unwrapped count.
+            if (t.shape.back() != 0 && count > (data_size / elem) / t.shape.back())
+                ENVMOTION_THROW(parse_error, file + ": tensor '" + name + "': shape " + d["shape"].dump() + " of " + dtype +
+                                                 " needs more than the " + std::to_string(data_size) + " data bytes of the file");
             count *= t.shape.back();
         }
         const auto& off = d["data_offsets"];
