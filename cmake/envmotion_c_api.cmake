@@ -22,7 +22,9 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND NOT APPLE AND NOT WIN32)
   # -fvisibility=hidden alone still exports weak instantiations of libstdc++ templates (declared with
   # default visibility): the version script keeps the dynamic symbol table to em_*.
   set(_em_c_map "${PROJECT_SOURCE_DIR}/cmake/envmotion_c.map")
-  target_link_options(envmotion_c PRIVATE "LINKER:--version-script=${_em_c_map}" "LINKER:--no-undefined")
+  # (No --no-undefined: clang links the sanitizer runtimes into executables only, so a sanitized
+  # shared library has undefined __asan_* symbols until the program loads.)
+  target_link_options(envmotion_c PRIVATE "LINKER:--version-script=${_em_c_map}")
   set_property(TARGET envmotion_c APPEND PROPERTY LINK_DEPENDS "${_em_c_map}")
 endif()
 

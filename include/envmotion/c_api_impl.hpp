@@ -34,6 +34,9 @@ static_assert(static_cast<int>(envmotion::skeleton::TrackingState::tracked) == E
               static_cast<int>(envmotion::skeleton::TrackingState::inferred) == EM_KINECT_INFERRED &&
               static_cast<int>(envmotion::skeleton::TrackingState::not_tracked) == EM_KINECT_NOT_TRACKED);
 
+// Both handles start with a 4-byte tag (first member, no base classes or virtual functions, so at
+// offset 0) that check_driver / check_model read before trusting the pointer's type.
+
 /// The model handle: one reference to the shared, immutable DriverModel.
 struct em_model {
     static constexpr std::uint32_t tag = 0x4d4d4f44u;  // "MMOD": catches a driver passed as a model
@@ -139,12 +142,20 @@ R guarded(const char* function, R on_error, F&& f) noexcept {
 #endif
 }
 
+/// The tag at the start of a handle, read as bytes: the pointer may be another handle type (of
+/// another alignment), so it is not accessed as an em_driver / em_model before the tag matches.
+inline std::uint32_t handle_tag(const void* h) noexcept {
+    std::uint32_t t = 0;
+    std::memcpy(&t, h, sizeof t);
+    return t;
+}
+
 inline bool check_driver(const em_driver* d, const char* function) noexcept {
     if (!d) {
         set_argument_error(function, "driver is NULL");
         return false;
     }
-    if (d->magic != em_driver::tag) {
+    if (handle_tag(d) != em_driver::tag) {
         set_argument_error(function, "not a live em_driver handle (destroyed, or another handle type)");
         return false;
     }
@@ -155,7 +166,7 @@ inline bool check_model(const em_model* m, const char* function) noexcept {
         set_argument_error(function, "model is NULL");
         return false;
     }
-    if (m->magic != em_model::tag || !m->model) {
+    if (handle_tag(m) != em_model::tag || !m->model) {
         set_argument_error(function, "not a live em_model handle (destroyed, or another handle type)");
         return false;
     }

@@ -32,7 +32,9 @@ if(NOT WIN32)
   target_link_libraries(test_c_api_c99 PRIVATE m)
 endif()
 target_include_directories(test_c_api_c99 PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
-set_target_properties(test_c_api_c99 PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+# Linked by the C++ compiler with CMAKE_CXX_FLAGS, so a sanitized envmotion_c (e.g. the clang-asan CI
+# configuration, CMAKE_CXX_FLAGS=-fsanitize=...) gets its runtime; the C code itself is plain C99.
+set_target_properties(test_c_api_c99 PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF LINKER_LANGUAGE CXX)
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(test_c_api_c99 PRIVATE -std=c99 -Wall -Wextra -pedantic -Werror)
 endif()
@@ -48,7 +50,12 @@ if(ENVMOTION_NM AND NOT WIN32 AND NOT APPLE)
   set_tests_properties(c_api_exports PROPERTIES LABELS "unit;c_api")
 endif()
 
-# C# through P/Invoke, the way Unity calls native plugins.
+# C# through P/Invoke, the way Unity calls native plugins. Not with a sanitized library: mono cannot
+# load it without preloading the sanitizer runtime into mono itself.
+if(CMAKE_CXX_FLAGS MATCHES "-fsanitize")
+  message(STATUS "envmotion: c_api_csharp is not registered (sanitized build: ${CMAKE_CXX_FLAGS})")
+  return()
+endif()
 add_test(NAME c_api_csharp COMMAND sh "${CMAKE_CURRENT_SOURCE_DIR}/run_csharp.sh" "${CMAKE_CURRENT_SOURCE_DIR}/CApiTest.cs"
   "${CMAKE_CURRENT_BINARY_DIR}/csharp" $<TARGET_FILE:envmotion_c> "${_em_model}" "${_em_ref}")
 set_tests_properties(c_api_csharp PROPERTIES FIXTURES_REQUIRED em_c_api_reference SKIP_RETURN_CODE 77 LABELS "unit;c_api;csharp")
