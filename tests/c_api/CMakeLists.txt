@@ -1,6 +1,7 @@
 # The C ABI (envmotion_c) tested from C99 and from C# under Mono (docs/c_api.md).
 #   c_api_reference      the C++ driver's output on the shared input pattern -> reference.txt (fixture)
 #   c_api_no_alloc       5000 frames through the C API allocate nothing after warm-up
+#   c_api_threads        4 drivers on one model on 4 threads = sequential runs; last error per thread
 #   c_api_c99            tests/c_api/test_c_api.c, strict C99, against reference.txt
 #   c_api_exports        the library exports the em_* functions and nothing else
 #   c_api_csharp         P/Invoke from C# (mcs + mono); SKIP (77) without Mono unless CI=true
@@ -25,6 +26,10 @@ add_test(NAME c_api_reference COMMAND c_api_reference --write "${_em_model}" "${
 set_tests_properties(c_api_reference PROPERTIES FIXTURES_SETUP em_c_api_reference LABELS "unit;c_api")
 add_test(NAME c_api_no_alloc COMMAND c_api_reference --check-allocations "${_em_model}")
 set_tests_properties(c_api_no_alloc PROPERTIES LABELS "unit;c_api")
+find_package(Threads REQUIRED)
+target_link_libraries(c_api_reference PRIVATE Threads::Threads)
+add_test(NAME c_api_threads COMMAND c_api_reference --threads "${_em_model}")
+set_tests_properties(c_api_threads PROPERTIES LABELS "unit;c_api")
 
 add_executable(test_c_api_c99 test_c_api.c)
 target_link_libraries(test_c_api_c99 PRIVATE envmotion_c)

@@ -2,7 +2,8 @@
 // written to a text file (every float with 9 significant digits, so it round-trips exactly).
 // Second mode: steps through the C API (libenvmotion_c) with every heap allocation of the
 // process counted (operator new replaced here, interposed for the library too) and checks that
-// nothing is allocated per frame after warm-up.
+// nothing is allocated per frame after warm-up. Third mode: drivers sharing one model stepped on
+// four threads at once give the same results as one after another, and the last error is per thread.
 // SPDX-License-Identifier: MIT
 #include <envmotion/c_api.h>
 #include <envmotion/runtime/avatar_driver.hpp>
@@ -10,8 +11,10 @@
 #include "alloc_counter.hpp"
 #include "c_api_pattern.h"
 
+#include <atomic>
 #include <cstdio>
 #include <cstring>
+#include <thread>
 #include <limits>
 #include <memory>
 #include <string>
@@ -108,11 +111,78 @@ int check_allocations(const char* model_path) {
     return allocated == 0 && bad == 0 ? 0 : 1;
 }
 
+/// Driver k runs the pattern shifted by 7k frames; returns every world position of every frame.
+std::vector<float> run_driver(em_driver* d, int k) {
+    const std::size_t J = em_driver_joint_count(d);
+    std::vector<float> all(J * 3 * EMT_FRAMES);
+    float q[17 * 4], rx, rz, h;
+    for (int t = 0; t < EMT_FRAMES; ++t) {
+        emt_frame((t + 7 * k) % EMT_FRAMES, q, &rx, &rz, &h);
+        if (em_driver_step(d, q, nullptr, rx, rz, h, nullptr, all.data() + static_cast<std::size_t>(t) * J * 3, nullptr) != EM_OK) all[0] = -1e30f;
+    }
+    return all;
+}
+
+int check_threads(const char* model_path) {
+    constexpr int n = 4;
+    em_model* m = em_model_load(model_path);
+    if (!m) {
+        std::fprintf(stderr, "c_api_reference: %s\n", em_last_error());
+        return 1;
+    }
+    em_driver* d[n];
+    for (auto& x : d) {
+        x = em_driver_create_shared(m);
+        em_driver_set_scene_boxes(x, emt_box_min, emt_box_max, EMT_BOXES, 0.0f);
+    }
+    em_model_destroy(m);
+    std::vector<float> sequential[n], parallel[n];
+    for (int k = 0; k < n; ++k) sequential[k] = run_driver(d[k], k);
+    for (auto* x : d) em_driver_reset(x);
+    {
+        std::vector<std::thread> threads;
+        for (int k = 0; k < n; ++k) threads.emplace_back([&, k] { parallel[k] = run_driver(d[k], k); });
+        for (auto& t : threads) t.join();
+    }
+    int failures = 0;
+    for (int k = 0; k < n; ++k)
+        if (parallel[k] != sequential[k]) {
+            std::fprintf(stderr, "c_api_reference: driver %d differs when run on its own thread\n", k);
+            ++failures;
+        }
+    // The last error is per thread: A fails, then B (a fresh thread) succeeds; A's error stays.
+    std::atomic<int> stage{0};
+    bool a_ok = false, b_ok = false;
+    std::thread a([&] {
+        em_driver_reset(nullptr);
+        stage = 1;
+        while (stage.load() != 2) std::this_thread::yield();
+        a_ok = em_last_status() == EM_ERROR_INVALID_ARGUMENT && std::strcmp(em_last_error(), "em_driver_reset: driver is NULL") == 0;
+    });
+    std::thread b([&] {
+        while (stage.load() != 1) std::this_thread::yield();
+        const bool fresh = em_last_status() == EM_OK && em_last_error()[0] == '\0';
+        b_ok = fresh && em_driver_reset(d[0]) == EM_OK && em_last_status() == EM_OK;
+        stage = 2;
+    });
+    a.join();
+    b.join();
+    if (!a_ok || !b_ok) {
+        std::fprintf(stderr, "c_api_reference: last error is not per thread (a %d, b %d)\n", a_ok, b_ok);
+        ++failures;
+    }
+    for (auto* x : d) em_driver_destroy(x);
+    std::printf("c_api_reference: %d drivers on one model, %d frames each on %d threads: %s; per-thread last error: %s\n", n, EMT_FRAMES, n,
+                failures ? "FAILED" : "equal to sequential runs", a_ok && b_ok ? "ok" : "FAILED");
+    return failures ? 1 : 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
     if (argc == 4 && std::strcmp(argv[1], "--write") == 0) return write_reference(argv[2], argv[3]);
     if (argc == 3 && std::strcmp(argv[1], "--check-allocations") == 0) return check_allocations(argv[2]);
-    std::fprintf(stderr, "usage: c_api_reference --write MODEL OUT.txt | --check-allocations MODEL\n");
+    if (argc == 3 && std::strcmp(argv[1], "--threads") == 0) return check_threads(argv[2]);
+    std::fprintf(stderr, "usage: c_api_reference --write MODEL OUT.txt | --check-allocations MODEL | --threads MODEL\n");
     return 2;
 }
