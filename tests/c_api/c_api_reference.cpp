@@ -11,7 +11,9 @@
 #include "alloc_counter.hpp"
 #include "c_api_pattern.h"
 
+#include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <thread>
@@ -104,10 +106,19 @@ int check_allocations(const char* model_path) {
     for (int t = 0; t < 50; ++t) frame(t);  // warm-up (first use of the thread's error buffer, lazy init)
     const std::size_t before = g_allocations.load();
     int bad = 0;
-    for (int t = 50; t < 5050; ++t) bad += frame(t) != EM_OK;
+    double total_us = 0, worst_us = 0;
+    for (int t = 50; t < 5050; ++t) {
+        const auto t0 = std::chrono::steady_clock::now();
+        bad += frame(t) != EM_OK;
+        const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+        total_us += us;
+        worst_us = std::max(worst_us, us);
+    }
     const std::size_t allocated = g_allocations.load() - before;
     em_driver_destroy(d);
-    std::printf("c_api_reference: 5000 frames through the C API: %zu heap allocations, %d failed steps\n", allocated, bad);
+    // Timing is reported, not checked (shared machine).
+    std::printf("c_api_reference: 5000 frames through the C API: %zu heap allocations, %d failed steps; %.1f us mean, %.1f us worst per frame\n",
+                allocated, bad, total_us / 5000.0, worst_us);
     return allocated == 0 && bad == 0 ? 0 : 1;
 }
 
