@@ -715,7 +715,19 @@ inline Dataset parse_dataset(std::string_view bytes, const std::string& source) 
             fail("header: expected one name per input and target value (" + std::to_string(ds.input_dim) + ", " + std::to_string(ds.target_dim) +
                  "), found " + std::to_string(ds.input_names.size()) + " and " + std::to_string(ds.target_names.size()));
         ds.target_joints = need("target_joints").get<std::vector<std::string>>();
-        ds.target_parents = need("target_parents").get<std::vector<int>>();
+        // Parents are checked here (nlohmann's get<int> of 1e30 is undefined behaviour, and a
+        // parent outside [-1, joint) would send a consumer's forward kinematics out of bounds).
+        const auto& parents = need("target_parents");
+        if (!parents.is_array() || parents.size() != ds.target_joints.size())
+            fail("header field 'target_parents': expected an array of " + std::to_string(ds.target_joints.size()) +
+                 " parent indices (one per target joint), found " + (parents.is_array() ? std::to_string(parents.size()) + " values" : parents.dump()));
+        for (std::size_t j = 0; j < parents.size(); ++j) {
+            const auto& p = parents[j];
+            if (!p.is_number_integer() || p.get<std::int64_t>() < -1 || p.get<std::int64_t>() >= static_cast<std::int64_t>(j))
+                fail("header field 'target_parents[" + std::to_string(j) + "]': expected -1 (root) or a joint index below " +
+                     std::to_string(j) + ", found " + p.dump());
+            ds.target_parents.push_back(static_cast<int>(p.get<std::int64_t>()));
+        }
         ds.target_offsets = need("target_offsets").get<std::vector<std::array<double, 3>>>();
         ds.sensor = need("sensor");
         ds.standing_head_top = need("standing_head_top").get<double>();
@@ -735,15 +747,22 @@ inline Dataset parse_dataset(std::string_view bytes, const std::string& source) 
             ti.variant = t.at("variant").get<std::string>();
             ti.mirrored = t.at("mirrored").get<bool>();
             ti.split = t.at("split").get<std::string>();
-            ti.first = t.at("first").get<std::size_t>();
-            ti.frames = t.at("frames").get<std::size_t>();
-            ti.crouch_frames = t.at("crouch_frames").get<std::size_t>();
-            ti.ceiling_frames = t.at("sensor_on_frames").get<std::size_t>();
+            // Counts must be JSON unsigned integers: get<std::size_t> of 1e300 is undefined behaviour.
+            auto take_size = [&](const char* key) {
+                const auto& x = t.at(key);
+                if (!x.is_number_unsigned())
+                    fail("take '" + ti.name + "' field '" + key + "': expected a non-negative integer, found " + x.dump());
+                return x.get<std::size_t>();
+            };
+            ti.first = take_size("first");
+            ti.frames = take_size("frames");
+            ti.crouch_frames = take_size("crouch_frames");
+            ti.ceiling_frames = take_size("sensor_on_frames");
             ti.injected_delay_ms = t.at("injected_delay_ms").get<double>();
             ti.estimated_delay_ms = t.at("estimated_delay_ms").get<double>();
             ti.delay_correlation = t.at("delay_correlation").get<double>();
-            if (ti.first + ti.frames > frames)
-                fail("take '" + ti.name + "': rows [" + std::to_string(ti.first) + ", " + std::to_string(ti.first + ti.frames) +
+            if (ti.first > frames || ti.frames > frames - ti.first)  // (first + frames could wrap around)
+                fail("take '" + ti.name + "': rows [" + std::to_string(ti.first) + ", first + " + std::to_string(ti.frames) +
                      ") outside the " + std::to_string(frames) + " frames");
             ds.takes.push_back(ti);
         }
@@ -757,7 +776,16 @@ inline Dataset parse_dataset(std::string_view bytes, const std::string& source) 
 #else
     read_header();
 #endif
-    const std::uint64_t expect = 16 + hsize + (static_cast<std::uint64_t>(frames) * (ds.input_dim + ds.target_dim)) * sizeof(float);
+    // frames comes from the header unchecked: compare it with what the bytes can hold before
+    // multiplying (frames = 2^62 wrapped the product to 0 and the arrays were then sized from it).
+    // The dims are bounded by the header's name arrays, so a row's size cannot overflow.
+    const std::uint64_t row_bytes = static_cast<std::uint64_t>(ds.input_dim + ds.target_dim) * sizeof(float);
+    const std::uint64_t data_bytes = bytes.size() - 16 - hsize;
+    if (frames > data_bytes / row_bytes)
+        fail("expected more than the " + std::to_string(data_bytes) + " bytes after the header for " + std::to_string(frames) +
+             " frames of " + std::to_string(ds.input_dim) + " + " + std::to_string(ds.target_dim) +
+             " floats (header field 'frames' too large for the file)");
+    const std::uint64_t expect = 16 + hsize + static_cast<std::uint64_t>(frames) * row_bytes;
     if (bytes.size() != expect)
         fail("expected " + std::to_string(expect) + " bytes for " + std::to_string(frames) + " frames of " + std::to_string(ds.input_dim) +
              " + " + std::to_string(ds.target_dim) + " floats, found " + std::to_string(bytes.size()));
