@@ -48,6 +48,8 @@ add_test(NAME single_header_fresh
 if(ENVMOTION_HEADER_TESTS)
   add_subdirectory(headers)
 endif()
+# The tests again under -fno-exceptions -fno-rtti, and error paths that must abort with their message.
+add_subdirectory(no_exceptions)
 add_subdirectory(c_api)  # the C ABI from C99 and C# (only with ENVMOTION_BUILD_C_API)
 add_subdirectory(consumers)
 if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/outside/CMakeLists.txt" AND TARGET envmotion_cli)

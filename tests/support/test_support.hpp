@@ -84,6 +84,15 @@ T quat_angle(const Eigen::Quaternion<T>& a, const Eigen::Quaternion<T>& b) {
                   << (a).coeffs().transpose() << " vs " << (b).coeffs().transpose())
 
 /// REQUIRE that code throws an envmotion error whose what() contains `text`.
+/// In the -fno-exceptions test binary (tests/no_exceptions) the check compiles to nothing, like
+/// doctest's own CHECK_THROWS there: `expr` is never run (it would abort), only referenced.
+#ifdef DOCTEST_CONFIG_NO_EXCEPTIONS
+#define ENVMOTION_CHECK_THROWS_WITH_SUBSTR(expr, text) \
+    static_cast<void>([&] {                            \
+        static_cast<void>(expr);                       \
+        static_cast<void>(text);                       \
+    })
+#else
 #define ENVMOTION_CHECK_THROWS_WITH_SUBSTR(expr, text)                                   \
     do {                                                                                 \
         bool thrown_ = false;                                                            \
@@ -96,3 +105,4 @@ T quat_angle(const Eigen::Quaternion<T>& a, const Eigen::Quaternion<T>& b) {
         }                                                                                \
         CHECK_MESSAGE(thrown_, "no envmotion::error thrown, expected: " << text);         \
     } while (0)
+#endif
