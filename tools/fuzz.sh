@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs the libFuzzer harnesses longer than the fuzz-smoke ctest entries (docs/fuzzing.md).
 #   tools/fuzz.sh [seconds per harness (default 600)] [harness names (default: all)]
+#   RUNS=1000000 tools/fuzz.sh 0 bvh     (a number of executions; with seconds > 0 also a time cap)
 # Environment: BUILD (default build-fuzz, configured with -DENVMOTION_FUZZ=ON), RUNS (stop after
 # that many executions instead of the time), JOBS (parallel harnesses, default 1), NO_BUILD=1
 # (skip rebuilding the harnesses first).
@@ -8,6 +9,10 @@
 # the seed folders), writes findings to $BUILD/fuzz/artifacts/<name>/ and its log to
 # $BUILD/fuzz/logs/<name>.log. Exit status 1 when any harness left a finding.
 set -euo pipefail
+# A smaller ASan quarantine and no fill of fresh allocations: about 2x the executions per CPU
+# second (the parsers allocate per line and token; fresh quarantine-evicted pages fault in).
+# Use-after-free is still detected for the last 16 MB freed. Set ASAN_OPTIONS to override.
+export ASAN_OPTIONS="${ASAN_OPTIONS:-quarantine_size_mb=16:max_malloc_fill_size=0}"
 here="$(cd "$(dirname "$0")/.." && pwd)"
 build="${BUILD:-$here/build-fuzz}"
 seconds="${1:-600}"
@@ -26,7 +31,10 @@ run_one() {
     dict="$(sed -n 2p "$seeds")"
     mapfile -t dirs < <(tail -n +3 "$seeds")
     local budget=(-max_total_time="$seconds")
-    [ -n "${RUNS:-}" ] && budget=(-runs="$RUNS")
+    if [ -n "${RUNS:-}" ]; then  # runs, and the time as a cap when it is > 0
+        budget=(-runs="$RUNS")
+        [ "$seconds" != 0 ] && budget+=(-max_total_time="$seconds")
+    fi
     local rc=0
     "$exe" "$corpus" "${dirs[@]}" -dict="$dict" "${budget[@]}" -timeout=10 -rss_limit_mb=2048 \
         -malloc_limit_mb=256 -print_final_stats=1 -artifact_prefix="$art" >"$log" 2>&1 || rc=$?
