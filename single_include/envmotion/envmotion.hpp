@@ -2057,6 +2057,7 @@ inline std::vector<std::string_view> split_ws(std::string_view line) {
 #endif
 // ---- end include/envmotion/io/detail/text.hpp ----
 
+#include <algorithm>
 #include <cstddef>
 #include <filesystem>
 #include <memory>
@@ -2155,9 +2156,13 @@ private:
     std::size_t last_line_ = 1;
 };
 
+/// Deepest joint nesting parse_bvh accepts (the root is depth 0). Real skeletons are < 40 deep;
+/// the joint reader recurses per level, and 50,000 nested JOINTs (a 2 MB file) overflowed the stack.
+inline constexpr std::size_t bvh_max_depth = 1000;
+
 template <class T>
 void parse_bvh_joint(BvhHierarchyReader& r, skeleton::SkeletonBuilder<T>& b, const std::string& name,
-                     std::optional<std::size_t> parent) {
+                     std::optional<std::size_t> parent, std::size_t depth = 0) {
     r.expect("{");
     r.expect("OFFSET");
     math::Vec3<T> offset;
@@ -2185,7 +2190,9 @@ void parse_bvh_joint(BvhHierarchyReader& r, skeleton::SkeletonBuilder<T>& b, con
         if (t.text == "}") return;
         if (t.text == "JOINT") {
             const BvhToken& n = r.next("joint name");
-            parse_bvh_joint(r, b, std::string(n.text), self);
+            if (depth + 1 > bvh_max_depth)
+                r.fail("at most " + std::to_string(bvh_max_depth) + " levels of nested JOINTs", &t);
+            parse_bvh_joint(r, b, std::string(n.text), self, depth + 1);
         } else if (t.text == "End") {
             r.expect("Site");
             if (has_end_site) r.fail("one End Site per joint", &t);
@@ -2264,6 +2271,15 @@ skeleton::Clip<T> parse_bvh(std::string_view text, const std::string& source) {
         ENVMOTION_THROW(parse_error, source + ":" + std::to_string(time_line.number) +
                                          ": expected 'Frame Time: <seconds > 0>', found " + detail::quoted(time_line.text));
 
+    // The clip is sized from `Frames:` before the frames are read: check the count against the
+    // lines that follow first, so a short file claiming billions of frames is a parse error,
+    // not a multi-gigabyte allocation.
+    std::size_t frame_lines = 0;
+    for (std::size_t k = li; k < lines.size(); ++k)
+        if (std::any_of(lines[k].text.begin(), lines[k].text.end(), [](char c) { return !detail::is_space(c); })) ++frame_lines;
+    if (frame_count > frame_lines)
+        ENVMOTION_THROW(parse_error, source + ": 'Frames: " + std::to_string(frame_count) + "' but found " +
+                                         std::to_string(frame_lines) + " frame lines");
     skeleton::Clip<T> clip(skel, frame_time, frame_count);
     const std::size_t C = skel->channel_count();
     // Values come in file order; the builder keeps file order for BVH (it is depth-first).
@@ -2591,6 +2607,393 @@ CsvTable positions_table(const skeleton::Clip<T>& clip, T scale = T(1)) {
 
 #endif
 // ---- end include/envmotion/io/csv.hpp ----
+// ---- begin include/envmotion/io/gltf.hpp ----
+// glTF 2.0 export of a motion clip: joint nodes, a skin, a small skinned bone mesh, one animation.
+#ifndef ENVMOTION_IO_GLTF_HPP
+#define ENVMOTION_IO_GLTF_HPP
+
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cctype>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+namespace envmotion::io {
+
+/// What write_gltf / format_gltf emit besides the joints and the animation.
+struct GltfOptions {
+    /// Multiplies every offset and translation: clip units -> metres (0.056444 for CMU BVH).
+    double scale = 1.0;
+    /// Emit a skinned mesh (a flat-shaded octahedron along every bone, bound rigidly to the
+    /// bone's parent joint) so viewers draw a figure. Without it the file holds the joint nodes,
+    /// the skin's joints and inverse bind matrices, and the animation, but no mesh node uses the
+    /// skin (glTF only binds a skin through a mesh node), so viewers show an empty scene.
+    bool mesh = true;
+    /// Octahedron half-width as a fraction of the bone's length.
+    double bone_width = 0.12;
+    /// Name of the animation, the scene and (suffixed) the skin and mesh.
+    std::string name = "envmotion";
+};
+
+namespace detail {
+
+/// The JSON part of a glTF document (buffers[0] not yet set) and its binary buffer.
+struct GltfDocument {
+    nlohmann::ordered_json json;
+    std::string bin;
+};
+
+/// Standard base64 (RFC 4648, with '=' padding).
+inline std::string base64(std::string_view bytes) {
+    static constexpr char k[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    std::string out;
+    out.reserve((bytes.size() + 2) / 3 * 4);
+    std::size_t i = 0;
+    for (; i + 2 < bytes.size(); i += 3) {
+        const std::uint32_t v = (std::uint32_t(static_cast<unsigned char>(bytes[i])) << 16) |
+                                (std::uint32_t(static_cast<unsigned char>(bytes[i + 1])) << 8) |
+                                std::uint32_t(static_cast<unsigned char>(bytes[i + 2]));
+        out += k[(v >> 18) & 63];
+        out += k[(v >> 12) & 63];
+        out += k[(v >> 6) & 63];
+        out += k[v & 63];
+    }
+    const std::size_t rest = bytes.size() - i;
+    if (rest > 0) {
+        std::uint32_t v = std::uint32_t(static_cast<unsigned char>(bytes[i])) << 16;
+        if (rest == 2) v |= std::uint32_t(static_cast<unsigned char>(bytes[i + 1])) << 8;
+        out += k[(v >> 18) & 63];
+        out += k[(v >> 12) & 63];
+        out += rest == 2 ? k[(v >> 6) & 63] : '=';
+        out += '=';
+    }
+    return out;
+}
+
+/// Little-endian binary buffer writer (glTF buffers are little-endian whatever the host is).
+class GltfBin {
+public:
+    std::string bytes;
+
+    void u32(std::uint32_t v) {
+        for (int s = 0; s < 32; s += 8) bytes += static_cast<char>((v >> s) & 0xFFu);
+    }
+    void u16(std::uint16_t v) {
+        bytes += static_cast<char>(v & 0xFFu);
+        bytes += static_cast<char>((v >> 8) & 0xFFu);
+    }
+    void f32(float v) {
+        std::uint32_t u = 0;
+        std::memcpy(&u, &v, sizeof u);
+        u32(u);
+    }
+    void align4() {
+        while (bytes.size() % 4 != 0) bytes += '\0';
+    }
+};
+
+/// Builds the document; `F` frames at times f * frame_time, translations scaled by opt.scale.
+template <class T>
+GltfDocument build_gltf(const skeleton::Clip<T>& clip, const GltfOptions& opt) {
+    using json = nlohmann::ordered_json;
+    using V = math::Vec3<double>;
+    if (!(opt.scale > 0.0) || !std::isfinite(opt.scale))
+        ENVMOTION_THROW(invalid_argument, "gltf: scale must be a finite number > 0, found " + std::to_string(opt.scale));
+    if (!(opt.bone_width > 0.0) || !std::isfinite(opt.bone_width))
+        ENVMOTION_THROW(invalid_argument,
+                        "gltf: bone_width must be a finite number > 0, found " + std::to_string(opt.bone_width));
+    if (clip.joints() == 0) ENVMOTION_THROW(invalid_argument, "gltf: the clip has no skeleton (0 joints)");
+    const auto& skel = clip.skeleton();
+    const std::size_t J = skel.size();
+    const std::size_t F = clip.frames();
+    if (J > 65535) ENVMOTION_THROW(invalid_argument, "gltf: " + std::to_string(J) + " joints, at most 65535 fit JOINTS_0 (u16)");
+    const double s = opt.scale;
+    auto scaled = [s](const math::Vec3<T>& v) { return V(double(v.x()) * s, double(v.y()) * s, double(v.z()) * s); };
+
+    GltfDocument doc;
+    json& g = doc.json;
+    GltfBin bin;
+    json buffer_views = json::array();
+    json accessors = json::array();
+
+    // A buffer view over bytes appended by `fill`, 4-byte aligned; returns its index.
+    auto add_view = [&](auto&& fill, bool vertex_attribute) {
+        bin.align4();
+        const std::size_t begin = bin.bytes.size();
+        fill();
+        json v;
+        v["buffer"] = 0;
+        v["byteOffset"] = begin;
+        v["byteLength"] = bin.bytes.size() - begin;
+        if (vertex_attribute) v["target"] = 34962;  // ARRAY_BUFFER
+        buffer_views.push_back(v);
+        return buffer_views.size() - 1;
+    };
+    auto add_accessor = [&](std::size_t view, std::size_t byte_offset, int component, std::size_t count,
+                            const char* type) {
+        json a;
+        a["bufferView"] = view;
+        if (byte_offset != 0) a["byteOffset"] = byte_offset;
+        a["componentType"] = component;
+        a["count"] = count;
+        a["type"] = type;
+        accessors.push_back(a);
+        return accessors.size() - 1;
+    };
+    auto min_max = [](const std::vector<std::array<float, 3>>& pts) {
+        std::array<double, 3> lo{}, hi{};
+        for (int k = 0; k < 3; ++k) {
+            lo[static_cast<std::size_t>(k)] = std::numeric_limits<double>::infinity();
+            hi[static_cast<std::size_t>(k)] = -std::numeric_limits<double>::infinity();
+        }
+        for (const auto& p : pts)
+            for (std::size_t k = 0; k < 3; ++k) {
+                lo[k] = std::min(lo[k], double(p[k]));
+                hi[k] = std::max(hi[k], double(p[k]));
+            }
+        return std::array<json, 2>{json(lo), json(hi)};
+    };
+
+    g["asset"] = {{"version", "2.0"}, {"generator", std::string("envmotion ") + ENVMOTION_VERSION_STRING},
+                  {"extras", {{"scale", s}, {"frame_time", double(clip.frame_time())}, {"frames", F}}}};
+
+    // Joint nodes: TRS of the rest pose (translation = offset x scale, identity rotation).
+    json nodes = json::array();
+    for (std::size_t j = 0; j < J; ++j) {
+        json n;
+        n["name"] = skel.name(j);
+        const V t = scaled(skel.offset(j));
+        n["translation"] = {float(t.x()), float(t.y()), float(t.z())};
+        const auto kids = skel.children(j);
+        if (!kids.empty()) n["children"] = kids;
+        nodes.push_back(n);
+    }
+    // World rest positions (rotations are identity at rest, so world = sum of offsets), computed
+    // from the float node translations so the inverse bind matrices match the nodes exactly.
+    std::vector<V> rest(J);
+    for (std::size_t j = 0; j < J; ++j) {
+        const auto& tr = nodes[j]["translation"];
+        const V t(tr[0].get<double>(), tr[1].get<double>(), tr[2].get<double>());
+        rest[j] = skel.parent(j) < 0 ? t : rest[static_cast<std::size_t>(skel.parent(j))] + t;
+    }
+
+    // Skin: joints = the joint nodes, inverse bind matrices = inverse rest world transforms
+    // (pure translations), column-major MAT4.
+    const std::size_t ibm_view = add_view(
+        [&] {
+            for (std::size_t j = 0; j < J; ++j) {
+                for (int c = 0; c < 3; ++c)
+                    for (int r = 0; r < 4; ++r) bin.f32(r == c ? 1.0f : 0.0f);
+                bin.f32(float(-rest[j].x()));
+                bin.f32(float(-rest[j].y()));
+                bin.f32(float(-rest[j].z()));
+                bin.f32(1.0f);
+            }
+        },
+        false);
+    const std::size_t ibm_acc = add_accessor(ibm_view, 0, 5126, J, "MAT4");
+    json joint_list = json::array();
+    for (std::size_t j = 0; j < J; ++j) joint_list.push_back(j);
+    g["skins"] = json::array({{{"name", opt.name + "_skin"}, {"inverseBindMatrices", ibm_acc}, {"skeleton", 0}, {"joints", joint_list}}});
+
+    // Bone mesh: one octahedron per bone segment (joint -> child, joint -> End Site) in bind space,
+    // 8 flat triangles (24 vertices, non-indexed), every vertex bound to the segment's joint.
+    std::vector<std::array<float, 3>> pos, nrm;
+    std::vector<std::uint16_t> owner;
+    if (opt.mesh) {
+        auto octahedron = [&](std::size_t j, const V& a, const V& seg) {
+            const double len = seg.norm();
+            if (!(len > 1e-9 * s) || !std::isfinite(len)) return;
+            const V d = seg / len;
+            V u = (std::abs(d.x()) < 0.9 ? V(1, 0, 0) : V(0, 1, 0)).cross(d).normalized();
+            const V v = d.cross(u);
+            const double w = opt.bone_width * len;
+            const V tip = a + seg;
+            const V mid = a + d * (0.2 * len);
+            const std::array<V, 4> ring{mid + u * w, mid + v * w, mid - u * w, mid - v * w};
+            const V centre = mid;
+            auto tri = [&](V p0, V p1, V p2) {
+                V n = (p1 - p0).cross(p2 - p0);
+                if (n.dot((p0 + p1 + p2) / 3.0 - centre) < 0) {
+                    std::swap(p1, p2);
+                    n = -n;
+                }
+                n.normalize();
+                for (const V* p : {&p0, &p1, &p2}) {
+                    pos.push_back({float(p->x()), float(p->y()), float(p->z())});
+                    nrm.push_back({float(n.x()), float(n.y()), float(n.z())});
+                    owner.push_back(static_cast<std::uint16_t>(j));
+                }
+            };
+            for (std::size_t i = 0; i < 4; ++i) {
+                tri(a, ring[i], ring[(i + 1) % 4]);
+                tri(tip, ring[(i + 1) % 4], ring[i]);
+            }
+        };
+        for (std::size_t j = 0; j < J; ++j) {
+            for (std::size_t c : skel.children(j)) octahedron(j, rest[j], rest[c] - rest[j]);
+            if (skel.has_end_site(j)) octahedron(j, rest[j], scaled(skel.end_site(j)));
+        }
+    }
+    json scene_nodes = json::array({0});
+    if (!pos.empty()) {
+        const std::size_t nv = pos.size();
+        const std::size_t pv = add_view([&] { for (const auto& p : pos) for (float x : p) bin.f32(x); }, true);
+        const std::size_t nvw = add_view([&] { for (const auto& p : nrm) for (float x : p) bin.f32(x); }, true);
+        const std::size_t jv = add_view([&] { for (auto o : owner) { bin.u16(o); bin.u16(0); bin.u16(0); bin.u16(0); } }, true);
+        const std::size_t wv = add_view([&] { for (std::size_t i = 0; i < nv; ++i) { bin.f32(1); bin.f32(0); bin.f32(0); bin.f32(0); } }, true);
+        const std::size_t pa = add_accessor(pv, 0, 5126, nv, "VEC3");
+        const auto mm = min_max(pos);
+        accessors[pa]["min"] = mm[0];
+        accessors[pa]["max"] = mm[1];
+        const std::size_t na = add_accessor(nvw, 0, 5126, nv, "VEC3");
+        const std::size_t ja = add_accessor(jv, 0, 5123, nv, "VEC4");
+        const std::size_t wa = add_accessor(wv, 0, 5126, nv, "VEC4");
+        json prim;
+        prim["attributes"] = {{"POSITION", pa}, {"NORMAL", na}, {"JOINTS_0", ja}, {"WEIGHTS_0", wa}};
+        prim["material"] = 0;
+        prim["mode"] = 4;  // TRIANGLES
+        g["materials"] = json::array({{{"name", opt.name + "_bones"},
+                                       {"pbrMetallicRoughness",
+                                        {{"baseColorFactor", {0.8, 0.8, 0.8, 1.0}}, {"metallicFactor", 0.0}, {"roughnessFactor", 0.7}}}}});
+        g["meshes"] = json::array({{{"name", opt.name + "_bones"}, {"primitives", json::array({prim})}}});
+        nodes.push_back({{"name", opt.name + "_mesh"}, {"mesh", 0}, {"skin", 0}});
+        scene_nodes.push_back(nodes.size() - 1);
+    }
+
+    // Animation: frame times, per joint a rotation (x, y, z, w; sign-continuous over time so that
+    // shortest-path and naive slerp agree), translations for the root and position-channel joints.
+    if (F > 0) {
+        std::vector<float> times(F);
+        for (std::size_t f = 0; f < F; ++f) times[f] = float(double(f) * double(clip.frame_time()));
+        const std::size_t tv = add_view([&] { for (float t : times) bin.f32(t); }, false);
+        const std::size_t ta = add_accessor(tv, 0, 5126, F, "SCALAR");
+        accessors[ta]["min"] = {double(times.front())};
+        accessors[ta]["max"] = {double(times.back())};
+        std::vector<std::size_t> translated;
+        for (std::size_t j = 0; j < J; ++j)
+            if (j == 0 || skel.parent(j) < 0 || skel.has_position_channels(j)) translated.push_back(j);
+        std::size_t out_view = 0;
+        out_view = add_view(
+            [&] {
+                for (std::size_t j = 0; j < J; ++j) {
+                    std::array<double, 4> prev{0, 0, 0, 1};
+                    for (std::size_t f = 0; f < F; ++f) {
+                        const auto q = clip.rotations(f)[j];
+                        const double n = std::sqrt(double(q.x()) * double(q.x()) + double(q.y()) * double(q.y()) +
+                                                   double(q.z()) * double(q.z()) + double(q.w()) * double(q.w()));
+                        if (!(n > 0) || !std::isfinite(n))
+                            ENVMOTION_THROW(invalid_argument, "gltf: frame " + std::to_string(f) + ", joint '" + skel.name(j) +
+                                                                  "': rotation is not a finite non-zero quaternion");
+                        std::array<double, 4> c{double(q.x()) / n, double(q.y()) / n, double(q.z()) / n, double(q.w()) / n};
+                        const double dot = c[0] * prev[0] + c[1] * prev[1] + c[2] * prev[2] + c[3] * prev[3];
+                        if (f > 0 && dot < 0)
+                            for (auto& x : c) x = -x;
+                        prev = c;
+                        for (double x : c) bin.f32(float(x));
+                    }
+                }
+                for (std::size_t j : translated)
+                    for (std::size_t f = 0; f < F; ++f) {
+                        const V t = scaled(clip.translations(f)[j]);
+                        bin.f32(float(t.x()));
+                        bin.f32(float(t.y()));
+                        bin.f32(float(t.z()));
+                    }
+            },
+            false);
+        json samplers = json::array();
+        json channels = json::array();
+        auto add_channel = [&](std::size_t node, const char* path, std::size_t output) {
+            samplers.push_back({{"input", ta}, {"interpolation", "LINEAR"}, {"output", output}});
+            channels.push_back({{"sampler", samplers.size() - 1}, {"target", {{"node", node}, {"path", path}}}});
+        };
+        for (std::size_t j = 0; j < J; ++j)
+            add_channel(j, "rotation", add_accessor(out_view, j * F * 16, 5126, F, "VEC4"));
+        for (std::size_t k = 0; k < translated.size(); ++k)
+            add_channel(translated[k], "translation", add_accessor(out_view, J * F * 16 + k * F * 12, 5126, F, "VEC3"));
+        g["animations"] = json::array({{{"name", opt.name}, {"channels", channels}, {"samplers", samplers}}});
+    }
+
+    g["scene"] = 0;
+    g["scenes"] = json::array({{{"name", opt.name}, {"nodes", scene_nodes}}});
+    g["nodes"] = std::move(nodes);
+    g["accessors"] = std::move(accessors);
+    g["bufferViews"] = std::move(buffer_views);
+    bin.align4();
+    doc.bin = std::move(bin.bytes);
+    return doc;
+}
+
+}  // namespace detail
+
+/// The clip as a self-contained .gltf (JSON; the binary buffer embedded as a base64 data URI).
+///
+/// Layout: nodes 0..J-1 are the joints in skeleton order (name = joint name, translation = rest
+/// offset x scale, identity rotation, children = the skeleton's children; node 0 is the root and
+/// the scene's first node); skin 0 lists them with inverse bind matrices of the rest pose; with
+/// `opt.mesh` node J holds a skinned bone mesh. Animation 0 has, per joint, a LINEAR rotation
+/// channel (x, y, z, w: the clip's local rotations, sign-continuous over frames) and, for the root
+/// and joints with position channels, a translation channel (the clip's local translations x
+/// scale); sampler input = frame times f x frame_time seconds. glTF and envmotion agree on
+/// conventions (metres, +Y up, right-handed, local rotation then translation in the parent's
+/// frame), so FK over the nodes gives skeleton::clip_positions x scale.
+template <class T>
+std::string format_gltf(const skeleton::Clip<T>& clip, const GltfOptions& opt = {}) {
+    auto doc = detail::build_gltf(clip, opt);
+    doc.json["buffers"] = nlohmann::ordered_json::array(
+        {{{"byteLength", doc.bin.size()}, {"uri", "data:application/octet-stream;base64," + detail::base64(doc.bin)}}});
+    return doc.json.dump() + "\n";
+}
+
+/// The same document as a binary .glb (12-byte header, JSON chunk padded with spaces, BIN chunk
+/// padded with zeros), returned as bytes.
+template <class T>
+std::string format_glb(const skeleton::Clip<T>& clip, const GltfOptions& opt = {}) {
+    auto doc = detail::build_gltf(clip, opt);
+    doc.json["buffers"] = nlohmann::ordered_json::array({{{"byteLength", doc.bin.size()}}});
+    std::string text = doc.json.dump();
+    while (text.size() % 4 != 0) text += ' ';
+    detail::GltfBin out;
+    const std::size_t total = 12 + 8 + text.size() + 8 + doc.bin.size();
+    if (total > std::numeric_limits<std::uint32_t>::max())
+        ENVMOTION_THROW(invalid_argument, "gltf: the .glb would be " + std::to_string(total) + " bytes, more than 4 GiB");
+    out.u32(0x46546C67u);  // "glTF"
+    out.u32(2);
+    out.u32(static_cast<std::uint32_t>(total));
+    out.u32(static_cast<std::uint32_t>(text.size()));
+    out.u32(0x4E4F534Au);  // "JSON"
+    out.bytes += text;
+    out.u32(static_cast<std::uint32_t>(doc.bin.size()));
+    out.u32(0x004E4942u);  // "BIN\0"
+    out.bytes += doc.bin;
+    return std::move(out.bytes);
+}
+
+/// Writes format_glb when `out` ends in ".glb" (any case), else format_gltf. Throws io_error
+/// when the file cannot be written.
+template <class T>
+void write_gltf(const skeleton::Clip<T>& clip, const std::filesystem::path& out, const GltfOptions& opt = {}) {
+    std::string ext = out.extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    detail::write_file(out, ext == ".glb" ? format_glb(clip, opt) : format_gltf(clip, opt));
+}
+
+}  // namespace envmotion::io
+
+#endif
+// ---- end include/envmotion/io/gltf.hpp ----
 // ---- begin include/envmotion/io/kinect_csv.hpp ----
 // Kinect v2 recordings: the KinectReader CSV format (timestamp + 25 x (x, y, z, state)) and timing stats.
 #ifndef ENVMOTION_IO_KINECT_CSV_HPP
@@ -3164,7 +3567,10 @@ inline nn::LstmDenseParams params_from_tensors(const TensorMap& t, const std::st
 #endif
 // ---- end include/envmotion/io/detail/weights_tensors.hpp ----
 
+#include <algorithm>
+#include <cerrno>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <span>
@@ -3188,11 +3594,19 @@ inline Tensor parse_npy(const unsigned char* data, std::size_t size, const std::
         const auto k = h.find("'" + key + "'");
         if (k == std::string::npos) ENVMOTION_THROW(parse_error, where + ": npy header lacks '" + key + "': " + h);
         const auto colon = h.find(':', k);
-        std::size_t b = h.find_first_not_of(' ', colon + 1);
+        const std::size_t b = colon == std::string::npos ? std::string::npos : h.find_first_not_of(' ', colon + 1);
+        // (The header is untrusted: a key at its very end used to index past the string.)
+        if (b == std::string::npos)
+            ENVMOTION_THROW(parse_error, where + ": npy header: expected a value after '" + key + "': " + h);
         std::size_t e;
-        if (h[b] == '\'') e = h.find('\'', b + 1) + 1;
-        else if (h[b] == '(') e = h.find(')', b) + 1;
-        else e = h.find_first_of(",}", b);
+        if (h[b] == '\'' || h[b] == '(') {
+            e = h.find(h[b] == '(' ? ')' : '\'', b + 1);
+            if (e == std::string::npos)
+                ENVMOTION_THROW(parse_error, where + ": npy header: unterminated value of '" + key + "': " + h);
+            ++e;
+        } else {
+            e = std::min(h.find_first_of(",}", b), h.size());
+        }
         return h.substr(b, e - b);
     };
     const std::string descr = value_of("descr");
@@ -3208,7 +3622,14 @@ inline Tensor parse_npy(const unsigned char* data, std::size_t size, const std::
         const std::string num = shape.substr(pos, e - pos);
         if (num.find_first_not_of(' ') != std::string::npos) {
             char* end = nullptr;
+            errno = 0;
             const unsigned long long v = std::strtoull(num.c_str(), &end, 10);
+            const bool digits_only = num.find_first_not_of(" 0123456789") == std::string::npos;
+            const std::size_t limit = r.remaining() / (descr == "'<f4'" ? 4 : 8);
+            // Checked: shape (2^32, 2^32) wrapped the element count to 0 and was accepted.
+            if (!digits_only || errno == ERANGE || end == num.c_str() || (v != 0 && count > limit / v))
+                ENVMOTION_THROW(parse_error, where + ": npy shape " + shape + ": expected non-negative integers whose product fits the " +
+                                                 std::to_string(r.remaining()) + " data bytes");
             t.shape.push_back(static_cast<std::size_t>(v));
             count *= t.shape.back();
         }
@@ -3361,6 +3782,8 @@ public:
             if (!split_ws(l.text).empty()) lines_.push_back(l);
     }
     bool done() const noexcept { return next_ >= lines_.size(); }
+    /// Non-blank lines not taken yet.
+    std::size_t remaining() const noexcept { return lines_.size() - next_; }
     /// The next non-blank line; at end of file a parse_error saying what was expected.
     const Line& take(const std::string& expected) {
         if (done()) ENVMOTION_THROW(parse_error, source_ + ": expected " + expected + ", found end of file");
@@ -3401,7 +3824,14 @@ NtuSkeletonFile<T> parse_ntu_skeleton_bodies(std::string_view text, const std::s
     NtuSkeletonFile<T> file;
     file.source = source;
     detail::LineCursor cur(text, source);
-    const std::size_t frames = detail::ntu_count(cur, "frame count", "");
+    std::string count_at;
+    const std::size_t frames = detail::ntu_count(cur, "frame count", "", &count_at);
+    // Every frame has at least its body-count line: a larger count cannot be right, and sizing
+    // the frame list from it would let one short line ask for gigabytes.
+    if (frames > cur.remaining())
+        ENVMOTION_THROW(parse_error, count_at + ": field 'frame count': expected at most " + std::to_string(cur.remaining()) +
+                                         " (each frame needs a body-count line and " + std::to_string(cur.remaining()) +
+                                         " lines follow), found " + std::to_string(frames));
     file.frames.resize(frames);
     for (std::size_t f = 0; f < frames; ++f) {
         const std::string of_frame = " of frame " + std::to_string(f + 1) + " (of " + std::to_string(frames) + ")";
@@ -3665,6 +4095,11 @@ inline TensorMap parse_safetensors(std::span<const unsigned char> bytes, const s
         for (const auto& s : d["shape"]) {
             if (!s.is_number_unsigned()) ENVMOTION_THROW(parse_error, file + ": tensor '" + name + "': shape must hold non-negative integers");
             t.shape.push_back(s.get<std::size_t>());
+            // Checked: a wrapped product (shape [2^62 + 1] x F32 "needs" 4 bytes) sized the
+            // tensor from the unwrapped count.
+            if (t.shape.back() != 0 && count > (data_size / elem) / t.shape.back())
+                ENVMOTION_THROW(parse_error, file + ": tensor '" + name + "': shape " + d["shape"].dump() + " of " + dtype +
+                                                 " needs more than the " + std::to_string(data_size) + " data bytes of the file");
             count *= t.shape.back();
         }
         const auto& off = d["data_offsets"];
@@ -4121,9 +4556,11 @@ void write_scene_json(const std::filesystem::path& path, const sensor::Scene<T>&
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <span>
 #include <string>
 #include <string_view>
+#include <utility>
 
 namespace envmotion::io {
 
@@ -4210,6 +4647,14 @@ public:
         } else {
             detail::append(body_, "<g id=\"", escape(id), "\">\n");
         }
+        ++open_;
+    }
+    /// Starts a plain group with the given attributes in order (values are XML-escaped), e.g.
+    /// {{"class", "figure"}, {"data-frame", "10"}}, so readers and tests can find it.
+    void begin_group_attributes(std::initializer_list<std::pair<std::string_view, std::string_view>> attributes) {
+        body_ += "<g";
+        for (const auto& [name, value] : attributes) detail::append(body_, " ", name, "=\"", escape(value), "\"");
+        body_ += ">\n";
         ++open_;
     }
     void end_group() {
@@ -4558,6 +5003,7 @@ struct Relu {
 
 #include <cmath>
 #include <cstddef>
+#include <memory>
 #include <span>
 #include <vector>
 
@@ -4565,25 +5011,29 @@ namespace envmotion::nn {
 
 /// The same computation as LstmDense<float, In, H, Out, backend::Reference> (identity output
 /// activation, same loops and summation order) for shapes only known at run time: used by the
-/// model-file tools to compute self-test outputs and to run files of any shape. Not a hot-path
-/// type (it allocates its state in the constructor and is not vectorised).
+/// model-file tools to compute self-test outputs and to run files of any shape. It allocates its
+/// state in the constructor and is not vectorised; step() is noexcept and allocation-free.
+/// Several instances (avatars) may share one parameter set.
 class DynamicLstmDense {
 public:
-    explicit DynamicLstmDense(LstmDenseParams p) : p_(std::move(p)) {
-        p_.validate("DynamicLstmDense");
-        const std::size_t h = p_.hidden();
+    explicit DynamicLstmDense(LstmDenseParams p)
+        : DynamicLstmDense(std::make_shared<const LstmDenseParams>(std::move(p))) {}
+    explicit DynamicLstmDense(std::shared_ptr<const LstmDenseParams> p) : p_(std::move(p)) {
+        if (!p_) ENVMOTION_THROW(invalid_argument, "DynamicLstmDense: null parameters");
+        p_->validate("DynamicLstmDense");
+        const std::size_t h = p_->hidden();
         bias_.resize(4 * h);
-        for (std::size_t r = 0; r < 4 * h; ++r) bias_[r] = p_.lstm.bias_ih[r] + p_.lstm.bias_hh[r];
+        for (std::size_t r = 0; r < 4 * h; ++r) bias_[r] = p_->lstm.bias_ih[r] + p_->lstm.bias_hh[r];
         h_.assign(h, 0.0f);
         c_.assign(h, 0.0f);
         gates_.assign(4 * h, 0.0f);
-        y_.assign(p_.output(), 0.0f);
+        y_.assign(p_->output(), 0.0f);
     }
 
-    std::size_t input() const noexcept { return p_.input(); }
-    std::size_t hidden() const noexcept { return p_.hidden(); }
-    std::size_t output() const noexcept { return p_.output(); }
-    const LstmDenseParams& params() const noexcept { return p_; }
+    std::size_t input() const noexcept { return p_->input(); }
+    std::size_t hidden() const noexcept { return p_->hidden(); }
+    std::size_t output() const noexcept { return p_->output(); }
+    const LstmDenseParams& params() const noexcept { return *p_; }
 
     void reset() noexcept {
         std::fill(h_.begin(), h_.end(), 0.0f);
@@ -4592,16 +5042,17 @@ public:
 
     /// One frame: x holds input() values; returns output() values.
     std::span<const float> step(std::span<const float> x) noexcept {
+        const LstmDenseParams& p = *p_;
         ENVMOTION_ASSERT(x.size() == input(), "DynamicLstmDense::step: wrong input size");
         const std::size_t in = input(), h = hidden(), out = output();
         for (std::size_t r = 0; r < 4 * h; ++r) {
             float a = bias_[r];
-            for (std::size_t c = 0; c < in; ++c) a += p_.lstm.weight_ih[r * in + c] * x[c];
+            for (std::size_t c = 0; c < in; ++c) a += p.lstm.weight_ih[r * in + c] * x[c];
             gates_[r] = a;
         }
         for (std::size_t r = 0; r < 4 * h; ++r) {
             float a = gates_[r];
-            for (std::size_t c = 0; c < h; ++c) a += p_.lstm.weight_hh[r * h + c] * h_[c];
+            for (std::size_t c = 0; c < h; ++c) a += p.lstm.weight_hh[r * h + c] * h_[c];
             gates_[r] = a;
         }
         for (std::size_t k = 0; k < h; ++k) {
@@ -4613,8 +5064,8 @@ public:
             h_[k] = o * std::tanh(c_[k]);
         }
         for (std::size_t r = 0; r < out; ++r) {
-            float a = p_.dense.bias[r];
-            for (std::size_t c = 0; c < h; ++c) a += p_.dense.weight[r * h + c] * h_[c];
+            float a = p.dense.bias[r];
+            for (std::size_t c = 0; c < h; ++c) a += p.dense.weight[r * h + c] * h_[c];
             y_[r] = a;
         }
         return y_;
@@ -4635,7 +5086,7 @@ public:
     }
 
 private:
-    LstmDenseParams p_;
+    std::shared_ptr<const LstmDenseParams> p_;
     std::vector<float> bias_, h_, c_, gates_, y_;
 };
 
@@ -8996,6 +9447,26 @@ inline void compute_stats(const std::vector<float>& rows, std::size_t dim, const
 }
 }  // namespace detail
 
+namespace detail {
+/// "train" / "dev" per file: the first max(1, round(dev_fraction * n)) of a shuffle go to dev.
+inline std::vector<std::string> assign_splits(std::size_t n, double dev_fraction, std::mt19937_64& rng) {
+    std::vector<std::size_t> order(n);
+    std::iota(order.begin(), order.end(), 0);
+    std::shuffle(order.begin(), order.end(), rng);
+    std::vector<std::string> split(n, "train");
+    const auto n_dev = std::max<std::size_t>(n > 1 ? 1 : 0, static_cast<std::size_t>(std::lround(dev_fraction * static_cast<double>(n))));
+    for (std::size_t i = 0; i < n_dev && i < n; ++i) split[order[i]] = "dev";
+    return split;
+}
+}  // namespace detail
+
+/// The split build_dataset gives each of n files (in the order given) for a seed and dev
+/// fraction: "train" or "dev". Lets evaluation pick the dev clips of a model's dataset.
+inline std::vector<std::string> file_splits(std::size_t n, std::uint64_t seed = 1, double dev_fraction = 0.2) {
+    std::mt19937_64 rng(seed);
+    return detail::assign_splits(n, dev_fraction, rng);
+}
+
 /// Builds the training data from BVH files (see DatasetOptions; README/docs explain each stage):
 /// clean + scale + resample -> align the path with +Z -> [mirror] -> [crouch copy with a ceiling
 /// over its walking middle] -> virtual seated operator (upright spine by default, imitating the
@@ -9062,13 +9533,7 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
 
     // Splits by source file (all copies of a take stay together).
     std::mt19937_64 rng(o.seed);
-    std::vector<std::size_t> order(files.size());
-    std::iota(order.begin(), order.end(), 0);
-    std::shuffle(order.begin(), order.end(), rng);
-    std::vector<std::string> split(files.size(), "train");
-    const auto n_dev = std::max<std::size_t>(files.size() > 1 ? 1 : 0,
-                                             static_cast<std::size_t>(std::lround(o.dev_fraction * static_cast<double>(files.size()))));
-    for (std::size_t i = 0; i < n_dev && i < files.size(); ++i) split[order[i]] = "dev";
+    const std::vector<std::string> split = detail::assign_splits(files.size(), o.dev_fraction, rng);
     std::vector<char> crouch_take(files.size(), 0);
     {
         std::vector<std::size_t> c_order(files.size());
@@ -9361,7 +9826,19 @@ inline Dataset parse_dataset(std::string_view bytes, const std::string& source) 
             fail("header: expected one name per input and target value (" + std::to_string(ds.input_dim) + ", " + std::to_string(ds.target_dim) +
                  "), found " + std::to_string(ds.input_names.size()) + " and " + std::to_string(ds.target_names.size()));
         ds.target_joints = need("target_joints").get<std::vector<std::string>>();
-        ds.target_parents = need("target_parents").get<std::vector<int>>();
+        // Parents are checked here (nlohmann's get<int> of 1e30 is undefined behaviour, and a
+        // parent outside [-1, joint) would send a consumer's forward kinematics out of bounds).
+        const auto& parents = need("target_parents");
+        if (!parents.is_array() || parents.size() != ds.target_joints.size())
+            fail("header field 'target_parents': expected an array of " + std::to_string(ds.target_joints.size()) +
+                 " parent indices (one per target joint), found " + (parents.is_array() ? std::to_string(parents.size()) + " values" : parents.dump()));
+        for (std::size_t j = 0; j < parents.size(); ++j) {
+            const auto& p = parents[j];
+            if (!p.is_number_integer() || p.get<std::int64_t>() < -1 || p.get<std::int64_t>() >= static_cast<std::int64_t>(j))
+                fail("header field 'target_parents[" + std::to_string(j) + "]': expected -1 (root) or a joint index below " +
+                     std::to_string(j) + ", found " + p.dump());
+            ds.target_parents.push_back(static_cast<int>(p.get<std::int64_t>()));
+        }
         ds.target_offsets = need("target_offsets").get<std::vector<std::array<double, 3>>>();
         ds.sensor = need("sensor");
         ds.standing_head_top = need("standing_head_top").get<double>();
@@ -9381,15 +9858,22 @@ inline Dataset parse_dataset(std::string_view bytes, const std::string& source) 
             ti.variant = t.at("variant").get<std::string>();
             ti.mirrored = t.at("mirrored").get<bool>();
             ti.split = t.at("split").get<std::string>();
-            ti.first = t.at("first").get<std::size_t>();
-            ti.frames = t.at("frames").get<std::size_t>();
-            ti.crouch_frames = t.at("crouch_frames").get<std::size_t>();
-            ti.ceiling_frames = t.at("sensor_on_frames").get<std::size_t>();
+            // Counts must be JSON unsigned integers: get<std::size_t> of 1e300 is undefined behaviour.
+            auto take_size = [&](const char* key) {
+                const auto& x = t.at(key);
+                if (!x.is_number_unsigned())
+                    fail("take '" + ti.name + "' field '" + key + "': expected a non-negative integer, found " + x.dump());
+                return x.get<std::size_t>();
+            };
+            ti.first = take_size("first");
+            ti.frames = take_size("frames");
+            ti.crouch_frames = take_size("crouch_frames");
+            ti.ceiling_frames = take_size("sensor_on_frames");
             ti.injected_delay_ms = t.at("injected_delay_ms").get<double>();
             ti.estimated_delay_ms = t.at("estimated_delay_ms").get<double>();
             ti.delay_correlation = t.at("delay_correlation").get<double>();
-            if (ti.first + ti.frames > frames)
-                fail("take '" + ti.name + "': rows [" + std::to_string(ti.first) + ", " + std::to_string(ti.first + ti.frames) +
+            if (ti.first > frames || ti.frames > frames - ti.first)  // (first + frames could wrap around)
+                fail("take '" + ti.name + "': rows [" + std::to_string(ti.first) + ", first + " + std::to_string(ti.frames) +
                      ") outside the " + std::to_string(frames) + " frames");
             ds.takes.push_back(ti);
         }
@@ -9403,7 +9887,16 @@ inline Dataset parse_dataset(std::string_view bytes, const std::string& source) 
 #else
     read_header();
 #endif
-    const std::uint64_t expect = 16 + hsize + (static_cast<std::uint64_t>(frames) * (ds.input_dim + ds.target_dim)) * sizeof(float);
+    // frames comes from the header unchecked: compare it with what the bytes can hold before
+    // multiplying (frames = 2^62 wrapped the product to 0 and the arrays were then sized from it).
+    // The dims are bounded by the header's name arrays, so a row's size cannot overflow.
+    const std::uint64_t row_bytes = static_cast<std::uint64_t>(ds.input_dim + ds.target_dim) * sizeof(float);
+    const std::uint64_t data_bytes = bytes.size() - 16 - hsize;
+    if (frames > data_bytes / row_bytes)
+        fail("expected more than the " + std::to_string(data_bytes) + " bytes after the header for " + std::to_string(frames) +
+             " frames of " + std::to_string(ds.input_dim) + " + " + std::to_string(ds.target_dim) +
+             " floats (header field 'frames' too large for the file)");
+    const std::uint64_t expect = 16 + hsize + static_cast<std::uint64_t>(frames) * row_bytes;
     if (bytes.size() != expect)
         fail("expected " + std::to_string(expect) + " bytes for " + std::to_string(frames) + " frames of " + std::to_string(ds.input_dim) +
              " + " + std::to_string(ds.target_dim) + " floats, found " + std::to_string(bytes.size()));
@@ -11099,6 +11592,2761 @@ private:
 
 #endif
 // ---- end include/envmotion/train/progress.hpp ----
+// ---- begin include/envmotion/runtime/network.hpp ----
+// runtime::Network: the model's LSTM + Dense behind one interface, compile-time sized where a
+// shape is known at build time, run-time sized otherwise; weights shared by every avatar.
+#ifndef ENVMOTION_RUNTIME_NETWORK_HPP
+#define ENVMOTION_RUNTIME_NETWORK_HPP
+
+
+#include <cstddef>
+#include <memory>
+#include <span>
+#include <string>
+#include <tuple>
+#include <type_traits>
+
+namespace envmotion::runtime {
+
+/// One avatar's recurrent state on shared weights. step() is noexcept and allocation-free.
+class NetworkState {
+public:
+    virtual ~NetworkState() = default;
+    /// Clears the LSTM state (start of a new sequence).
+    virtual void reset() noexcept = 0;
+    /// One frame: x holds input() values (normalised); returns output() values, valid until the next step.
+    virtual std::span<const float> step(std::span<const float> x) noexcept = 0;
+};
+
+/// Immutable weights, shared (std::shared_ptr<const Network>) by every avatar that runs them.
+class Network {
+public:
+    virtual ~Network() = default;
+    virtual std::size_t input() const noexcept = 0;
+    virtual std::size_t hidden() const noexcept = 0;
+    virtual std::size_t output() const noexcept = 0;
+    /// Which implementation runs: e.g. "compiled 101x256x94 simd bf16" or "dynamic 64x128x94 reference f32".
+    virtual std::string kernel() const = 0;
+    /// A new avatar state (offline: allocates).
+    virtual std::unique_ptr<NetworkState> make_state() const = 0;
+};
+
+/// A compile-time sized nn::LstmDense model type behind the Network interface.
+template <nn::LstmDenseModel Model>
+class StaticNetwork final : public Network {
+    using Tr = nn::lstm_dense_traits<Model>;
+
+public:
+    explicit StaticNetwork(const nn::LstmDenseParams& p) : prototype_(nn::make_model<Model>(p)) {}
+
+    std::size_t input() const noexcept override { return Tr::input; }
+    std::size_t hidden() const noexcept override { return Tr::hidden; }
+    std::size_t output() const noexcept override { return Tr::output; }
+    std::string kernel() const override {
+        return "compiled " + std::to_string(Tr::input) + "x" + std::to_string(Tr::hidden) + "x" + std::to_string(Tr::output) +
+               (std::is_same_v<typename Tr::backend_type, nn::backend::Reference> ? " reference " : " simd ") +
+               nn::weight_type_name<typename Tr::weight_type>();
+    }
+    std::unique_ptr<NetworkState> make_state() const override { return std::make_unique<State>(prototype_.weights()); }
+
+private:
+    class State final : public NetworkState {
+    public:
+        explicit State(const typename Model::Weights& w) : model_(w) {}
+        void reset() noexcept override { model_.reset(); }
+        std::span<const float> step(std::span<const float> x) noexcept override {
+            ENVMOTION_ASSERT(x.size() == Tr::input, "runtime::Network::step: wrong input size");
+            return model_.step(std::span<const float, Tr::input>(x.data(), Tr::input));
+        }
+
+    private:
+        Model model_;
+    };
+
+    Model prototype_;
+};
+
+/// Any shape, run-time sized (plain loops, nn::DynamicLstmDense): the fallback for shapes that
+/// are not compiled in. Parameters shared by every state.
+class DynamicNetwork final : public Network {
+public:
+    explicit DynamicNetwork(nn::LstmDenseParams p) : params_(std::make_shared<const nn::LstmDenseParams>(std::move(p))) {
+        params_->validate("DynamicNetwork");
+    }
+    std::size_t input() const noexcept override { return params_->input(); }
+    std::size_t hidden() const noexcept override { return params_->hidden(); }
+    std::size_t output() const noexcept override { return params_->output(); }
+    std::string kernel() const override {
+        return "dynamic " + std::to_string(input()) + "x" + std::to_string(hidden()) + "x" + std::to_string(output()) +
+               " reference f32";
+    }
+    std::unique_ptr<NetworkState> make_state() const override { return std::make_unique<State>(params_); }
+
+private:
+    class State final : public NetworkState {
+    public:
+        explicit State(std::shared_ptr<const nn::LstmDenseParams> p) : net_(std::move(p)) {}
+        void reset() noexcept override { net_.reset(); }
+        std::span<const float> step(std::span<const float> x) noexcept override { return net_.step(x); }
+
+    private:
+        nn::DynamicLstmDense net_;
+    };
+
+    std::shared_ptr<const nn::LstmDenseParams> params_;
+};
+
+/// A shape compiled into make_network: In -> Hidden -> Out.
+template <std::size_t In, std::size_t Hidden, std::size_t Out>
+struct Shape {
+    static constexpr std::size_t input = In, hidden = Hidden, output = Out;
+};
+
+/// The shapes make_network runs with compile-time sized SIMD kernels: the shipped models
+/// (51 pose values + 50 sensor cells, or 51 without the sensor, LSTM 256 -> 31 CMU joints x 3
+/// + root height) and the paper's LSTM width 1000 on the same outputs. Other shapes run on
+/// DynamicNetwork (correct, several times slower); compile yours in with make_network<YourShapes>.
+using DefaultShapes = std::tuple<Shape<101, 256, 94>, Shape<51, 256, 94>, Shape<101, 1000, 94>, Shape<51, 1000, 94>>;
+
+/// How make_network chooses.
+enum class NetworkKernel {
+    automatic,  ///< a compiled SIMD shape when the file's shape is in the list, else dynamic
+    reference,  ///< always the run-time sized reference loops (for checks)
+};
+
+namespace detail {
+template <class Shapes, std::size_t I = 0>
+std::shared_ptr<const Network> compiled_network(const io::ModelFile& mf) {
+    if constexpr (I == std::tuple_size_v<Shapes>) {
+        return nullptr;
+    } else {
+        using S = std::tuple_element_t<I, Shapes>;
+        if (mf.params.input() == S::input && mf.params.hidden() == S::hidden && mf.params.output() == S::output) {
+            // bf16 files hold bf16-exact values: bf16 storage loses nothing and halves the traffic.
+            if (mf.dtype == io::WeightDtype::bf16)
+                return std::make_shared<const StaticNetwork<nn::LstmDense<float, S::input, S::hidden, S::output, nn::backend::Simd, nn::bf16>>>(mf.params);
+            return std::make_shared<const StaticNetwork<nn::LstmDense<float, S::input, S::hidden, S::output, nn::backend::Simd, float>>>(mf.params);
+        }
+        return compiled_network<Shapes, I + 1>(mf);
+    }
+}
+}  // namespace detail
+
+/// The network of a model file (offline: allocates, validates).
+template <class Shapes = DefaultShapes>
+std::shared_ptr<const Network> make_network(const io::ModelFile& mf, NetworkKernel kernel = NetworkKernel::automatic) {
+    mf.params.validate("make_network");
+    if (kernel == NetworkKernel::automatic)
+        if (auto n = detail::compiled_network<Shapes>(mf)) return n;
+    return std::make_shared<const DynamicNetwork>(mf.params);
+}
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/network.hpp ----
+// ---- begin include/envmotion/runtime/avatar_driver.hpp ----
+// runtime::AvatarDriver: per frame, upper-body input + root path + scene -> sensor -> network ->
+// decoding -> forward kinematics -> the avatar's full-body pose. noexcept, allocation-free.
+#ifndef ENVMOTION_RUNTIME_AVATAR_DRIVER_HPP
+#define ENVMOTION_RUNTIME_AVATAR_DRIVER_HPP
+
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace envmotion::runtime {
+
+/// The sensor every envmotion model is trained with: the paper's 5 x 5 x 2 = 50 cubes.
+using Sensor = sensor::CubeGrid<5, 5, 2, float>;
+inline constexpr std::size_t upper_joint_count = 17;
+
+/// One frame of upper-body input in the Kinect adapter's convention (input::UpperBodyPose:
+/// joint_sets::kinect_v2_upper order; rotations[0] the pelvis frame in avatar space, the others
+/// local bone rotations). confidence 0 = missing.
+struct UpperBodyFrame {
+    std::array<math::Quat<float>, upper_joint_count> rotations;
+    std::array<float, upper_joint_count> confidence;
+    UpperBodyFrame() noexcept {
+        rotations.fill(math::Quat<float>::Identity());
+        confidence.fill(1.0f);
+    }
+};
+
+/// Where the avatar is this frame: a point of its path on the floor (y is ignored: the floor
+/// height comes from the scene / options) and its heading (radians about +Y, 0 = facing +Z,
+/// pi/2 = facing +X). World frame: metres, +Y up, right-handed.
+struct RootMotion {
+    math::Vec3<float> position = math::Vec3<float>::Zero();
+    float heading = 0.0f;
+};
+
+/// The scene as the sensor queries it: boxes in a bounding-volume hierarchy plus the floor
+/// height. Built once (offline), shared read-only by any number of drivers and threads.
+class SceneIndex {
+public:
+    SceneIndex() : bvh_(std::span<const math::Aabb<float>>{}) {}
+    template <class T>
+    explicit SceneIndex(const sensor::Scene<T>& scene) : SceneIndex(to_float(scene.boxes()), scene.floor_height().value_or(T(0))) {}
+    SceneIndex(std::vector<math::Aabb<float>> boxes, double floor_height)
+        : boxes_(std::move(boxes)), bvh_(std::span<const math::Aabb<float>>(boxes_)), floor_(static_cast<float>(floor_height)) {
+        if (!std::isfinite(floor_)) ENVMOTION_THROW(invalid_argument, "SceneIndex: floor_height: expected a finite height");
+        for (std::size_t i = 0; i < boxes_.size(); ++i)
+            if (!boxes_[i].valid() || !boxes_[i].min.allFinite() || !boxes_[i].max.allFinite())
+                ENVMOTION_THROW(invalid_argument, "SceneIndex: box " + std::to_string(i) + ": expected finite min < max on every axis");
+    }
+    const sensor::BoxBvh<float>& bvh() const noexcept { return bvh_; }
+    std::span<const math::Aabb<float>> boxes() const noexcept { return boxes_; }
+    float floor_height() const noexcept { return floor_; }
+    bool empty() const noexcept { return boxes_.empty(); }
+
+private:
+    template <class T>
+    static std::vector<math::Aabb<float>> to_float(std::span<const math::Aabb<T>> b) {
+        std::vector<math::Aabb<float>> out;
+        out.reserve(b.size());
+        for (const auto& x : b) out.push_back(math::Aabb<float>::from_min_max(x.min.template cast<float>(), x.max.template cast<float>()));
+        return out;
+    }
+    std::vector<math::Aabb<float>> boxes_;
+    sensor::BoxBvh<float> bvh_;
+    float floor_ = 0.0f;
+};
+
+/// Everything a model file says that the driver needs, validated once; immutable and shared by
+/// every avatar (std::shared_ptr<const DriverModel>).
+struct DriverModel {
+    std::string name;                        ///< file name or a caller's label
+    std::shared_ptr<const Network> network;  ///< shared weights
+    math::RotationEncoding encoding = math::RotationEncoding::expmap;
+    std::size_t values_per_joint = 3;
+    std::shared_ptr<const skeleton::Skeleton<float>> skeleton;  ///< output skeleton, metres
+    std::vector<float> input_mean, input_inv_std;                ///< network input = (x - mean) * inv_std
+    std::vector<float> output_mean, output_std;                  ///< model output = y * std + mean
+    bool with_sensor = false;
+    Sensor::Layout sensor_layout;
+    sensor::ValueMode sensor_mode = sensor::ValueMode::binary;
+    std::size_t root_height_channel = 0;
+    double fps = 30.0;
+    /// Head joint height above the floor when standing (metres): standing head top from the
+    /// training data minus the head-top offset, else from the rest pose.
+    float standing_head_height = 1.34f;
+    std::size_t head_joint = 0;
+    std::vector<std::size_t> foot_joints;  ///< LeftFoot, RightFoot, LeftToeBase, RightToeBase (those present)
+
+    std::size_t input_size() const noexcept { return network ? network->input() : 0; }
+    std::size_t output_size() const noexcept { return network ? network->output() : 0; }
+    std::size_t joints() const noexcept { return skeleton ? skeleton->size() : 0; }
+
+    /// From a model file written by `envmotion train` (metadata: output_joints, normalisation,
+    /// sensor layout, extra.target_parents / target_offsets / root_height_channel / fps /
+    /// standing_head_top). Errors name the file and the field.
+    static std::shared_ptr<const DriverModel> from_file(const io::ModelFile& mf, const std::string& name,
+                                                        NetworkKernel kernel = NetworkKernel::automatic,
+                                                        float head_top_offset = 0.086f);
+    static std::shared_ptr<const DriverModel> load(const std::filesystem::path& path, NetworkKernel kernel = NetworkKernel::automatic) {
+        return from_file(io::read_model_file(path), path.string(), kernel);
+    }
+
+    /// The same model driving another body of the same joint layout (e.g. the avatar's own
+    /// proportions, or a CMU subject's skeleton): local rotations transfer, bone offsets and End
+    /// Sites come from `s`. invalid_argument unless the joint names and parents match in order.
+    std::shared_ptr<const DriverModel> with_skeleton(const skeleton::Skeleton<float>& s) const {
+        if (s.size() != joints())
+            ENVMOTION_THROW(invalid_argument, name + ": with_skeleton: expected " + std::to_string(joints()) + " joints, found " + std::to_string(s.size()));
+        for (std::size_t j = 0; j < s.size(); ++j)
+            if (s.name(j) != skeleton->name(j) || s.parent(j) != skeleton->parent(j))
+                ENVMOTION_THROW(invalid_argument, name + ": with_skeleton: joint " + std::to_string(j) + " is '" + s.name(j) +
+                                                      "' (parent " + std::to_string(s.parent(j)) + "), the model's is '" + skeleton->name(j) +
+                                                      "' (parent " + std::to_string(skeleton->parent(j)) + ")");
+        auto m = std::make_shared<DriverModel>(*this);
+        m->skeleton = std::make_shared<const skeleton::Skeleton<float>>(s);
+        return m;
+    }
+
+    /// The same model with another network of the same input and output sizes (baselines,
+    /// other kernels).
+    std::shared_ptr<const DriverModel> with_network(std::shared_ptr<const Network> n, std::string new_name) const {
+        if (!n || n->input() != input_size() || n->output() != output_size())
+            ENVMOTION_THROW(invalid_argument, name + ": with_network: expected a network " + std::to_string(input_size()) + " -> " +
+                                                  std::to_string(output_size()));
+        auto m = std::make_shared<DriverModel>(*this);
+        m->network = std::move(n);
+        m->name = std::move(new_name);
+        return m;
+    }
+};
+
+/// How the root height is finalised after forward kinematics.
+enum class GroundContact {
+    none,   ///< the network's root-height channel alone
+    clamp,  ///< then shift the body so the lowest foot joint is between min and max foot height
+};
+
+struct DriverOptions {
+    GroundContact ground = GroundContact::clamp;
+    /// Lowest foot joint (ankles, toe joints) height range above the floor kept by clamp. The
+    /// shared CMU walks keep their lowest foot joint 0.7 - 7.7 cm above the floor (median 4.5 cm).
+    float min_foot_height = 0.0f;
+    float max_foot_height = 0.10f;
+    /// Input rotations with confidence below this (or non-finite, or not unit) are replaced by
+    /// the last good value of that joint (identity before the first).
+    float min_confidence = 0.25f;
+    /// Posture label: crouched when the head joint is this far below its standing height.
+    float crouch_below = 0.15f;
+};
+
+/// Status bits of a frame (FullBodyPose::flags).
+enum DriverFlag : std::uint32_t {
+    input_held = 1u << 0,     ///< some upper-body rotations were held (see held_inputs)
+    root_held = 1u << 1,      ///< the root motion was not finite: the last good one was used
+    output_held = 1u << 2,    ///< the network output was not finite: last pose held, network reset
+    sensor_on = 1u << 3,      ///< at least one sensor cell is on
+    ground_adjusted = 1u << 4 ///< ground contact moved the body
+};
+
+/// The driver's output for one frame (owned by the driver, valid until the next step).
+struct FullBodyPose {
+    std::uint64_t frame = 0;
+    std::vector<math::Quat<float>> local_rotations;  ///< per joint; the root's in world space
+    std::vector<math::Vec3<float>> local_translations;  ///< per joint; the root's = world root position
+    std::vector<math::Transform<float>> world;        ///< world transform of every joint
+    float network_root_height = 0.0f;  ///< the network's root-height channel (metres above the floor)
+    float ground_offset = 0.0f;        ///< vertical shift applied by ground contact (metres)
+    float head_height = 0.0f;          ///< head joint above the floor (metres)
+    bool crouched = false;             ///< head_height < standing - crouch_below
+    std::array<float, Sensor::cell_count> sensor{};  ///< the sensor values fed to the network
+    std::uint32_t held_inputs = 0;     ///< bit j: upper joint j was held this frame
+    std::uint32_t flags = 0;           ///< DriverFlag bits
+    math::Vec3<float> position(std::size_t j) const noexcept { return world[j].translation; }
+};
+
+/// Drives one avatar. Construct from a shared DriverModel (allocates every buffer); then per
+/// frame step() is noexcept and allocates nothing. Many drivers may share one model and one
+/// scene; a driver itself is not thread-safe (one per avatar / thread).
+class AvatarDriver {
+public:
+    explicit AvatarDriver(std::shared_ptr<const DriverModel> model, DriverOptions options = {})
+        : model_(std::move(model)), options_(options) {
+        if (!model_ || !model_->network || !model_->skeleton) ENVMOTION_THROW(invalid_argument, "AvatarDriver: model is incomplete");
+        state_ = model_->network->make_state();
+        sensor_.emplace(model_->sensor_layout);
+        scene_ = std::make_shared<const SceneIndex>();
+        const std::size_t J = model_->joints();
+        x_.assign(model_->input_size(), 0.0f);
+        out_.assign(model_->output_size(), 0.0f);
+        last_good_out_.assign(model_->output_size(), 0.0f);
+        pose_.local_rotations.assign(J, math::Quat<float>::Identity());
+        pose_.local_translations.resize(J);
+        for (std::size_t j = 0; j < J; ++j) pose_.local_translations[j] = model_->skeleton->offset(j);
+        pose_.world.assign(J, math::Transform<float>{});
+        reset();
+    }
+
+    const DriverModel& model() const noexcept { return *model_; }
+    const std::shared_ptr<const DriverModel>& model_ptr() const noexcept { return model_; }
+    const DriverOptions& options() const noexcept { return options_; }
+    void set_options(const DriverOptions& o) noexcept { options_ = o; }
+    const FullBodyPose& pose() const noexcept { return pose_; }
+    const std::shared_ptr<const SceneIndex>& scene() const noexcept { return scene_; }
+
+    /// The scene the sensor sees (shared; may change between frames). Null = empty scene.
+    void set_scene(std::shared_ptr<const SceneIndex> scene) noexcept {
+        scene_ = scene ? std::move(scene) : empty_scene();
+    }
+    /// Forces every sensor cell to a value (counterfactuals: 0 = "nothing around"), or back to
+    /// the scene with nullopt.
+    void force_sensor(std::optional<float> value) noexcept { forced_sensor_ = value; }
+
+    /// Start of a new sequence: network state, held values and the frame counter.
+    void reset() noexcept {
+        state_->reset();
+        held_.fill(math::Quat<float>::Identity());
+        last_root_ = RootMotion{};
+        have_output_ = false;
+        pose_.frame = 0;
+    }
+
+    /// One frame. noexcept, no allocation.
+    const FullBodyPose& step(const UpperBodyFrame& in, const RootMotion& root_in) noexcept {
+        const DriverModel& m = *model_;
+        pose_.flags = 0;
+        pose_.held_inputs = 0;
+        // 1. Upper body: hold joints that are missing or not finite.
+        std::array<math::Quat<float>, upper_joint_count> rot;
+        for (std::size_t j = 0; j < upper_joint_count; ++j) {
+            const math::Quat<float>& q = in.rotations[j];
+            const float n2 = q.coeffs().squaredNorm();
+            const bool good = std::isfinite(n2) && std::abs(n2 - 1.0f) < 0.02f && in.confidence[j] >= options_.min_confidence &&
+                              std::isfinite(in.confidence[j]);
+            if (good) {
+                held_[j] = q.normalized();
+            } else {
+                pose_.held_inputs |= 1u << j;
+            }
+            rot[j] = held_[j];
+        }
+        if (pose_.held_inputs) pose_.flags |= input_held;
+        // 2. Root: hold when not finite.
+        RootMotion root = root_in;
+        if (!std::isfinite(root.position.x()) || !std::isfinite(root.position.z()) || !std::isfinite(root.heading)) {
+            root = last_root_;
+            pose_.flags |= root_held;
+        }
+        last_root_ = root;
+        const float floor = scene_->floor_height();
+        // 3. Network input: encoded rotations, then the sensor cells.
+        const std::size_t pose_dim = upper_joint_count * m.values_per_joint;
+        input::encode_upper_body<float>(std::span<const math::Quat<float>, 17>(rot), std::span<float>(x_.data(), pose_dim), m.encoding);
+        if (m.with_sensor) {
+            if (forced_sensor_) {
+                pose_.sensor.fill(*forced_sensor_);
+            } else {
+                sensor_->place(sensor::Placement<float>::from_heading(math::Vec3<float>(root.position.x(), floor, root.position.z()), root.heading));
+                sensor_->update(scene_->bvh(), std::span<float, Sensor::cell_count>(pose_.sensor), m.sensor_mode);
+            }
+            std::copy(pose_.sensor.begin(), pose_.sensor.end(), x_.begin() + static_cast<std::ptrdiff_t>(pose_dim));
+        } else {
+            pose_.sensor.fill(0.0f);
+        }
+        for (float c : pose_.sensor)
+            if (c > 0.0f) {
+                pose_.flags |= sensor_on;
+                break;
+            }
+        for (std::size_t k = 0; k < x_.size(); ++k) x_[k] = (x_[k] - m.input_mean[k]) * m.input_inv_std[k];
+        // 4. Network, de-normalised; a non-finite output holds the last good one.
+        const auto y = state_->step(x_);
+        bool finite = true;
+        for (std::size_t k = 0; k < y.size(); ++k) {
+            out_[k] = y[k] * m.output_std[k] + m.output_mean[k];
+            finite = finite && std::isfinite(out_[k]);
+        }
+        if (!finite) {
+            std::copy(last_good_out_.begin(), last_good_out_.end(), out_.begin());
+            state_->reset();
+            pose_.flags |= output_held;
+        } else {
+            std::copy(out_.begin(), out_.end(), last_good_out_.begin());
+        }
+        have_output_ = true;
+        // 5. Decode: local rotations, the root's from the heading frame to the world.
+        const std::size_t J = m.joints(), v = m.values_per_joint;
+        for (std::size_t j = 0; j < J; ++j)
+            pose_.local_rotations[j] = math::decode_rotation<float>(std::span<const float>(out_.data() + j * v, v), m.encoding);
+        const math::Quat<float> yaw(Eigen::AngleAxis<float>(root.heading, math::Vec3<float>::UnitY()));
+        pose_.local_rotations[0] = (yaw * pose_.local_rotations[0]).normalized();
+        pose_.network_root_height = out_[m.root_height_channel];
+        pose_.local_translations[0] = math::Vec3<float>(root.position.x(), floor + pose_.network_root_height, root.position.z());
+        // 6. Forward kinematics and ground contact.
+        skeleton::forward_kinematics(*m.skeleton, std::span<const math::Quat<float>>(pose_.local_rotations),
+                                     std::span<const math::Vec3<float>>(pose_.local_translations), std::span<math::Transform<float>>(pose_.world));
+        pose_.ground_offset = 0.0f;
+        if (options_.ground == GroundContact::clamp && !m.foot_joints.empty()) {
+            float low = std::numeric_limits<float>::infinity();
+            for (std::size_t f : m.foot_joints) low = std::min(low, pose_.world[f].translation.y() - floor);
+            float shift = 0.0f;
+            if (low < options_.min_foot_height) shift = options_.min_foot_height - low;
+            else if (low > options_.max_foot_height) shift = options_.max_foot_height - low;
+            if (shift != 0.0f && std::isfinite(shift)) {
+                pose_.ground_offset = shift;
+                pose_.local_translations[0].y() += shift;
+                for (auto& w : pose_.world) w.translation.y() += shift;
+                pose_.flags |= ground_adjusted;
+            }
+        }
+        pose_.head_height = pose_.world[m.head_joint].translation.y() - floor;
+        pose_.crouched = pose_.head_height < m.standing_head_height - options_.crouch_below;
+        ++pose_.frame;
+        return pose_;
+    }
+
+    /// Live Kinect v2 input: 25 joint positions in avatar space (metres; see input::CameraToAvatar)
+    /// and tracking states, solved by the driver's own KinectAdapter, then step(). noexcept, no allocation.
+    const FullBodyPose& step_kinect(std::span<const math::Vec3<float>, 25> positions, std::span<const skeleton::TrackingState, 25> states,
+                                    const RootMotion& root) noexcept {
+        adapter_.solve(positions, states, {}, kinect_pose_);
+        UpperBodyFrame f;
+        f.rotations = kinect_pose_.rotations;
+        f.confidence = kinect_pose_.confidence;
+        return step(f, root);
+    }
+    input::KinectAdapter<float>& kinect_adapter() noexcept { return adapter_; }
+
+    /// The last network output, de-normalised (model output channels).
+    std::span<const float> output() const noexcept { return out_; }
+    /// The last network input, normalised.
+    std::span<const float> network_input() const noexcept { return x_; }
+
+private:
+    static std::shared_ptr<const SceneIndex> empty_scene() {
+        static const auto s = std::make_shared<const SceneIndex>();
+        return s;
+    }
+
+    std::shared_ptr<const DriverModel> model_;
+    DriverOptions options_;
+    std::unique_ptr<NetworkState> state_;
+    std::optional<Sensor> sensor_;
+    std::shared_ptr<const SceneIndex> scene_;
+    std::optional<float> forced_sensor_;
+    std::vector<float> x_, out_, last_good_out_;
+    std::array<math::Quat<float>, upper_joint_count> held_{};
+    RootMotion last_root_;
+    bool have_output_ = false;
+    FullBodyPose pose_;
+    input::KinectAdapter<float> adapter_;
+    input::UpperBodyPose<float> kinect_pose_;
+};
+
+// ---- DriverModel::from_file ----------------------------------------------------------------
+
+namespace detail {
+inline const nlohmann::json& require_field(const nlohmann::json& j, const char* key, const std::string& name) {
+    if (!j.is_object() || !j.contains(key))
+        ENVMOTION_THROW(parse_error, name + ": metadata field 'extra." + std::string(key) +
+                                         "' is missing (expected a model written by `envmotion train`)");
+    return j[key];
+}
+inline Sensor::Layout sensor_layout_from_json(const nlohmann::json& s, const std::string& name) {
+    auto field = [&](const char* k) -> const nlohmann::json& {
+        if (!s.contains(k)) ENVMOTION_THROW(parse_error, name + ": metadata field 'sensor." + std::string(k) + "' is missing");
+        return s[k];
+    };
+    auto number = [&](const nlohmann::json& v, const std::string& what) {
+        if (!v.is_number()) ENVMOTION_THROW(parse_error, name + ": metadata field 'sensor." + what + "': expected a number, found " + v.type_name());
+        return v.get<float>();
+    };
+    for (const char* k : {"columns", "rows", "layers"}) {
+        const auto& v = field(k);
+        const int want = std::string(k) == "layers" ? 2 : 5;
+        if (!v.is_number_integer() || v.get<int>() != want)
+            ENVMOTION_THROW(dimension_error, name + ": metadata field 'sensor." + std::string(k) + "': expected " + std::to_string(want) +
+                                                 " (the 5 x 5 x 2 sensor), found " + v.dump());
+    }
+    Sensor::Layout l;
+    l.cell_edge = number(field("cell_edge"), "cell_edge");
+    const auto& c = field("center_offset");
+    if (!c.is_array() || c.size() != 3) ENVMOTION_THROW(parse_error, name + ": metadata field 'sensor.center_offset': expected 3 numbers");
+    for (int k = 0; k < 3; ++k) l.center_offset[k] = number(c[static_cast<std::size_t>(k)], "center_offset[" + std::to_string(k) + "]");
+    const auto& r = field("layer_ranges");
+    if (!r.is_array() || r.size() != 2) ENVMOTION_THROW(parse_error, name + ": metadata field 'sensor.layer_ranges': expected 2 [bottom, top] pairs");
+    for (std::size_t i = 0; i < 2; ++i) {
+        if (!r[i].is_array() || r[i].size() != 2)
+            ENVMOTION_THROW(parse_error, name + ": metadata field 'sensor.layer_ranges[" + std::to_string(i) + "]': expected [bottom, top]");
+        l.layers[i] = {number(r[i][0], "layer_ranges[" + std::to_string(i) + "][0]"), number(r[i][1], "layer_ranges[" + std::to_string(i) + "][1]")};
+    }
+    l.validate();
+    return l;
+}
+}  // namespace detail
+
+inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::ModelFile& mf, const std::string& name, NetworkKernel kernel,
+                                                                 float head_top_offset) {
+    auto m = std::make_shared<DriverModel>();
+    const auto& md = mf.metadata;
+    m->name = name;
+    m->network = make_network(mf, kernel);
+    m->encoding = md.rotation_encoding;
+    m->values_per_joint = math::values_per_joint(md.rotation_encoding);
+    const std::size_t in = m->network->input(), out = m->network->output(), v = m->values_per_joint;
+    const auto& x = md.extra;
+    // Output skeleton.
+    const auto& joints = md.output_joints;
+    const auto parents = detail::require_field(x, "target_parents", name);
+    const auto offsets = detail::require_field(x, "target_offsets", name);
+    if (joints.empty()) ENVMOTION_THROW(parse_error, name + ": metadata field 'output_joints' is empty");
+    if (!parents.is_array() || parents.size() != joints.size() || !offsets.is_array() || offsets.size() != joints.size())
+        ENVMOTION_THROW(dimension_error, name + ": metadata fields 'extra.target_parents' / 'extra.target_offsets': expected " +
+                                             std::to_string(joints.size()) + " entries (one per output joint)");
+    if (joints.size() * v + 1 != out)
+        ENVMOTION_THROW(dimension_error, name + ": the network has " + std::to_string(out) + " outputs, expected " +
+                                             std::to_string(joints.size()) + " joints x " + std::to_string(v) + " values + root height = " +
+                                             std::to_string(joints.size() * v + 1));
+    skeleton::SkeletonBuilder<float> b;
+    for (std::size_t j = 0; j < joints.size(); ++j) {
+        const auto& p = parents[j];
+        const auto& o = offsets[j];
+        if (!p.is_number_integer() || p.get<long>() >= static_cast<long>(j) || (j > 0 && p.get<long>() < 0) || (j == 0 && p.get<long>() != -1))
+            ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.target_parents[" + std::to_string(j) +
+                                             "]': expected the index of an earlier joint (-1 for the root), found " + p.dump());
+        if (!o.is_array() || o.size() != 3 || !o[0].is_number() || !o[1].is_number() || !o[2].is_number())
+            ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.target_offsets[" + std::to_string(j) + "]': expected 3 numbers, found " + o.dump());
+        const math::Vec3<float> off(o[0].get<float>(), o[1].get<float>(), o[2].get<float>());
+        b.add_joint(joints[j], j == 0 ? std::nullopt : std::optional<std::size_t>(static_cast<std::size_t>(p.get<long>())), off,
+                    skeleton::SkeletonBuilder<float>::bvh_default_channels(j == 0));
+    }
+    std::vector<std::size_t> order;
+    auto skel = b.build(&order);
+    for (std::size_t j = 0; j < order.size(); ++j)
+        if (order[j] != j)
+            ENVMOTION_THROW(parse_error, name + ": metadata 'output_joints' are not in depth-first order (joint '" + joints[j] + "')");
+    m->skeleton = std::make_shared<const skeleton::Skeleton<float>>(std::move(skel));
+    const auto head = m->skeleton->find("Head");
+    if (!head) ENVMOTION_THROW(parse_error, name + ": the output skeleton has no joint 'Head'");
+    m->head_joint = *head;
+    for (const char* f : {"LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase"})
+        if (auto j = m->skeleton->find(f)) m->foot_joints.push_back(*j);
+    m->root_height_channel = x.contains("root_height_channel") && x["root_height_channel"].is_number_integer()
+                                 ? x["root_height_channel"].get<std::size_t>()
+                                 : out - 1;
+    if (m->root_height_channel != out - 1)
+        ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.root_height_channel': expected " + std::to_string(out - 1) + " (the last output)");
+    if (x.contains("fps") && x["fps"].is_number()) m->fps = x["fps"].get<double>();
+    // Normalisation (empty = identity).
+    auto norm = [&](const std::vector<float>& src, std::size_t n, float identity, const char* field) {
+        if (src.empty()) return std::vector<float>(n, identity);
+        if (src.size() != n)
+            ENVMOTION_THROW(dimension_error, name + ": metadata field 'normalisation." + std::string(field) + "': expected " + std::to_string(n) +
+                                                 " values, found " + std::to_string(src.size()));
+        return src;
+    };
+    m->input_mean = norm(md.input_mean, in, 0.0f, "input_mean");
+    m->input_inv_std = norm(md.input_std, in, 1.0f, "input_std");
+    for (std::size_t k = 0; k < in; ++k) {
+        if (!(m->input_inv_std[k] > 0.0f) || !std::isfinite(m->input_inv_std[k]))
+            ENVMOTION_THROW(parse_error, name + ": metadata field 'normalisation.input_std[" + std::to_string(k) + "]': expected > 0");
+        m->input_inv_std[k] = 1.0f / m->input_inv_std[k];
+    }
+    m->output_mean = norm(md.output_mean, out, 0.0f, "output_mean");
+    m->output_std = norm(md.output_std, out, 1.0f, "output_std");
+    // Inputs: 17 rotations, then (optionally) the 50 sensor cells.
+    const std::size_t pose_dim = upper_joint_count * v;
+    if (in == pose_dim + Sensor::cell_count) {
+        m->with_sensor = true;
+        if (!md.sensor.is_object() || md.sensor.empty())
+            ENVMOTION_THROW(parse_error, name + ": the model takes sensor inputs but its metadata field 'sensor' is empty");
+        m->sensor_layout = detail::sensor_layout_from_json(md.sensor, name);
+        if (md.sensor.contains("mode") && md.sensor["mode"] == "graded") m->sensor_mode = sensor::ValueMode::graded;
+    } else if (in != pose_dim) {
+        ENVMOTION_THROW(dimension_error, name + ": the network takes " + std::to_string(in) + " inputs, expected " + std::to_string(pose_dim) +
+                                             " (17 rotations) or " + std::to_string(pose_dim + Sensor::cell_count) + " (+ 50 sensor cells)");
+    }
+    // Standing head height (posture label).
+    if (x.contains("standing_head_top") && x["standing_head_top"].is_number() && x["standing_head_top"].get<double>() > 0.5) {
+        m->standing_head_height = static_cast<float>(x["standing_head_top"].get<double>()) - head_top_offset;
+    } else {
+        std::vector<math::Transform<float>> w(m->skeleton->size());
+        std::vector<math::Quat<float>> r(m->skeleton->size(), math::Quat<float>::Identity());
+        std::vector<math::Vec3<float>> t(m->skeleton->size());
+        for (std::size_t j = 0; j < t.size(); ++j) t[j] = m->skeleton->offset(j);
+        skeleton::forward_kinematics(*m->skeleton, std::span<const math::Quat<float>>(r), std::span<const math::Vec3<float>>(t), std::span(w));
+        float low = std::numeric_limits<float>::infinity();
+        for (auto f : m->foot_joints) low = std::min(low, w[f].translation.y());
+        m->standing_head_height = w[m->head_joint].translation.y() - (std::isfinite(low) ? low : 0.0f);
+    }
+    return m;
+}
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/avatar_driver.hpp ----
+// ---- begin include/envmotion/runtime/root_path.hpp ----
+// runtime::RootPath: where the avatar walks — a straight line, a polyline of waypoints at a
+// speed, or the recorded root trajectory of a clip — sampled as RootMotion per time.
+#ifndef ENVMOTION_RUNTIME_ROOT_PATH_HPP
+#define ENVMOTION_RUNTIME_ROOT_PATH_HPP
+
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstddef>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace envmotion::runtime {
+
+/// A path on the floor plane (x, z), metres; at(t) gives the avatar's RootMotion at t seconds.
+/// Kinds:
+/// - straight: from `start` along `heading` at `speed` m/s, forever;
+/// - polyline: through waypoints at `speed`, stopping at the last one; the heading follows the
+///   tangent averaged over +-`turn_radius` metres of path (corners are rounded, not snapped);
+/// - samples: one RootMotion per frame at `fps` (a clip's root trajectory), held after the end.
+class RootPath {
+public:
+    static RootPath straight(double speed, double heading = 0.0, math::Vec3<float> start = math::Vec3<float>::Zero()) {
+        if (!std::isfinite(speed) || !std::isfinite(heading) || !start.allFinite())
+            ENVMOTION_THROW(invalid_argument, "RootPath::straight: expected finite speed, heading and start");
+        RootPath p;
+        p.kind_ = Kind::straight;
+        p.speed_ = speed;
+        p.heading_ = heading;
+        p.start_ = start;
+        return p;
+    }
+
+    static RootPath polyline(std::vector<math::Vec3<float>> waypoints, double speed, double turn_radius = 0.5) {
+        if (waypoints.size() < 2) ENVMOTION_THROW(invalid_argument, "RootPath::polyline: expected at least 2 waypoints, found " + std::to_string(waypoints.size()));
+        if (!(speed > 0.0) || !std::isfinite(speed)) ENVMOTION_THROW(invalid_argument, "RootPath::polyline: speed: expected > 0 m/s");
+        RootPath p;
+        p.kind_ = Kind::polyline;
+        p.speed_ = speed;
+        p.turn_radius_ = turn_radius;
+        p.cum_.push_back(0.0);
+        for (std::size_t i = 0; i < waypoints.size(); ++i) {
+            if (!waypoints[i].allFinite()) ENVMOTION_THROW(invalid_argument, "RootPath::polyline: waypoint " + std::to_string(i) + " is not finite");
+            waypoints[i].y() = 0.0f;
+            if (i > 0) {
+                const double d = (waypoints[i] - waypoints[i - 1]).norm();
+                if (!(d > 1e-6)) ENVMOTION_THROW(invalid_argument, "RootPath::polyline: waypoints " + std::to_string(i - 1) + " and " + std::to_string(i) + " coincide");
+                p.cum_.push_back(p.cum_.back() + d);
+            }
+        }
+        p.points_ = std::move(waypoints);
+        return p;
+    }
+
+    static RootPath samples(std::vector<RootMotion> frames, double fps) {
+        if (frames.empty()) ENVMOTION_THROW(invalid_argument, "RootPath::samples: no frames");
+        if (!(fps > 0.0)) ENVMOTION_THROW(invalid_argument, "RootPath::samples: fps must be > 0");
+        RootPath p;
+        p.kind_ = Kind::samples;
+        p.fps_ = fps;
+        p.frames_ = std::move(frames);
+        return p;
+    }
+
+    /// The avatar's root motion at t seconds (t < 0 counts as 0). noexcept, no allocation.
+    RootMotion at(double t) const noexcept {
+        t = std::max(0.0, t);
+        RootMotion r;
+        switch (kind_) {
+            case Kind::straight: {
+                const double d = speed_ * t;
+                r.position = start_ + math::Vec3<float>(static_cast<float>(std::sin(heading_) * d), 0.0f, static_cast<float>(std::cos(heading_) * d));
+                r.position.y() = 0.0f;
+                r.heading = static_cast<float>(heading_);
+                return r;
+            }
+            case Kind::polyline: {
+                const double s = std::min(speed_ * t, cum_.back());
+                r.position = point_at(s);
+                // Tangent averaged over the neighbourhood (chord from s - radius to s + radius).
+                const double a = std::max(0.0, s - turn_radius_), b = std::min(cum_.back(), s + turn_radius_);
+                math::Vec3<float> d = point_at(b) - point_at(a);
+                if (d.squaredNorm() < 1e-12f) d = points_.back() - points_[points_.size() - 2];
+                r.heading = std::atan2(d.x(), d.z());
+                return r;
+            }
+            case Kind::samples: {
+                const double f = t * fps_;
+                const auto i0 = std::min(frames_.size() - 1, static_cast<std::size_t>(f));
+                const std::size_t i1 = std::min(frames_.size() - 1, i0 + 1);
+                const float a = static_cast<float>(std::clamp(f - static_cast<double>(i0), 0.0, 1.0));
+                r.position = frames_[i0].position * (1.0f - a) + frames_[i1].position * a;
+                // Headings are unwrapped by the caller (continuous): linear interpolation is fine.
+                r.heading = frames_[i0].heading * (1.0f - a) + frames_[i1].heading * a;
+                return r;
+            }
+        }
+        return r;
+    }
+
+    /// Length of a polyline in metres (0 for the other kinds).
+    double length() const noexcept { return kind_ == Kind::polyline ? cum_.back() : 0.0; }
+
+private:
+    enum class Kind { straight, polyline, samples };
+    RootPath() = default;
+
+    math::Vec3<float> point_at(double s) const noexcept {
+        const auto it = std::upper_bound(cum_.begin(), cum_.end(), s);
+        std::size_t i = static_cast<std::size_t>(std::distance(cum_.begin(), it));
+        i = std::clamp<std::size_t>(i, 1, points_.size() - 1);
+        const double a = std::clamp((s - cum_[i - 1]) / (cum_[i] - cum_[i - 1]), 0.0, 1.0);
+        return points_[i - 1] + (points_[i] - points_[i - 1]) * static_cast<float>(a);
+    }
+
+    Kind kind_ = Kind::straight;
+    double speed_ = 0.0, heading_ = 0.0, turn_radius_ = 0.5, fps_ = 30.0;
+    math::Vec3<float> start_ = math::Vec3<float>::Zero();
+    std::vector<math::Vec3<float>> points_;
+    std::vector<double> cum_;
+    std::vector<RootMotion> frames_;
+};
+
+namespace detail {
+inline double parse_path_number(std::string_view tok, const std::string& spec, const char* what) {
+    double v = 0.0;
+    const auto* end = tok.data() + tok.size();
+    const auto r = std::from_chars(tok.data(), end, v);
+    if (tok.empty() || r.ec != std::errc() || r.ptr != end || !std::isfinite(v))
+        ENVMOTION_THROW(invalid_argument, "--path '" + spec + "': " + what + ": expected a number, found '" + std::string(tok) + "'");
+    return v;
+}
+}  // namespace detail
+
+/// Parses a command-line path:
+///   straight:SPEED[:HEADING_DEG]                 from the origin, heading 0 = +Z
+///   polyline:SPEED:X,Z;X,Z;...                   waypoints in metres (at least two)
+/// Errors (invalid_argument) quote the spec and name the part that is wrong.
+inline RootPath parse_path_spec(const std::string& spec) {
+    std::vector<std::string_view> parts;
+    std::string_view rest(spec);
+    for (std::size_t c; (c = rest.find(':')) != std::string_view::npos; rest.remove_prefix(c + 1)) parts.push_back(rest.substr(0, c));
+    parts.push_back(rest);
+    if (parts[0] == "straight") {
+        if (parts.size() < 2 || parts.size() > 3)
+            ENVMOTION_THROW(invalid_argument, "--path '" + spec + "': expected straight:SPEED or straight:SPEED:HEADING_DEG");
+        const double speed = detail::parse_path_number(parts[1], spec, "SPEED");
+        const double heading = parts.size() == 3 ? detail::parse_path_number(parts[2], spec, "HEADING_DEG") : 0.0;
+        if (speed < 0.0) ENVMOTION_THROW(invalid_argument, "--path '" + spec + "': SPEED: expected >= 0 m/s");
+        return RootPath::straight(speed, heading * 3.14159265358979323846 / 180.0);
+    }
+    if (parts[0] == "polyline") {
+        if (parts.size() != 3) ENVMOTION_THROW(invalid_argument, "--path '" + spec + "': expected polyline:SPEED:X,Z;X,Z;...");
+        const double speed = detail::parse_path_number(parts[1], spec, "SPEED");
+        std::vector<math::Vec3<float>> pts;
+        std::string_view w = parts[2];
+        while (!w.empty()) {
+            const auto semi = w.find(';');
+            const std::string_view pt = w.substr(0, semi);
+            const auto comma = pt.find(',');
+            if (comma == std::string_view::npos)
+                ENVMOTION_THROW(invalid_argument, "--path '" + spec + "': waypoint " + std::to_string(pts.size()) + ": expected X,Z, found '" + std::string(pt) + "'");
+            pts.emplace_back(static_cast<float>(detail::parse_path_number(pt.substr(0, comma), spec, "X")), 0.0f,
+                             static_cast<float>(detail::parse_path_number(pt.substr(comma + 1), spec, "Z")));
+            if (semi == std::string_view::npos) break;
+            w.remove_prefix(semi + 1);
+        }
+        return RootPath::polyline(std::move(pts), speed);
+    }
+    ENVMOTION_THROW(invalid_argument, "--path '" + spec + "': expected straight:SPEED[:HEADING_DEG] or polyline:SPEED:X,Z;X,Z;...");
+}
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/root_path.hpp ----
+// ---- begin include/envmotion/runtime/pose_source.hpp ----
+// runtime::PoseSource: where the driver's upper-body input comes from — a recorded upper-body
+// CSV, a Kinect v2 recording (KinectReader CSV / NTU .skeleton), a BVH clip imitated by the
+// virtual seated operator, or a live source behind the same interface.
+#ifndef ENVMOTION_RUNTIME_POSE_SOURCE_HPP
+#define ENVMOTION_RUNTIME_POSE_SOURCE_HPP
+
+
+#include <cmath>
+#include <cstddef>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+namespace envmotion::runtime {
+
+namespace detail {
+inline std::string short_number(double v) {
+    std::ostringstream o;
+    o << v;
+    return o.str();
+}
+}  // namespace detail
+
+/// A stream of upper-body frames. next() is noexcept (a live source returns false when no
+/// frame came); recorded sources are loaded up front (offline) and then only index memory.
+class PoseSource {
+public:
+    virtual ~PoseSource() = default;
+    /// The next frame; false at the end of a recording (or when a live source has none).
+    virtual bool next(UpperBodyFrame& out) noexcept = 0;
+    virtual double fps() const noexcept = 0;
+    /// Frames of a recording; nullopt for a live source.
+    virtual std::optional<std::size_t> frames() const noexcept { return std::nullopt; }
+    /// The root trajectory the input brings (a BVH clip's), else nullptr.
+    virtual const RootPath* root_path() const noexcept { return nullptr; }
+    virtual std::string describe() const = 0;
+};
+
+/// A recorded sequence of upper-body frames (any of the file inputs below).
+class RecordedPoseSource final : public PoseSource {
+public:
+    RecordedPoseSource(std::vector<UpperBodyFrame> frames, double fps, std::string description)
+        : frames_(std::move(frames)), fps_(fps), description_(std::move(description)) {
+        if (frames_.empty()) ENVMOTION_THROW(invalid_argument, description_ + ": no frames");
+        if (!(fps_ > 0.0) || !std::isfinite(fps_)) ENVMOTION_THROW(invalid_argument, description_ + ": fps must be > 0");
+    }
+    bool next(UpperBodyFrame& out) noexcept override {
+        if (cursor_ >= frames_.size()) return false;
+        out = frames_[cursor_++];
+        return true;
+    }
+    double fps() const noexcept override { return fps_; }
+    std::optional<std::size_t> frames() const noexcept override { return frames_.size(); }
+    const RootPath* root_path() const noexcept override { return path_ ? &*path_ : nullptr; }
+    std::string describe() const override { return description_; }
+
+    void rewind() noexcept { cursor_ = 0; }
+    const std::vector<UpperBodyFrame>& data() const noexcept { return frames_; }
+    void set_root_path(RootPath p) { path_ = std::move(p); }
+    /// The clip the input was made from (BVH input: the aligned, resampled target, metres).
+    const std::optional<skeleton::Clip<double>>& source_clip() const noexcept { return clip_; }
+    void set_source_clip(skeleton::Clip<double> c) { clip_ = std::move(c); }
+
+    /// Frame times in seconds from the first frame when the recording is not uniformly spaced
+    /// (dropped frames); empty = frame i at i / fps.
+    const std::vector<double>& times() const noexcept { return times_; }
+    void set_times(std::vector<double> t) {
+        if (!t.empty() && t.size() != frames_.size())
+            ENVMOTION_THROW(dimension_error, description_ + ": expected one time per frame");
+        times_ = std::move(t);
+    }
+
+    /// The same motion sampled uniformly at `fps` (slerp between the neighbouring recorded
+    /// frames by their times; confidence the minimum of the two). Used when a recording's rate
+    /// differs from the model's or frames were dropped.
+    RecordedPoseSource resampled(double fps) const {
+        if (!(fps > 0.0)) ENVMOTION_THROW(invalid_argument, "RecordedPoseSource::resampled: fps must be > 0");
+        auto time_of = [&](std::size_t i) { return times_.empty() ? static_cast<double>(i) / fps_ : times_[i]; };
+        const double duration = time_of(frames_.size() - 1);
+        const auto n = static_cast<std::size_t>(std::floor(duration * fps + 1e-9)) + 1;
+        std::vector<UpperBodyFrame> out(n);
+        std::size_t i0 = 0;
+        for (std::size_t i = 0; i < n; ++i) {
+            const double t = static_cast<double>(i) / fps;
+            while (i0 + 1 < frames_.size() && time_of(i0 + 1) <= t) ++i0;
+            const std::size_t i1 = std::min(frames_.size() - 1, i0 + 1);
+            const double span = time_of(i1) - time_of(i0);
+            const float a = span > 0.0 ? static_cast<float>(std::clamp((t - time_of(i0)) / span, 0.0, 1.0)) : 0.0f;
+            for (std::size_t j = 0; j < upper_joint_count; ++j) {
+                out[i].rotations[j] = frames_[i0].rotations[j].slerp(a, frames_[i1].rotations[j]);
+                out[i].confidence[j] = std::min(frames_[i0].confidence[j], frames_[i1].confidence[j]);
+            }
+        }
+        RecordedPoseSource r(std::move(out), fps, description_);
+        r.path_ = path_;
+        r.clip_ = clip_;
+        return r;
+    }
+
+private:
+    std::vector<UpperBodyFrame> frames_;
+    double fps_;
+    std::string description_;
+    std::size_t cursor_ = 0;
+    std::optional<RootPath> path_;
+    std::optional<skeleton::Clip<double>> clip_;
+    std::vector<double> times_;
+};
+
+/// Recorded upper-body CSV (what `envmotion kinect convert` writes; docs: README "Recorded input"):
+///   frame,time,<Joint>_r0,<Joint>_r1,<Joint>_r2,...  for the 17 joints of
+///   joint_sets::kinect_v2_upper, in any column order, then optional <Joint>_conf columns
+///   (0..1; missing = 1). Rotation values in `encoding` (expmap: axis * angle in radians;
+///   rot6d: _r0.._r5). `time` in seconds, increasing; the frame rate is 1 / the median step and
+///   longer steps (dropped frames) keep their times (load_pose_source resamples uniformly).
+/// Errors name the file, line and column.
+inline RecordedPoseSource read_upper_body_csv(const std::filesystem::path& path,
+                                              math::RotationEncoding encoding = math::RotationEncoding::expmap) {
+    const auto t = io::read_csv_table(path);
+    const std::string file = path.string();
+    const std::size_t v = math::values_per_joint(encoding);
+    auto col = [&](const std::string& name, bool required) -> std::optional<std::size_t> {
+        for (std::size_t c = 0; c < t.columns.size(); ++c)
+            if (t.columns[c] == name) return c;
+        if (required)
+            ENVMOTION_THROW(parse_error, file + ":1: expected a column '" + name + "' (recorded upper-body CSV, " +
+                                             std::string(math::to_string(encoding)) + " rotations of the 17 kinect_v2_upper joints)");
+        return std::nullopt;
+    };
+    const std::size_t time_col = *col("time", true);
+    std::vector<std::array<std::size_t, 6>> rc(upper_joint_count);
+    std::vector<std::optional<std::size_t>> cc(upper_joint_count);
+    for (std::size_t j = 0; j < upper_joint_count; ++j) {
+        const std::string name(skeleton::joint_sets::kinect_v2_upper.names[j]);
+        for (std::size_t k = 0; k < v; ++k) rc[j][k] = *col(name + "_r" + std::to_string(k), true);
+        cc[j] = col(name + "_conf", false);
+    }
+    if (t.rows.empty()) ENVMOTION_THROW(parse_error, file + ": expected at least 1 data row, found none");
+    // Times must increase; dropped frames (longer steps) are fine: the source keeps every
+    // frame's time and resampling puts the frames where they were recorded.
+    double fps = 30.0;
+    std::vector<double> times(t.rows.size());
+    bool uniform = true;
+    if (t.rows.size() >= 2) {
+        std::vector<double> steps;
+        for (std::size_t r = 1; r < t.rows.size(); ++r) {
+            const double d = t.rows[r][time_col] - t.rows[r - 1][time_col];
+            if (!(d > 0.0))
+                ENVMOTION_THROW(parse_error, file + ":" + std::to_string(r + 2) + ": column 'time': expected a time after the previous row's " +
+                                                 detail::short_number(t.rows[r - 1][time_col]) + " s, found " + detail::short_number(t.rows[r][time_col]) + " s");
+            steps.push_back(d);
+        }
+        std::vector<double> sorted = steps;
+        std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+        const double median = sorted[sorted.size() / 2];
+        fps = 1.0 / median;
+        for (double d : steps) uniform = uniform && std::abs(d - median) <= 0.25 * median;
+        for (std::size_t r = 0; r < t.rows.size(); ++r) times[r] = t.rows[r][time_col] - t.rows[0][time_col];
+    }
+    std::vector<UpperBodyFrame> frames(t.rows.size());
+    std::array<double, 6> vals{};
+    for (std::size_t r = 0; r < t.rows.size(); ++r) {
+        for (std::size_t j = 0; j < upper_joint_count; ++j) {
+            for (std::size_t k = 0; k < v; ++k) vals[k] = t.rows[r][rc[j][k]];
+            const auto q = math::decode_rotation<double>(std::span<const double>(vals.data(), v), encoding);
+            frames[r].rotations[j] = q.template cast<float>();
+            float c = 1.0f;
+            if (cc[j]) {
+                c = static_cast<float>(t.rows[r][*cc[j]]);
+                if (!(c >= 0.0f && c <= 1.0f))
+                    ENVMOTION_THROW(parse_error, file + ":" + std::to_string(r + 2) + ": column '" + t.columns[*cc[j]] +
+                                                     "': expected a confidence in [0, 1], found " + detail::short_number(t.rows[r][*cc[j]]));
+            }
+            frames[r].confidence[j] = c;
+        }
+    }
+    RecordedPoseSource src(std::move(frames), fps, file + " (recorded upper-body CSV)");
+    if (!uniform) src.set_times(std::move(times));
+    return src;
+}
+
+/// A Kinect v2 recording (camera space) through the Kinect adapter: the same path as live input.
+/// `pitch_rad`: the sensor's downward tilt (0 = level), as `envmotion kinect convert --sensor-pitch`.
+inline RecordedPoseSource upper_body_from_kinect(const io::KinectRecording<double>& rec, double pitch_rad = 0.0) {
+    if (rec.frames() == 0) ENVMOTION_THROW(invalid_argument, rec.source + ": the recording has no frames");
+    input::KinectAdapter<double> adapter;
+    const auto cam = input::CameraToAvatar<double>::from_sensor_pose(pitch_rad, math::Vec3<double>::Zero());
+    skeleton::KinectBody<double> scratch;
+    input::UpperBodyPose<double> pose;
+    std::vector<UpperBodyFrame> frames(rec.frames());
+    for (std::size_t f = 0; f < rec.frames(); ++f) {
+        adapter.solve_camera(cam, rec.bodies[f], scratch, pose);
+        for (std::size_t j = 0; j < upper_joint_count; ++j) {
+            frames[f].rotations[j] = pose.rotations[j].template cast<float>();
+            frames[f].confidence[j] = static_cast<float>(pose.confidence[j]);
+        }
+    }
+    const auto timing = io::kinect_timing(rec.timestamps);
+    RecordedPoseSource src(std::move(frames), timing.fps > 0 ? timing.fps : 30.0, rec.source + " (Kinect v2 recording)");
+    if (timing.dropped_frames > 0 && rec.timestamps.size() == rec.frames()) {
+        std::vector<double> t(rec.frames());
+        for (std::size_t f = 0; f < t.size(); ++f) t[f] = static_cast<double>(rec.timestamps[f] - rec.timestamps[0]) * 1e-7;
+        src.set_times(std::move(t));
+    }
+    return src;
+}
+
+/// How a BVH clip becomes driver input.
+struct BvhInputOptions {
+    double scale = 0.056444;  ///< BVH units -> metres (CMU)
+    double fps = 30.0;        ///< the model's frame rate
+    dataset::OperatorOptions op;  ///< the virtual seated operator (spine upright by default)
+    bool align_to_z = true;   ///< turn the clip so its path runs along +Z from the origin
+};
+
+/// A clip already in metres at the model's rate, imitated by the virtual seated operator
+/// (see upper_body_from_bvh).
+inline RecordedPoseSource upper_body_from_clip(const skeleton::Clip<double>& clip, const BvhInputOptions& o, std::string description) {
+    const auto rec = dataset::simulate_operator(clip, o.op);
+    input::KinectAdapter<double> adapter;
+    input::UpperBodyPose<double> pose;
+    std::array<skeleton::TrackingState, 25> states{};
+    std::vector<UpperBodyFrame> frames(rec.frames);
+    for (std::size_t f = 0; f < rec.frames; ++f) {
+        for (std::size_t k = 0; k < 25; ++k) states[k] = static_cast<skeleton::TrackingState>(rec.states[f * 25 + k]);
+        adapter.solve(rec.frame_positions(f), std::span<const skeleton::TrackingState, 25>(states), {}, pose);
+        for (std::size_t j = 0; j < upper_joint_count; ++j) {
+            frames[f].rotations[j] = pose.rotations[j].template cast<float>();
+            frames[f].confidence[j] = static_cast<float>(pose.confidence[j]);
+        }
+    }
+    RecordedPoseSource src(std::move(frames), clip.fps(), std::move(description));
+    const auto headings = dataset::hip_headings(clip);
+    std::vector<RootMotion> path(clip.frames());
+    for (std::size_t f = 0; f < clip.frames(); ++f) {
+        const auto p = clip.root_position(f);
+        path[f].position = math::Vec3<float>(static_cast<float>(p.x()), 0.0f, static_cast<float>(p.z()));
+        path[f].heading = static_cast<float>(headings[f]);
+    }
+    src.set_root_path(RootPath::samples(std::move(path), clip.fps()));
+    src.set_source_clip(clip);
+    return src;
+}
+
+/// A BVH clip imitated by the virtual seated operator (spine upright by default: a seated user
+/// cannot crouch, so only the sensor can make the avatar crouch). The source's root path is the
+/// clip's root trajectory (x, z) with its smoothed hip heading; source_clip() is the clip the
+/// operator imitated (ground truth for evaluation).
+inline RecordedPoseSource upper_body_from_bvh(const std::filesystem::path& bvh, const BvhInputOptions& o = {}) {
+    auto clip = dataset::prepare_clip<double>(bvh, o.scale, o.fps);
+    if (o.align_to_z) clip = dataset::align_path_to_z(clip);
+    return upper_body_from_clip(clip, o, bvh.string() + " (BVH through the virtual seated operator)");
+}
+
+/// What kind of file `path` is: "bvh", "upper_csv" (header starts with frame,time and has
+/// <Joint>_r0 columns), "kinect_csv" (KinectReader: timestamp + 25 x (x, y, z, state)), "ntu".
+inline std::string detect_input_kind(const std::filesystem::path& path) {
+    const auto ext = path.extension().string();
+    if (ext == ".bvh" || ext == ".BVH") return "bvh";
+    if (ext == ".skeleton") return "ntu";
+    std::ifstream in(path);
+    if (!in) ENVMOTION_THROW(io_error, path.string() + ": cannot open for reading");
+    std::string line;
+    while (std::getline(in, line) && line.find_first_not_of(" \t\r") == std::string::npos) {}
+    if (line.rfind("frame,", 0) == 0 && line.find("_r0") != std::string::npos) return "upper_csv";
+    return "kinect_csv";
+}
+
+/// Any file input by its kind (detect_input_kind), resampled to `fps` when its rate differs by
+/// more than 1 %.
+inline RecordedPoseSource load_pose_source(const std::filesystem::path& path, const BvhInputOptions& o = {},
+                                           math::RotationEncoding csv_encoding = math::RotationEncoding::expmap, double kinect_pitch_rad = 0.0) {
+    const auto kind = detect_input_kind(path);
+    std::optional<RecordedPoseSource> s;
+    if (kind == "bvh") s.emplace(upper_body_from_bvh(path, o));
+    else if (kind == "ntu") s.emplace(upper_body_from_kinect(io::read_ntu_skeleton<double>(path), kinect_pitch_rad));
+    else if (kind == "upper_csv") s.emplace(read_upper_body_csv(path, csv_encoding));
+    else s.emplace(upper_body_from_kinect(io::read_kinect_csv<double>(path), kinect_pitch_rad));
+    if (std::abs(s->fps() - o.fps) > 0.01 * o.fps || !s->times().empty()) return s->resampled(o.fps);
+    return std::move(*s);
+}
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/pose_source.hpp ----
+// ---- begin include/envmotion/runtime/drive.hpp ----
+// runtime::drive: runs an AvatarDriver over a whole PoseSource along a RootPath and keeps the
+// motion (a clip of the model's skeleton) plus per-frame records — what `envmotion drive` and
+// `envmotion eval` write and measure.
+#ifndef ENVMOTION_RUNTIME_DRIVE_HPP
+#define ENVMOTION_RUNTIME_DRIVE_HPP
+
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstddef>
+#include <limits>
+#include <vector>
+
+namespace envmotion::runtime {
+
+/// What happened in one driven frame.
+struct DriveFrame {
+    double time = 0.0;
+    RootMotion root;
+    float network_root_height = 0.0f;
+    float ground_offset = 0.0f;
+    float head_height = 0.0f;
+    bool crouched = false;
+    bool sensor_on = false;
+    std::uint32_t flags = 0;
+    std::uint32_t held_inputs = 0;
+    double step_seconds = 0.0;  ///< wall time of AvatarDriver::step
+};
+
+/// A driven sequence: the motion (model skeleton, metres, the root's rotation and translation in
+/// world space), the world joint positions (frames x joints) and one record per frame.
+struct DriveResult {
+    skeleton::Clip<float> motion;
+    std::vector<math::Vec3<float>> positions;
+    std::vector<DriveFrame> frames;
+    std::vector<std::array<float, Sensor::cell_count>> sensor;
+    std::string kernel;
+
+    std::size_t frame_count() const noexcept { return frames.size(); }
+    std::span<const math::Vec3<float>> frame_positions(std::size_t f) const noexcept {
+        const std::size_t J = motion.joints();
+        return {positions.data() + f * J, J};
+    }
+};
+
+struct DriveOptions {
+    std::size_t max_frames = std::numeric_limits<std::size_t>::max();
+    bool reset = true;  ///< reset the driver first (a new sequence)
+};
+
+/// Drives `driver` frame by frame from `source` along `path` (t = frame / source fps) through the
+/// driver's scene. Offline wrapper (allocates the result); the per-frame step is the real-time one.
+inline DriveResult drive(AvatarDriver& driver, PoseSource& source, const RootPath& path, const DriveOptions& o = {}) {
+    const auto& m = driver.model();
+    const double fps = source.fps();
+    std::vector<UpperBodyFrame> in;
+    {
+        UpperBodyFrame f;
+        while (in.size() < o.max_frames && source.next(f)) in.push_back(f);
+    }
+    if (in.empty()) ENVMOTION_THROW(invalid_argument, source.describe() + ": no frames to drive");
+    if (o.reset) driver.reset();
+    DriveResult r;
+    r.kernel = m.network->kernel();
+    r.motion = skeleton::Clip<float>(m.skeleton, static_cast<float>(1.0 / fps), in.size());
+    const std::size_t J = m.joints();
+    r.positions.resize(in.size() * J);
+    r.frames.resize(in.size());
+    r.sensor.resize(in.size());
+    for (std::size_t f = 0; f < in.size(); ++f) {
+        const double t = static_cast<double>(f) / fps;
+        const RootMotion root = path.at(t);
+        const auto t0 = std::chrono::steady_clock::now();
+        const FullBodyPose& p = driver.step(in[f], root);
+        const auto t1 = std::chrono::steady_clock::now();
+        std::copy(p.local_rotations.begin(), p.local_rotations.end(), r.motion.rotations(f).begin());
+        std::copy(p.local_translations.begin(), p.local_translations.end(), r.motion.translations(f).begin());
+        for (std::size_t j = 0; j < J; ++j) r.positions[f * J + j] = p.world[j].translation;
+        auto& d = r.frames[f];
+        d.time = t;
+        d.root = root;
+        d.network_root_height = p.network_root_height;
+        d.ground_offset = p.ground_offset;
+        d.head_height = p.head_height;
+        d.crouched = p.crouched;
+        d.sensor_on = (p.flags & sensor_on) != 0;
+        d.flags = p.flags;
+        d.held_inputs = p.held_inputs;
+        d.step_seconds = std::chrono::duration<double>(t1 - t0).count();
+        r.sensor[f] = p.sensor;
+    }
+    return r;
+}
+
+/// summary.json of a driven sequence: frames, fps, kernel, per-frame head height, posture label,
+/// sensor state and step time, and their aggregates.
+inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverModel& m) {
+    nlohmann::ordered_json j;
+    const std::size_t n = r.frames.size();
+    j["frames"] = n;
+    j["fps"] = r.motion.fps();
+    j["model"] = m.name;
+    j["kernel"] = r.kernel;
+    j["standing_head_height_m"] = m.standing_head_height;
+    std::size_t crouched = 0, sensor_frames = 0, held = 0;
+    std::vector<double> us;
+    us.reserve(n);
+    nlohmann::ordered_json head = nlohmann::ordered_json::array(), posture = nlohmann::ordered_json::array(),
+                           sensor = nlohmann::ordered_json::array(), timing = nlohmann::ordered_json::array(),
+                           flags = nlohmann::ordered_json::array();
+    for (const auto& f : r.frames) {
+        crouched += f.crouched ? 1 : 0;
+        sensor_frames += f.sensor_on ? 1 : 0;
+        held += f.flags & (input_held | root_held | output_held) ? 1 : 0;
+        head.push_back(std::round(f.head_height * 1e4) / 1e4);
+        posture.push_back(f.crouched ? "crouch" : "upright");
+        sensor.push_back(f.sensor_on);
+        timing.push_back(std::round(f.step_seconds * 1e8) / 1e2);
+        flags.push_back(f.flags);
+        us.push_back(f.step_seconds * 1e6);
+    }
+    std::sort(us.begin(), us.end());
+    j["crouch_frames"] = crouched;
+    j["sensor_on_frames"] = sensor_frames;
+    j["frames_with_held_values"] = held;
+    j["step_us"] = {{"median", us[us.size() / 2]}, {"p99", us[std::min(us.size() - 1, us.size() * 99 / 100)]}, {"max", us.back()}};
+    j["per_frame"] = {{"head_height_m", head}, {"posture", posture}, {"sensor_on", sensor}, {"step_us", timing}, {"flags", flags}};
+    j["flag_bits"] = {{"input_held", 1}, {"root_held", 2}, {"output_held", 4}, {"sensor_on", 8}, {"ground_adjusted", 16}};
+    return j;
+}
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/drive.hpp ----
+// ---- begin include/envmotion/runtime/metrics.hpp ----
+// Evaluation metrics of a predicted full-body motion against ground truth (MPJRE, MPJPE, jitter, foot skating, posture, head penetration).
+#ifndef ENVMOTION_RUNTIME_METRICS_HPP
+#define ENVMOTION_RUNTIME_METRICS_HPP
+
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdio>
+#include <initializer_list>
+#include <limits>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace envmotion::runtime {
+
+// ---------------------------------------------------------------------------------------------
+// Joint groups
+
+/// Joint indices of a skeleton split into the groups the metrics report. `all` is every joint;
+/// `root`, `lower` and `upper` partition it (each joint is in exactly one of them).
+struct JointGroups {
+    std::vector<std::size_t> all;
+    std::vector<std::size_t> upper;
+    std::vector<std::size_t> lower;
+    std::vector<std::size_t> root;
+};
+
+/// CMU-31 lower body: the hips-down leg chains (hip link, thigh, shank, foot, toe), left then right.
+inline constexpr std::array<std::string_view, 10> cmu31_lower_body_names{
+    "LHipJoint", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase",
+    "RHipJoint", "RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"};
+/// CMU-31 root group: the pelvis joint only.
+inline constexpr std::array<std::string_view, 1> cmu31_root_names{"Hips"};
+/// CMU-31 joints whose height and sliding define foot contact and skating (ankles and toes).
+inline constexpr std::array<std::string_view, 4> cmu31_foot_names{"LeftFoot", "LeftToeBase", "RightFoot", "RightToeBase"};
+
+namespace detail {
+template <class T>
+std::size_t metrics_joint(const skeleton::Skeleton<T>& s, std::string_view name, const char* what) {
+    if (auto j = s.find(name)) return *j;
+    ENVMOTION_THROW(invalid_argument, std::string(what) + ": the skeleton has no joint '" + std::string(name) + "' (it has " +
+                                          std::to_string(s.size()) + " joints, first '" + (s.size() ? s.name(0) : std::string()) +
+                                          "')");
+}
+}  // namespace detail
+
+/// Groups by name: `lower` and `root` list joint names (each must exist, invalid_argument
+/// otherwise; a name in both is an error), `upper` is every other joint. Indices are ascending.
+template <class T>
+JointGroups joint_groups(const skeleton::Skeleton<T>& s, std::span<const std::string_view> lower_names,
+                         std::span<const std::string_view> root_names) {
+    std::vector<char> kind(s.size(), 'u');
+    for (auto n : root_names) kind[detail::metrics_joint(s, n, "joint_groups: root")] = 'r';
+    for (auto n : lower_names) {
+        const std::size_t j = detail::metrics_joint(s, n, "joint_groups: lower body");
+        if (kind[j] == 'r')
+            ENVMOTION_THROW(invalid_argument, "joint_groups: joint '" + std::string(n) + "' is listed as both root and lower body");
+        kind[j] = 'l';
+    }
+    JointGroups g;
+    for (std::size_t j = 0; j < s.size(); ++j) {
+        g.all.push_back(j);
+        (kind[j] == 'r' ? g.root : kind[j] == 'l' ? g.lower : g.upper).push_back(j);
+    }
+    return g;
+}
+
+/// The CMU-31 grouping (skeleton/joint_map.hpp joint_sets::cmu31, shared/data/mocap/SKELETON.md):
+/// root = Hips; lower body = cmu31_lower_body_names (LHipJoint, LeftUpLeg, LeftLeg, LeftFoot,
+/// LeftToeBase and the right equivalents); upper body = the other 20 joints (LowerBack up the
+/// spine, neck, head, shoulders, arms, hands). Throws invalid_argument when a name is missing.
+template <class T>
+JointGroups cmu31_joint_groups(const skeleton::Skeleton<T>& s) {
+    return joint_groups(s, cmu31_lower_body_names, cmu31_root_names);
+}
+
+/// Indices of the named foot joints present in the skeleton (missing names are skipped);
+/// invalid_argument when none is present.
+template <class T>
+std::vector<std::size_t> foot_joints(const skeleton::Skeleton<T>& s,
+                                     std::span<const std::string_view> names = cmu31_foot_names) {
+    std::vector<std::size_t> out;
+    for (auto n : names)
+        if (auto j = s.find(n)) out.push_back(*j);
+    if (out.empty()) ENVMOTION_THROW(invalid_argument, "foot_joints: the skeleton has none of the foot joints (e.g. 'LeftFoot')");
+    return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Motions
+
+/// A motion to evaluate, borrowed: `frames` x `joints` local rotations (unit quaternions, active,
+/// each joint's frame relative to its parent's; the root's is its world rotation) and world joint
+/// positions (metres, +Y up, right-handed, floor at y = 0 unless an option says otherwise), both
+/// frame-major (frame f, joint j at f * joints + j).
+template <class T>
+struct MotionView {
+    std::span<const math::Quat<T>> rotations;
+    std::span<const math::Vec3<T>> positions;
+    std::size_t frames = 0;
+    std::size_t joints = 0;
+
+    const math::Quat<T>& rotation(std::size_t f, std::size_t j) const noexcept { return rotations[f * joints + j]; }
+    const math::Vec3<T>& position(std::size_t f, std::size_t j) const noexcept { return positions[f * joints + j]; }
+};
+
+/// An owned motion (same layout as MotionView).
+template <class T>
+struct Motion {
+    std::vector<math::Quat<T>> rotations;
+    std::vector<math::Vec3<T>> positions;
+    std::size_t frames = 0;
+    std::size_t joints = 0;
+
+    MotionView<T> view() const noexcept { return {rotations, positions, frames, joints}; }
+};
+
+/// Local rotations and FK world positions of every frame of `clip`. The clip must already be in
+/// metres (skeleton::scaled; CMU: 0.056444), positions come out in the clip's units.
+template <class T>
+Motion<T> motion_from_clip(const skeleton::Clip<T>& clip) {
+    Motion<T> m;
+    m.frames = clip.frames();
+    m.joints = clip.joints();
+    m.rotations.assign(clip.all_rotations().begin(), clip.all_rotations().end());
+    m.positions.resize(m.frames * m.joints);
+    std::vector<math::Quat<T>> scratch(m.joints);
+    for (std::size_t f = 0; f < m.frames; ++f)
+        skeleton::world_positions(clip.skeleton(), clip.rotations(f), clip.translations(f),
+                                  std::span<math::Vec3<T>>(m.positions.data() + f * m.joints, m.joints),
+                                  std::span<math::Quat<T>>(scratch));
+    return m;
+}
+
+namespace detail {
+template <class T>
+void check_motion(const skeleton::Skeleton<T>& s, const MotionView<T>& m, const char* what) {
+    if (m.joints != s.size())
+        ENVMOTION_THROW(dimension_error, std::string(what) + ": expected " + std::to_string(s.size()) +
+                                             " joints (the skeleton's), found " + std::to_string(m.joints));
+    if (m.rotations.size() != m.frames * m.joints || m.positions.size() != m.frames * m.joints)
+        ENVMOTION_THROW(dimension_error, std::string(what) + ": expected " + std::to_string(m.frames * m.joints) +
+                                             " rotations and positions (frames x joints), found " +
+                                             std::to_string(m.rotations.size()) + " rotations and " +
+                                             std::to_string(m.positions.size()) + " positions");
+}
+
+template <class T>
+void check_pair(const skeleton::Skeleton<T>& s, const MotionView<T>& pred, const MotionView<T>& gt, const char* what) {
+    check_motion(s, pred, (std::string(what) + " (prediction)").c_str());
+    check_motion(s, gt, (std::string(what) + " (ground truth)").c_str());
+    if (pred.frames != gt.frames)
+        ENVMOTION_THROW(dimension_error, std::string(what) + ": prediction has " + std::to_string(pred.frames) +
+                                             " frames, ground truth " + std::to_string(gt.frames) + " (expected equal)");
+}
+
+inline double ratio(double num, double den) noexcept {
+    return den > 0 ? num / den : std::numeric_limits<double>::quiet_NaN();
+}
+}  // namespace detail
+
+// ---------------------------------------------------------------------------------------------
+// Per-joint errors
+
+/// A mean error over all joints and per group (the unit is the metric's).
+struct GroupErrors {
+    double all = 0, upper = 0, lower = 0, root = 0;
+};
+
+/// MPJRE, degrees: for a group G, (1 / (F |G|)) sum_f sum_{j in G} angle(q_pred[f][j], q_gt[f][j]),
+/// with angle the geodesic angle in [0, 180] degrees between the two local rotations (q and -q
+/// equal). A group without joints reports NaN. Throws dimension_error on mismatched sizes.
+template <class T>
+GroupErrors mpjre_deg(const skeleton::Skeleton<T>& s, const JointGroups& g, const MotionView<T>& pred, const MotionView<T>& gt) {
+    detail::check_pair(s, pred, gt, "mpjre_deg");
+    const auto mean = [&](const std::vector<std::size_t>& joints) {
+        double sum = 0;
+        for (std::size_t f = 0; f < pred.frames; ++f)
+            for (std::size_t j : joints)
+                sum += double(math::rad_to_deg(math::geodesic_angle(pred.rotation(f, j), gt.rotation(f, j))));
+        return detail::ratio(sum, double(pred.frames) * double(joints.size()));
+    };
+    return {mean(g.all), mean(g.upper), mean(g.lower), mean(g.root)};
+}
+
+/// MPJPE, centimetres: for a group G, (100 / (F |G|)) sum_f sum_{j in G} |p_pred[f][j] - p_gt[f][j]|
+/// over world positions in metres (no root alignment: root drift counts). NaN for an empty group.
+template <class T>
+GroupErrors mpjpe_cm(const skeleton::Skeleton<T>& s, const JointGroups& g, const MotionView<T>& pred, const MotionView<T>& gt) {
+    detail::check_pair(s, pred, gt, "mpjpe_cm");
+    const auto mean = [&](const std::vector<std::size_t>& joints) {
+        double sum = 0;
+        for (std::size_t f = 0; f < pred.frames; ++f)
+            for (std::size_t j : joints) sum += double((pred.position(f, j) - gt.position(f, j)).norm());
+        return 100.0 * detail::ratio(sum, double(pred.frames) * double(joints.size()));
+    };
+    return {mean(g.all), mean(g.upper), mean(g.lower), mean(g.root)};
+}
+
+// ---------------------------------------------------------------------------------------------
+// Jitter
+
+/// Mean jerk magnitude and how many (frame) samples it averages.
+struct JitterResult {
+    double mean = std::numeric_limits<double>::quiet_NaN();  ///< m/s^3
+    std::size_t samples = 0;                                 ///< frames - 3 (0 below 4 frames)
+};
+
+/// Jitter, m/s^3: the mean over frames f = 3..F-1 and all joints of
+/// |p[f] - 3 p[f-1] + 3 p[f-2] - p[f-3]| * fps^3 (third backward difference of world positions in
+/// metres: the jerk; exact for a cubic trajectory, 0 for constant velocity or acceleration).
+/// NaN with 0 samples for fewer than 4 frames; invalid_argument for fps <= 0.
+template <class T>
+JitterResult jitter(const MotionView<T>& m, double fps) {
+    if (!(fps > 0) || !std::isfinite(fps))
+        ENVMOTION_THROW(invalid_argument, "jitter: expected fps > 0, found " + std::to_string(fps));
+    JitterResult r;
+    if (m.frames < 4 || m.joints == 0) return r;
+    double sum = 0;
+    for (std::size_t f = 3; f < m.frames; ++f)
+        for (std::size_t j = 0; j < m.joints; ++j) {
+            const math::Vec3<T> d3 = m.position(f, j) - T(3) * m.position(f - 1, j) + T(3) * m.position(f - 2, j) - m.position(f - 3, j);
+            sum += double(d3.norm());
+        }
+    r.samples = m.frames - 3;
+    r.mean = sum / (double(r.samples) * double(m.joints)) * fps * fps * fps;
+    return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Foot skating
+
+/// Thresholds of foot_skating (metres; per frame, so they assume the evaluation frame rate).
+struct SkatingOptions {
+    double height_threshold = 0.05;    ///< a foot joint is in contact range below this height above the floor
+    double distance_threshold = 0.025; ///< horizontal (x, z) motion per frame that counts as sliding
+    double floor_height = 0.0;         ///< world y of the floor
+};
+
+struct SkatingResult {
+    std::size_t skating_frames = 0;
+    std::size_t frames = 0;  ///< frame pairs examined: F - 1 (0 for F < 2)
+    double share() const noexcept { return detail::ratio(double(skating_frames), double(frames)); }
+};
+
+/// Foot skating: frame f (1..F-1) skates when some foot joint (`feet`, e.g. foot_joints(s)) is
+/// below `height_threshold` above the floor in both frames f-1 and f and moves more than
+/// `distance_threshold` horizontally (sqrt(dx^2 + dz^2)) between them. Share = skating frames /
+/// (F - 1). Requiring both frames keeps a foot that lands or lifts off from counting.
+template <class T>
+SkatingResult foot_skating(const MotionView<T>& m, std::span<const std::size_t> feet, const SkatingOptions& o = {}) {
+    for (std::size_t j : feet)
+        if (j >= m.joints)
+            ENVMOTION_THROW(invalid_argument, "foot_skating: foot joint index " + std::to_string(j) + " out of range (" +
+                                                  std::to_string(m.joints) + " joints)");
+    SkatingResult r;
+    if (m.frames < 2) return r;
+    r.frames = m.frames - 1;
+    for (std::size_t f = 1; f < m.frames; ++f) {
+        for (std::size_t j : feet) {
+            const auto& a = m.position(f - 1, j);
+            const auto& b = m.position(f, j);
+            const bool low = double(a.y()) - o.floor_height < o.height_threshold && double(b.y()) - o.floor_height < o.height_threshold;
+            const double dx = double(b.x() - a.x()), dz = double(b.z() - a.z());
+            if (low && std::sqrt(dx * dx + dz * dz) > o.distance_threshold) {
+                ++r.skating_frames;
+                break;
+            }
+        }
+    }
+    return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Head height, posture, penetration
+
+/// Which point is the top of the head.
+struct HeadOptions {
+    std::string joint = "Head";
+    /// Use the joint's End Site (CMU: the top of the skull) when it has one.
+    bool use_end_site = true;
+    /// Without an End Site (or use_end_site false): head top = joint height + radius (metres).
+    double radius = 0.10;
+};
+
+/// World height (metres, +Y) of the head top in every frame: the head joint's End Site
+/// p[head] + R_world[head] * end_site (R_world the product of the local rotations from the root),
+/// or p[head].y + radius. invalid_argument when the joint is missing.
+template <class T>
+std::vector<double> head_top_heights(const skeleton::Skeleton<T>& s, const MotionView<T>& m, const HeadOptions& o = {}) {
+    detail::check_motion(s, m, "head_top_heights");
+    const std::size_t head = detail::metrics_joint(s, o.joint, "head_top_heights");
+    const bool site = o.use_end_site && s.has_end_site(head);
+    std::vector<std::size_t> chain;  // root .. head
+    for (int j = static_cast<int>(head); j >= 0; j = s.parent(static_cast<std::size_t>(j))) chain.push_back(static_cast<std::size_t>(j));
+    std::reverse(chain.begin(), chain.end());
+    std::vector<double> out(m.frames);
+    for (std::size_t f = 0; f < m.frames; ++f) {
+        if (site) {
+            math::Quat<T> r = math::Quat<T>::Identity();
+            for (std::size_t j : chain) r = r * m.rotation(f, j);
+            out[f] = double((m.position(f, head) + r * s.end_site(head)).y());
+        } else {
+            out[f] = double(m.position(f, head).y()) + o.radius;
+        }
+    }
+    return out;
+}
+
+/// Median of the values (NaN for none); used for the standing head top.
+inline double median(std::vector<double> v) {
+    if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+    const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+    std::nth_element(v.begin(), mid, v.end());
+    if (v.size() % 2) return *mid;
+    return (*mid + *std::max_element(v.begin(), mid)) / 2;
+}
+
+/// Confusion counts of the crouch/upright labelling: `X_as_Y` = frames expected X, labelled Y.
+struct PostureResult {
+    std::size_t crouch_as_crouch = 0, crouch_as_upright = 0, upright_as_crouch = 0, upright_as_upright = 0;
+    std::size_t frames() const noexcept { return crouch_as_crouch + crouch_as_upright + upright_as_crouch + upright_as_upright; }
+    /// (crouch_as_crouch + upright_as_upright) / frames; NaN without frames.
+    double accuracy() const noexcept { return detail::ratio(double(crouch_as_crouch + upright_as_upright), double(frames())); }
+    /// Share of expected-crouch frames labelled crouch; NaN without any.
+    double crouch_recall() const noexcept { return detail::ratio(double(crouch_as_crouch), double(crouch_as_crouch + crouch_as_upright)); }
+};
+
+/// Posture accuracy: frame f is labelled crouch when head_top[f] < standing_head_top - threshold
+/// (metres), else upright, and compared with expected_crouch[f] (non-zero = the sensor/ceiling
+/// state says crouch). Empty `expected_crouch`: nothing to compare, all counts 0.
+/// dimension_error when the spans' lengths differ (and expected is not empty).
+inline PostureResult posture_accuracy(std::span<const double> head_top, std::span<const unsigned char> expected_crouch,
+                                      double standing_head_top, double threshold) {
+    PostureResult r;
+    if (expected_crouch.empty()) return r;
+    if (expected_crouch.size() != head_top.size())
+        ENVMOTION_THROW(dimension_error, "posture_accuracy: expected " + std::to_string(head_top.size()) +
+                                             " expected-posture labels (one per frame), found " + std::to_string(expected_crouch.size()));
+    for (std::size_t f = 0; f < head_top.size(); ++f) {
+        const bool crouch = head_top[f] < standing_head_top - threshold;
+        if (expected_crouch[f]) {
+            ++(crouch ? r.crouch_as_crouch : r.crouch_as_upright);
+        } else {
+            ++(crouch ? r.upright_as_crouch : r.upright_as_upright);
+        }
+    }
+    return r;
+}
+
+struct PenetrationResult {
+    std::size_t ceiling_frames = 0;      ///< frames with a ceiling over the avatar
+    std::size_t penetrating_frames = 0;  ///< of those, frames with the head top above the underside
+    double mean_depth = std::numeric_limits<double>::quiet_NaN();  ///< metres, over penetrating frames
+    double max_depth = 0;                                          ///< metres (0 without penetration)
+    double share() const noexcept { return detail::ratio(double(penetrating_frames), double(ceiling_frames)); }
+};
+
+/// Head penetration: over frames with a ceiling (ceiling[f] finite: the world height in metres of
+/// the underside of the box above the avatar; NaN = no ceiling), the frames where
+/// head_top[f] > ceiling[f] + tolerance; depth = head_top - ceiling. Empty `ceiling` = no ceilings.
+inline PenetrationResult head_penetration(std::span<const double> head_top, std::span<const double> ceiling, double tolerance = 0) {
+    PenetrationResult r;
+    if (ceiling.empty()) return r;
+    if (ceiling.size() != head_top.size())
+        ENVMOTION_THROW(dimension_error, "head_penetration: expected " + std::to_string(head_top.size()) +
+                                             " ceiling heights (one per frame, NaN = none), found " + std::to_string(ceiling.size()));
+    double sum = 0;
+    for (std::size_t f = 0; f < head_top.size(); ++f) {
+        if (!std::isfinite(ceiling[f])) continue;
+        ++r.ceiling_frames;
+        const double d = head_top[f] - ceiling[f];
+        if (d > tolerance) {
+            ++r.penetrating_frames;
+            sum += d;
+            r.max_depth = std::max(r.max_depth, d);
+        }
+    }
+    if (r.penetrating_frames) r.mean_depth = sum / double(r.penetrating_frames);
+    return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Counterfactual: the same input with the sensor on vs forced off
+
+struct CounterfactualResult {
+    std::size_t frames = 0;
+    std::size_t ceiling_frames = 0;
+    /// Mean over all frames of head_top(on) - head_top(off), metres (negative: lower with the sensor).
+    double head_change = std::numeric_limits<double>::quiet_NaN();
+    /// The same over frames under a ceiling (NaN without any).
+    double head_change_ceiling = std::numeric_limits<double>::quiet_NaN();
+    /// Upper-body MPJPE (cm) against ground truth with the sensor on and off, and on - off.
+    double upper_mpjpe_on = std::numeric_limits<double>::quiet_NaN();
+    double upper_mpjpe_off = std::numeric_limits<double>::quiet_NaN();
+    double upper_mpjpe_change() const noexcept { return upper_mpjpe_on - upper_mpjpe_off; }
+};
+
+/// Compares a run with the sensor on against the same input with the sensor forced off (all
+/// cells empty): head-top height change (metres) overall and under ceilings (ceiling[f] finite,
+/// as in head_penetration; empty = none), and the change of upper-body MPJPE against ground truth.
+template <class T>
+CounterfactualResult counterfactual(const skeleton::Skeleton<T>& s, const JointGroups& g, const MotionView<T>& on,
+                                    const MotionView<T>& off, const MotionView<T>& gt, std::span<const double> ceiling,
+                                    const HeadOptions& head = {}) {
+    detail::check_pair(s, on, gt, "counterfactual (sensor on)");
+    detail::check_pair(s, off, gt, "counterfactual (sensor off)");
+    if (!ceiling.empty() && ceiling.size() != gt.frames)
+        ENVMOTION_THROW(dimension_error, "counterfactual: expected " + std::to_string(gt.frames) +
+                                             " ceiling heights (one per frame), found " + std::to_string(ceiling.size()));
+    CounterfactualResult r;
+    r.frames = gt.frames;
+    const auto h_on = head_top_heights(s, on, head), h_off = head_top_heights(s, off, head);
+    double all = 0, under = 0;
+    for (std::size_t f = 0; f < gt.frames; ++f) {
+        const double d = h_on[f] - h_off[f];
+        all += d;
+        if (!ceiling.empty() && std::isfinite(ceiling[f])) {
+            under += d;
+            ++r.ceiling_frames;
+        }
+    }
+    r.head_change = detail::ratio(all, double(r.frames));
+    r.head_change_ceiling = detail::ratio(under, double(r.ceiling_frames));
+    r.upper_mpjpe_on = mpjpe_cm(s, g, on, gt).upper;
+    r.upper_mpjpe_off = mpjpe_cm(s, g, off, gt).upper;
+    return r;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Everything together
+
+/// Per-frame context of one evaluated clip.
+struct EvalContext {
+    double fps = 30;
+    /// One label per frame, non-zero = crouch expected (sensor sees a ceiling low enough); empty: no posture metric.
+    std::span<const unsigned char> expected_crouch;
+    /// One height per frame: world y (metres) of the ceiling underside over the avatar, NaN = none; empty: no ceilings.
+    std::span<const double> ceiling;
+};
+
+struct EvalOptions {
+    SkatingOptions skating;
+    HeadOptions head;
+    /// Foot joints by name (present ones are used).
+    std::vector<std::string> feet{cmu31_foot_names.begin(), cmu31_foot_names.end()};
+    /// Crouch label: head top below standing_head_top - posture_threshold (metres). The dataset's
+    /// crouch copies lower the head at least 0.13 m (ceiling >= 0.08 m below the standing head top,
+    /// 0.05 m clearance) while walking bobs it by a few centimetres.
+    double posture_threshold = 0.10;
+    /// Standing head top (metres). nullopt: the median ground-truth head top over the frames
+    /// expected upright (all frames when there are no labels or no upright frame).
+    std::optional<double> standing_head_top;
+    /// Head above the ceiling underside by more than this (metres) counts as penetration.
+    double penetration_tolerance = 0;
+};
+
+/// All metrics of one clip (or of several combined). `_gt` members are the same measure on the
+/// ground truth, reported alongside. Units: degrees, centimetres, m/s^3, metres, shares in [0, 1].
+struct EvalMetrics {
+    std::size_t frames = 0;
+    GroupErrors mpjre_deg;  ///< rotation error, degrees
+    GroupErrors mpjpe_cm;   ///< position error, centimetres
+    JitterResult jitter, jitter_gt;
+    SkatingResult skating, skating_gt;
+    double standing_head_top = std::numeric_limits<double>::quiet_NaN();  ///< metres, the posture reference
+    PostureResult posture, posture_gt;
+    PenetrationResult penetration, penetration_gt;
+    std::optional<CounterfactualResult> counterfactual;
+};
+
+/// Evaluates `pred` against `gt` (same skeleton, same frame count). Throws dimension_error on
+/// mismatched sizes, invalid_argument on missing joints or fps <= 0.
+template <class T>
+EvalMetrics evaluate(const skeleton::Skeleton<T>& s, const JointGroups& g, const MotionView<T>& pred, const MotionView<T>& gt,
+                     const EvalContext& ctx, const EvalOptions& o = {}) {
+    detail::check_pair(s, pred, gt, "evaluate");
+    EvalMetrics m;
+    m.frames = gt.frames;
+    m.mpjre_deg = mpjre_deg(s, g, pred, gt);
+    m.mpjpe_cm = mpjpe_cm(s, g, pred, gt);
+    m.jitter = jitter(pred, ctx.fps);
+    m.jitter_gt = jitter(gt, ctx.fps);
+    const std::vector<std::string_view> foot_names(o.feet.begin(), o.feet.end());
+    const auto feet = foot_joints(s, foot_names);
+    m.skating = foot_skating(pred, std::span<const std::size_t>(feet), o.skating);
+    m.skating_gt = foot_skating(gt, std::span<const std::size_t>(feet), o.skating);
+    const auto h_pred = head_top_heights(s, pred, o.head), h_gt = head_top_heights(s, gt, o.head);
+    if (o.standing_head_top) {
+        m.standing_head_top = *o.standing_head_top;
+    } else {
+        std::vector<double> upright;
+        for (std::size_t f = 0; f < gt.frames; ++f)
+            if (ctx.expected_crouch.size() != gt.frames || !ctx.expected_crouch[f]) upright.push_back(h_gt[f]);
+        m.standing_head_top = median(upright.empty() ? h_gt : upright);
+    }
+    m.posture = posture_accuracy(h_pred, ctx.expected_crouch, m.standing_head_top, o.posture_threshold);
+    m.posture_gt = posture_accuracy(h_gt, ctx.expected_crouch, m.standing_head_top, o.posture_threshold);
+    m.penetration = head_penetration(h_pred, ctx.ceiling, o.penetration_tolerance);
+    m.penetration_gt = head_penetration(h_gt, ctx.ceiling, o.penetration_tolerance);
+    return m;
+}
+
+namespace detail {
+/// Weighted mean of finite values (NaN when no weight).
+struct WeightedMean {
+    double sum = 0, weight = 0;
+    void add(double v, double w) {
+        if (w > 0 && std::isfinite(v)) {
+            sum += v * w;
+            weight += w;
+        }
+    }
+    double get() const noexcept { return ratio(sum, weight); }
+};
+
+inline PenetrationResult combine_penetration(std::span<const EvalMetrics> parts, bool gt) {
+    PenetrationResult r;
+    WeightedMean depth;
+    for (const auto& p : parts) {
+        const auto& x = gt ? p.penetration_gt : p.penetration;
+        r.ceiling_frames += x.ceiling_frames;
+        r.penetrating_frames += x.penetrating_frames;
+        r.max_depth = std::max(r.max_depth, x.max_depth);
+        depth.add(x.mean_depth, double(x.penetrating_frames));
+    }
+    if (r.penetrating_frames) r.mean_depth = depth.get();
+    return r;
+}
+}  // namespace detail
+
+/// Combines per-clip metrics into one, frame-weighted: each mean is weighted by the number of
+/// samples behind it (frames for MPJRE/MPJPE and the standing head top, jitter samples, frame pairs
+/// for skating, penetrating frames for the depth), counts are summed, shares and accuracies are
+/// recomputed from the sums, the maximum depth is the maximum. Equal to evaluating all frames at
+/// once, except that no difference spans a clip boundary. The counterfactual is combined over the
+/// clips that have one (absent if none has).
+inline EvalMetrics combine(std::span<const EvalMetrics> parts) {
+    EvalMetrics out;
+    std::array<detail::WeightedMean, 8> err;
+    detail::WeightedMean jit, jit_gt, head_top;
+    detail::WeightedMean cf_all, cf_ceil, cf_on, cf_off;
+    CounterfactualResult cf;
+    bool any_cf = false;
+    for (const auto& p : parts) {
+        out.frames += p.frames;
+        const double w = double(p.frames);
+        const std::array<double, 8> v{p.mpjre_deg.all, p.mpjre_deg.upper, p.mpjre_deg.lower, p.mpjre_deg.root,
+                                      p.mpjpe_cm.all,  p.mpjpe_cm.upper,  p.mpjpe_cm.lower,  p.mpjpe_cm.root};
+        for (std::size_t k = 0; k < 8; ++k) err[k].add(v[k], w);
+        jit.add(p.jitter.mean, double(p.jitter.samples));
+        jit_gt.add(p.jitter_gt.mean, double(p.jitter_gt.samples));
+        out.jitter.samples += p.jitter.samples;
+        out.jitter_gt.samples += p.jitter_gt.samples;
+        out.skating.frames += p.skating.frames;
+        out.skating.skating_frames += p.skating.skating_frames;
+        out.skating_gt.frames += p.skating_gt.frames;
+        out.skating_gt.skating_frames += p.skating_gt.skating_frames;
+        head_top.add(p.standing_head_top, w);
+        for (int gt = 0; gt < 2; ++gt) {
+            const auto& x = gt ? p.posture_gt : p.posture;
+            auto& y = gt ? out.posture_gt : out.posture;
+            y.crouch_as_crouch += x.crouch_as_crouch;
+            y.crouch_as_upright += x.crouch_as_upright;
+            y.upright_as_crouch += x.upright_as_crouch;
+            y.upright_as_upright += x.upright_as_upright;
+        }
+        if (p.counterfactual) {
+            any_cf = true;
+            const auto& c = *p.counterfactual;
+            cf.frames += c.frames;
+            cf.ceiling_frames += c.ceiling_frames;
+            cf_all.add(c.head_change, double(c.frames));
+            cf_ceil.add(c.head_change_ceiling, double(c.ceiling_frames));
+            cf_on.add(c.upper_mpjpe_on, double(c.frames));
+            cf_off.add(c.upper_mpjpe_off, double(c.frames));
+        }
+    }
+    out.mpjre_deg = {err[0].get(), err[1].get(), err[2].get(), err[3].get()};
+    out.mpjpe_cm = {err[4].get(), err[5].get(), err[6].get(), err[7].get()};
+    out.jitter.mean = jit.get();
+    out.jitter_gt.mean = jit_gt.get();
+    out.standing_head_top = head_top.get();
+    out.penetration = detail::combine_penetration(parts, false);
+    out.penetration_gt = detail::combine_penetration(parts, true);
+    if (any_cf) {
+        cf.head_change = cf_all.get();
+        cf.head_change_ceiling = cf_ceil.get();
+        cf.upper_mpjpe_on = cf_on.get();
+        cf.upper_mpjpe_off = cf_off.get();
+        out.counterfactual = cf;
+    }
+    return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Reports
+
+namespace detail {
+inline nlohmann::ordered_json num_or_null(double v) {
+    return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(nullptr);
+}
+inline nlohmann::ordered_json groups_json(const GroupErrors& e) {
+    nlohmann::ordered_json j;
+    j["all"] = num_or_null(e.all);
+    j["upper"] = num_or_null(e.upper);
+    j["lower"] = num_or_null(e.lower);
+    j["root"] = num_or_null(e.root);
+    return j;
+}
+inline nlohmann::ordered_json skating_json(const SkatingResult& s) {
+    nlohmann::ordered_json j;
+    j["share"] = num_or_null(s.share());
+    j["skating_frames"] = s.skating_frames;
+    j["frames"] = s.frames;
+    return j;
+}
+inline nlohmann::ordered_json posture_json(const PostureResult& p) {
+    nlohmann::ordered_json j;
+    j["accuracy"] = num_or_null(p.accuracy());
+    j["crouch_recall"] = num_or_null(p.crouch_recall());
+    j["frames"] = p.frames();
+    j["crouch_as_crouch"] = p.crouch_as_crouch;
+    j["crouch_as_upright"] = p.crouch_as_upright;
+    j["upright_as_crouch"] = p.upright_as_crouch;
+    j["upright_as_upright"] = p.upright_as_upright;
+    return j;
+}
+inline nlohmann::ordered_json penetration_json(const PenetrationResult& p) {
+    nlohmann::ordered_json j;
+    j["share"] = num_or_null(p.share());
+    j["penetrating_frames"] = p.penetrating_frames;
+    j["ceiling_frames"] = p.ceiling_frames;
+    j["mean_depth_m"] = num_or_null(p.mean_depth);
+    j["max_depth_m"] = p.max_depth;
+    return j;
+}
+
+inline double num_from(const nlohmann::ordered_json& j, const char* key, const std::string& where) {
+    if (!j.contains(key))
+        ENVMOTION_THROW(parse_error, "metrics JSON: " + where + ": expected field '" + key + "', found none");
+    const auto& v = j.at(key);
+    if (v.is_null()) return std::numeric_limits<double>::quiet_NaN();
+    if (!v.is_number())
+        ENVMOTION_THROW(parse_error, "metrics JSON: " + where + "." + key + ": expected a number or null, found " + v.dump());
+    return v.get<double>();
+}
+inline std::size_t count_from(const nlohmann::ordered_json& j, const char* key, const std::string& where) {
+    if (!j.contains(key) || !j.at(key).is_number_unsigned())
+        ENVMOTION_THROW(parse_error, "metrics JSON: " + where + "." + key + ": expected a count (integer >= 0), found " +
+                                         (j.contains(key) ? j.at(key).dump() : std::string("nothing")));
+    return j.at(key).get<std::size_t>();
+}
+inline const nlohmann::ordered_json& obj_from(const nlohmann::ordered_json& j, const char* key, const std::string& where) {
+    if (!j.is_object() || !j.contains(key) || !j.at(key).is_object())
+        ENVMOTION_THROW(parse_error, "metrics JSON: " + where + ": expected an object '" + key + "', found " +
+                                         (j.is_object() && j.contains(key) ? j.at(key).dump() : std::string("nothing")));
+    return j.at(key);
+}
+inline GroupErrors groups_from(const nlohmann::ordered_json& j, const std::string& w) {
+    return {num_from(j, "all", w), num_from(j, "upper", w), num_from(j, "lower", w), num_from(j, "root", w)};
+}
+inline SkatingResult skating_from(const nlohmann::ordered_json& j, const std::string& w) {
+    return {count_from(j, "skating_frames", w), count_from(j, "frames", w)};
+}
+inline PostureResult posture_from(const nlohmann::ordered_json& j, const std::string& w) {
+    return {count_from(j, "crouch_as_crouch", w), count_from(j, "crouch_as_upright", w), count_from(j, "upright_as_crouch", w),
+            count_from(j, "upright_as_upright", w)};
+}
+inline PenetrationResult penetration_from(const nlohmann::ordered_json& j, const std::string& w) {
+    PenetrationResult p;
+    p.ceiling_frames = count_from(j, "ceiling_frames", w);
+    p.penetrating_frames = count_from(j, "penetrating_frames", w);
+    p.mean_depth = num_from(j, "mean_depth_m", w);
+    p.max_depth = num_from(j, "max_depth_m", w);
+    return p;
+}
+}  // namespace detail
+
+/// JSON of one metrics set. Keys carry the units; undefined values (no samples) are null.
+/// {"frames", "mpjre_deg": {all, upper, lower, root}, "mpjpe_cm": {...},
+///  "jitter_m_per_s3": {predicted, ground_truth, samples},
+///  "foot_skating": {predicted: {share, skating_frames, frames}, ground_truth: {...}},
+///  "posture": {standing_head_top_m, predicted: {accuracy, crouch_recall, frames, crouch_as_crouch,
+///              crouch_as_upright, upright_as_crouch, upright_as_upright}, ground_truth: {...}},
+///  "head_penetration": {predicted: {share, penetrating_frames, ceiling_frames, mean_depth_m,
+///                       max_depth_m}, ground_truth: {...}},
+///  "counterfactual" (when present): {frames, ceiling_frames, head_change_m,
+///                       head_change_ceiling_m, upper_mpjpe_on_cm, upper_mpjpe_off_cm, upper_mpjpe_change_cm}}
+inline nlohmann::ordered_json to_json(const EvalMetrics& m) {
+    using detail::num_or_null;
+    nlohmann::ordered_json j;
+    j["frames"] = m.frames;
+    j["mpjre_deg"] = detail::groups_json(m.mpjre_deg);
+    j["mpjpe_cm"] = detail::groups_json(m.mpjpe_cm);
+    j["jitter_m_per_s3"] = {{"predicted", num_or_null(m.jitter.mean)},
+                            {"ground_truth", num_or_null(m.jitter_gt.mean)},
+                            {"samples", m.jitter.samples},
+                            {"samples_ground_truth", m.jitter_gt.samples}};
+    j["foot_skating"] = {{"predicted", detail::skating_json(m.skating)}, {"ground_truth", detail::skating_json(m.skating_gt)}};
+    j["posture"] = {{"standing_head_top_m", num_or_null(m.standing_head_top)},
+                    {"predicted", detail::posture_json(m.posture)},
+                    {"ground_truth", detail::posture_json(m.posture_gt)}};
+    j["head_penetration"] = {{"predicted", detail::penetration_json(m.penetration)},
+                             {"ground_truth", detail::penetration_json(m.penetration_gt)}};
+    if (m.counterfactual) {
+        const auto& c = *m.counterfactual;
+        j["counterfactual"] = {{"frames", c.frames},
+                               {"ceiling_frames", c.ceiling_frames},
+                               {"head_change_m", num_or_null(c.head_change)},
+                               {"head_change_ceiling_m", num_or_null(c.head_change_ceiling)},
+                               {"upper_mpjpe_on_cm", num_or_null(c.upper_mpjpe_on)},
+                               {"upper_mpjpe_off_cm", num_or_null(c.upper_mpjpe_off)},
+                               {"upper_mpjpe_change_cm", num_or_null(c.upper_mpjpe_change())}};
+    }
+    return j;
+}
+
+/// Reads what to_json wrote (null -> NaN). parse_error naming the field when one is missing or
+/// has the wrong type.
+inline EvalMetrics eval_metrics_from_json(const nlohmann::ordered_json& j) {
+    using namespace detail;
+    if (!j.is_object()) ENVMOTION_THROW(parse_error, "metrics JSON: expected an object, found " + j.dump());
+    EvalMetrics m;
+    m.frames = count_from(j, "frames", "top level");
+    m.mpjre_deg = groups_from(obj_from(j, "mpjre_deg", "top level"), "mpjre_deg");
+    m.mpjpe_cm = groups_from(obj_from(j, "mpjpe_cm", "top level"), "mpjpe_cm");
+    const auto& jit = obj_from(j, "jitter_m_per_s3", "top level");
+    m.jitter = {num_from(jit, "predicted", "jitter_m_per_s3"), count_from(jit, "samples", "jitter_m_per_s3")};
+    m.jitter_gt = {num_from(jit, "ground_truth", "jitter_m_per_s3"), count_from(jit, "samples_ground_truth", "jitter_m_per_s3")};
+    const auto& sk = obj_from(j, "foot_skating", "top level");
+    m.skating = skating_from(obj_from(sk, "predicted", "foot_skating"), "foot_skating.predicted");
+    m.skating_gt = skating_from(obj_from(sk, "ground_truth", "foot_skating"), "foot_skating.ground_truth");
+    const auto& po = obj_from(j, "posture", "top level");
+    m.standing_head_top = num_from(po, "standing_head_top_m", "posture");
+    m.posture = posture_from(obj_from(po, "predicted", "posture"), "posture.predicted");
+    m.posture_gt = posture_from(obj_from(po, "ground_truth", "posture"), "posture.ground_truth");
+    const auto& pe = obj_from(j, "head_penetration", "top level");
+    m.penetration = penetration_from(obj_from(pe, "predicted", "head_penetration"), "head_penetration.predicted");
+    m.penetration_gt = penetration_from(obj_from(pe, "ground_truth", "head_penetration"), "head_penetration.ground_truth");
+    if (j.contains("counterfactual")) {
+        const auto& c = obj_from(j, "counterfactual", "top level");
+        CounterfactualResult r;
+        r.frames = count_from(c, "frames", "counterfactual");
+        r.ceiling_frames = count_from(c, "ceiling_frames", "counterfactual");
+        r.head_change = num_from(c, "head_change_m", "counterfactual");
+        r.head_change_ceiling = num_from(c, "head_change_ceiling_m", "counterfactual");
+        r.upper_mpjpe_on = num_from(c, "upper_mpjpe_on_cm", "counterfactual");
+        r.upper_mpjpe_off = num_from(c, "upper_mpjpe_off_cm", "counterfactual");
+        m.counterfactual = r;
+    }
+    return m;
+}
+
+/// One method's metrics under a name, for reports.
+struct NamedMetrics {
+    std::string name;
+    EvalMetrics metrics;
+};
+
+/// {"methods": [{"name": ..., "metrics": to_json(...)}, ...]} in the given order.
+inline nlohmann::ordered_json to_json(std::span<const NamedMetrics> methods) {
+    nlohmann::ordered_json arr = nlohmann::ordered_json::array();
+    for (const auto& m : methods) arr.push_back({{"name", m.name}, {"metrics", to_json(m.metrics)}});
+    return {{"methods", arr}};
+}
+
+namespace detail {
+inline std::string cell(double v, double factor = 1.0, int decimals = 2) {
+    if (!std::isfinite(v)) return "n/a";
+    char b[64];
+    std::snprintf(b, sizeof b, "%.*f", decimals, v * factor);
+    std::string s(b);
+    if (s.find_first_not_of("-0.") == std::string::npos && s[0] == '-') s.erase(0, 1);  // "-0.00" -> "0.00"
+    return s;
+}
+inline std::string md_escape(const std::string& s) {
+    std::string o;
+    for (char c : s) {
+        if (c == '|') o += '\\';
+        o += c == '\n' ? ' ' : c;
+    }
+    return o;
+}
+}  // namespace detail
+
+/// Markdown table: one row per metric (with its unit), one column per method, plus a last
+/// "ground truth" column (from the first method; the ground truth is the same for every method
+/// evaluated on the same clips) for the measures that apply to a motion alone. Numbers have two
+/// decimals, undefined ones read "n/a"; shares are in percent.
+inline std::string markdown_table(std::span<const NamedMetrics> methods) {
+    struct Row {
+        std::string label;
+        double (*value)(const EvalMetrics&);
+        double (*gt)(const EvalMetrics&);  // nullptr: no ground-truth value
+    };
+    constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+    const std::vector<Row> rows{
+        {"MPJRE all (deg)", [](const EvalMetrics& m) { return m.mpjre_deg.all; }, nullptr},
+        {"MPJRE upper body (deg)", [](const EvalMetrics& m) { return m.mpjre_deg.upper; }, nullptr},
+        {"MPJRE lower body (deg)", [](const EvalMetrics& m) { return m.mpjre_deg.lower; }, nullptr},
+        {"MPJRE root (deg)", [](const EvalMetrics& m) { return m.mpjre_deg.root; }, nullptr},
+        {"MPJPE all (cm)", [](const EvalMetrics& m) { return m.mpjpe_cm.all; }, nullptr},
+        {"MPJPE upper body (cm)", [](const EvalMetrics& m) { return m.mpjpe_cm.upper; }, nullptr},
+        {"MPJPE lower body (cm)", [](const EvalMetrics& m) { return m.mpjpe_cm.lower; }, nullptr},
+        {"MPJPE root (cm)", [](const EvalMetrics& m) { return m.mpjpe_cm.root; }, nullptr},
+        {"jitter (m/s^3)", [](const EvalMetrics& m) { return m.jitter.mean; }, [](const EvalMetrics& m) { return m.jitter_gt.mean; }},
+        {"foot skating (% frames)", [](const EvalMetrics& m) { return 100 * m.skating.share(); },
+         [](const EvalMetrics& m) { return 100 * m.skating_gt.share(); }},
+        {"posture accuracy (%)", [](const EvalMetrics& m) { return 100 * m.posture.accuracy(); },
+         [](const EvalMetrics& m) { return 100 * m.posture_gt.accuracy(); }},
+        {"crouch frames labelled crouch (%)", [](const EvalMetrics& m) { return 100 * m.posture.crouch_recall(); },
+         [](const EvalMetrics& m) { return 100 * m.posture_gt.crouch_recall(); }},
+        {"head penetration (% ceiling frames)", [](const EvalMetrics& m) { return 100 * m.penetration.share(); },
+         [](const EvalMetrics& m) { return 100 * m.penetration_gt.share(); }},
+        {"sensor on-off: head height under ceilings (cm)",
+         [](const EvalMetrics& m) { return m.counterfactual ? 100 * m.counterfactual->head_change_ceiling : nan; }, nullptr},
+        {"sensor on-off: head height, all frames (cm)",
+         [](const EvalMetrics& m) { return m.counterfactual ? 100 * m.counterfactual->head_change : nan; }, nullptr},
+        {"sensor on-off: upper-body MPJPE (cm)",
+         [](const EvalMetrics& m) { return m.counterfactual ? m.counterfactual->upper_mpjpe_change() : nan; }, nullptr},
+    };
+    // Appends piece by piece (GCC 12 reports a false -Wrestrict on chains of temporary strings).
+    std::string out = "| metric |";
+    const auto add = [&out](std::initializer_list<std::string_view> parts) {
+        for (auto p : parts) out.append(p);
+    };
+    for (const auto& m : methods) add({" ", detail::md_escape(m.name), " |"});
+    out += " ground truth |\n|---|";
+    for (std::size_t k = 0; k < methods.size(); ++k) out += "---:|";
+    out += "---:|\n";
+    for (const auto& r : rows) {
+        add({"| ", r.label, " |"});
+        for (const auto& m : methods) add({" ", detail::cell(r.value(m.metrics)), " |"});
+        add({" ", r.gt && !methods.empty() ? detail::cell(r.gt(methods.front().metrics)) : std::string(), " |\n"});
+    }
+    out += "| frames |";
+    for (const auto& m : methods) add({" ", std::to_string(m.metrics.frames), " |"});
+    add({" ", methods.empty() ? std::string() : std::to_string(methods.front().metrics.frames), " |\n"});
+    return out;
+}
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/metrics.hpp ----
+// ---- begin include/envmotion/runtime/filmstrip.hpp ----
+// Side-view filmstrip of a motion through a scene as SVG: stick figures every k frames over the scene boxes (the paper's Figs. 2-3).
+#ifndef ENVMOTION_RUNTIME_FILMSTRIP_HPP
+#define ENVMOTION_RUNTIME_FILMSTRIP_HPP
+
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdio>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace envmotion::runtime {
+
+/// Options of the filmstrip. World units are metres (+Y up, floor plane x-z), pixels are SVG user units.
+///
+/// Panel geometry (pixels), top to bottom: `title_px` for the title, then the plot, then
+/// `footer_px` for the scale bar; left and right `side_px`. In the plot, a point at distance d
+/// along the forward axis and height h maps to
+///   x = side_px + (d - distance_min) * px_per_m,   y = top + title_px + (height_max - h) * px_per_m
+/// (top = the panel's top edge, 0 for a single filmstrip): one scale on both axes, so figures and
+/// boxes keep their proportions.
+struct FilmstripOptions {
+    /// Draw frames 0, k, 2k, ... (k >= 1).
+    std::size_t every_k = 10;
+    double px_per_m = 120;
+    /// Panel title (filmstrip_svg) or overall title above the panels (filmstrip_stack_svg).
+    std::string title;
+    /// Horizontal axis: a direction in the floor plane as (x, z), normalised. nullopt: from the
+    /// first to the last root (joint 0) position, world +Z when the root moves less than 1 cm.
+    std::optional<std::array<double, 2>> forward;
+    /// Distance 0 is the first frame's root position projected on the forward axis.
+    /// Fixed plot ranges (metres); nullopt: the figures' extent plus `margin` (distance), and from
+    /// 0.1 m below the floor (or the lowest figure point) to the highest figure point plus `margin` (height).
+    std::optional<std::array<double, 2>> distance_range;
+    std::optional<std::array<double, 2>> height_range;
+    double margin = 0.4;
+    /// A box is drawn when its extent across the forward axis overlaps the figures' lateral extent
+    /// widened by this (metres): ceilings over the path show, walls beside it do not cover the figures.
+    double lateral_margin = 0.3;
+    /// Head circle: radius (metres), on top of this joint along its bone from the parent.
+    std::string head_joint = "Head";
+    double head_radius = 0.1;
+    double stroke_px = 1.8;
+    /// Earlier figures lighter, later darker (else all dark).
+    bool fade = true;
+    /// Length of the scale bar (metres).
+    double scale_bar_m = 1.0;
+    double title_px = 30;
+    double footer_px = 34;
+    double side_px = 20;
+};
+
+/// Where a filmstrip's world plane lands in pixels, and which frames it draws.
+struct FilmstripLayout {
+    /// (distance along forward, height) -> pixels of the plot rectangle (v up).
+    io::SvgViewport viewport;
+    /// Unit forward direction (x, z) and the world (x, z) point at distance 0.
+    std::array<double, 2> forward{0, 1};
+    std::array<double, 2> origin{0, 0};
+    /// Pixel size of the whole panel (title, plot, footer).
+    double width = 0, height = 0;
+    /// Frames drawn: 0, k, 2k, ... < frames.
+    std::vector<std::size_t> sampled_frames;
+    /// World height of the floor line (the scene's floor, else 0).
+    double floor_height = 0;
+
+    template <class T>
+    double distance(const math::Vec3<T>& p) const noexcept {
+        return (double(p.x()) - origin[0]) * forward[0] + (double(p.z()) - origin[1]) * forward[1];
+    }
+    template <class T>
+    double lateral(const math::Vec3<T>& p) const noexcept {
+        return (double(p.x()) - origin[0]) * forward[1] - (double(p.z()) - origin[1]) * forward[0];
+    }
+};
+
+/// One motion in a scene to draw: `positions` holds `frames` x skeleton.size() world joint
+/// positions (metres, +Y up), frame-major.
+template <class T>
+struct FilmstripPanel {
+    const skeleton::Skeleton<T>& skeleton;
+    std::span<const math::Vec3<T>> positions;
+    std::size_t frames;
+    const sensor::Scene<T>& scene;
+    std::string title;
+};
+
+namespace detail {
+
+template <class T>
+void check_filmstrip(const FilmstripPanel<T>& p, const FilmstripOptions& o) {
+    if (p.frames == 0) ENVMOTION_THROW(invalid_argument, "filmstrip: expected at least one frame, found 0");
+    if (p.positions.size() != p.frames * p.skeleton.size())
+        ENVMOTION_THROW(dimension_error, "filmstrip: expected " + std::to_string(p.frames * p.skeleton.size()) +
+                                             " positions (frames x joints = " + std::to_string(p.frames) + " x " +
+                                             std::to_string(p.skeleton.size()) + "), found " + std::to_string(p.positions.size()));
+    if (o.every_k == 0) ENVMOTION_THROW(invalid_argument, "filmstrip: option every_k must be >= 1, found 0");
+    if (!(o.px_per_m > 0) || !std::isfinite(o.px_per_m))
+        ENVMOTION_THROW(invalid_argument, "filmstrip: option px_per_m must be > 0, found " + std::to_string(o.px_per_m));
+    for (const auto* r : {&o.distance_range, &o.height_range})
+        if (*r && !((**r)[0] < (**r)[1]))
+            ENVMOTION_THROW(invalid_argument, "filmstrip: a fixed range must have min < max, found [" + std::to_string((**r)[0]) +
+                                                  ", " + std::to_string((**r)[1]) + "]");
+}
+
+template <class T>
+std::array<double, 2> auto_forward(const FilmstripPanel<T>& p, const FilmstripOptions& o) {
+    std::array<double, 2> f{0, 1};
+    if (o.forward) {
+        f = *o.forward;
+    } else {
+        const std::size_t J = p.skeleton.size();
+        const auto& a = p.positions[0];
+        const auto& b = p.positions[(p.frames - 1) * J];
+        f = {double(b.x() - a.x()), double(b.z() - a.z())};
+        if (std::hypot(f[0], f[1]) < 0.01) f = {0, 1};
+    }
+    const double n = std::hypot(f[0], f[1]);
+    if (!(n > 0) || !std::isfinite(n))
+        ENVMOTION_THROW(invalid_argument, "filmstrip: option forward must be a non-zero (x, z) direction");
+    return {f[0] / n, f[1] / n};
+}
+
+struct Extent {
+    double lo = 1e300, hi = -1e300;
+    void add(double v) noexcept {
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+    }
+};
+
+/// Distance, height and lateral extents of the sampled figures of one panel (with head circles).
+template <class T>
+std::array<Extent, 3> figure_extents(const FilmstripPanel<T>& p, const FilmstripLayout& l, const FilmstripOptions& o) {
+    std::array<Extent, 3> e;
+    const std::size_t J = p.skeleton.size();
+    for (std::size_t f : l.sampled_frames)
+        for (std::size_t j = 0; j < J; ++j) {
+            const auto& q = p.positions[f * J + j];
+            e[0].add(l.distance(q));
+            e[1].add(double(q.y()));
+            e[2].add(l.lateral(q));
+        }
+    if (p.skeleton.find(o.head_joint)) {
+        e[1].hi += 2 * o.head_radius;
+        e[0].lo -= o.head_radius;
+        e[0].hi += o.head_radius;
+    }
+    return e;
+}
+
+inline std::string fade_colour(std::size_t i, std::size_t n, bool fade) {
+    // From light steel blue (first) to dark navy (last).
+    const double t = (!fade || n < 2) ? 1.0 : double(i) / double(n - 1);
+    const double a[3] = {158, 188, 218}, b[3] = {8, 48, 107};
+    char buf[16];
+    std::snprintf(buf, sizeof buf, "#%02x%02x%02x", static_cast<unsigned>(std::lround(a[0] + t * (b[0] - a[0]))),
+                  static_cast<unsigned>(std::lround(a[1] + t * (b[1] - a[1]))),
+                  static_cast<unsigned>(std::lround(a[2] + t * (b[2] - a[2]))));
+    return buf;
+}
+
+inline std::string metres_label(double m) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g m", m);
+    return buf;
+}
+
+}  // namespace detail
+
+/// Layout of panels drawn together: one forward axis (the first panel's unless given), one
+/// origin (the first panel's first root position) and the union of the panels' ranges, so the
+/// strips line up when stacked. Throws invalid_argument / dimension_error on bad input.
+template <class T>
+FilmstripLayout filmstrip_layout(std::span<const FilmstripPanel<T>> panels, const FilmstripOptions& o) {
+    if (panels.empty()) ENVMOTION_THROW(invalid_argument, "filmstrip: expected at least one panel");
+    for (const auto& p : panels) detail::check_filmstrip(p, o);
+    FilmstripLayout l;
+    const auto& first = panels.front();
+    l.forward = detail::auto_forward(first, o);
+    l.origin = {double(first.positions[0].x()), double(first.positions[0].z())};
+    l.floor_height = first.scene.floor_height() ? double(*first.scene.floor_height()) : 0.0;
+    detail::Extent dist, height;
+    for (const auto& p : panels) {
+        FilmstripLayout pl = l;
+        for (std::size_t f = 0; f < p.frames; f += o.every_k) pl.sampled_frames.push_back(f);
+        const auto e = detail::figure_extents(p, pl, o);
+        dist.add(e[0].lo);
+        dist.add(e[0].hi);
+        height.add(e[1].lo);
+        height.add(e[1].hi);
+    }
+    for (std::size_t f = 0; f < first.frames; f += o.every_k) l.sampled_frames.push_back(f);
+    const auto [d0, d1] = o.distance_range ? *o.distance_range : std::array<double, 2>{dist.lo - o.margin, dist.hi + o.margin};
+    const auto [h0, h1] = o.height_range ? *o.height_range
+                                         : std::array<double, 2>{std::min(l.floor_height, height.lo) - 0.1, height.hi + o.margin};
+    auto& vp = l.viewport;
+    vp.u_min = d0;
+    vp.u_max = d1;
+    vp.v_min = h0;
+    vp.v_max = h1;
+    vp.v_up = true;
+    vp.x = o.side_px;
+    vp.y = o.title_px;
+    vp.width = (d1 - d0) * o.px_per_m;
+    vp.height = (h1 - h0) * o.px_per_m;
+    l.width = vp.width + 2 * o.side_px;
+    l.height = o.title_px + vp.height + o.footer_px;
+    return l;
+}
+
+/// Draws one panel into `svg` with its top edge at pixel row `top`, using `layout` (from
+/// filmstrip_layout; its sampled_frames are recomputed for this panel). Structure:
+/// <g class="filmstrip" data-panel="index"> with the title, a clipped plot holding the scene boxes
+/// (class "box"), the floor line and one <g class="figure" data-frame="f"> per sampled frame
+/// (bones as lines from each joint to its parent, zero-length bones skipped, and the head as a
+/// circle of head_radius sitting on the head joint along its bone), then the scale bar.
+template <class T>
+void draw_filmstrip(io::SvgWriter& svg, double top, const FilmstripLayout& layout, const FilmstripPanel<T>& p,
+                    const FilmstripOptions& o, std::size_t index = 0) {
+    detail::check_filmstrip(p, o);
+    FilmstripLayout l = layout;
+    l.viewport.y = top + o.title_px;
+    l.sampled_frames.clear();
+    for (std::size_t f = 0; f < p.frames; f += o.every_k) l.sampled_frames.push_back(f);
+    const auto& vp = l.viewport;
+    const std::size_t J = p.skeleton.size();
+    const std::string idx = std::to_string(index);
+    svg.begin_group_attributes({{"class", "filmstrip"}, {"data-panel", idx}});
+    if (!p.title.empty()) svg.text(o.side_px, top + o.title_px * 0.7, p.title, 14);
+
+    svg.begin_clip(vp.x, vp.y, vp.width, vp.height);
+    io::SvgStyle frame;
+    frame.stroke = "#b0b0b0";
+    svg.rect(vp.x, vp.y, vp.width, vp.height, frame);
+
+    // Scene boxes in the side projection: along forward x height, for boxes across the path.
+    const auto ext = detail::figure_extents(p, l, o);
+    const math::Vec3<T> fwd(T(l.forward[0]), T(0), T(l.forward[1]));
+    const math::Vec3<T> lat(T(l.forward[1]), T(0), T(-l.forward[0]));
+    const double fwd0 = l.origin[0] * l.forward[0] + l.origin[1] * l.forward[1];
+    const double lat0 = l.origin[0] * l.forward[1] - l.origin[1] * l.forward[0];
+    for (std::size_t i = 0; i < p.scene.size(); ++i) {
+        const auto& b = p.scene.box(i);
+        const auto pl = math::project(b, lat);
+        if (double(pl.hi) - lat0 < ext[2].lo - o.lateral_margin || double(pl.lo) - lat0 > ext[2].hi + o.lateral_margin) continue;
+        const auto pf = math::project(b, fwd);
+        const auto a = vp.map(double(pf.lo) - fwd0, double(b.max.y()));
+        const auto c = vp.map(double(pf.hi) - fwd0, double(b.min.y()));
+        io::SvgStyle s;
+        s.fill = "#8c8c8c";
+        s.fill_opacity = 0.55;
+        s.stroke = "#404040";
+        svg.begin_group_attributes({{"class", "box"}, {"data-name", p.scene.name(i)}});
+        svg.rect(a[0], a[1], c[0] - a[0], c[1] - a[1], s);
+        svg.end_group();
+    }
+    io::SvgStyle floor;
+    floor.stroke = "#2ca02c";
+    floor.stroke_width = 2;
+    const auto fa = vp.map(vp.u_min, l.floor_height), fb = vp.map(vp.u_max, l.floor_height);
+    svg.line(fa[0], fa[1], fb[0], fb[1], floor);
+
+    const auto head = p.skeleton.find(o.head_joint);
+    const double r_px = o.head_radius * vp.scale();
+    for (std::size_t k = 0; k < l.sampled_frames.size(); ++k) {
+        const std::size_t f = l.sampled_frames[k];
+        io::SvgStyle bone;
+        bone.stroke = detail::fade_colour(k, l.sampled_frames.size(), o.fade);
+        bone.stroke_width = o.stroke_px;
+        svg.begin_group_attributes({{"class", "figure"}, {"data-frame", std::to_string(f)}});
+        const auto pos = [&](std::size_t j) { return p.positions[f * J + j]; };
+        const auto px = [&](const math::Vec3<T>& q) { return vp.map(l.distance(q), double(q.y())); };
+        for (std::size_t j = 1; j < J; ++j) {
+            const int par = p.skeleton.parent(j);
+            if (par < 0) continue;
+            const auto& a = pos(static_cast<std::size_t>(par));
+            const auto& c = pos(j);
+            if ((c - a).norm() < T(1e-6)) continue;
+            const auto pa = px(a), pc = px(c);
+            svg.line(pa[0], pa[1], pc[0], pc[1], bone);
+        }
+        if (head) {
+            const auto h = pos(*head);
+            math::Vec3<T> dir = math::Vec3<T>::UnitY();
+            const int par = p.skeleton.parent(*head);
+            if (par >= 0) {
+                const math::Vec3<T> d = h - pos(static_cast<std::size_t>(par));
+                if (d.norm() > T(1e-6)) dir = d.normalized();
+            }
+            const auto c = px(math::Vec3<T>(h + dir * T(o.head_radius)));
+            io::SvgStyle hs = bone;
+            hs.fill = "#ffffff";
+            svg.circle(c[0], c[1], r_px, hs);
+        }
+        svg.end_group();
+    }
+    svg.end_group();  // clip
+
+    // Scale bar and frame note in the footer.
+    io::SvgStyle bar;
+    bar.stroke = "#000000";
+    bar.stroke_width = 2;
+    const double y = vp.y + vp.height + o.footer_px * 0.45, x0 = vp.x, x1 = vp.x + o.scale_bar_m * vp.scale();
+    svg.line(x0, y, x1, y, bar);
+    svg.line(x0, y - 4, x0, y + 4, bar);
+    svg.line(x1, y - 4, x1, y + 4, bar);
+    svg.text(x1 + 6, y + 4, detail::metres_label(o.scale_bar_m), 11);
+    svg.text(vp.x + vp.width, y + 4,
+             "every " + std::to_string(o.every_k) + " frames, " + std::to_string(l.sampled_frames.size()) + " of " +
+                 std::to_string(p.frames) + "; side view, distance along the path",
+             11, "end", "#404040");
+    svg.end_group();
+}
+
+/// A single filmstrip as an SVG writer (call .str() or .save(path)); title = o.title.
+template <class T>
+io::SvgWriter filmstrip(const skeleton::Skeleton<T>& skel, std::span<const math::Vec3<T>> positions, std::size_t frames,
+                        const sensor::Scene<T>& scene, const FilmstripOptions& o = {}) {
+    const std::array<FilmstripPanel<T>, 1> panel{{{skel, positions, frames, scene, o.title}}};
+    const auto l = filmstrip_layout(std::span<const FilmstripPanel<T>>(panel), o);
+    io::SvgWriter svg(l.width, l.height);
+    svg.title(o.title.empty() ? std::string("envmotion filmstrip") : o.title);
+    draw_filmstrip(svg, 0.0, l, panel[0], o, 0);
+    return svg;
+}
+
+/// The SVG document of filmstrip().
+template <class T>
+std::string filmstrip_svg(const skeleton::Skeleton<T>& skel, std::span<const math::Vec3<T>> positions, std::size_t frames,
+                          const sensor::Scene<T>& scene, const FilmstripOptions& o = {}) {
+    return filmstrip(skel, positions, frames, scene, o).str();
+}
+
+/// Panels stacked one above the other, each with its own title, sharing one layout (forward
+/// axis, origin, ranges, scale) so the same distance is at the same x in every strip; o.title,
+/// when set, heads the document. For the paper figure: the same input through an open scene
+/// and through a scene with an overhead obstacle.
+template <class T>
+io::SvgWriter filmstrip_stack(std::span<const FilmstripPanel<T>> panels, const FilmstripOptions& o = {}) {
+    const auto l = filmstrip_layout(panels, o);
+    const double head = o.title.empty() ? 0.0 : o.title_px;
+    io::SvgWriter svg(l.width, head + double(panels.size()) * l.height);
+    svg.title(o.title.empty() ? std::string("envmotion filmstrips") : o.title);
+    if (!o.title.empty()) svg.text(l.width / 2, o.title_px * 0.7, o.title, 16, "middle");
+    for (std::size_t i = 0; i < panels.size(); ++i) draw_filmstrip(svg, head + double(i) * l.height, l, panels[i], o, i);
+    return svg;
+}
+
+template <class T>
+std::string filmstrip_stack_svg(std::span<const FilmstripPanel<T>> panels, const FilmstripOptions& o = {}) {
+    return filmstrip_stack(panels, o).str();
+}
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/filmstrip.hpp ----
+// ---- begin include/envmotion/runtime/evaluation.hpp ----
+// runtime evaluation: evaluation takes (a clip, its crouched copy under a ceiling, the scenes),
+// the methods compared (models through the driver, nearest neighbour over training frames, mean
+// lower body) and the metrics per take — what `envmotion eval` reports. Offline code.
+#ifndef ENVMOTION_RUNTIME_EVALUATION_HPP
+#define ENVMOTION_RUNTIME_EVALUATION_HPP
+
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+namespace envmotion::runtime {
+
+/// The same skeleton in another scalar type (offsets, End Sites and channel layout kept).
+template <class To, class From>
+skeleton::Skeleton<To> skeleton_cast(const skeleton::Skeleton<From>& s) {
+    skeleton::SkeletonBuilder<To> b;
+    for (std::size_t j = 0; j < s.size(); ++j) {
+        const auto ch = s.channels(j);
+        b.add_joint(s.name(j), s.parent(j) < 0 ? std::nullopt : std::optional<std::size_t>(static_cast<std::size_t>(s.parent(j))),
+                    s.offset(j).template cast<To>(), std::vector<skeleton::Channel>(ch.begin(), ch.end()));
+        if (s.has_end_site(j)) b.set_end_site(j, s.end_site(j).template cast<To>());
+    }
+    return b.build();
+}
+
+/// Nearest neighbour over training frames as a Network: step(x) returns the (normalised)
+/// target row of the training frame whose (normalised) input is closest to x (Euclidean).
+/// Stateless; brute force (rows x input per frame).
+class NearestNeighbourNetwork final : public Network {
+public:
+    /// inputs: rows x in, targets: rows x out, both already normalised like the model's.
+    NearestNeighbourNetwork(std::vector<float> inputs, std::vector<float> targets, std::size_t in, std::size_t out)
+        : inputs_(std::move(inputs)), targets_(std::move(targets)), in_(in), out_(out) {
+        if (in_ == 0 || out_ == 0 || inputs_.empty() || inputs_.size() % in_ != 0 || targets_.size() != inputs_.size() / in_ * out_)
+            ENVMOTION_THROW(dimension_error, "NearestNeighbourNetwork: expected rows x " + std::to_string(in_) + " inputs and rows x " +
+                                                 std::to_string(out_) + " targets");
+    }
+    std::size_t input() const noexcept override { return in_; }
+    std::size_t hidden() const noexcept override { return 0; }
+    std::size_t output() const noexcept override { return out_; }
+    std::size_t rows() const noexcept { return inputs_.size() / in_; }
+    std::string kernel() const override { return "nearest neighbour over " + std::to_string(rows()) + " training frames"; }
+    std::unique_ptr<NetworkState> make_state() const override { return std::make_unique<State>(*this); }
+
+private:
+    class State final : public NetworkState {
+    public:
+        explicit State(const NearestNeighbourNetwork& n) : n_(n) {}
+        void reset() noexcept override {}
+        std::span<const float> step(std::span<const float> x) noexcept override {
+            std::size_t best = 0;
+            float best_d = std::numeric_limits<float>::infinity();
+            for (std::size_t r = 0; r < n_.rows(); ++r) {
+                const float* row = n_.inputs_.data() + r * n_.in_;
+                float d = 0.0f;
+                for (std::size_t k = 0; k < n_.in_; ++k) {
+                    const float e = row[k] - x[k];
+                    d += e * e;
+                }
+                if (d < best_d) {
+                    best_d = d;
+                    best = r;
+                }
+            }
+            return {n_.targets_.data() + best * n_.out_, n_.out_};
+        }
+
+    private:
+        const NearestNeighbourNetwork& n_;
+    };
+
+    std::vector<float> inputs_, targets_;
+    std::size_t in_, out_;
+};
+
+/// The nearest-neighbour baseline of `model` over the train rows of `ds` (built with the model's
+/// dataset options), normalised with the model's statistics.
+inline std::shared_ptr<const Network> nearest_neighbour_network(const DriverModel& model, const dataset::Dataset& ds) {
+    if (ds.input_dim != model.input_size() || ds.target_dim != model.output_size())
+        ENVMOTION_THROW(dimension_error, "nearest_neighbour_network: the dataset has " + std::to_string(ds.input_dim) + " -> " +
+                                             std::to_string(ds.target_dim) + " values, the model " + std::to_string(model.input_size()) +
+                                             " -> " + std::to_string(model.output_size()));
+    std::vector<float> in, out;
+    for (const auto& t : ds.takes) {
+        if (t.split != "train") continue;
+        for (std::size_t r = t.first; r < t.first + t.frames; ++r) {
+            for (std::size_t k = 0; k < ds.input_dim; ++k) in.push_back((ds.inputs[r * ds.input_dim + k] - model.input_mean[k]) * model.input_inv_std[k]);
+            for (std::size_t k = 0; k < ds.target_dim; ++k)
+                out.push_back((ds.targets[r * ds.target_dim + k] - model.output_mean[k]) / model.output_std[k]);
+        }
+    }
+    return std::make_shared<const NearestNeighbourNetwork>(std::move(in), std::move(out), ds.input_dim, ds.target_dim);
+}
+
+/// One evaluated sequence: the operator imitates `source`; the avatar should do `target`
+/// (= source, or its crouched copy) in `scene`.
+struct EvalTake {
+    std::string name;     ///< e.g. "07_03" or "07_03/crouch"
+    std::string variant;  ///< "upright" or "crouch"
+    skeleton::Clip<double> source, target;
+    sensor::Scene<double> scene;
+    std::vector<unsigned char> expected_crouch;  ///< per frame
+    std::vector<double> ceiling;                 ///< per frame, underside height (world y), NaN = none
+};
+
+struct EvalTakeOptions {
+    double standing_head_top = 1.43;  ///< the model's (metres above the floor)
+    /// Crouched copy: segment from 30 % to 75 % of the longest walking run (>= 1.5 s), ceiling
+    /// underside at standing head top - ceiling_below_head, depth as the dataset chooses it.
+    double ceiling_below_head = 0.18;
+    double walk_speed_min = 0.3, walk_speed_max = 2.2;
+    bool crouch_copies = true;
+    std::uint64_t seed = 1;  ///< scene clutter
+    dataset::SceneGenOptions<double> scene;
+};
+
+/// Ceiling underside over (x, z): the lowest box bottom among boxes covering the point whose
+/// bottom is between 0.5 m and 3 m above the floor; NaN when none.
+inline double overhead_ceiling(const sensor::Scene<double>& scene, double x, double z) {
+    const double floor = scene.floor_height().value_or(0.0);
+    double best = std::numeric_limits<double>::quiet_NaN();
+    for (const auto& b : scene.boxes())
+        if (x >= b.min.x() && x <= b.max.x() && z >= b.min.z() && z <= b.max.z() && b.min.y() > floor + 0.5 && b.min.y() < floor + 3.0)
+            best = std::isnan(best) ? b.min.y() : std::min(best, b.min.y());
+    return best;
+}
+
+/// The takes of one clip (metres, the model's rate, path along +Z): upright in a generated scene
+/// (walls, clutter, shelves; ceilings only over real low postures) and, when it walks long
+/// enough, a crouched copy under a ceiling over its walking middle (as the dataset makes them) —
+/// unless the path comes within 1.2 m of that ceiling more than 1.5 s outside the crouch segment
+/// (an upright target under the ceiling would contradict the crouch one).
+/// With `given_scene`, one take in that scene whose target is the clip itself.
+inline std::vector<EvalTake> make_eval_takes(const skeleton::Clip<double>& clip, const std::string& name, const EvalTakeOptions& o,
+                                             const sensor::Scene<double>* given_scene = nullptr) {
+    std::vector<EvalTake> out;
+    const std::size_t F = clip.frames();
+    const auto headings = dataset::hip_headings(clip);
+    std::vector<math::Vec3<double>> path(F);
+    for (std::size_t f = 0; f < F; ++f) path[f] = math::Vec3<double>(clip.root_position(f).x(), o.scene.floor_height, clip.root_position(f).z());
+    std::mt19937_64 rng(o.seed);
+    if (given_scene) {
+        EvalTake t{name, "given scene", clip, clip, *given_scene, std::vector<unsigned char>(F, 0), std::vector<double>(F)};
+        for (std::size_t f = 0; f < F; ++f) {
+            t.ceiling[f] = overhead_ceiling(*given_scene, path[f].x(), path[f].z());
+            t.expected_crouch[f] = !std::isnan(t.ceiling[f]) && t.ceiling[f] < given_scene->floor_height().value_or(0.0) + o.standing_head_top ? 1 : 0;
+        }
+        out.push_back(std::move(t));
+        return out;
+    }
+    auto add = [&](const std::string& variant, const skeleton::Clip<double>& target, const std::vector<double>& weights,
+                   const std::vector<dataset::CeilingSpan<double>>& spans) {
+        auto gen = dataset::generate_scene<double>(path, headings, spans, o.scene, rng);
+        EvalTake t{variant == "crouch" ? name + "/crouch" : name, variant, clip, target, std::move(gen.scene),
+                   std::vector<unsigned char>(F, 0), std::vector<double>(F, std::numeric_limits<double>::quiet_NaN())};
+        for (const auto& s : spans)
+            for (std::size_t f = s.first; f < s.end && f < F; ++f) t.ceiling[f] = o.scene.floor_height + s.height;
+        for (std::size_t f = 0; f < F; ++f) t.expected_crouch[f] = weights[f] > 0.0 ? 1 : 0;
+        out.push_back(std::move(t));
+    };
+    add("upright", clip, std::vector<double>(F, 0.0), {});
+    if (o.crouch_copies) {
+        const auto [wa, wb] = dataset::detail::longest_walking_run(clip, o.walk_speed_min, o.walk_speed_max);
+        const std::size_t run = wb - wa;
+        if (static_cast<double>(run) >= 1.5 * clip.fps()) {
+            const auto first = wa + static_cast<std::size_t>(0.30 * static_cast<double>(run));
+            const auto end = wa + static_cast<std::size_t>(0.75 * static_cast<double>(run));
+            const double ceiling = o.standing_head_top - o.ceiling_below_head;
+            dataset::CrouchOptions<double> co;
+            co.depth = std::clamp(o.standing_head_top - ceiling + 0.05 + 0.035, 0.15, 0.40);
+            co.segments = {dataset::CrouchSegment{first, end}};
+            co.ceiling = ceiling;
+            auto cr = dataset::crouch_clip(clip, co);
+            const auto blend = static_cast<std::size_t>(std::lround(co.blend_in_seconds * clip.fps()));
+            const std::size_t c_first = first > blend / 2 ? first - blend / 2 : 0;
+            add("crouch", cr.clip, cr.weights, {dataset::CeilingSpan<double>{c_first, end, ceiling}});
+            // A path that comes back under the ceiling outside the crouch segment (long wandering
+            // takes) would put an upright ground truth under it: no consistent target, no take.
+            const auto& sc = out.back().scene;
+            const std::size_t guard = static_cast<std::size_t>(std::lround(1.5 * clip.fps()));
+            for (std::size_t f = 0; f < F && !out.back().name.empty(); ++f) {
+                if (f + guard >= c_first && f < end + guard) continue;
+                const double x = path[f].x(), z = path[f].z();
+                for (std::size_t b = 0; b < sc.size(); ++b)
+                    if (sc.name(b).rfind("ceiling", 0) == 0 && x > sc.box(b).min.x() - 1.2 && x < sc.box(b).max.x() + 1.2 &&
+                        z > sc.box(b).min.z() - 1.2 && z < sc.box(b).max.z() + 1.2) {
+                        out.back().name.clear();
+                        break;
+                    }
+            }
+            if (out.back().name.empty()) out.pop_back();
+        }
+    }
+    return out;
+}
+
+/// A motion (local rotations + world positions, double) from a driven result.
+inline Motion<double> motion_from_drive(const DriveResult& r) {
+    Motion<double> m;
+    m.frames = r.frame_count();
+    m.joints = r.motion.joints();
+    m.rotations.reserve(m.frames * m.joints);
+    for (std::size_t f = 0; f < m.frames; ++f)
+        for (const auto& q : r.motion.rotations(f)) m.rotations.push_back(q.cast<double>());
+    for (const auto& p : r.positions) m.positions.push_back(p.cast<double>());
+    return m;
+}
+
+/// Drives `model` (retargeted onto the take's skeleton, so errors measure pose, not body size)
+/// through the take: the virtual seated operator imitates the source (spine upright), the path
+/// is the target's root trajectory. sensor_off: the counterfactual with every cell forced to 0.
+inline Motion<double> run_model_on_take(const DriverModel& model, const EvalTake& take, const BvhInputOptions& op, bool sensor_off = false,
+                                        DriverOptions dopt = {}) {
+    auto src = upper_body_from_clip(take.source, op, take.name);
+    const auto headings = dataset::hip_headings(take.target);
+    std::vector<RootMotion> path(take.target.frames());
+    for (std::size_t f = 0; f < path.size(); ++f) {
+        const auto p = take.target.root_position(f);
+        path[f].position = math::Vec3<float>(static_cast<float>(p.x()), 0.0f, static_cast<float>(p.z()));
+        path[f].heading = static_cast<float>(headings[f]);
+    }
+    const auto retargeted = model.with_skeleton(skeleton_cast<float>(take.target.skeleton()));
+    AvatarDriver d(retargeted, dopt);
+    d.set_scene(std::make_shared<const SceneIndex>(take.scene));
+    if (sensor_off) d.force_sensor(0.0f);
+    const auto r = drive(d, src, RootPath::samples(std::move(path), take.target.fps()));
+    return motion_from_drive(r);
+}
+
+/// The "mean lower body" baseline: the upper body from the ground truth (an oracle: what a
+/// perfect upper-body mapping gives), the lower-body joints, the root's rotation in the heading
+/// frame and the root height from the training mean (the model's output_mean), on the target's
+/// path and heading.
+inline Motion<double> mean_lower_body_on_take(const DriverModel& model, const EvalTake& take) {
+    const auto& s = take.target.skeleton();
+    const auto groups = cmu31_joint_groups(s);
+    std::vector<char> lower(s.size(), 0);
+    for (auto j : groups.lower) lower[j] = 1;
+    for (auto j : groups.root) lower[j] = 1;
+    const std::size_t v = model.values_per_joint;
+    std::vector<math::Quat<double>> mean_rot(s.size());
+    for (std::size_t j = 0; j < s.size(); ++j) {
+        std::vector<double> e(v);
+        for (std::size_t k = 0; k < v; ++k) e[k] = model.output_mean[j * v + k];
+        mean_rot[j] = math::decode_rotation<double>(std::span<const double>(e), model.encoding);
+    }
+    const double root_h = model.output_mean[model.root_height_channel];
+    const auto headings = dataset::hip_headings(take.target);
+    skeleton::Clip<double> c = take.target;
+    for (std::size_t f = 0; f < c.frames(); ++f) {
+        for (std::size_t j = 0; j < s.size(); ++j)
+            if (lower[j]) c.rotations(f)[j] = mean_rot[j];
+        c.rotations(f)[0] = math::Quat<double>(Eigen::AngleAxis<double>(headings[f], math::Vec3<double>::UnitY())) * mean_rot[0];
+        c.translations(f)[0].y() = take.scene.floor_height().value_or(0.0) + root_h;
+    }
+    return motion_from_clip(c);
+}
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/evaluation.hpp ----
 
 #endif
 // ---- end include/envmotion/envmotion.hpp ----
