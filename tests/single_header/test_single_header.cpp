@@ -79,3 +79,17 @@ TEST_CASE("single header: sensor grid, LSTM backends side by side, Kinect adapte
     adapter.solve(body, pose);
     for (std::size_t j = 0; j < 17; ++j) CHECK(math::geodesic_angle(pose.rotations[j], math::Quat<double>::Identity()) < 1e-9);
 }
+
+TEST_CASE("single header: the avatar driver on the shipped model, with a ceiling") {
+    const auto model = runtime::DriverModel::load(std::filesystem::path(ENVMOTION_SINGLE_HEADER_SOURCE_DIR) / "examples/models/default.emw");
+    runtime::AvatarDriver d(model);
+    sensor::Scene<double> scene;
+    scene.add("ceiling", math::Aabb<double>::from_min_max({-2, 1.25, -2}, {2, 2.6, 2}));
+    d.set_scene(std::make_shared<const runtime::SceneIndex>(scene));
+    runtime::UpperBodyFrame in;
+    const runtime::FullBodyPose* p = nullptr;
+    for (int t = 0; t < 20; ++t) p = &d.step(in, {});
+    CHECK(p->world.size() == 31);
+    CHECK((p->flags & runtime::sensor_on) != 0);
+    CHECK(std::isfinite(p->head_height));
+}
