@@ -1,37 +1,79 @@
 #!/usr/bin/env bash
 # The project's whole test run (the README's test command; .ci/run calls exactly this).
-# Two configurations so both compilers and both SIMD widths are exercised:
-#   gcc    g++ 12,    -march=native (AVX-512 here: 16 floats per batch), warnings as errors
-#   clang  clang 14,  no arch flags (SSE2: 4 floats per batch),          warnings as errors
-#   openni2  g++ 12 with ENVMOTION_WITH_OPENNI2=ON: builds and runs only the OpenNI2 adapter's tests
-# Usage: tools/ci_tests.sh [gcc|clang ...]   (default: both). Build trees go to build-ci/<name>.
+# Three configurations so both compilers, both SIMD widths, the sanitizers and the optional adapter
+# are exercised:
+#   gcc        g++ 12, -march=native (AVX-512 here: 16 floats per batch), warnings as errors; every
+#              test, including test_no_exceptions and error_path_* (tests/no_exceptions: the library
+#              tests again under -fno-exceptions -fno-rtti, and error paths that must abort with
+#              their message)
+#   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors, built with
+#              AddressSanitizer + LeakSanitizer + UndefinedBehaviorSanitizer at -O2 with
+#              ENVMOTION_ASSERT on; every test, and the CLI processes the tests start, run
+#              instrumented, plus ENVMOTION_FUZZ's fuzz_smoke_* (each libFuzzer harness over its
+#              seeds, then 20 s of fuzzing). Any sanitizer report from any process fails the
+#              configuration. test_no_exceptions is built in the gcc configuration only (time);
+#              the error_path_* checks run in both.
+#   openni2    g++ 12 with ENVMOTION_WITH_OPENNI2=ON: builds and runs only the OpenNI2 adapter's tests
+# Usage: tools/ci_tests.sh [gcc|clang-asan|openni2 ...]   (default: all three; `clang` is an alias of
+# clang-asan). Build trees go to build-ci/<name>.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs="${ENVMOTION_JOBS:-$(nproc)}"
 configs=("$@")
-[ ${#configs[@]} -eq 0 ] && configs=(gcc clang openni2)
+[ ${#configs[@]} -eq 0 ] && configs=(gcc clang-asan openni2)
+
+# Sanitizer runtime options for every instrumented process (test binaries and the CLI they start).
+# Reports go to files under the build tree, not to stderr: tests capture the CLI's stderr and some
+# expect it to fail, which would hide a report there. run_config prints the files and fails.
+sanitizer_env() {
+  local logs="$1"
+  export ASAN_OPTIONS="halt_on_error=1:detect_leaks=1:print_stacktrace=1:check_initialization_order=1:strict_init_order=1:detect_stack_use_after_return=1:log_path=$logs/asan"
+  export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:log_path=$logs/ubsan"
+  export LSAN_OPTIONS="print_suppressions=0"
+}
 
 run_config() {
   local name="$1"; shift
   local dir="build-ci/$name"
-  local start=$SECONDS
+  local start=$SECONDS status=0
   echo "=== [$name] configure: $*"
   cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=Release -DENVMOTION_WERROR=ON "$@"
   echo "=== [$name] build ${targets:-all}"
   cmake --build "$dir" -j"$jobs" ${targets:+--target $targets}
   echo "=== [$name] test ${tests:-all}"
-  ctest --test-dir "$dir" --output-on-failure -j"$jobs" --timeout 900 ${tests:+-R "$tests"}
+  local logs
+  logs="$(pwd)/$dir/sanitizer-logs"
+  if [ -n "${sanitize:-}" ]; then
+    rm -rf "$logs" && mkdir -p "$logs"
+    ( sanitizer_env "$logs"
+      ctest --test-dir "$dir" --output-on-failure -j"$jobs" --timeout 900 ${tests:+-R "$tests"} ) || status=$?
+    if [ -n "$(ls -A "$logs")" ]; then
+      echo "=== [$name] sanitizer reports:" >&2
+      for f in "$logs"/*; do echo "--- $f" >&2; cat "$f" >&2; done
+      status=1
+    fi
+  else
+    ctest --test-dir "$dir" --output-on-failure -j"$jobs" --timeout 900 ${tests:+-R "$tests"} || status=$?
+  fi
+  [ "$status" -eq 0 ] || { echo "=== [$name] FAILED after $((SECONDS - start)) s" >&2; exit "$status"; }
   echo "=== [$name] done in $((SECONDS - start)) s"
 }
 
+# -O2 (not Release's -O3) keeps sanitizer stack traces readable; -gline-tables-only gives them file:line.
+asan_flags="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -gline-tables-only"
+
 for c in "${configs[@]}"; do
   case "$c" in
-    gcc)   targets="" tests="" run_config gcc -DCMAKE_CXX_COMPILER=g++-12 -DCMAKE_CXX_FLAGS=-march=native ;;
-    clang) targets="" tests="" run_config clang -DCMAKE_CXX_COMPILER=clang++-14 -DENVMOTION_HEADER_TESTS=OFF ;;
-    openni2) targets="test_openni2" tests="^openni2$" run_config openni2 -DCMAKE_CXX_COMPILER=g++-12 \
+    gcc)   targets="" tests="" sanitize="" run_config gcc -DCMAKE_CXX_COMPILER=g++-12 -DCMAKE_CXX_FLAGS=-march=native ;;
+    clang|clang-asan)
+           targets="" tests="" sanitize=1 run_config clang-asan -DCMAKE_CXX_COMPILER=clang++-14 \
+             -DENVMOTION_HEADER_TESTS=OFF "-DCMAKE_CXX_FLAGS=$asan_flags" \
+             "-DCMAKE_CXX_FLAGS_RELEASE=-O2 -DNDEBUG -DENVMOTION_ENABLE_ASSERTS" \
+             -DENVMOTION_FUZZ=ON -DENVMOTION_NO_EXCEPTIONS_TESTS=OFF ;;
+    openni2) targets="test_openni2" tests="^openni2$" sanitize="" run_config openni2 -DCMAKE_CXX_COMPILER=g++-12 \
                -DENVMOTION_WITH_OPENNI2=ON -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BUILD_BENCHMARKS=OFF \
                -DENVMOTION_BUILD_EXAMPLES=OFF ;;
-    *) echo "tools/ci_tests.sh: unknown configuration '$c' (expected gcc, clang or openni2)" >&2; exit 2 ;;
+    *) echo "tools/ci_tests.sh: unknown configuration '$c' (expected gcc, clang-asan or openni2)" >&2; exit 2 ;;
   esac
 done
 echo "=== all configurations passed: ${configs[*]}"
