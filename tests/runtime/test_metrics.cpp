@@ -94,14 +94,17 @@ TEST_CASE("metrics: identical motion has zero errors; a 10 cm shift is exactly 1
     const auto gt = static_motion(40, s.size());
     const auto e0 = mpjpe_cm(s, g, gt.view(), gt.view());
     const auto r0 = mpjre_deg(s, g, gt.view(), gt.view());
-    for (double v : {e0.all, e0.upper, e0.lower, e0.root, r0.all, r0.upper, r0.lower, r0.root}) CHECK(v == 0.0);
+    // Positions: exactly 0. Rotations: q^-1 * q is the identity only up to rounding when the
+    // compiler contracts the quaternion product into FMAs (-march=native): zero to 1e-12 degrees.
+    for (double v : {e0.all, e0.upper, e0.lower, e0.root}) CHECK(v == 0.0);
+    for (double v : {r0.all, r0.upper, r0.lower, r0.root}) CHECK(std::abs(v) < 1e-12);
 
     auto shifted = gt;
     for (auto& p : shifted.positions) p += V(0.06, 0.0, -0.08);  // |shift| = 0.1 m
     const auto e = mpjpe_cm(s, g, shifted.view(), gt.view());
     for (double v : {e.all, e.upper, e.lower, e.root}) CHECK(v == doctest::Approx(10.0).epsilon(1e-12));
     const auto r = mpjre_deg(s, g, shifted.view(), gt.view());
-    CHECK(r.all == 0.0);
+    CHECK(std::abs(r.all) < 1e-12);
 
     // A shift of one joint only: that joint's group carries it, diluted by the group size.
     auto one = gt;
@@ -371,7 +374,7 @@ TEST_CASE("metrics: a real CMU clip against itself, shifted, and its head top ag
     EvalContext ctx;
     const auto same = evaluate(s, g, gt.view(), gt.view(), ctx);
     for (double v : {same.mpjpe_cm.all, same.mpjpe_cm.upper, same.mpjpe_cm.lower, same.mpjpe_cm.root, same.mpjre_deg.all})
-        CHECK(v == 0.0);
+        CHECK(std::abs(v) < 1e-12);  // rotations: zero up to FMA rounding
     CHECK(same.jitter.mean == same.jitter_gt.mean);
     CHECK(same.jitter.mean > 0);
     CHECK(same.skating.skating_frames == same.skating_gt.skating_frames);
@@ -383,7 +386,7 @@ TEST_CASE("metrics: a real CMU clip against itself, shifted, and its head top ag
     const auto e = mpjpe_cm(s, g, shifted.view(), gt.view());
     CHECK(e.all == doctest::Approx(10.0).epsilon(1e-9));
     CHECK(e.lower == doctest::Approx(10.0).epsilon(1e-9));
-    CHECK(mpjre_deg(s, g, shifted.view(), gt.view()).all == 0.0);
+    CHECK(std::abs(mpjre_deg(s, g, shifted.view(), gt.view()).all) < 1e-12);
     CHECK(jitter(shifted.view(), 30).mean == doctest::Approx(same.jitter_gt.mean));
 
     // Head top: this file's rotation chain against full FK and the End Site transform.
