@@ -6,11 +6,12 @@
 #              test, including test_no_exceptions and error_path_* (tests/no_exceptions: the library
 #              tests again under -fno-exceptions -fno-rtti, and error paths that must abort with
 #              their message)
-#   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors, built with
+#   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors (benchmarks are
+#              built by gcc only, to keep CI near 30 minutes: the whole run took 32 min with them), built with
 #              AddressSanitizer + LeakSanitizer + UndefinedBehaviorSanitizer at -O1 with
 #              ENVMOTION_ASSERT on; every test, and the CLI processes the tests start, run
 #              instrumented, plus ENVMOTION_FUZZ's fuzz_smoke_* (each libFuzzer harness over its
-#              seeds, then 20 s of fuzzing). Any sanitizer report from any process fails the
+#              seeds, then 10 s of fuzzing). Any sanitizer report from any process fails the
 #              configuration. test_no_exceptions is built in the gcc configuration only (time);
 #              the error_path_* checks run in both.
 #   openni2    g++ 12 with ENVMOTION_WITH_OPENNI2=ON: builds and runs only the OpenNI2 adapter's tests
@@ -70,7 +71,8 @@ for c in "${configs[@]}"; do
            targets="" tests="" sanitize=1 run_config clang-asan -DCMAKE_CXX_COMPILER=clang++-14 \
              -DENVMOTION_HEADER_TESTS=OFF "-DCMAKE_CXX_FLAGS=$asan_flags" \
              "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG -DENVMOTION_ENABLE_ASSERTS" \
-             -DENVMOTION_FUZZ=ON -DENVMOTION_NO_EXCEPTIONS_TESTS=OFF ;;
+             -DENVMOTION_FUZZ=ON -DENVMOTION_FUZZ_SMOKE_SECONDS=10 -DENVMOTION_NO_EXCEPTIONS_TESTS=OFF \
+             -DENVMOTION_BUILD_BENCHMARKS=OFF ;;
     openni2) targets="test_openni2" tests="^openni2$" sanitize="" run_config openni2 -DCMAKE_CXX_COMPILER=g++-12 \
                -DENVMOTION_WITH_OPENNI2=ON -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BUILD_BENCHMARKS=OFF \
                -DENVMOTION_BUILD_EXAMPLES=OFF ;;
