@@ -225,18 +225,11 @@ inline Motion<double> motion_from_drive(const DriveResult& r) {
 inline Motion<double> run_model_on_take(const DriverModel& model, const EvalTake& take, const BvhInputOptions& op, bool sensor_off = false,
                                         DriverOptions dopt = {}) {
     auto src = upper_body_from_clip(take.source, op, take.name);
-    const auto headings = dataset::hip_headings(take.target);
-    std::vector<RootMotion> path(take.target.frames());
-    for (std::size_t f = 0; f < path.size(); ++f) {
-        const auto p = take.target.root_position(f);
-        path[f].position = math::Vec3<float>(static_cast<float>(p.x()), 0.0f, static_cast<float>(p.z()));
-        path[f].heading = static_cast<float>(headings[f]);
-    }
     const auto retargeted = model.with_skeleton(skeleton_cast<float>(take.target.skeleton()));
     AvatarDriver d(retargeted, dopt);
     d.set_scene(std::make_shared<const SceneIndex>(take.scene));
     if (sensor_off) d.force_sensor(0.0f);
-    const auto r = drive(d, src, RootPath::samples(std::move(path), take.target.fps()));
+    const auto r = drive(d, src, clip_root_path(take.target));
     return motion_from_drive(r);
 }
 

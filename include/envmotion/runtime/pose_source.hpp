@@ -230,6 +230,19 @@ struct BvhInputOptions {
     bool align_to_z = true;   ///< turn the clip so its path runs along +Z from the origin
 };
 
+/// A clip's root trajectory as a path: its root (x, z) per frame (on the floor plane) and its
+/// smoothed hip heading (dataset::hip_headings), at the clip's frame rate.
+inline RootPath clip_root_path(const skeleton::Clip<double>& clip) {
+    const auto headings = dataset::hip_headings(clip);
+    std::vector<RootMotion> path(clip.frames());
+    for (std::size_t f = 0; f < clip.frames(); ++f) {
+        const auto p = clip.root_position(f);
+        path[f].position = math::Vec3<float>(static_cast<float>(p.x()), 0.0f, static_cast<float>(p.z()));
+        path[f].heading = static_cast<float>(headings[f]);
+    }
+    return RootPath::samples(std::move(path), clip.fps());
+}
+
 /// A clip already in metres at the model's rate, imitated by the virtual seated operator
 /// (see upper_body_from_bvh).
 inline RecordedPoseSource upper_body_from_clip(const skeleton::Clip<double>& clip, const BvhInputOptions& o, std::string description) {
@@ -247,14 +260,7 @@ inline RecordedPoseSource upper_body_from_clip(const skeleton::Clip<double>& cli
         }
     }
     RecordedPoseSource src(std::move(frames), clip.fps(), std::move(description));
-    const auto headings = dataset::hip_headings(clip);
-    std::vector<RootMotion> path(clip.frames());
-    for (std::size_t f = 0; f < clip.frames(); ++f) {
-        const auto p = clip.root_position(f);
-        path[f].position = math::Vec3<float>(static_cast<float>(p.x()), 0.0f, static_cast<float>(p.z()));
-        path[f].heading = static_cast<float>(headings[f]);
-    }
-    src.set_root_path(RootPath::samples(std::move(path), clip.fps()));
+    src.set_root_path(clip_root_path(clip));
     src.set_source_clip(clip);
     return src;
 }
