@@ -7,7 +7,7 @@ SUDO=""
 [ "$(id -u)" -ne 0 ] && SUDO="sudo"
 $SUDO apt-get update
 $SUDO apt-get install -y --no-install-recommends \
-  cmake make g++-12 clang-14 libclang-rt-14-dev python3 pkg-config \
+  cmake make ninja-build g++-12 clang-14 libclang-rt-14-dev python3 pkg-config \
   libeigen3-dev libxsimd-dev doctest-dev libbenchmark-dev nlohmann-json3-dev libopenni2-dev \
   mono-mcs mono-runtime
 # node + npm for the three.js outside-reader checks (the machine may already have a newer node).
