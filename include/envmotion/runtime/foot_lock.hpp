@@ -1,0 +1,257 @@
+// runtime::FootLock: per-foot contact (the model's or estimated), planted feet locked in the world, legs re-solved by two-bone IK.
+// SPDX-License-Identifier: MIT
+#ifndef ENVMOTION_RUNTIME_FOOT_LOCK_HPP
+#define ENVMOTION_RUNTIME_FOOT_LOCK_HPP
+
+#include <envmotion/math/quat.hpp>
+#include <envmotion/math/transform.hpp>
+#include <envmotion/math/vec3.hpp>
+#include <envmotion/skeleton/skeleton.hpp>
+#include <envmotion/skeleton/two_bone_ik.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <span>
+
+namespace envmotion::runtime {
+
+/// One leg of a skeleton: hip joint (upper, e.g. LeftUpLeg), knee (lower, LeftLeg), ankle (foot,
+/// LeftFoot) and toe (LeftToeBase; npos = none). lower's parent is upper, foot's is lower, toe's
+/// is foot. Joints [upper, subtree_end) are upper's subtree (depth-first order).
+struct LegChain {
+    static constexpr std::size_t npos = static_cast<std::size_t>(-1);
+    std::size_t upper = npos, lower = npos, foot = npos, toe = npos;
+    std::size_t subtree_end = 0;
+    float length = 0.0f;  ///< thigh + shin (rest offsets), metres
+    bool valid() const noexcept { return foot != npos; }
+
+    /// The leg ending at joint `foot_name` (its parent is the knee, the knee's parent the hip;
+    /// `toe_name` is used when it is a child of the foot). Invalid (foot == npos) when the
+    /// skeleton has no such chain below the root.
+    static LegChain find(const skeleton::Skeleton<float>& s, const char* foot_name, const char* toe_name) noexcept {
+        LegChain c;
+        const auto f = s.find(foot_name);
+        if (!f || s.parent(*f) <= 0) return c;
+        const auto lower = static_cast<std::size_t>(s.parent(*f));
+        if (s.parent(lower) <= 0) return c;
+        c.foot = *f;
+        c.lower = lower;
+        c.upper = static_cast<std::size_t>(s.parent(lower));
+        if (const auto t = s.find(toe_name); t && s.parent(*t) == static_cast<int>(*f)) c.toe = *t;
+        c.subtree_end = c.upper + 1;
+        while (c.subtree_end < s.size()) {
+            int p = s.parent(c.subtree_end);
+            while (p > static_cast<int>(c.upper)) p = s.parent(static_cast<std::size_t>(p));
+            if (p != static_cast<int>(c.upper)) break;
+            ++c.subtree_end;
+        }
+        c.length = s.offset(c.lower).norm() + s.offset(c.foot).norm();
+        return c;
+    }
+};
+
+namespace detail {
+
+/// world[j] = world[parent(j)] * (rotations[j], translations[j]) for j in [first, end): forward
+/// kinematics of a subtree whose ancestors' world transforms are current. noexcept.
+inline void forward_kinematics_range(const skeleton::Skeleton<float>& s, std::span<const math::Quat<float>> rotations,
+                                     std::span<const math::Vec3<float>> translations, std::span<math::Transform<float>> world,
+                                     std::size_t first, std::size_t end) noexcept {
+    for (std::size_t j = first; j < end; ++j) {
+        const math::Transform<float> local{rotations[j], translations[j]};
+        const int p = s.parent(j);
+        world[j] = p < 0 ? local : world[static_cast<std::size_t>(p)] * local;
+    }
+}
+
+/// Knee pole for re-solving a leg: the part of hip->knee perpendicular to hip->ankle (the side
+/// the knee is bent to), plus a small push along the foot's horizontal forward direction so a
+/// nearly straight leg bends forward rather than by rounding noise. World frame.
+inline math::Vec3<float> knee_pole(const math::Vec3<float>& hip, const math::Vec3<float>& knee, const math::Vec3<float>& ankle,
+                                   const math::Vec3<float>& toe, float thigh) noexcept {
+    const math::Vec3<float> axis = ankle - hip;
+    const float n = axis.norm();
+    math::Vec3<float> v = knee - hip;
+    if (n > 1e-6f) v -= axis * (v.dot(axis) / (n * n));
+    math::Vec3<float> fwd = toe - ankle;
+    fwd.y() = 0.0f;
+    const float fn = fwd.norm();
+    if (fn > 1e-6f) v += fwd * (0.05f * thigh / fn);
+    return v;
+}
+
+/// Re-solves leg `c` so its ankle reaches `ankle_target` (world, metres) with the knee on the
+/// side `pole` gives, then sets the ankle's (and toe's) local rotation so their world rotations
+/// become `foot_world` / `toe_world`; updates the leg's subtree in `world`. noexcept.
+inline skeleton::IkClamp solve_leg(const skeleton::Skeleton<float>& s, const LegChain& c, std::span<math::Quat<float>> rotations,
+                                   std::span<const math::Vec3<float>> translations, std::span<math::Transform<float>> world,
+                                   const math::Vec3<float>& ankle_target, const math::Quat<float>& foot_world,
+                                   const math::Quat<float>& toe_world, const math::Vec3<float>& pole,
+                                   const skeleton::TwoBoneIkOptions<float>& ik) noexcept {
+    const auto r = skeleton::solve_two_bone_ik<float>(world[c.upper].translation, world[c.lower].translation, world[c.foot].translation,
+                                                      ankle_target, pole, ik);
+    const std::size_t parent = static_cast<std::size_t>(s.parent(c.upper));
+    skeleton::two_bone_ik_locals<float>(r, world[parent].rotation, world[c.upper].rotation, world[c.lower].rotation, rotations[c.upper],
+                                        rotations[c.lower]);
+    const math::Quat<float> lower_world = world[parent].rotation * rotations[c.upper] * rotations[c.lower];
+    rotations[c.foot] = (lower_world.conjugate() * foot_world).normalized();
+    if (c.toe != LegChain::npos) rotations[c.toe] = (foot_world.conjugate() * toe_world).normalized();
+    forward_kinematics_range(s, rotations, translations, world, c.upper, c.subtree_end);
+    return r.clamp;
+}
+
+inline float smoothstep01(float x) noexcept {
+    x = std::clamp(x, 0.0f, 1.0f);
+    return x * x * (3.0f - 2.0f * x);
+}
+
+}  // namespace detail
+
+/// Options of the foot lock (DriverOptions::foot_lock). Metres, seconds, m/s; world +Y up.
+struct FootLockOptions {
+    bool enabled = true;
+    /// Contact from the model's contact outputs (values in [0, 1]): on above contact_on, off
+    /// below contact_off (hysteresis).
+    float contact_on = 0.6f;
+    float contact_off = 0.4f;
+    /// Kinematic estimate (models without contact outputs), on the predicted motion: a foot is
+    /// planted when its lowest joint (ankle or toe) is less than height_on above the floor and
+    /// moves horizontally slower than speed_on; it lifts when that joint rises above height_off
+    /// or moves faster than speed_off.
+    float height_on = 0.035f;
+    float height_off = 0.06f;
+    float speed_on = 0.8f;
+    float speed_off = 1.6f;
+    /// Frames over which a lock blends in after contact starts and out after it ends (the lock
+    /// weight follows a smoothstep over k / frames; 0 = switch at once).
+    int blend_in_frames = 3;
+    int blend_out_frames = 5;
+    /// Release (blend out, and no new lock until the foot lifts) when the hip is farther than
+    /// max_stretch x (thigh + shin) from the locked ankle, or the root (horizontally) farther
+    /// than max_root_distance from it.
+    float max_stretch = 1.0f;
+    float max_root_distance = 0.6f;
+    skeleton::TwoBoneIkOptions<float> ik{};
+};
+
+/// What the foot lock did in one frame, per foot (0 left, 1 right).
+struct FootLockFrame {
+    std::array<float, 2> contact{};  ///< the contact value used: the model's, or the estimate (0 / 1)
+    std::array<float, 2> weight{};   ///< lock weight applied (0 = the network's foot, 1 = fully locked)
+    std::uint32_t locked = 0;        ///< bit s: foot s was locked (weight > 0) this frame
+    std::uint32_t released = 0;      ///< bit s: foot s's lock was released by over-stretch / distance this frame
+};
+
+/// Locks planted feet. Per foot: a contact state (hysteresis on the model's contact value, or
+/// the kinematic estimate of FootLockOptions); when contact starts, the ankle's world position
+/// and the foot's and toe's world rotations are recorded where the foot landed (the blended
+/// output at that frame, so a lock that starts during another's blend-out does not jump); while
+/// locked, the leg is re-solved with skeleton::solve_two_bone_ik so the ankle reaches
+/// lerp(predicted, locked, weight), the knee on the side the network bent it (pole from the
+/// predicted knee: no flips), the foot and toe re-oriented by slerp(predicted, locked, weight).
+/// Built from a skeleton once; apply() is noexcept and allocation-free.
+class FootLock {
+public:
+    FootLock() = default;
+    explicit FootLock(const skeleton::Skeleton<float>& s) noexcept
+        : legs_{LegChain::find(s, "LeftFoot", "LeftToeBase"), LegChain::find(s, "RightFoot", "RightToeBase")} {}
+
+    bool valid() const noexcept { return legs_[0].valid() && legs_[1].valid(); }
+    const LegChain& leg(std::size_t side) const noexcept { return legs_[side]; }
+    void reset() noexcept { state_ = {}; }
+
+    /// One frame on a pose whose `world` is current (after ground contact). `model_contact`:
+    /// the model's two contact values (left, right), or empty for the kinematic estimate.
+    /// `root`: the root's world position. Changes the legs' local rotations and their subtrees'
+    /// world transforms in place. noexcept, no allocation.
+    FootLockFrame apply(const skeleton::Skeleton<float>& s, std::span<math::Quat<float>> rotations,
+                        std::span<const math::Vec3<float>> translations, std::span<math::Transform<float>> world, float floor,
+                        std::span<const float> model_contact, float fps, const FootLockOptions& o) noexcept {
+        FootLockFrame out;
+        if (!valid()) return out;
+        for (std::size_t side = 0; side < 2; ++side) {
+            const LegChain& c = legs_[side];
+            Leg& st = state_[side];
+            const math::Vec3<float> ankle = world[c.foot].translation;
+            const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
+            const math::Quat<float> foot_rot = world[c.foot].rotation;
+            const math::Quat<float> toe_rot = c.toe != LegChain::npos ? world[c.toe].rotation : foot_rot;
+            // 1. Contact.
+            const math::Vec3<float> low = toe.y() < ankle.y() ? toe : ankle;
+            float speed = 0.0f;
+            if (st.have_prev) speed = std::hypot(low.x() - st.prev_low.x(), low.z() - st.prev_low.z()) * fps;
+            st.prev_low = low;
+            st.have_prev = true;
+            bool contact;
+            if (model_contact.size() >= 2) {
+                const float v = model_contact[side];
+                contact = st.contact ? !(v < o.contact_off) : v > o.contact_on;
+                out.contact[side] = v;
+            } else {
+                const float h = low.y() - floor;
+                contact = st.contact ? !(h > o.height_off || speed > o.speed_off) : (h < o.height_on && speed < o.speed_on);
+                out.contact[side] = contact ? 1.0f : 0.0f;
+            }
+            st.contact = contact;
+            if (!contact) st.wait_lift = false;
+            // 2. Lock state: start, hold, release.
+            if (contact && !st.locked && !st.wait_lift) {
+                // Where it landed: the output this frame would have had (the blend of an old lock, if any).
+                st.lock_pos = ankle + (st.lock_pos - ankle) * st.w;
+                st.lock_foot = foot_rot.slerp(st.w, st.lock_foot);
+                st.lock_toe = toe_rot.slerp(st.w, st.lock_toe);
+                st.locked = true;
+            } else if (!contact && st.locked) {
+                st.locked = false;
+            }
+            if (st.locked) {
+                const float reach = (world[c.upper].translation - st.lock_pos).norm();
+                const float root_dist = std::hypot(world[0].translation.x() - st.lock_pos.x(), world[0].translation.z() - st.lock_pos.z());
+                if (reach > o.max_stretch * c.length || root_dist > o.max_root_distance) {
+                    st.locked = false;
+                    st.wait_lift = true;
+                    out.released |= 1u << side;
+                }
+            }
+            // 3. Weight = smoothstep(phase); the phase rises by 1 / blend_in_frames per locked frame
+            // and falls by 1 / blend_out_frames per released one (continuous when contact toggles).
+            if (st.locked) st.phase = o.blend_in_frames > 0 ? std::min(1.0f, st.phase + 1.0f / static_cast<float>(o.blend_in_frames)) : 1.0f;
+            else st.phase = o.blend_out_frames > 0 ? std::max(0.0f, st.phase - 1.0f / static_cast<float>(o.blend_out_frames)) : 0.0f;
+            st.w = detail::smoothstep01(st.phase);
+            out.weight[side] = st.w;
+            if (st.w <= 0.0f) continue;
+            // 4. Solve the leg towards the (blended) lock.
+            const math::Vec3<float> target = ankle + (st.lock_pos - ankle) * st.w;
+            const math::Quat<float> foot_w = foot_rot.slerp(st.w, st.lock_foot).normalized();
+            const math::Quat<float> toe_w = toe_rot.slerp(st.w, st.lock_toe).normalized();
+            const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
+                                                             s.offset(c.lower).norm());
+            detail::solve_leg(s, c, rotations, translations, world, target, foot_w, toe_w, pole, o.ik);
+            out.locked |= 1u << side;
+        }
+        return out;
+    }
+
+    /// Lock state of foot `side` (0 left, 1 right): whether a lock is held, and where (world, metres).
+    bool locked(std::size_t side) const noexcept { return state_[side].locked; }
+    const math::Vec3<float>& lock_position(std::size_t side) const noexcept { return state_[side].lock_pos; }
+
+private:
+    struct Leg {
+        bool contact = false, locked = false, wait_lift = false, have_prev = false;
+        float phase = 0.0f;  ///< blend phase in [0, 1]
+        float w = 0.0f;      ///< lock weight = smoothstep(phase)
+        math::Vec3<float> lock_pos = math::Vec3<float>::Zero(), prev_low = math::Vec3<float>::Zero();
+        math::Quat<float> lock_foot = math::Quat<float>::Identity(), lock_toe = math::Quat<float>::Identity();
+    };
+    std::array<LegChain, 2> legs_{};
+    std::array<Leg, 2> state_{};
+};
+
+}  // namespace envmotion::runtime
+
+#endif

@@ -1,0 +1,143 @@
+// runtime smoothing: One-Euro filters (scalar and quaternion-safe) with optional ramp-lag compensation, and the pose smoother.
+// SPDX-License-Identifier: MIT
+#ifndef ENVMOTION_RUNTIME_SMOOTHING_HPP
+#define ENVMOTION_RUNTIME_SMOOTHING_HPP
+
+#include <envmotion/math/expmap.hpp>
+#include <envmotion/math/quat.hpp>
+#include <envmotion/math/vec3.hpp>
+
+#include <cmath>
+#include <cstddef>
+#include <span>
+#include <vector>
+
+namespace envmotion::runtime {
+
+/// Parameters of a One-Euro filter (Casiez, Roussel & Vogel, CHI 2012): a first-order low-pass
+/// whose cutoff rises with the signal's (low-passed) speed, so slow motion is smoothed hard and
+/// fast motion passes with little lag.
+///
+///   cutoff = min_cutoff + beta * |speed|          (Hz; speed in units/s, rad/s for rotations)
+///   alpha(fc) = 1 / (1 + fps / (2 pi fc))        (smoothing factor per frame)
+///   y_n = y_{n-1} + alpha * (x_n - y_{n-1})       (for rotations: y_{n-1} * exp(alpha * log(y_{n-1}^-1 x_n)))
+///
+/// The speed is the input's own finite difference (x_n - x_{n-1}) * fps, low-passed at d_cutoff
+/// (the reference implementation differences against y_{n-1}, which overestimates a ramp's speed
+/// by 1 / alpha; the raw difference is unbiased, which the lag compensation below needs).
+///
+/// Latency: the output of frame n is computed from inputs up to and including frame n (nothing
+/// is buffered or looked ahead), so the filter adds 0 frames of pipeline latency; its phase lag
+/// on a constant-speed input is (1 - alpha) / alpha = fps / (2 pi cutoff) frames. With
+/// `lag_compensation` = 1 the filter adds the low-passed speed times that lag back,
+/// y'_n = y_n + lag_compensation * (1 - alpha) / alpha * speed / fps, which makes the steady-state
+/// lag on a constant-speed input exactly 0 (at the price of an overshoot after a step).
+struct OneEuroOptions {
+    float min_cutoff = 1.5f;        ///< Hz, > 0: cutoff at rest
+    float beta = 0.5f;              ///< Hz per (unit/s), >= 0: how fast the cutoff rises with speed
+    float d_cutoff = 1.0f;          ///< Hz, > 0: cutoff of the speed estimate
+    float lag_compensation = 1.0f;  ///< in [0, 1]: 0 = plain One-Euro, 1 = no steady-state ramp lag
+};
+
+/// The One-Euro smoothing factor for cutoff `fc` (Hz) at `fps` frames per second.
+inline float one_euro_alpha(float fc, float fps) noexcept {
+    const float tau = 1.0f / (2.0f * math::pi<float> * fc);
+    return 1.0f / (1.0f + tau * fps);
+}
+
+/// One-Euro filter of one scalar channel. noexcept, no allocation. The first sample (after
+/// construction or reset()) passes unchanged.
+class OneEuroScalar {
+public:
+    float filter(float x, float fps, const OneEuroOptions& o) noexcept {
+        if (!init_) {
+            init_ = true;
+            y_ = x_ = x;
+            dy_ = 0.0f;
+            return x;
+        }
+        const float rate = (x - x_) * fps;
+        x_ = x;
+        dy_ += one_euro_alpha(o.d_cutoff, fps) * (rate - dy_);
+        const float a = one_euro_alpha(o.min_cutoff + o.beta * std::abs(dy_), fps);
+        y_ += a * (x - y_);
+        return y_ + o.lag_compensation * (1.0f - a) / a * dy_ / fps;
+    }
+    void reset() noexcept { init_ = false; }
+    float speed() const noexcept { return dy_; }  ///< low-passed speed, units per second
+
+private:
+    float x_ = 0.0f, y_ = 0.0f, dy_ = 0.0f;
+    bool init_ = false;
+};
+
+/// One-Euro filter of a rotation (unit quaternion, any convention: the filter works in the
+/// rotation's own frame, y^-1 x). The step towards the input is a slerp by alpha; the speed is
+/// the low-passed angular velocity (rad/s, a vector in the rotation's frame, so rotations about
+/// one fixed axis are filtered exactly like their angle by OneEuroScalar). q and -q are the same
+/// input. noexcept, no allocation; the first sample passes unchanged.
+class OneEuroRotation {
+public:
+    math::Quat<float> filter(const math::Quat<float>& x, float fps, const OneEuroOptions& o) noexcept {
+        if (!init_) {
+            init_ = true;
+            x_ = y_ = x.normalized();
+            dy_.setZero();
+            return y_;
+        }
+        const math::Quat<float> xn = x.normalized();
+        // Shortest rotations (to_expmap takes the canonical hemisphere): input step and the step towards the input.
+        const math::Vec3<float> rate = math::to_expmap<float>(x_.conjugate() * xn) * fps;
+        const math::Vec3<float> delta = math::to_expmap<float>(y_.conjugate() * xn);
+        x_ = xn;
+        dy_ += one_euro_alpha(o.d_cutoff, fps) * (rate - dy_);
+        const float a = one_euro_alpha(o.min_cutoff + o.beta * dy_.norm(), fps);
+        y_ = (y_ * math::from_expmap<float>(a * delta)).normalized();
+        if (o.lag_compensation == 0.0f) return y_;
+        return (y_ * math::from_expmap<float>(dy_ * (o.lag_compensation * (1.0f - a) / a / fps))).normalized();
+    }
+    void reset() noexcept { init_ = false; }
+    const math::Vec3<float>& angular_velocity() const noexcept { return dy_; }  ///< rad/s, rotation frame
+
+private:
+    math::Quat<float> x_ = math::Quat<float>::Identity(), y_ = math::Quat<float>::Identity();
+    math::Vec3<float> dy_ = math::Vec3<float>::Zero();
+    bool init_ = false;
+};
+
+/// Options of the driver's output smoothing (DriverOptions::smoothing).
+struct SmoothingOptions {
+    bool enabled = true;
+    OneEuroOptions rotations{};                         ///< every joint's local rotation (root: in the heading frame)
+    OneEuroOptions root_height{1.5f, 2.0f, 1.0f, 1.0f};  ///< the network's root-height channel, metres
+};
+
+/// Smooths a pose's local rotations (one OneEuroRotation per joint) and the root height. Built
+/// for a joint count (allocates once); filter() is noexcept and allocation-free.
+class PoseSmoother {
+public:
+    PoseSmoother() = default;
+    explicit PoseSmoother(std::size_t joints) : rot_(joints) {}
+
+    /// Filters `rotations` in place (unit quaternions, local; the caller passes the root's in a
+    /// frame that does not turn with the path, e.g. the heading frame) and returns the filtered
+    /// root height (metres). 0 frames of latency (see OneEuroOptions).
+    float filter(std::span<math::Quat<float>> rotations, float root_height, float fps, const SmoothingOptions& o) noexcept {
+        const std::size_t n = rotations.size() < rot_.size() ? rotations.size() : rot_.size();
+        for (std::size_t j = 0; j < n; ++j) rotations[j] = rot_[j].filter(rotations[j], fps, o.rotations);
+        return height_.filter(root_height, fps, o.root_height);
+    }
+    void reset() noexcept {
+        for (auto& r : rot_) r.reset();
+        height_.reset();
+    }
+    std::size_t joints() const noexcept { return rot_.size(); }
+
+private:
+    std::vector<OneEuroRotation> rot_;
+    OneEuroScalar height_;
+};
+
+}  // namespace envmotion::runtime
+
+#endif
