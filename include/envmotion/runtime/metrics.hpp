@@ -442,6 +442,339 @@ CounterfactualResult counterfactual(const skeleton::Skeleton<T>& s, const JointG
 }
 
 // ---------------------------------------------------------------------------------------------
+// Believable motion: the definitions of issue 13 (reported next to the measures above)
+//
+// - hips-relative lower-body MPJPE: hips_relative_lower_mpjpe_cm
+// - foot skating: lowest_toe_track + lowest_toe_skating (the lower of the two toe joints)
+// - jitter: the `jitter` above is that definition already (third difference x fps^3, fps = 30)
+// - ceiling penetration: head_joint_penetration (head joint + 0.10 m above the underside)
+// plus the lowest toe's median horizontal speed, its median from 1 s after the path stops,
+// crouch onset / exit relative to the ceiling's edges, and the cross-correlation lag of the legs.
+
+/// CMU-31 leg joints of the hips-relative lower-body MPJPE, left then right.
+inline constexpr std::array<std::string_view, 8> cmu31_leg_names{"LeftUpLeg",  "LeftLeg",  "LeftFoot",  "LeftToeBase",
+                                                                 "RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"};
+/// CMU-31 toe joints whose lower one defines the skating and toe-speed measures.
+inline constexpr std::array<std::string_view, 2> cmu31_toe_names{"LeftToeBase", "RightToeBase"};
+
+/// Joint indices the hips-relative measures use (CMU-31 names).
+struct LegJoints {
+    std::size_t hips = 0, left_up_leg = 0, right_up_leg = 0;
+    std::array<std::size_t, 8> legs{};  ///< cmu31_leg_names order
+};
+
+/// invalid_argument naming the joint when one of Hips, the eight leg joints is missing.
+template <class T>
+LegJoints leg_joints(const skeleton::Skeleton<T>& s) {
+    LegJoints l;
+    l.hips = detail::metrics_joint(s, "Hips", "leg_joints");
+    for (std::size_t k = 0; k < cmu31_leg_names.size(); ++k) l.legs[k] = detail::metrics_joint(s, cmu31_leg_names[k], "leg_joints");
+    l.left_up_leg = l.legs[0];
+    l.right_up_leg = l.legs[4];
+    return l;
+}
+
+/// The hips-relative frame of frame f: world position p (metres) -> R_y(theta) (p - p_hips), with
+/// theta the yaw about +Y that puts the horizontal part of RightUpLeg -> LeftUpLeg on +X (so a
+/// body facing +Z keeps facing +Z; the opposite choice, LeftUpLeg -> RightUpLeg on +X, turns
+/// prediction and ground truth alike by 180 degrees and gives the same distances). A vertical
+/// hip line (no horizontal part) leaves the yaw at 0.
+template <class T>
+struct HipsFrame {
+    math::Vec3<double> origin = math::Vec3<double>::Zero();
+    double c = 1.0, s = 0.0;  ///< cos, sin of theta
+    static HipsFrame of(const MotionView<T>& m, std::size_t f, const LegJoints& l) noexcept {
+        HipsFrame h;
+        h.origin = m.position(f, l.hips).template cast<double>();
+        const math::Vec3<double> d = (m.position(f, l.left_up_leg) - m.position(f, l.right_up_leg)).template cast<double>();
+        const double r = std::sqrt(d.x() * d.x() + d.z() * d.z());
+        if (r > 0) {
+            h.c = d.x() / r;  // R_y(theta) = [c 0 s; 0 1 0; -s 0 c] maps (dx, dz) to (r, 0)
+            h.s = d.z() / r;
+        }
+        return h;
+    }
+    math::Vec3<double> apply(const math::Vec3<T>& p) const noexcept {
+        const math::Vec3<double> q = p.template cast<double>() - origin;
+        return {c * q.x() + s * q.z(), q.y(), -s * q.x() + c * q.z()};
+    }
+};
+
+/// Hips-relative lower-body MPJPE, centimetres: per frame, every position minus the Hips position,
+/// turned about +Y by HipsFrame (prediction and ground truth each by their own), then the mean
+/// over frames and over LeftUpLeg, LeftLeg, LeftFoot, LeftToeBase and the right ones of the
+/// distance between prediction and ground truth, x 100. NaN without frames.
+template <class T>
+double hips_relative_lower_mpjpe_cm(const skeleton::Skeleton<T>& s, const MotionView<T>& pred, const MotionView<T>& gt) {
+    detail::check_pair(s, pred, gt, "hips_relative_lower_mpjpe_cm");
+    const auto l = leg_joints(s);
+    double sum = 0;
+    for (std::size_t f = 0; f < gt.frames; ++f) {
+        const auto a = HipsFrame<T>::of(pred, f, l), b = HipsFrame<T>::of(gt, f, l);
+        for (std::size_t j : l.legs) sum += (a.apply(pred.position(f, j)) - b.apply(gt.position(f, j))).norm();
+    }
+    return 100.0 * detail::ratio(sum, double(gt.frames) * double(l.legs.size()));
+}
+
+/// The lower of the two toe joints, per frame pair. Entry i is frame f = i + 1 and the pair
+/// (f - 1, f): the toe that is lower at frame f (the first toe on a tie), its horizontal speed
+/// |(x, z)[f] - (x, z)[f - 1]| * fps (m/s, the same toe in both frames) and its height at frame f
+/// above `floor` (metres). `floor` = the clip's lowest toe height (both toes, all frames).
+struct ToeTrack {
+    std::vector<double> speed;
+    std::vector<double> height;
+    double floor = std::numeric_limits<double>::quiet_NaN();
+    double fps = 30;
+};
+
+/// ToeTrack of `toes` (two joint indices, e.g. LeftToeBase and RightToeBase) at `fps` frames per
+/// second. Empty for fewer than 2 frames; invalid_argument for a bad index or fps.
+template <class T>
+ToeTrack lowest_toe_track(const MotionView<T>& m, std::array<std::size_t, 2> toes, double fps) {
+    if (!(fps > 0) || !std::isfinite(fps)) ENVMOTION_THROW(invalid_argument, "lowest_toe_track: expected fps > 0, found " + std::to_string(fps));
+    for (std::size_t j : toes)
+        if (j >= m.joints)
+            ENVMOTION_THROW(invalid_argument, "lowest_toe_track: toe joint index " + std::to_string(j) + " out of range (" +
+                                                  std::to_string(m.joints) + " joints)");
+    ToeTrack t;
+    t.fps = fps;
+    if (m.frames == 0) return t;
+    t.floor = std::numeric_limits<double>::infinity();
+    for (std::size_t f = 0; f < m.frames; ++f)
+        for (std::size_t j : toes) t.floor = std::min(t.floor, double(m.position(f, j).y()));
+    for (std::size_t f = 1; f < m.frames; ++f) {
+        const std::size_t j = m.position(f, toes[1]).y() < m.position(f, toes[0]).y() ? toes[1] : toes[0];
+        const auto& a = m.position(f - 1, j);
+        const auto& b = m.position(f, j);
+        const double dx = double(b.x() - a.x()), dz = double(b.z() - a.z());
+        t.speed.push_back(std::sqrt(dx * dx + dz * dz) * fps);
+        t.height.push_back(double(b.y()) - t.floor);
+    }
+    return t;
+}
+
+/// The CMU-31 toes (LeftToeBase, RightToeBase) of `s`; invalid_argument when one is missing.
+template <class T>
+std::array<std::size_t, 2> toe_joints(const skeleton::Skeleton<T>& s) {
+    return {detail::metrics_joint(s, cmu31_toe_names[0], "toe_joints"), detail::metrics_joint(s, cmu31_toe_names[1], "toe_joints")};
+}
+
+/// Thresholds of lowest_toe_skating (issue 13: 5 cm, 0.3 m/s).
+struct ToeSkatingOptions {
+    double within = 0.05;  ///< metres above the clip's floor (<=)
+    double speed = 0.3;    ///< m/s horizontally (>)
+};
+
+/// Foot skating (issue 13): the share of frame pairs of `t` whose lower toe is within
+/// `within` of the floor (height <= within) and moves faster than `speed` (m/s, > speed).
+/// frames = F - 1 pairs.
+inline SkatingResult lowest_toe_skating(const ToeTrack& t, const ToeSkatingOptions& o = {}) {
+    SkatingResult r;
+    r.frames = t.speed.size();
+    for (std::size_t i = 0; i < t.speed.size(); ++i)
+        if (t.height[i] <= o.within && t.speed[i] > o.speed) ++r.skating_frames;
+    return r;
+}
+
+/// A median of speed samples (m/s). `samples` lives in memory only (combine pools them, so a
+/// combined median is the median of all samples); JSON keeps the median and the count.
+struct SpeedStat {
+    std::vector<double> samples;
+    std::size_t count = 0;
+    double median = std::numeric_limits<double>::quiet_NaN();
+    static SpeedStat of(std::vector<double> v) {
+        SpeedStat s;
+        s.count = v.size();
+        s.median = runtime::median(v);
+        s.samples = std::move(v);
+        return s;
+    }
+};
+
+/// Horizontal speeds (m/s) of `root` positions (one per frame, metres; x and z used) at `fps`:
+/// entry i is |(x, z)[i + 1] - (x, z)[i]| * fps.
+template <class T>
+std::vector<double> horizontal_speeds(std::span<const math::Vec3<T>> root, double fps) {
+    std::vector<double> v;
+    for (std::size_t f = 1; f < root.size(); ++f) {
+        const double dx = double(root[f].x() - root[f - 1].x()), dz = double(root[f].z() - root[f - 1].z());
+        v.push_back(std::sqrt(dx * dx + dz * dz) * fps);
+    }
+    return v;
+}
+
+/// The frame at which a path stops: the last frame f whose pair (f - 1, f) moves faster than
+/// `speed` m/s (horizontal_speeds), i.e. the frame it arrives where it stays; 0 when no pair
+/// does; nullopt when the last pair does (still moving at the end). A path at 1 m/s over 3 m at
+/// 30 fps stops at frame 90.
+template <class T>
+std::optional<std::size_t> path_stop_frame(std::span<const math::Vec3<T>> root, double fps, double speed = 0.05) {
+    const auto v = horizontal_speeds(root, fps);
+    std::size_t stop = 0;
+    for (std::size_t i = 0; i < v.size(); ++i)
+        if (v[i] > speed) stop = i + 1;  // pair i = frames (i, i + 1)
+    if (!v.empty() && stop == v.size()) return std::nullopt;
+    return stop;
+}
+
+/// "Stop" behaviour: the lowest-toe speeds of `t` of the frame pairs ending at frames
+/// f >= stop_frame + round(after_seconds * fps) (from 1 s after the path stops, by default).
+inline SpeedStat speed_after_stop(const ToeTrack& t, std::size_t stop_frame, double after_seconds = 1.0) {
+    const auto first = stop_frame + static_cast<std::size_t>(std::lround(after_seconds * t.fps));
+    std::vector<double> v;
+    for (std::size_t i = 0; i < t.speed.size(); ++i)
+        if (i + 1 >= first) v.push_back(t.speed[i]);
+    return SpeedStat::of(std::move(v));
+}
+
+/// Ceiling penetration (issue 13): over frames under a ceiling (ceiling[f] finite, world y of its
+/// underside in metres; NaN = none), the frames where the head joint's height + `clearance`
+/// (0.10 m) is above the underside (strictly). Depths are head + clearance - underside.
+template <class T>
+PenetrationResult head_joint_penetration(const skeleton::Skeleton<T>& s, const MotionView<T>& m, std::span<const double> ceiling,
+                                         double clearance = 0.10, const std::string& head_joint = "Head") {
+    HeadOptions h;
+    h.joint = head_joint;
+    h.use_end_site = false;
+    h.radius = clearance;
+    return head_penetration(head_top_heights(s, m, h), ceiling, 0.0);
+}
+
+/// A mean over takes of a per-take value (e.g. a lag in frames).
+struct TakeMean {
+    double sum = 0;
+    std::size_t takes = 0;
+    double mean() const noexcept { return detail::ratio(sum, double(takes)); }
+    void add(std::optional<double> v) noexcept {
+        if (v && std::isfinite(*v)) {
+            sum += *v;
+            ++takes;
+        }
+    }
+};
+
+/// When the posture goes down and up again around the first ceiling of a take, in frames.
+struct CrouchTiming {
+    bool has_ceiling = false;
+    /// onset frame - edge frame: edge = the first frame under the ceiling, onset = the first frame
+    /// from `lead` frames before the edge until the ceiling ends that starts `hold` consecutive
+    /// crouched frames (fewer at the clip's end). Negative = down before the edge (in time).
+    /// nullopt: never down under this ceiling.
+    std::optional<double> onset;
+    /// up frame - leave frame: leave = the first frame after the ceiling's run, up = the first
+    /// frame after the onset that starts `hold` consecutive upright frames. Positive = still down
+    /// after leaving (in time); negative = up under the ceiling. nullopt: no onset, or still down
+    /// at the end of the clip.
+    std::optional<double> exit;
+};
+
+/// CrouchTiming from a per-frame crouch label (non-zero = crouched) and ceiling heights (finite =
+/// under a ceiling; the first contiguous run counts). dimension_error when the lengths differ.
+inline CrouchTiming crouch_timing(std::span<const unsigned char> crouched, std::span<const double> ceiling, std::size_t hold = 5,
+                                  std::size_t lead = 60) {
+    if (crouched.size() != ceiling.size())
+        ENVMOTION_THROW(dimension_error, "crouch_timing: expected " + std::to_string(crouched.size()) + " ceiling heights (one per frame), found " +
+                                             std::to_string(ceiling.size()));
+    CrouchTiming t;
+    const std::size_t F = ceiling.size();
+    std::size_t edge = 0;
+    while (edge < F && !std::isfinite(ceiling[edge])) ++edge;
+    if (edge == F) return t;
+    t.has_ceiling = true;
+    std::size_t leave = edge;
+    while (leave < F && std::isfinite(ceiling[leave])) ++leave;
+    hold = std::max<std::size_t>(hold, 1);
+    const auto run = [&](std::size_t f, bool down) {
+        for (std::size_t k = f; k < std::min(F, f + hold); ++k)
+            if ((crouched[k] != 0) != down) return false;
+        return true;
+    };
+    std::size_t onset = edge > lead ? edge - lead : 0;
+    while (onset < leave && !run(onset, true)) ++onset;
+    if (onset == leave) return t;
+    t.onset = double(onset) - double(edge);
+    std::size_t up = onset + 1;
+    while (up < F && !run(up, false)) ++up;
+    if (up < F) t.exit = double(up) - double(leave);
+    return t;
+}
+
+/// Cross-correlation lag of the lower body, frames: the shift k in [-max_lag, max_lag] that
+/// maximises the normalised cross-correlation
+///   sum_f <x_pred(f + k), x_gt(f)> / sqrt(sum_f |x_pred(f + k)|^2 sum_f |x_gt(f)|^2)
+/// over the frames both cover, where x is the 24-vector of hips-relative (HipsFrame) leg joint
+/// positions with each channel's mean over the clip removed. Positive k: the prediction is k
+/// frames late. nullopt when the clip is shorter than 2 max_lag + 2 frames or a signal is constant
+/// (RMS below 1 micrometre).
+template <class T>
+std::optional<int> lower_body_lag(const skeleton::Skeleton<T>& s, const MotionView<T>& pred, const MotionView<T>& gt, int max_lag = 10) {
+    detail::check_pair(s, pred, gt, "lower_body_lag");
+    const auto l = leg_joints(s);
+    const std::size_t F = gt.frames, C = 3 * l.legs.size();
+    if (max_lag < 0 || F < 2 * static_cast<std::size_t>(max_lag) + 2) return std::nullopt;
+    const auto signal = [&](const MotionView<T>& m) {
+        std::vector<double> x(F * C);
+        std::vector<double> mean(C, 0.0);
+        for (std::size_t f = 0; f < F; ++f) {
+            const auto h = HipsFrame<T>::of(m, f, l);
+            for (std::size_t k = 0; k < l.legs.size(); ++k) {
+                const auto p = h.apply(m.position(f, l.legs[k]));
+                for (std::size_t c = 0; c < 3; ++c) {
+                    x[f * C + 3 * k + c] = p[static_cast<Eigen::Index>(c)];
+                    mean[3 * k + c] += p[static_cast<Eigen::Index>(c)] / double(F);
+                }
+            }
+        }
+        for (std::size_t f = 0; f < F; ++f)
+            for (std::size_t c = 0; c < C; ++c) x[f * C + c] -= mean[c];
+        return x;
+    };
+    const auto a = signal(pred), b = signal(gt);
+    std::optional<int> best;
+    double best_r = -std::numeric_limits<double>::infinity();
+    for (int k = -max_lag; k <= max_lag; ++k) {
+        double ab = 0, aa = 0, bb = 0;
+        for (std::size_t f = 0; f < F; ++f) {
+            const long g = static_cast<long>(f) + k;  // pred frame
+            if (g < 0 || g >= static_cast<long>(F)) continue;
+            for (std::size_t c = 0; c < C; ++c) {
+                const double u = a[static_cast<std::size_t>(g) * C + c], v = b[f * C + c];
+                ab += u * v;
+                aa += u * u;
+                bb += v * v;
+            }
+        }
+        // A (nearly) constant signal, RMS below 1 micrometre over the overlap: nothing to correlate.
+        const double n = double(C) * double(F - static_cast<std::size_t>(std::abs(k)));
+        if (!(aa > 1e-12 * n && bb > 1e-12 * n)) return std::nullopt;
+        const double r = ab / std::sqrt(aa * bb);
+        if (r > best_r) {
+            best_r = r;
+            best = k;
+        }
+    }
+    return best;
+}
+
+/// The issue-13 measures of one take (or several combined). `_gt` = the same on the ground truth.
+struct QualityMetrics {
+    double lower_mpjpe_hips_cm = std::numeric_limits<double>::quiet_NaN();  ///< hips-relative, 8 leg joints
+    std::size_t mpjpe_frames = 0;                                           ///< frames behind it
+    SkatingResult skating, skating_gt;     ///< lowest toe within 5 cm of the floor, > 0.3 m/s
+    SpeedStat toe_speed, toe_speed_gt;     ///< lowest toe, horizontal, m/s
+    SpeedStat path_speed;                  ///< the root path, horizontal, m/s
+    SpeedStat stop_toe_speed, stop_toe_speed_gt;  ///< lowest toe from 1 s after the path stops (takes that stop)
+    std::size_t stop_takes = 0;            ///< takes whose path stops (with frames from 1 s after)
+    PenetrationResult penetration, penetration_gt;  ///< head joint + 0.10 m above a ceiling's underside
+    TakeMean onset_lag, onset_lag_gt, exit_lag, exit_lag_gt;  ///< CrouchTiming, frames
+    TakeMean lower_lag;                     ///< lower_body_lag, frames (prediction late > 0)
+    /// Takes with expected-crouch frames, and of those the ones whose posture label is crouch in
+    /// most (> half) of them; takes with expected-upright frames, and the ones upright in most.
+    std::size_t ceiling_takes = 0, crouched_takes = 0, open_takes = 0, upright_takes = 0;
+    std::size_t crouched_takes_gt = 0, upright_takes_gt = 0;
+};
+
+// ---------------------------------------------------------------------------------------------
 // Everything together
 
 /// Per-frame context of one evaluated clip.
@@ -451,6 +784,11 @@ struct EvalContext {
     std::span<const unsigned char> expected_crouch;
     /// One height per frame: world y (metres) of the ceiling underside over the avatar, NaN = none; empty: no ceilings.
     std::span<const double> ceiling;
+    /// The root path, one position per frame (metres; x and z used), for the path speed; empty:
+    /// the ground truth's Hips (evaluate) or the prediction's (evaluate_motion).
+    std::span<const math::Vec3<double>> root;
+    /// The frame at which the path stops (path_stop_frame), for the stop measure; nullopt: it does not.
+    std::optional<std::size_t> stop_frame;
 };
 
 struct EvalOptions {
@@ -467,6 +805,14 @@ struct EvalOptions {
     std::optional<double> standing_head_top;
     /// Head above the ceiling underside by more than this (metres) counts as penetration.
     double penetration_tolerance = 0;
+    /// Issue-13 measures (QualityMetrics): skating thresholds, the head joint's clearance for
+    /// ceiling penetration, the speed measure's start after a stop, the crouch timing's hold and
+    /// lead (frames), the cross-correlation's largest lag (frames).
+    ToeSkatingOptions toe_skating;
+    double head_clearance = 0.10;
+    double stop_after_seconds = 1.0;
+    std::size_t crouch_hold = 5, crouch_lead = 60;
+    int max_lag = 10;
 };
 
 /// All metrics of one clip (or of several combined). `_gt` members are the same measure on the
@@ -481,7 +827,63 @@ struct EvalMetrics {
     PostureResult posture, posture_gt;
     PenetrationResult penetration, penetration_gt;
     std::optional<CounterfactualResult> counterfactual;
+    QualityMetrics quality;  ///< the issue-13 definitions
 };
+
+namespace detail {
+/// The measures of QualityMetrics that need one motion alone (prediction or ground truth).
+struct MotionAlone {
+    SkatingResult skating;
+    SpeedStat toe, stop;
+    PenetrationResult penetration;
+    CrouchTiming timing;
+};
+
+template <class T>
+MotionAlone motion_alone(const skeleton::Skeleton<T>& s, const MotionView<T>& m, const EvalContext& ctx, const EvalOptions& o,
+                         std::span<const double> head_top, double standing_head_top) {
+    MotionAlone r;
+    const auto track = lowest_toe_track(m, toe_joints(s), ctx.fps);
+    r.skating = lowest_toe_skating(track, o.toe_skating);
+    r.toe = SpeedStat::of(track.speed);
+    if (ctx.stop_frame) r.stop = speed_after_stop(track, *ctx.stop_frame, o.stop_after_seconds);
+    r.penetration = head_joint_penetration(s, m, ctx.ceiling, o.head_clearance, o.head.joint);
+    if (!ctx.ceiling.empty()) {
+        std::vector<unsigned char> down(head_top.size());
+        for (std::size_t f = 0; f < down.size(); ++f) down[f] = head_top[f] < standing_head_top - o.posture_threshold ? 1 : 0;
+        r.timing = crouch_timing(down, ctx.ceiling, o.crouch_hold, o.crouch_lead);
+    }
+    return r;
+}
+
+/// The path speed of ctx.root, or of the Hips of `m`.
+template <class T>
+SpeedStat path_speed(const skeleton::Skeleton<T>& s, const MotionView<T>& m, const EvalContext& ctx) {
+    if (!ctx.root.empty()) {
+        if (ctx.root.size() != m.frames)
+            ENVMOTION_THROW(dimension_error, "evaluate: expected " + std::to_string(m.frames) + " root path positions (one per frame), found " +
+                                                 std::to_string(ctx.root.size()));
+        return SpeedStat::of(horizontal_speeds(ctx.root, ctx.fps));
+    }
+    const std::size_t hips = metrics_joint(s, "Hips", "evaluate: path speed");
+    std::vector<math::Vec3<double>> r(m.frames);
+    for (std::size_t f = 0; f < m.frames; ++f) r[f] = m.position(f, hips).template cast<double>();
+    return SpeedStat::of(horizontal_speeds(std::span<const math::Vec3<double>>(r), ctx.fps));
+}
+
+inline void take_counts(QualityMetrics& q, const PostureResult& p, const PostureResult* gt) {
+    if (p.crouch_as_crouch + p.crouch_as_upright > 0) {
+        ++q.ceiling_takes;
+        if (p.crouch_as_crouch > p.crouch_as_upright) ++q.crouched_takes;
+        if (gt && gt->crouch_as_crouch > gt->crouch_as_upright) ++q.crouched_takes_gt;
+    }
+    if (p.upright_as_upright + p.upright_as_crouch > 0) {
+        ++q.open_takes;
+        if (p.upright_as_upright > p.upright_as_crouch) ++q.upright_takes;
+        if (gt && gt->upright_as_upright > gt->upright_as_crouch) ++q.upright_takes_gt;
+    }
+}
+}  // namespace detail
 
 /// Evaluates `pred` against `gt` (same skeleton, same frame count). Throws dimension_error on
 /// mismatched sizes, invalid_argument on missing joints or fps <= 0.
@@ -512,6 +914,74 @@ EvalMetrics evaluate(const skeleton::Skeleton<T>& s, const JointGroups& g, const
     m.posture_gt = posture_accuracy(h_gt, ctx.expected_crouch, m.standing_head_top, o.posture_threshold);
     m.penetration = head_penetration(h_pred, ctx.ceiling, o.penetration_tolerance);
     m.penetration_gt = head_penetration(h_gt, ctx.ceiling, o.penetration_tolerance);
+    // The issue-13 definitions.
+    auto& q = m.quality;
+    q.lower_mpjpe_hips_cm = hips_relative_lower_mpjpe_cm(s, pred, gt);
+    q.mpjpe_frames = gt.frames;
+    const auto a = detail::motion_alone(s, pred, ctx, o, h_pred, m.standing_head_top);
+    const auto b = detail::motion_alone(s, gt, ctx, o, h_gt, m.standing_head_top);
+    q.skating = a.skating;
+    q.skating_gt = b.skating;
+    q.toe_speed = a.toe;
+    q.toe_speed_gt = b.toe;
+    q.path_speed = detail::path_speed(s, gt, ctx);
+    if (ctx.stop_frame && a.stop.count > 0) {
+        q.stop_takes = 1;
+        q.stop_toe_speed = a.stop;
+        q.stop_toe_speed_gt = b.stop;
+    }
+    q.penetration = a.penetration;
+    q.penetration_gt = b.penetration;
+    q.onset_lag.add(a.timing.onset);
+    q.onset_lag_gt.add(b.timing.onset);
+    q.exit_lag.add(a.timing.exit);
+    q.exit_lag_gt.add(b.timing.exit);
+    if (const auto lag = lower_body_lag(s, pred, gt, o.max_lag)) q.lower_lag.add(double(*lag));
+    detail::take_counts(q, m.posture, &m.posture_gt);
+    return m;
+}
+
+/// The measures of a motion without ground truth (recorded input): jitter, the posture against
+/// the expected labels (standing head top: o.standing_head_top, else the motion's median head top
+/// over the expected-upright frames), head penetration and the QualityMetrics that need no ground
+/// truth (skating, toe and path speeds, stop, ceiling penetration, crouch timing, take counts).
+/// Errors, ground-truth members and the lower-body lag stay NaN / empty.
+template <class T>
+EvalMetrics evaluate_motion(const skeleton::Skeleton<T>& s, const MotionView<T>& pred, const EvalContext& ctx, const EvalOptions& o = {}) {
+    detail::check_motion(s, pred, "evaluate_motion");
+    constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+    EvalMetrics m;
+    m.frames = pred.frames;
+    m.mpjre_deg = {nan, nan, nan, nan};
+    m.mpjpe_cm = {nan, nan, nan, nan};
+    m.jitter = jitter(pred, ctx.fps);
+    const std::vector<std::string_view> foot_names(o.feet.begin(), o.feet.end());
+    const auto feet = foot_joints(s, foot_names);
+    m.skating = foot_skating(pred, std::span<const std::size_t>(feet), o.skating);
+    const auto h = head_top_heights(s, pred, o.head);
+    if (o.standing_head_top) {
+        m.standing_head_top = *o.standing_head_top;
+    } else {
+        std::vector<double> upright;
+        for (std::size_t f = 0; f < pred.frames; ++f)
+            if (ctx.expected_crouch.size() != pred.frames || !ctx.expected_crouch[f]) upright.push_back(h[f]);
+        m.standing_head_top = median(upright.empty() ? h : upright);
+    }
+    m.posture = posture_accuracy(h, ctx.expected_crouch, m.standing_head_top, o.posture_threshold);
+    m.penetration = head_penetration(h, ctx.ceiling, o.penetration_tolerance);
+    auto& q = m.quality;
+    const auto a = detail::motion_alone(s, pred, ctx, o, h, m.standing_head_top);
+    q.skating = a.skating;
+    q.toe_speed = a.toe;
+    q.path_speed = detail::path_speed(s, pred, ctx);
+    if (ctx.stop_frame && a.stop.count > 0) {
+        q.stop_takes = 1;
+        q.stop_toe_speed = a.stop;
+    }
+    q.penetration = a.penetration;
+    q.onset_lag.add(a.timing.onset);
+    q.exit_lag.add(a.timing.exit);
+    detail::take_counts(q, m.posture, nullptr);
     return m;
 }
 
@@ -528,11 +998,36 @@ struct WeightedMean {
     double get() const noexcept { return ratio(sum, weight); }
 };
 
-inline PenetrationResult combine_penetration(std::span<const EvalMetrics> parts, bool gt) {
+/// Pools speed samples (the median of all of them); NaN when a part has a count but no samples
+/// (read back from JSON: medians do not combine).
+inline SpeedStat pool_speeds(std::span<const EvalMetrics> parts, SpeedStat QualityMetrics::*member) {
+    std::vector<double> v;
+    std::size_t count = 0;
+    bool complete = true;
+    for (const auto& p : parts) {
+        const auto& s = p.quality.*member;
+        count += s.count;
+        complete = complete && s.samples.size() == s.count;
+        v.insert(v.end(), s.samples.begin(), s.samples.end());
+    }
+    if (!complete) {
+        SpeedStat s;
+        s.count = count;
+        return s;
+    }
+    return SpeedStat::of(std::move(v));
+}
+
+inline void add_take_mean(TakeMean& to, const TakeMean& x) noexcept {
+    to.sum += x.sum;
+    to.takes += x.takes;
+}
+
+inline PenetrationResult combine_penetration(std::span<const EvalMetrics> parts, bool gt, bool quality = false) {
     PenetrationResult r;
     WeightedMean depth;
     for (const auto& p : parts) {
-        const auto& x = gt ? p.penetration_gt : p.penetration;
+        const auto& x = quality ? (gt ? p.quality.penetration_gt : p.quality.penetration) : gt ? p.penetration_gt : p.penetration;
         r.ceiling_frames += x.ceiling_frames;
         r.penetrating_frames += x.penetrating_frames;
         r.max_depth = std::max(r.max_depth, x.max_depth);
@@ -548,7 +1043,9 @@ inline PenetrationResult combine_penetration(std::span<const EvalMetrics> parts,
 /// for skating, penetrating frames for the depth), counts are summed, shares and accuracies are
 /// recomputed from the sums, the maximum depth is the maximum. Equal to evaluating all frames at
 /// once, except that no difference spans a clip boundary. The counterfactual is combined over the
-/// clips that have one (absent if none has).
+/// clips that have one (absent if none has). The issue-13 measures (quality): hips-relative MPJPE
+/// frame-weighted, speed samples pooled (the median of all of them; NaN for parts read back from
+/// JSON, which keeps only medians), lags averaged over the takes that have one, counts summed.
 inline EvalMetrics combine(std::span<const EvalMetrics> parts) {
     EvalMetrics out;
     std::array<detail::WeightedMean, 8> err;
@@ -597,6 +1094,40 @@ inline EvalMetrics combine(std::span<const EvalMetrics> parts) {
     out.standing_head_top = head_top.get();
     out.penetration = detail::combine_penetration(parts, false);
     out.penetration_gt = detail::combine_penetration(parts, true);
+    // The issue-13 definitions: frame-weighted MPJPE, summed counts, pooled speed samples.
+    auto& q = out.quality;
+    detail::WeightedMean hips;
+    for (const auto& p : parts) {
+        const auto& x = p.quality;
+        hips.add(x.lower_mpjpe_hips_cm, double(x.mpjpe_frames));
+        q.mpjpe_frames += std::isfinite(x.lower_mpjpe_hips_cm) ? x.mpjpe_frames : 0;
+        for (int gt = 0; gt < 2; ++gt) {
+            const auto& a = gt ? x.skating_gt : x.skating;
+            auto& b = gt ? q.skating_gt : q.skating;
+            b.frames += a.frames;
+            b.skating_frames += a.skating_frames;
+        }
+        q.stop_takes += x.stop_takes;
+        detail::add_take_mean(q.onset_lag, x.onset_lag);
+        detail::add_take_mean(q.onset_lag_gt, x.onset_lag_gt);
+        detail::add_take_mean(q.exit_lag, x.exit_lag);
+        detail::add_take_mean(q.exit_lag_gt, x.exit_lag_gt);
+        detail::add_take_mean(q.lower_lag, x.lower_lag);
+        q.ceiling_takes += x.ceiling_takes;
+        q.crouched_takes += x.crouched_takes;
+        q.crouched_takes_gt += x.crouched_takes_gt;
+        q.open_takes += x.open_takes;
+        q.upright_takes += x.upright_takes;
+        q.upright_takes_gt += x.upright_takes_gt;
+    }
+    q.lower_mpjpe_hips_cm = hips.get();
+    q.toe_speed = detail::pool_speeds(parts, &QualityMetrics::toe_speed);
+    q.toe_speed_gt = detail::pool_speeds(parts, &QualityMetrics::toe_speed_gt);
+    q.path_speed = detail::pool_speeds(parts, &QualityMetrics::path_speed);
+    q.stop_toe_speed = detail::pool_speeds(parts, &QualityMetrics::stop_toe_speed);
+    q.stop_toe_speed_gt = detail::pool_speeds(parts, &QualityMetrics::stop_toe_speed_gt);
+    q.penetration = detail::combine_penetration(parts, false, true);
+    q.penetration_gt = detail::combine_penetration(parts, true, true);
     if (any_cf) {
         cf.head_change = cf_all.get();
         cf.head_change_ceiling = cf_ceil.get();
@@ -650,6 +1181,30 @@ inline nlohmann::ordered_json penetration_json(const PenetrationResult& p) {
     return j;
 }
 
+inline nlohmann::ordered_json speed_json(const SpeedStat& s) {
+    return {{"median", num_or_null(s.median)}, {"samples", s.count}};
+}
+inline nlohmann::ordered_json take_mean_json(const TakeMean& t) {
+    return {{"mean", num_or_null(t.mean())}, {"sum", t.sum}, {"takes", t.takes}};
+}
+inline nlohmann::ordered_json quality_json(const QualityMetrics& q) {
+    nlohmann::ordered_json j;
+    j["lower_mpjpe_hips_cm"] = num_or_null(q.lower_mpjpe_hips_cm);
+    j["mpjpe_frames"] = q.mpjpe_frames;
+    j["foot_skating"] = {{"predicted", skating_json(q.skating)}, {"ground_truth", skating_json(q.skating_gt)}};
+    j["lowest_toe_speed_m_per_s"] = {{"predicted", speed_json(q.toe_speed)}, {"ground_truth", speed_json(q.toe_speed_gt)}};
+    j["path_speed_m_per_s"] = speed_json(q.path_speed);
+    j["stop_toe_speed_m_per_s"] = {
+        {"takes", q.stop_takes}, {"predicted", speed_json(q.stop_toe_speed)}, {"ground_truth", speed_json(q.stop_toe_speed_gt)}};
+    j["ceiling_penetration"] = {{"predicted", penetration_json(q.penetration)}, {"ground_truth", penetration_json(q.penetration_gt)}};
+    j["crouch_onset_lag_frames"] = {{"predicted", take_mean_json(q.onset_lag)}, {"ground_truth", take_mean_json(q.onset_lag_gt)}};
+    j["crouch_exit_lag_frames"] = {{"predicted", take_mean_json(q.exit_lag)}, {"ground_truth", take_mean_json(q.exit_lag_gt)}};
+    j["lower_body_lag_frames"] = take_mean_json(q.lower_lag);
+    j["takes"] = {{"ceiling", q.ceiling_takes}, {"crouched", q.crouched_takes}, {"crouched_ground_truth", q.crouched_takes_gt},
+                  {"open", q.open_takes},       {"upright", q.upright_takes},   {"upright_ground_truth", q.upright_takes_gt}};
+    return j;
+}
+
 inline double num_from(const nlohmann::ordered_json& j, const char* key, const std::string& where) {
     if (!j.contains(key))
         ENVMOTION_THROW(parse_error, "metrics JSON: " + where + ": expected field '" + key + "', found none");
@@ -681,6 +1236,58 @@ inline PostureResult posture_from(const nlohmann::ordered_json& j, const std::st
     return {count_from(j, "crouch_as_crouch", w), count_from(j, "crouch_as_upright", w), count_from(j, "upright_as_crouch", w),
             count_from(j, "upright_as_upright", w)};
 }
+inline SpeedStat speed_from(const nlohmann::ordered_json& j, const std::string& w) {
+    SpeedStat s;
+    s.median = num_from(j, "median", w);
+    s.count = count_from(j, "samples", w);
+    return s;
+}
+inline TakeMean take_mean_from(const nlohmann::ordered_json& j, const std::string& w) {
+    TakeMean t;
+    t.sum = num_from(j, "sum", w);
+    t.takes = count_from(j, "takes", w);
+    return t;
+}
+inline PenetrationResult penetration_from(const nlohmann::ordered_json& j, const std::string& w);
+inline QualityMetrics quality_from(const nlohmann::ordered_json& j) {
+    const std::string w = "definitions";
+    QualityMetrics q;
+    q.lower_mpjpe_hips_cm = num_from(j, "lower_mpjpe_hips_cm", w);
+    q.mpjpe_frames = count_from(j, "mpjpe_frames", w);
+    const auto pair = [&](const char* key) -> std::pair<const nlohmann::ordered_json&, const nlohmann::ordered_json&> {
+        const auto& o = obj_from(j, key, w);
+        return {obj_from(o, "predicted", w + "." + key), obj_from(o, "ground_truth", w + "." + key)};
+    };
+    const auto sk = pair("foot_skating");
+    q.skating = skating_from(sk.first, w + ".foot_skating.predicted");
+    q.skating_gt = skating_from(sk.second, w + ".foot_skating.ground_truth");
+    const auto ts = pair("lowest_toe_speed_m_per_s");
+    q.toe_speed = speed_from(ts.first, w + ".lowest_toe_speed_m_per_s.predicted");
+    q.toe_speed_gt = speed_from(ts.second, w + ".lowest_toe_speed_m_per_s.ground_truth");
+    q.path_speed = speed_from(obj_from(j, "path_speed_m_per_s", w), w + ".path_speed_m_per_s");
+    const auto st = pair("stop_toe_speed_m_per_s");
+    q.stop_takes = count_from(obj_from(j, "stop_toe_speed_m_per_s", w), "takes", w + ".stop_toe_speed_m_per_s");
+    q.stop_toe_speed = speed_from(st.first, w + ".stop_toe_speed_m_per_s.predicted");
+    q.stop_toe_speed_gt = speed_from(st.second, w + ".stop_toe_speed_m_per_s.ground_truth");
+    const auto pe = pair("ceiling_penetration");
+    q.penetration = penetration_from(pe.first, w + ".ceiling_penetration.predicted");
+    q.penetration_gt = penetration_from(pe.second, w + ".ceiling_penetration.ground_truth");
+    const auto on = pair("crouch_onset_lag_frames");
+    q.onset_lag = take_mean_from(on.first, w + ".crouch_onset_lag_frames.predicted");
+    q.onset_lag_gt = take_mean_from(on.second, w + ".crouch_onset_lag_frames.ground_truth");
+    const auto ex = pair("crouch_exit_lag_frames");
+    q.exit_lag = take_mean_from(ex.first, w + ".crouch_exit_lag_frames.predicted");
+    q.exit_lag_gt = take_mean_from(ex.second, w + ".crouch_exit_lag_frames.ground_truth");
+    q.lower_lag = take_mean_from(obj_from(j, "lower_body_lag_frames", w), w + ".lower_body_lag_frames");
+    const auto& tk = obj_from(j, "takes", w);
+    q.ceiling_takes = count_from(tk, "ceiling", w + ".takes");
+    q.crouched_takes = count_from(tk, "crouched", w + ".takes");
+    q.crouched_takes_gt = count_from(tk, "crouched_ground_truth", w + ".takes");
+    q.open_takes = count_from(tk, "open", w + ".takes");
+    q.upright_takes = count_from(tk, "upright", w + ".takes");
+    q.upright_takes_gt = count_from(tk, "upright_ground_truth", w + ".takes");
+    return q;
+}
 inline PenetrationResult penetration_from(const nlohmann::ordered_json& j, const std::string& w) {
     PenetrationResult p;
     p.ceiling_frames = count_from(j, "ceiling_frames", w);
@@ -700,7 +1307,15 @@ inline PenetrationResult penetration_from(const nlohmann::ordered_json& j, const
 ///  "head_penetration": {predicted: {share, penetrating_frames, ceiling_frames, mean_depth_m,
 ///                       max_depth_m}, ground_truth: {...}},
 ///  "counterfactual" (when present): {frames, ceiling_frames, head_change_m,
-///                       head_change_ceiling_m, upper_mpjpe_on_cm, upper_mpjpe_off_cm, upper_mpjpe_change_cm}}
+///                       head_change_ceiling_m, upper_mpjpe_on_cm, upper_mpjpe_off_cm, upper_mpjpe_change_cm},
+///  "definitions" (issue 13, QualityMetrics): {lower_mpjpe_hips_cm, mpjpe_frames,
+///                       foot_skating: {predicted, ground_truth}, lowest_toe_speed_m_per_s: {predicted:
+///                       {median, samples}, ground_truth}, path_speed_m_per_s: {median, samples},
+///                       stop_toe_speed_m_per_s: {takes, predicted, ground_truth}, ceiling_penetration:
+///                       {predicted, ground_truth}, crouch_onset_lag_frames / crouch_exit_lag_frames:
+///                       {predicted: {mean, sum, takes}, ground_truth}, lower_body_lag_frames: {mean, sum,
+///                       takes}, takes: {ceiling, crouched, crouched_ground_truth, open, upright,
+///                       upright_ground_truth}}}
 inline nlohmann::ordered_json to_json(const EvalMetrics& m) {
     using detail::num_or_null;
     nlohmann::ordered_json j;
@@ -727,11 +1342,13 @@ inline nlohmann::ordered_json to_json(const EvalMetrics& m) {
                                {"upper_mpjpe_off_cm", num_or_null(c.upper_mpjpe_off)},
                                {"upper_mpjpe_change_cm", num_or_null(c.upper_mpjpe_change())}};
     }
+    j["definitions"] = detail::quality_json(m.quality);
     return j;
 }
 
-/// Reads what to_json wrote (null -> NaN). parse_error naming the field when one is missing or
-/// has the wrong type.
+/// Reads what to_json wrote (null -> NaN; speed samples are not kept, only their medians and
+/// counts; a report without "definitions", written before they existed, leaves them empty).
+/// parse_error naming the field when one is missing or has the wrong type.
 inline EvalMetrics eval_metrics_from_json(const nlohmann::ordered_json& j) {
     using namespace detail;
     if (!j.is_object()) ENVMOTION_THROW(parse_error, "metrics JSON: expected an object, found " + j.dump());
@@ -763,6 +1380,7 @@ inline EvalMetrics eval_metrics_from_json(const nlohmann::ordered_json& j) {
         r.upper_mpjpe_off = num_from(c, "upper_mpjpe_off_cm", "counterfactual");
         m.counterfactual = r;
     }
+    if (j.contains("definitions")) m.quality = quality_from(obj_from(j, "definitions", "top level"));
     return m;
 }
 
@@ -851,6 +1469,80 @@ inline std::string markdown_table(std::span<const NamedMetrics> methods) {
     out += "| frames |";
     for (const auto& m : methods) add({" ", std::to_string(m.metrics.frames), " |"});
     add({" ", methods.empty() ? std::string() : std::to_string(methods.front().metrics.frames), " |\n"});
+    return out;
+}
+
+/// One row of the ablation table: a method's metrics on the dev takes (all, upright, crouch).
+struct AblationRow {
+    std::string name;
+    EvalMetrics all, upright, crouch;
+};
+
+namespace detail {
+inline std::string count_of(std::size_t k, std::size_t n) { return n ? std::to_string(k) + "/" + std::to_string(n) : std::string("n/a"); }
+inline std::string md_row(std::initializer_list<std::string> cells) {
+    std::string out = "|";
+    for (const auto& c : cells) {
+        out += ' ';
+        out += c;
+        out += " |";
+    }
+    out += '\n';
+    return out;
+}
+}  // namespace detail
+
+/// The ablation table (issue 13, item 8): one row per method, then a "mocap (ground truth)" row
+/// from the first row's ground-truth measures (the same takes for every method). Columns: the
+/// hips-relative lower-body MPJPE on upright and on crouch takes (cm), foot skating (% frame
+/// pairs), lowest-toe median horizontal speed (m/s), jitter (m/s^3), ceiling penetration (% of
+/// frames under a ceiling, head joint + 0.10 m), posture accuracy on crouch takes (%), takes
+/// crouched under the ceiling and upright in the open (k/n), crouch onset and exit lag (frames,
+/// mean over takes) and the lower body's cross-correlation lag (frames). All but the MPJPE and
+/// posture columns are over all takes.
+inline std::string ablation_table(std::span<const AblationRow> rows) {
+    using detail::cell;
+    std::string out =
+        "| method | lower MPJPE upright (cm) | lower MPJPE crouch (cm) | skating (%) | toe speed (m/s) | jitter (m/s³) | "
+        "ceiling penetration (%) | posture crouch takes (%) | crouched under ceiling | upright in open | crouch onset lag (fr) | "
+        "crouch exit lag (fr) | lower-body lag (fr) |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    for (const auto& r : rows) {
+        const auto& q = r.all.quality;
+        out += detail::md_row({detail::md_escape(r.name), cell(r.upright.quality.lower_mpjpe_hips_cm), cell(r.crouch.quality.lower_mpjpe_hips_cm),
+                               cell(100 * q.skating.share(), 1, 1), cell(q.toe_speed.median), cell(r.all.jitter.mean, 1, 0),
+                               cell(100 * q.penetration.share(), 1, 1), cell(100 * r.crouch.posture.accuracy(), 1, 1),
+                               detail::count_of(q.crouched_takes, q.ceiling_takes), detail::count_of(q.upright_takes, q.open_takes),
+                               cell(q.onset_lag.mean(), 1, 1), cell(q.exit_lag.mean(), 1, 1), cell(q.lower_lag.mean(), 1, 1)});
+    }
+    if (!rows.empty()) {
+        const auto& a = rows.front();
+        const auto& q = a.all.quality;
+        out += detail::md_row({"mocap (ground truth)", "0.00", "0.00", cell(100 * q.skating_gt.share(), 1, 1), cell(q.toe_speed_gt.median),
+                               cell(a.all.jitter_gt.mean, 1, 0), cell(100 * q.penetration_gt.share(), 1, 1),
+                               cell(100 * a.crouch.posture_gt.accuracy(), 1, 1), detail::count_of(q.crouched_takes_gt, q.ceiling_takes),
+                               detail::count_of(q.upright_takes_gt, q.open_takes), cell(q.onset_lag_gt.mean(), 1, 1),
+                               cell(q.exit_lag_gt.mean(), 1, 1), "0.0"});
+    }
+    return out;
+}
+
+/// Recorded-input takes (no ground truth): one row per method with the path's median speed, the
+/// lowest toe's median speed, foot skating (%), the toe's median speed from 1 s after the path
+/// stops (over the takes that stop; their count), jitter, ceiling penetration (%), takes crouched
+/// under the ceiling and upright in the open, crouch onset and exit lag (frames).
+inline std::string recorded_table(std::span<const NamedMetrics> methods) {
+    using detail::cell;
+    std::string out =
+        "| method | path speed (m/s) | toe speed (m/s) | skating (%) | toe speed 1 s after stop (m/s) | stop takes | jitter (m/s³) | "
+        "ceiling penetration (%) | crouched under ceiling | upright in open | crouch onset lag (fr) | crouch exit lag (fr) |\n"
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    for (const auto& m : methods) {
+        const auto& q = m.metrics.quality;
+        out += detail::md_row({detail::md_escape(m.name), cell(q.path_speed.median), cell(q.toe_speed.median), cell(100 * q.skating.share(), 1, 1),
+                               cell(q.stop_toe_speed.median, 1, 3), std::to_string(q.stop_takes), cell(m.metrics.jitter.mean, 1, 0),
+                               cell(100 * q.penetration.share(), 1, 1), detail::count_of(q.crouched_takes, q.ceiling_takes),
+                               detail::count_of(q.upright_takes, q.open_takes), cell(q.onset_lag.mean(), 1, 1), cell(q.exit_lag.mean(), 1, 1)});
+    }
     return out;
 }
 
