@@ -68,6 +68,9 @@
 #include <envmotion/train/tbptt.hpp>
 #include <envmotion/train/trainer.hpp>
 #include <envmotion/runtime/network.hpp>
+#include <envmotion/runtime/smoothing.hpp>
+#include <envmotion/runtime/foot_lock.hpp>
+#include <envmotion/runtime/clearance.hpp>
 #include <envmotion/runtime/avatar_driver.hpp>
 #include <envmotion/runtime/root_path.hpp>
 #include <envmotion/runtime/pose_source.hpp>

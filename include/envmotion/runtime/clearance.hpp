@@ -33,11 +33,13 @@ struct ClearanceOptions {
     float body_radius = 0.07f;
     /// Extra clearance kept below the underside, metres.
     float margin = 0.01f;
-    /// Ease in: the drop needed `t` seconds ahead along the root's current velocity (estimated
-    /// from the RootMotion stream) is approached at max_rate, for t up to lookahead_seconds, so
-    /// the body is already low when the head reaches the edge. 0 = no look-ahead.
-    float lookahead_seconds = 0.5f;
-    float max_rate = 0.5f;      ///< m/s: how fast the drop grows while easing in
+    /// Ease in: the drop a sphere will need when it reaches a box `t` seconds ahead along the
+    /// root's current velocity (estimated from the RootMotion stream), t <= lookahead_seconds,
+    /// is approached at max_rate, so the body is already low when the head reaches the edge.
+    /// lookahead_seconds * max_rate is the largest drop eased in fully (0.45 m); 0 = no look-ahead
+    /// (then the drop is applied at once when needed).
+    float lookahead_seconds = 0.75f;
+    float max_rate = 0.6f;      ///< m/s: how fast the drop grows while easing in
     float release_rate = 0.3f;  ///< m/s: how fast it shrinks after the obstacle (ease out)
     /// How the drop is made: the pelvis takes pelvis_share of it (at most max_pelvis_drop), spine
     /// flexion the rest (at most max_spine_flexion); whatever flexion cannot give goes back to
@@ -54,7 +56,7 @@ struct ClearanceOptions {
 /// What the safety net did in one frame.
 struct ClearanceFrame {
     float need = 0.0f;         ///< penetration of the incoming pose (the network's, after foot lock), metres, >= 0
-    float drop = 0.0f;         ///< how far the safety net lowered the limiting sphere, metres (0 = untouched)
+    float drop = 0.0f;         ///< how far the safety net lowered the head joint, metres (0 = untouched)
     float pelvis_drop = 0.0f;  ///< of which by lowering the pelvis, metres
     float flexion = 0.0f;      ///< total spine flexion added, radians
     bool active = false;       ///< the pose was changed
@@ -164,8 +166,11 @@ public:
         }
         prev_root_ = root;
         have_prev_ = true;
-        // 1. Need now and ahead (over overhead boxes near the spheres and their look-ahead path).
-        constexpr int samples = 5;
+        // 1. Need now, and ahead: for each sphere and overhead box near the spheres' look-ahead
+        // path, the time t_enter (<= lookahead_seconds) at which the sphere moving with the root
+        // velocity reaches the box's footprint (expanded by its radius); the drop it will then
+        // need (its full depth, conservative) can be approached at max_rate, so the drop wanted
+        // now is need - max_rate * t_enter.
         const float horizon = std::max(0.0f, o.lookahead_seconds);
         math::Aabb<float> region = math::Aabb<float>::empty();
         for (std::size_t i = 0; i < count_; ++i) {
@@ -177,39 +182,31 @@ public:
             }
         }
         const float pelvis_y = world[0].translation.y();
-        std::array<float, samples> need_at{};
-        std::array<std::size_t, samples> worst_at{};
+        float need_now = 0.0f, desired = 0.0f;
         boxes.query(region, [&](const math::Aabb<float>& b, std::size_t) {
             if (!(b.min.y() > pelvis_y)) return;
-            for (int k = 0; k < samples; ++k) {
-                const float t = horizon * static_cast<float>(k) / static_cast<float>(samples - 1);
-                for (std::size_t i = 0; i < count_; ++i) {
-                    const float n = sphere_need(world[spheres_[i].joint].translation + velocity_ * t, radius(i, o), b);
-                    if (n > need_at[static_cast<std::size_t>(k)]) {
-                        need_at[static_cast<std::size_t>(k)] = n;
-                        worst_at[static_cast<std::size_t>(k)] = i;
-                    }
-                }
+            for (std::size_t i = 0; i < count_; ++i) {
+                const math::Vec3<float>& c = world[spheres_[i].joint].translation;
+                const float r = radius(i, o);
+                const float n = sphere_need(c, r, b);
+                need_now = std::max(need_now, n);
+                const float depth = c.y() + r - b.min.y();
+                if (!(depth > 0.0f) || c.y() > b.max.y()) continue;
+                const float t = entry_time(c, velocity_, r, b, horizon);
+                if (t <= horizon) desired = std::max(desired, depth + o.margin - o.max_rate * t);
             }
         });
-        out.need = need_at[0];
-        float desired = need_at[0] > 0.0f ? need_at[0] + o.margin : 0.0f;
-        std::size_t limiting = worst_at[0];
-        for (int k = 1; k < samples; ++k) {
-            const float t = horizon * static_cast<float>(k) / static_cast<float>(samples - 1);
-            const float n = need_at[static_cast<std::size_t>(k)];
-            if (n <= 0.0f) continue;
-            const float d = n + o.margin - o.max_rate * t;
-            if (d > desired) {
-                desired = d;
-                if (need_at[0] <= 0.0f) limiting = worst_at[static_cast<std::size_t>(k)];
-            }
-        }
+        out.need = need_now;
+        if (need_now > 0.0f) desired = std::max(desired, need_now + o.margin);
+        // The drop is made on the head sphere whichever sphere asked for it (a fixed reference
+        // keeps the pelvis / flexion split continuous in time); the others are checked below.
+        constexpr std::size_t limiting = 0;
+        const float need_at0 = need_now;
         // 2. Rate-limited drop: grows at max_rate (at once when the pose would penetrate now),
         // shrinks at release_rate.
         if (desired > drop_) {
             drop_ = std::min(desired, drop_ + o.max_rate * te);
-            if (need_at[0] > 0.0f) drop_ = std::max(drop_, need_at[0] + o.margin);
+            if (need_at0 > 0.0f) drop_ = std::max(drop_, need_at0 + o.margin);
         } else {
             drop_ = std::max(desired, drop_ - o.release_rate * te);
         }
@@ -217,7 +214,7 @@ public:
             drop_ = 0.0f;
             return out;
         }
-        // 3. Pelvis drop and flexion: the limiting sphere goes down by drop_.
+        // 3. Pelvis drop and flexion: the head sphere goes down by drop_.
         const math::Vec3<float> axis = lateral_axis(world[0].rotation);
         const Sphere& ls = spheres_[limiting];
         float pelvis = std::min(o.max_pelvis_drop, o.pelvis_share * drop_);
@@ -320,6 +317,24 @@ private:
         const float h = 0.5f * angle;
         const float sn = std::sin(h);
         return math::Quat<float>(std::cos(h), axis.x() * sn, axis.y() * sn, axis.z() * sn);
+    }
+
+    /// First time in [0, horizon] at which point c + v t enters box b's footprint (x, z) expanded
+    /// by r; +inf when it does not (slab test on the floor plane).
+    static float entry_time(const math::Vec3<float>& c, const math::Vec3<float>& v, float r, const math::Aabb<float>& b, float horizon) noexcept {
+        float t0 = 0.0f, t1 = horizon;
+        for (int axis : {0, 2}) {
+            const float lo = b.min[axis] - r, hi = b.max[axis] + r;
+            if (std::abs(v[axis]) < 1e-9f) {
+                if (c[axis] < lo || c[axis] > hi) return std::numeric_limits<float>::infinity();
+                continue;
+            }
+            float a = (lo - c[axis]) / v[axis], e = (hi - c[axis]) / v[axis];
+            if (a > e) std::swap(a, e);
+            t0 = std::max(t0, a);
+            t1 = std::min(t1, e);
+        }
+        return t0 <= t1 ? t0 : std::numeric_limits<float>::infinity();
     }
 
     /// Lateral axis: world up x the root's forward (+Z) on the floor.

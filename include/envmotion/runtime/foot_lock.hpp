@@ -130,11 +130,15 @@ struct FootLockOptions {
     /// weight follows a smoothstep over k / frames; 0 = switch at once).
     int blend_in_frames = 3;
     int blend_out_frames = 5;
-    /// Release (blend out, and no new lock until the foot lifts) when the hip is farther than
-    /// max_stretch x (thigh + shin) from the locked ankle, or the root (horizontally) farther
-    /// than max_root_distance from it.
+    /// Release early when the hip is farther than max_stretch x (thigh + shin) from the locked
+    /// ankle, or the root (horizontally) farther than max_root_distance from it: the foot then
+    /// steps to the predicted position over blend_out_frames, lifted on an arc of step_height
+    /// (4 w (1 - w) x step_height, w the lock weight), and plants again there if it is still in
+    /// contact (the network's stride is shorter than the path's: the foot keeps up by stepping
+    /// rather than sliding).
     float max_stretch = 1.0f;
     float max_root_distance = 0.6f;
+    float step_height = 0.06f;
     skeleton::TwoBoneIkOptions<float> ik{};
 };
 
@@ -147,7 +151,8 @@ struct FootLockFrame {
 };
 
 /// Locks planted feet. Per foot: a contact state (hysteresis on the model's contact value, or
-/// the kinematic estimate of FootLockOptions); when contact starts, the ankle's world position
+/// the kinematic estimate of FootLockOptions); when contact starts (or a forced release's step
+/// has ended with the foot still in contact), the ankle's world position
 /// and the foot's and toe's world rotations are recorded where the foot landed (the blended
 /// output at that frame, so a lock that starts during another's blend-out does not jump); while
 /// locked, the leg is re-solved with skeleton::solve_two_bone_ik so the ankle reaches
@@ -197,9 +202,9 @@ public:
                 out.contact[side] = contact ? 1.0f : 0.0f;
             }
             st.contact = contact;
-            if (!contact) st.wait_lift = false;
+            if (st.stepping && st.phase <= 0.0f) st.stepping = false;  // the step after a forced release is done
             // 2. Lock state: start, hold, release.
-            if (contact && !st.locked && !st.wait_lift) {
+            if (contact && !st.locked && !st.stepping) {
                 // Where it landed: the output this frame would have had (the blend of an old lock, if any).
                 st.lock_pos = ankle + (st.lock_pos - ankle) * st.w;
                 st.lock_foot = foot_rot.slerp(st.w, st.lock_foot);
@@ -213,7 +218,7 @@ public:
                 const float root_dist = std::hypot(world[0].translation.x() - st.lock_pos.x(), world[0].translation.z() - st.lock_pos.z());
                 if (reach > o.max_stretch * c.length || root_dist > o.max_root_distance) {
                     st.locked = false;
-                    st.wait_lift = true;
+                    st.stepping = true;
                     out.released |= 1u << side;
                 }
             }
@@ -224,8 +229,9 @@ public:
             st.w = detail::smoothstep01(st.phase);
             out.weight[side] = st.w;
             if (st.w <= 0.0f) continue;
-            // 4. Solve the leg towards the (blended) lock.
-            const math::Vec3<float> target = ankle + (st.lock_pos - ankle) * st.w;
+            // 4. Solve the leg towards the (blended) lock; a forced release steps on an arc.
+            math::Vec3<float> target = ankle + (st.lock_pos - ankle) * st.w;
+            if (st.stepping) target.y() += 4.0f * st.w * (1.0f - st.w) * o.step_height;
             const math::Quat<float> foot_w = foot_rot.slerp(st.w, st.lock_foot).normalized();
             const math::Quat<float> toe_w = toe_rot.slerp(st.w, st.lock_toe).normalized();
             const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
@@ -242,7 +248,7 @@ public:
 
 private:
     struct Leg {
-        bool contact = false, locked = false, wait_lift = false, have_prev = false;
+        bool contact = false, locked = false, stepping = false, have_prev = false;
         float phase = 0.0f;  ///< blend phase in [0, 1]
         float w = 0.0f;      ///< lock weight = smoothstep(phase)
         math::Vec3<float> lock_pos = math::Vec3<float>::Zero(), prev_low = math::Vec3<float>::Zero();

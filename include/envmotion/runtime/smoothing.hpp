@@ -22,9 +22,12 @@ namespace envmotion::runtime {
 ///   alpha(fc) = 1 / (1 + fps / (2 pi fc))        (smoothing factor per frame)
 ///   y_n = y_{n-1} + alpha * (x_n - y_{n-1})       (for rotations: y_{n-1} * exp(alpha * log(y_{n-1}^-1 x_n)))
 ///
-/// The speed is the input's own finite difference (x_n - x_{n-1}) * fps, low-passed at d_cutoff
-/// (the reference implementation differences against y_{n-1}, which overestimates a ramp's speed
-/// by 1 / alpha; the raw difference is unbiased, which the lag compensation below needs).
+/// The speed is the output's finite difference (y_n - y_{n-1}) * fps, low-passed at d_cutoff; the
+/// cutoff of frame n uses the speed of frame n-1. (The reference implementation differences the
+/// input against y_{n-1}, which overestimates a ramp's speed by 1 / alpha; the raw input
+/// difference is unbiased but carries the full input noise into the lag compensation below; the
+/// output difference is unbiased on a ramp, y moving at the ramp's speed in steady state, and
+/// already smoothed.)
 ///
 /// Latency: the output of frame n is computed from inputs up to and including frame n (nothing
 /// is buffered or looked ahead), so the filter adds 0 frames of pipeline latency; its phase lag
@@ -33,8 +36,8 @@ namespace envmotion::runtime {
 /// y'_n = y_n + lag_compensation * (1 - alpha) / alpha * speed / fps, which makes the steady-state
 /// lag on a constant-speed input exactly 0 (at the price of an overshoot after a step).
 struct OneEuroOptions {
-    float min_cutoff = 1.5f;        ///< Hz, > 0: cutoff at rest
-    float beta = 0.5f;              ///< Hz per (unit/s), >= 0: how fast the cutoff rises with speed
+    float min_cutoff = 1.0f;        ///< Hz, > 0: cutoff at rest
+    float beta = 0.3f;              ///< Hz per (unit/s), >= 0: how fast the cutoff rises with speed
     float d_cutoff = 1.0f;          ///< Hz, > 0: cutoff of the speed estimate
     float lag_compensation = 1.0f;  ///< in [0, 1]: 0 = plain One-Euro, 1 = no steady-state ramp lag
 };
@@ -52,22 +55,21 @@ public:
     float filter(float x, float fps, const OneEuroOptions& o) noexcept {
         if (!init_) {
             init_ = true;
-            y_ = x_ = x;
+            y_ = x;
             dy_ = 0.0f;
             return x;
         }
-        const float rate = (x - x_) * fps;
-        x_ = x;
-        dy_ += one_euro_alpha(o.d_cutoff, fps) * (rate - dy_);
         const float a = one_euro_alpha(o.min_cutoff + o.beta * std::abs(dy_), fps);
-        y_ += a * (x - y_);
+        const float step = a * (x - y_);
+        y_ += step;
+        dy_ += one_euro_alpha(o.d_cutoff, fps) * (step * fps - dy_);
         return y_ + o.lag_compensation * (1.0f - a) / a * dy_ / fps;
     }
     void reset() noexcept { init_ = false; }
     float speed() const noexcept { return dy_; }  ///< low-passed speed, units per second
 
 private:
-    float x_ = 0.0f, y_ = 0.0f, dy_ = 0.0f;
+    float y_ = 0.0f, dy_ = 0.0f;
     bool init_ = false;
 };
 
@@ -81,18 +83,15 @@ public:
     math::Quat<float> filter(const math::Quat<float>& x, float fps, const OneEuroOptions& o) noexcept {
         if (!init_) {
             init_ = true;
-            x_ = y_ = x.normalized();
+            y_ = x.normalized();
             dy_.setZero();
             return y_;
         }
-        const math::Quat<float> xn = x.normalized();
-        // Shortest rotations (to_expmap takes the canonical hemisphere): input step and the step towards the input.
-        const math::Vec3<float> rate = math::to_expmap<float>(x_.conjugate() * xn) * fps;
-        const math::Vec3<float> delta = math::to_expmap<float>(y_.conjugate() * xn);
-        x_ = xn;
-        dy_ += one_euro_alpha(o.d_cutoff, fps) * (rate - dy_);
+        // The shortest rotation towards the input (to_expmap takes the canonical hemisphere).
+        const math::Vec3<float> delta = math::to_expmap<float>(y_.conjugate() * x.normalized());
         const float a = one_euro_alpha(o.min_cutoff + o.beta * dy_.norm(), fps);
         y_ = (y_ * math::from_expmap<float>(a * delta)).normalized();
+        dy_ += one_euro_alpha(o.d_cutoff, fps) * (delta * (a * fps) - dy_);
         if (o.lag_compensation == 0.0f) return y_;
         return (y_ * math::from_expmap<float>(dy_ * (o.lag_compensation * (1.0f - a) / a / fps))).normalized();
     }
@@ -100,7 +99,7 @@ public:
     const math::Vec3<float>& angular_velocity() const noexcept { return dy_; }  ///< rad/s, rotation frame
 
 private:
-    math::Quat<float> x_ = math::Quat<float>::Identity(), y_ = math::Quat<float>::Identity();
+    math::Quat<float> y_ = math::Quat<float>::Identity();
     math::Vec3<float> dy_ = math::Vec3<float>::Zero();
     bool init_ = false;
 };
@@ -109,7 +108,7 @@ private:
 struct SmoothingOptions {
     bool enabled = true;
     OneEuroOptions rotations{};                         ///< every joint's local rotation (root: in the heading frame)
-    OneEuroOptions root_height{1.5f, 2.0f, 1.0f, 1.0f};  ///< the network's root-height channel, metres
+    OneEuroOptions root_height{1.0f, 2.0f, 1.0f, 1.0f};  ///< the network's root-height channel, metres
 };
 
 /// Smooths a pose's local rotations (one OneEuroRotation per joint) and the root height. Built
