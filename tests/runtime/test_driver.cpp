@@ -111,7 +111,9 @@ TEST_CASE("the driver equals the parts composed by hand, frame by frame (real cl
     const auto scene = ceiling_scene();
     for (auto kernel : {rt::NetworkKernel::automatic, rt::NetworkKernel::reference}) {
         const auto mf = em::io::read_model_file(default_model());
-        rt::AvatarDriver d(rt::DriverModel::from_file(mf, "default", kernel));
+        rt::DriverOptions plain;  // the post-network stages off: the manual composition has none of them
+        plain.smoothing.enabled = plain.foot_lock.enabled = plain.clearance.enabled = false;
+        rt::AvatarDriver d(rt::DriverModel::from_file(mf, "default", kernel), plain);
         d.set_scene(std::make_shared<const rt::SceneIndex>(scene));
         ManualDriver manual(default_model());
         float worst = 0.0f;

@@ -8,7 +8,10 @@
 #include <envmotion/input/kinect_adapter.hpp>
 #include <envmotion/io/weights.hpp>
 #include <envmotion/math/encoding.hpp>
+#include <envmotion/runtime/clearance.hpp>
+#include <envmotion/runtime/foot_lock.hpp>
 #include <envmotion/runtime/network.hpp>
+#include <envmotion/runtime/smoothing.hpp>
 #include <envmotion/sensor/broad_phase.hpp>
 #include <envmotion/sensor/cube_grid.hpp>
 #include <envmotion/sensor/scene.hpp>
@@ -170,6 +173,12 @@ struct DriverOptions {
     float min_confidence = 0.25f;
     /// Posture label: crouched when the head joint is this far below its standing height.
     float crouch_below = 0.15f;
+    /// Post-network stages, in this order after decoding (each on by default, each switchable
+    /// with its `enabled`): output smoothing (before forward kinematics), then after ground
+    /// contact the foot lock and the ceiling clearance safety net. See docs/runtime.md.
+    SmoothingOptions smoothing{};
+    FootLockOptions foot_lock{};
+    ClearanceOptions clearance{};
 };
 
 /// Status bits of a frame (FullBodyPose::flags).
@@ -178,7 +187,14 @@ enum DriverFlag : std::uint32_t {
     root_held = 1u << 1,      ///< the root motion was not finite: the last good one was used
     output_held = 1u << 2,    ///< the network output was not finite: last pose held, network reset
     sensor_on = 1u << 3,      ///< at least one sensor cell is on
-    ground_adjusted = 1u << 4 ///< ground contact moved the body
+    ground_adjusted = 1u << 4, ///< ground contact moved the body
+    // Bits 8-15: the post-network stages (DriverOptions::smoothing / foot_lock / clearance).
+    smoothed = 1u << 8,            ///< the output smoothing ran
+    foot_locked_left = 1u << 9,    ///< the left foot was locked (lock weight > 0, see FullBodyPose::foot_lock_weight)
+    foot_locked_right = 1u << 10,  ///< the right foot was locked
+    foot_lock_released = 1u << 11, ///< a lock was released early (over-stretched leg or root too far away)
+    clearance_active = 1u << 12,   ///< the clearance safety net lowered the body (FullBodyPose::clearance_drop > 0)
+    clearance_limited = 1u << 13   ///< the safety net reached its limits: a sphere still penetrates by > 1 mm
 };
 
 /// The driver's output for one frame (owned by the driver, valid until the next step).
@@ -194,8 +210,39 @@ struct FullBodyPose {
     std::array<float, Sensor::cell_count> sensor{};  ///< the sensor values fed to the network
     std::uint32_t held_inputs = 0;     ///< bit j: upper joint j was held this frame
     std::uint32_t flags = 0;           ///< DriverFlag bits
+    /// Foot lock, per foot (0 left, 1 right): the contact value it used (the model's contact
+    /// output, or its kinematic estimate 0 / 1) and the lock weight applied (0 = the network's
+    /// foot, 1 = locked where it landed). Zero when the foot lock is off.
+    std::array<float, 2> foot_contact{};
+    std::array<float, 2> foot_lock_weight{};
+    /// Clearance safety net: how far the incoming pose (the network's, after ground contact and
+    /// foot lock) would penetrate an overhead box (head joint + 0.10 m or a body sphere above the
+    /// underside, metres; the network alone), and how far the safety net lowered it (metres; of
+    /// which pelvis drop, and the spine flexion added in radians). Zero when it is off.
+    float clearance_need = 0.0f;
+    float clearance_drop = 0.0f;
+    float clearance_pelvis_drop = 0.0f;
+    float clearance_flexion = 0.0f;
     math::Vec3<float> position(std::size_t j) const noexcept { return world[j].translation; }
 };
+
+namespace detail {
+/// The model's contact outputs (left, right foot, in [0, 1]) when it has them
+/// (DriverModel::has_contacts, filled into FullBodyPose::contact by the decoding); false otherwise.
+template <class Model, class Pose>
+bool model_contacts(const Model& m, const Pose& p, std::array<float, 2>& out) noexcept {
+    if constexpr (requires { bool(m.has_contacts); p.contact[0]; p.contact[1]; }) {
+        if (m.has_contacts) {
+            out = {static_cast<float>(p.contact[0]), static_cast<float>(p.contact[1])};
+            return true;
+        }
+    }
+    (void)m;
+    (void)p;
+    (void)out;
+    return false;
+}
+}  // namespace detail
 
 /// Drives one avatar. Construct from a shared DriverModel (allocates every buffer); then per
 /// frame step() is noexcept and allocates nothing. Many drivers may share one model and one
@@ -216,13 +263,22 @@ public:
         pose_.local_translations.resize(J);
         for (std::size_t j = 0; j < J; ++j) pose_.local_translations[j] = model_->skeleton->offset(j);
         pose_.world.assign(J, math::Transform<float>{});
+        smoother_ = PoseSmoother(J);
+        foot_lock_ = FootLock(*model_->skeleton);
+        clearance_ = Clearance(*model_->skeleton);
         reset();
     }
 
     const DriverModel& model() const noexcept { return *model_; }
     const std::shared_ptr<const DriverModel>& model_ptr() const noexcept { return model_; }
     const DriverOptions& options() const noexcept { return options_; }
-    void set_options(const DriverOptions& o) noexcept { options_ = o; }
+    /// New options; a stage switched off forgets its state (locks, drop, filter history).
+    void set_options(const DriverOptions& o) noexcept {
+        if (!o.smoothing.enabled) smoother_.reset();
+        if (!o.foot_lock.enabled) foot_lock_.reset();
+        if (!o.clearance.enabled) clearance_.reset();
+        options_ = o;
+    }
     const FullBodyPose& pose() const noexcept { return pose_; }
     const std::shared_ptr<const SceneIndex>& scene() const noexcept { return scene_; }
 
@@ -241,6 +297,9 @@ public:
         last_root_ = RootMotion{};
         have_output_ = false;
         pose_.frame = 0;
+        smoother_.reset();
+        foot_lock_.reset();
+        clearance_.reset();
     }
 
     /// One frame. noexcept, no allocation.
@@ -314,7 +373,20 @@ public:
         pose_.local_rotations[0] = (yaw * pose_.local_rotations[0]).normalized();
         pose_.network_root_height = out_[m.root_height_channel];
         pose_.local_translations[0] = math::Vec3<float>(root.position.x(), floor + pose_.network_root_height, root.position.z());
-        // 6. Forward kinematics and ground contact.
+        // 6. Post-network stage: smoothing (decoded rotations and root height), forward kinematics,
+        // ground contact, foot lock, clearance safety net (each recomputes the world transforms it
+        // changes). DriverOptions::smoothing / foot_lock / clearance switch the three.
+        const float fps = static_cast<float>(m.fps);
+        if (options_.smoothing.enabled) {
+            // The root is filtered in the heading frame: turning along the path is not delayed.
+            const math::Quat<float> heading(Eigen::AngleAxis<float>(root.heading, math::Vec3<float>::UnitY()));
+            pose_.local_rotations[0] = heading.conjugate() * pose_.local_rotations[0];
+            const float h = smoother_.filter(std::span<math::Quat<float>>(pose_.local_rotations), pose_.local_translations[0].y() - floor, fps,
+                                             options_.smoothing);
+            pose_.local_rotations[0] = (heading * pose_.local_rotations[0]).normalized();
+            pose_.local_translations[0].y() = floor + h;
+            pose_.flags |= smoothed;
+        }
         skeleton::forward_kinematics(*m.skeleton, std::span<const math::Quat<float>>(pose_.local_rotations),
                                      std::span<const math::Vec3<float>>(pose_.local_translations), std::span<math::Transform<float>>(pose_.world));
         pose_.ground_offset = 0.0f;
@@ -330,6 +402,35 @@ public:
                 for (auto& w : pose_.world) w.translation.y() += shift;
                 pose_.flags |= ground_adjusted;
             }
+        }
+        pose_.foot_contact = {};
+        pose_.foot_lock_weight = {};
+        if (options_.foot_lock.enabled) {
+            std::array<float, 2> contact{};
+            const bool has_contact = detail::model_contacts(m, pose_, contact);
+            const FootLockFrame fl = foot_lock_.apply(*m.skeleton, std::span<math::Quat<float>>(pose_.local_rotations),
+                                                      std::span<const math::Vec3<float>>(pose_.local_translations),
+                                                      std::span<math::Transform<float>>(pose_.world), floor,
+                                                      has_contact ? std::span<const float>(contact) : std::span<const float>(), fps,
+                                                      options_.foot_lock);
+            pose_.foot_contact = fl.contact;
+            pose_.foot_lock_weight = fl.weight;
+            if (fl.locked & 1u) pose_.flags |= foot_locked_left;
+            if (fl.locked & 2u) pose_.flags |= foot_locked_right;
+            if (fl.released) pose_.flags |= foot_lock_released;
+        }
+        pose_.clearance_need = pose_.clearance_drop = pose_.clearance_pelvis_drop = pose_.clearance_flexion = 0.0f;
+        if (options_.clearance.enabled) {
+            const ClearanceFrame c = clearance_.apply(*m.skeleton, std::span<math::Quat<float>>(pose_.local_rotations),
+                                                      std::span<math::Vec3<float>>(pose_.local_translations),
+                                                      std::span<math::Transform<float>>(pose_.world), scene_->bvh(), root.position, fps,
+                                                      options_.clearance);
+            pose_.clearance_need = c.need;
+            pose_.clearance_drop = c.drop;
+            pose_.clearance_pelvis_drop = c.pelvis_drop;
+            pose_.clearance_flexion = c.flexion;
+            if (c.active) pose_.flags |= clearance_active;
+            if (c.limited) pose_.flags |= clearance_limited;
         }
         pose_.head_height = pose_.world[m.head_joint].translation.y() - floor;
         pose_.crouched = pose_.head_height < m.standing_head_height - options_.crouch_below;
@@ -371,6 +472,9 @@ private:
     RootMotion last_root_;
     bool have_output_ = false;
     FullBodyPose pose_;
+    PoseSmoother smoother_;
+    FootLock foot_lock_;
+    Clearance clearance_;
     input::KinectAdapter<float> adapter_;
     input::UpperBodyPose<float> kinect_pose_;
 };
