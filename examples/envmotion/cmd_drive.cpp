@@ -2,6 +2,7 @@
 // through a scene and write its motion, a filmstrip and a summary.
 // SPDX-License-Identifier: MIT
 #include "drive_common.hpp"
+#include "viewer_page.hpp"
 
 #include <envmotion/runtime/filmstrip.hpp>
 
@@ -36,6 +37,7 @@ int drive_cmd(Args& a) {
     const bool sensor_off = a.flag("sensor-off");
     auto o = DriveInputOptions::from(a);
     a.finish();
+    const auto three = o.html ? std::optional<viewer::ThreeBundle>(viewer::load_three_bundle()) : std::nullopt;
     const auto model = em::runtime::DriverModel::load(model_file);
     auto src = load_input(input, o, model->fps);
     const auto path = choose_path(o, src);
@@ -51,6 +53,7 @@ int drive_cmd(Args& a) {
                               (sensor_off ? " (sensor forced off)" : "");
     const auto s = write_drive_outputs(out, r, *model, scene, title, o.every, o.gltf);
     print_summary("drove " + std::filesystem::path(input).filename().string() + " with " + std::filesystem::path(model_file).filename().string(), s, out);
+    if (three) viewer::write_drive_view(out, title, model->fps, {viewer::drive_run("drive", r, *model, scene, viewer::truth_clip(src, o.path_spec.has_value()))}, *three);
     return 0;
 }
 
@@ -62,8 +65,10 @@ int figure_cmd(Args& a) {
     const std::string out = a.required("out");
     auto o = DriveInputOptions::from(a);
     a.finish();
+    const auto three = o.html ? std::optional<viewer::ThreeBundle>(viewer::load_three_bundle()) : std::nullopt;
     const auto model = em::runtime::DriverModel::load(model_file);
     const auto src0 = load_input(input, o, model->fps);
+    std::vector<viewer::Run> view_runs;
     const auto path = choose_path(o, src0);
     std::vector<em::runtime::DriveResult> runs;
     std::vector<em::sensor::Scene<double>> scenes;
@@ -80,6 +85,7 @@ int figure_cmd(Args& a) {
         const auto dir = std::filesystem::path(out) / name;
         const auto s = write_drive_outputs(dir, runs.back(), *model, scenes.back(), titles.back(), o.every, o.gltf);
         print_summary(name, s, dir);
+        if (three) view_runs.push_back(viewer::drive_run(titles.back(), runs.back(), *model, scenes.back(), viewer::truth_clip(src0, o.path_spec.has_value())));
     }
     std::vector<em::sensor::Scene<float>> drawn;
     for (const auto& s : scenes) drawn.push_back(scene_float(s));
@@ -93,6 +99,7 @@ int figure_cmd(Args& a) {
     const auto fig = std::filesystem::path(out) / "figure.svg";
     std::ofstream(fig) << em::runtime::filmstrip_stack_svg(std::span<const em::runtime::FilmstripPanel<float>>(panels), fo);
     std::cout << "figure (both filmstrips, one above the other): " << fig.string() << "\n";
+    if (three) viewer::write_drive_view(out, fo.title, model->fps, std::move(view_runs), *three);
     return 0;
 }
 
@@ -110,7 +117,7 @@ const Register r_drive{{"drive", "drive the avatar from recorded upper-body inpu
                                     "--out DIR          output folder (created)\n"
                                     "--sensor-off       feed the network an all-zero sensor (counterfactual)\n") +
                             drive_input_help(),
-                        {"sensor-off", "gltf"}, drive_cmd}};
+                        {"sensor-off", "gltf", "html"}, drive_cmd}};
 
 const Register r_figure{{"figure", "the paper's figure: the same input through an open scene and under an overhead obstacle",
                          std::string("usage: envmotion figure --model M.emw --input FILE --open OPEN.json --obstacle LOW.json --out DIR [options]\n\n"
@@ -120,6 +127,6 @@ const Register r_figure{{"figure", "the paper's figure: the same input through a
                                      "Example: envmotion figure --model examples/models/default.emw --input ../shared/data/mocap/cmu/05_01.bvh\n"
                                      "         --open examples/scenes/open.json --obstacle examples/scenes/corridor.json --out out/figure\n\n") +
                              drive_input_help(),
-                         {"gltf"}, figure_cmd}};
+                         {"gltf", "html"}, figure_cmd}};
 
 }  // namespace
