@@ -36,10 +36,12 @@ struct DriveInputOptions {
     std::size_t max_frames = static_cast<std::size_t>(-1);
     std::size_t every = 10;
     bool gltf = false;
+    bool html = false;  ///< --html: also write DIR/view.html (viewer_page.hpp)
 
     static DriveInputOptions from(Args& a) {
         DriveInputOptions o;
         o.gltf = a.flag("gltf");
+        o.html = a.flag("html");
         o.bvh.scale = a.positive("scale", 0.056444);
         o.path_spec = a.option("path");
         const std::string spine = a.option("seated-spine").value_or("upright");
@@ -81,7 +83,8 @@ inline const char* drive_input_help() {
            "--ground G         clamp (default: lowest foot joint kept 0-10 cm above the floor) or none\n"
            "--frames N         drive at most N frames\n"
            "--every K          filmstrip: a figure every K frames (default 10)\n"
-           "--gltf             also write DIR/motion.gltf (glTF 2.0: skinned bone mesh + animation, docs/gltf.md)\n";
+           "--gltf             also write DIR/motion.gltf (glTF 2.0: skinned bone mesh + animation, docs/gltf.md)\n"
+           "--html             also write DIR/view.html: interactive 3D page, offline (three.js inlined, docs/viewer.md)\n";
 }
 
 inline em::runtime::RecordedPoseSource load_input(const std::string& file, const DriveInputOptions& o, double model_fps) {
