@@ -23,7 +23,7 @@ namespace {
 
 const char* const crouch_usage =
     "usage: envmotion dataset crouch --bvh IN --scale S --depth METRES --out OUT.bvh\n"
-    "                                [--ceiling H] [--margin M] [--blend SECONDS] [--range A:B]...\n"
+    "                                [--ceiling H] [--margin M] [--blend SECONDS] [--lead METRES] [--range A:B]...\n"
     "                                [--report report.json] [--metres] [--keep-tpose]\n\n"
     "Makes a crouched version of a real clip: the pelvis is lowered by METRES (with smooth ramps),\n"
     "the legs are re-solved by two-bone IK so the feet keep their world paths and orientations, and\n"
@@ -36,6 +36,8 @@ const char* const crouch_usage =
     "--ceiling H          world height in metres (+Y) the head top must clear in full-crouch frames\n"
     "--margin M           clearance below the ceiling, metres (default 0.05)\n"
     "--blend SECONDS      ramp in and out around each range (default 0.5; 0 = a step)\n"
+    "--lead METRES        also hold full depth over this much root path before and after each\n"
+    "                     range (default 0: exactly the ranges; the dataset builder uses 0.5)\n"
     "--range A:B          full crouch from A to B seconds (time 0 = first frame after the drops);\n"
     "                     repeatable; without it the whole clip is crouched, no ramps\n"
     "--report FILE.json   write the measured report (foot errors, knee flips, clamped frames, clearance)\n"
@@ -108,6 +110,8 @@ int dataset_crouch(Args& a) {
     if (!(margin >= 0.0)) throw usage_error("--margin: expected metres >= 0, found " + std::to_string(margin));
     const double blend = finite_number(a, "blend", 0.5);
     if (!(blend >= 0.0)) throw usage_error("--blend: expected seconds >= 0, found " + std::to_string(blend));
+    const double lead = finite_number(a, "lead", 0.0);
+    if (!(lead >= 0.0)) throw usage_error("--lead: expected metres >= 0, found " + std::to_string(lead));
     const auto ranges = a.options("range");
     const auto report_path = a.option("report");
     const bool metres = a.flag("metres");
@@ -126,6 +130,7 @@ int dataset_crouch(Args& a) {
     em::dataset::CrouchOptions<double> opt;
     opt.depth = depth;
     opt.blend_in_seconds = opt.blend_out_seconds = blend;
+    opt.lead_distance = opt.lag_distance = lead;
     opt.ceiling_margin = margin;
     if (ceiling) opt.ceiling = Args::to_number(*ceiling, "--ceiling");
     for (const auto& r : ranges) opt.segments.push_back(parse_range(r, clip.frame_time(), clip.frames()));

@@ -264,9 +264,13 @@ TEST_CASE("crouch: real walks keep their feet, knees bend forward, pelvis drops 
         dataset::CrouchOptions<double> opt;
         opt.depth = 0.25;
         opt.blend_in_seconds = opt.blend_out_seconds = 0.3;
+        opt.lead_distance = opt.lag_distance = 0.0;  // exactly the segment at full depth (counted below)
         opt.segments = {{F / 4, 3 * F / 4}};
         opt.ceiling = 1.10;  // standing head top ~1.44 m; lowered by 0.25 it still needs flexion
         opt.ceiling_margin = 0.05;
+        // This low ceiling tests the head-top margin at the flexion limit; the head-joint margin
+        // (which needs more flexion here than 80 degrees give) is checked in test_crouch_timing.cpp.
+        opt.head_joint_margin = 0.0;
         const auto res = dataset::crouch_clip(clip, opt);
         const auto& rep = res.report;
         REQUIRE(res.clip.frames() == F);
@@ -375,6 +379,7 @@ TEST_CASE("crouch: ramps are smooth and monotone; whole-clip crouch without ceil
     opt.segments = {{100, 200}};
     opt.blend_in_seconds = 0.25;
     opt.blend_out_seconds = 0.5;
+    opt.lead_distance = opt.lag_distance = 0.0;  // ramps right at the segment (lead/lag: test_crouch_timing.cpp)
     const auto w = dataset::crouch_weights(F, clip.frame_time(), opt);
     std::size_t in = 0, out = 0;
     for (std::size_t f = 1; f < 100; ++f) CHECK(w[f] >= w[f - 1]);

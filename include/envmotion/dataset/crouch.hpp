@@ -18,6 +18,7 @@
 #include <cstddef>
 #include <limits>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -56,6 +57,15 @@ struct CrouchOptions {
     /// outside the segment: a segment's frames are all at full depth.
     T blend_in_seconds = T(0.5);
     T blend_out_seconds = T(0.5);
+    /// Full depth is held this far (metres of horizontal root path, arc length) before each
+    /// segment's first frame and after its last one; the ramps lie outside that. A ceiling placed
+    /// over a segment's frames is then met fully crouched even though the head is ahead of (or,
+    /// walking backwards, behind) the root and the box reaches a little past the segment's root
+    /// positions: the default 0.5 m covers the head's horizontal offset from the root in crouched
+    /// CMU walks (<= 0.3 m, tests/dataset/test_crouch_timing.cpp) plus the slab's reach. 0 = the
+    /// segments alone are at full depth. Needs the root path: crouch_clip passes it.
+    T lead_distance = T(0.5);
+    T lag_distance = T(0.5);
     /// Frame ranges at full depth. Empty (and no `weights`): the whole clip is at full depth, no ramps.
     std::vector<CrouchSegment> segments;
     /// Per-frame weight in [0, 1] (pelvis drop = weight * depth, flexion = weight * the flexion
@@ -67,6 +77,11 @@ struct CrouchOptions {
     /// nullopt: no flexion, only the pelvis is lowered.
     std::optional<T> ceiling;
     T ceiling_margin = T(0.05);
+    /// The head joint itself (not its End Site) must also end at or below ceiling -
+    /// head_joint_margin: the issue's penetration test is "head joint + 0.10 m above the
+    /// underside", and with the spine strongly flexed the head top sits forward of the head joint
+    /// rather than 0.1 m above it, so the head-top margin alone let the joint come within 0.1 m.
+    T head_joint_margin = T(0.10);
     /// Upper bound of the total flexion angle, radians; frames that need more are reported.
     T max_spine_flexion = math::deg_to_rad(T(80));
     /// How the total flexion is split (shares >= 0, normalised to sum 1). Every joint must lie on
@@ -108,7 +123,10 @@ struct CrouchReport {
     T ceiling = T(0);
     /// min over full-weight frames of (ceiling - head point height), metres; +inf without a ceiling.
     T min_head_clearance = std::numeric_limits<T>::infinity();
-    std::size_t ceiling_unmet_frames = 0;  ///< full-weight frames with clearance < margin
+    /// min over full-weight frames of (ceiling - head joint height), metres; +inf without a ceiling.
+    T min_head_joint_clearance = std::numeric_limits<T>::infinity();
+    /// full-weight frames with clearance < ceiling_margin or head-joint clearance < head_joint_margin
+    std::size_t ceiling_unmet_frames = 0;
     T max_spine_flexion = T(0);            ///< radians, the largest total flexion applied
 };
 
@@ -124,10 +142,13 @@ struct CrouchResult {
 };
 
 /// Per-frame crouch weights in [0, 1] for a clip of `frames` frames of `frame_time` seconds, as
-/// crouch_clip uses them (see CrouchOptions::segments, weights and the blends). Throws
+/// crouch_clip uses them (see CrouchOptions::segments, weights, lead/lag distances and the
+/// blends). `root_path`: the root's world positions per frame (metres; only x and z are used),
+/// needed when lead_distance or lag_distance is > 0 and there are segments. Throws
 /// invalid_argument / dimension_error naming the option on bad input.
 template <class T>
-std::vector<T> crouch_weights(std::size_t frames, T frame_time, const CrouchOptions<T>& options) {
+std::vector<T> crouch_weights(std::size_t frames, T frame_time, const CrouchOptions<T>& options,
+                              std::span<const math::Vec3<T>> root_path = {}) {
     if (!options.weights.empty()) {
         if (options.weights.size() != frames)
             ENVMOTION_THROW(dimension_error, "crouch: option weights has " + std::to_string(options.weights.size()) +
@@ -143,14 +164,35 @@ std::vector<T> crouch_weights(std::size_t frames, T frame_time, const CrouchOpti
     for (T b : {options.blend_in_seconds, options.blend_out_seconds})
         if (!(b >= T(0)) || !std::isfinite(b))
             ENVMOTION_THROW(invalid_argument, "crouch: blend seconds must be finite and >= 0, found " + std::to_string(b));
+    for (T d : {options.lead_distance, options.lag_distance})
+        if (!(d >= T(0)) || !std::isfinite(d))
+            ENVMOTION_THROW(invalid_argument, "crouch: options lead_distance / lag_distance must be finite metres >= 0, found " +
+                                                  std::to_string(d));
+    const bool extend = options.lead_distance > T(0) || options.lag_distance > T(0);
+    if (extend && root_path.size() != frames)
+        ENVMOTION_THROW(dimension_error, "crouch: options lead_distance / lag_distance > 0 need the root path, one position per frame (" +
+                                             std::to_string(frames) + "), found " + std::to_string(root_path.size()) +
+                                             " (pass it to crouch_weights, or set both to 0)");
+    auto step = [&](std::size_t f) {  // horizontal root travel between frames f and f + 1
+        const math::Vec3<T> d = root_path[f + 1] - root_path[f];
+        return std::hypot(d.x(), d.z());
+    };
     std::vector<T> w(frames, T(0));
     auto smooth = [](T s) { return s <= T(0) ? T(0) : (s >= T(1) ? T(1) : s * s * (T(3) - T(2) * s)); };
     for (std::size_t k = 0; k < options.segments.size(); ++k) {
-        const auto& seg = options.segments[k];
+        CrouchSegment seg = options.segments[k];
         if (seg.first >= seg.end || seg.end > frames)
             ENVMOTION_THROW(invalid_argument, "crouch: segment " + std::to_string(k) + " = frames [" +
                                                   std::to_string(seg.first) + ", " + std::to_string(seg.end) +
                                                   "): expected first < end <= " + std::to_string(frames) + " (the clip's frames)");
+        if (extend) {
+            // Full depth from the earliest frame whose root is within lead_distance (path arc
+            // length) of the segment's first frame, to the latest within lag_distance of its last.
+            T travelled = T(0);
+            while (seg.first > 0 && travelled + step(seg.first - 1) <= options.lead_distance) travelled += step(--seg.first);
+            travelled = T(0);
+            while (seg.end < frames && travelled + step(seg.end - 1) <= options.lag_distance) travelled += step(seg.end++ - 1);
+        }
         for (std::size_t f = 0; f < frames; ++f) {
             T v;
             if (f >= seg.first && f < seg.end) {
@@ -272,6 +314,9 @@ CrouchResult<T> crouch_clip(const skeleton::Clip<T>& clip, const CrouchOptions<T
     if (!(options.ceiling_margin >= T(0)) || !std::isfinite(options.ceiling_margin))
         ENVMOTION_THROW(invalid_argument, "crouch: option ceiling_margin: expected a finite number >= 0, found " +
                                               std::to_string(options.ceiling_margin));
+    if (!(options.head_joint_margin >= T(0)) || !std::isfinite(options.head_joint_margin))
+        ENVMOTION_THROW(invalid_argument, "crouch: option head_joint_margin: expected a finite number >= 0, found " +
+                                              std::to_string(options.head_joint_margin));
     if (!(options.max_spine_flexion >= T(0)) || !(options.max_spine_flexion <= math::pi<T>))
         ENVMOTION_THROW(invalid_argument, "crouch: option max_spine_flexion: expected radians in [0, pi], found " +
                                               std::to_string(options.max_spine_flexion));
@@ -305,7 +350,10 @@ CrouchResult<T> crouch_clip(const skeleton::Clip<T>& clip, const CrouchOptions<T
     for (std::size_t k = 0; k < path.size(); ++k)
         cum[k] = (k ? cum[k - 1] : T(0)) + (share_sum > T(0) ? own_share[path[k]] / share_sum : T(0));
 
-    CrouchResult<T> out{clip, crouch_weights(F, clip.frame_time(), options), std::vector<T>(F, T(0)),
+    std::vector<math::Vec3<T>> root_path(F);
+    for (std::size_t f = 0; f < F; ++f) root_path[f] = clip.root_position(f);
+    CrouchResult<T> out{clip, crouch_weights(F, clip.frame_time(), options, std::span<const math::Vec3<T>>(root_path)),
+                        std::vector<T>(F, T(0)),
                         std::vector<unsigned char>(F, 0), {}};
     CrouchReport<T>& rep = out.report;
     rep.frames = F;
@@ -342,6 +390,8 @@ CrouchResult<T> crouch_clip(const skeleton::Clip<T>& clip, const CrouchOptions<T
         if (options.ceiling) {
             const math::Vec3<T> axis = detail::lateral_axis(w0[0].rotation);
             const math::Vec3<T> drop_full(T(0), -options.depth, T(0));
+            // How far (metres) the head point is above ceiling - margin, or the head joint above
+            // ceiling - head_joint_margin, whichever is more, at total flexion phi and full depth.
             auto head_height = [&](T phi) {
                 math::Vec3<T> pos = w0[path[0]].translation + drop_full;
                 math::Quat<T> r = math::Quat<T>(Eigen::AngleAxis<T>(phi * cum[0], axis)) * w0[path[0]].rotation;
@@ -349,7 +399,7 @@ CrouchResult<T> crouch_clip(const skeleton::Clip<T>& clip, const CrouchOptions<T
                     pos += r * clip.translations(f)[path[k]];
                     r = math::Quat<T>(Eigen::AngleAxis<T>(phi * cum[k], axis)) * w0[path[k]].rotation;
                 }
-                return (pos + r * head_local).y();
+                return std::max((pos + r * head_local).y(), pos.y() + options.head_joint_margin - options.ceiling_margin);
             };
             T phi = T(0);
             if (head_height(T(0)) > target_height) {
@@ -435,8 +485,11 @@ CrouchResult<T> crouch_clip(const skeleton::Clip<T>& clip, const CrouchOptions<T
         }
         if (options.ceiling && w >= T(1)) {
             const T clearance = *options.ceiling - w1[head].apply(head_local).y();
+            const T joint_clearance = *options.ceiling - w1[head].translation.y();
             rep.min_head_clearance = std::min(rep.min_head_clearance, clearance);
-            if (clearance < options.ceiling_margin - T(1e-9)) ++rep.ceiling_unmet_frames;
+            rep.min_head_joint_clearance = std::min(rep.min_head_joint_clearance, joint_clearance);
+            if (clearance < options.ceiling_margin - T(1e-9) || joint_clearance < options.head_joint_margin - T(1e-9))
+                ++rep.ceiling_unmet_frames;
         }
     }
     if (rep.modified_frames == 0) rep.min_knee_flexion = rep.max_knee_flexion = T(0);

@@ -35,6 +35,16 @@ struct SceneGenOptions {
     T ceiling_thickness = T(0.3);
     T ceiling_half_width = T(1.5);
     T ceiling_along_margin = T(0.2);
+    /// How far (metres) a ceiling may reach past its span's first and last root positions along
+    /// the travel direction there: every slab of the span is cut at that plane (on the dominant
+    /// horizontal axis of the travel direction, the slabs being axis-aligned), so the slabs of a
+    /// diagonal path do not overhang the span's ends by up to half their width. 0 = the ceiling
+    /// starts and ends exactly above the span's end root positions; the crouch's lead/lag distance
+    /// (CrouchOptions) then keeps the head fully down wherever it is under the slab.
+    T ceiling_end_margin = T(0);
+    /// Slabs whose chunk starts within this path length (metres) of a span's end are cut there;
+    /// farther ones are left alone (a path that curves back must keep its ceiling).
+    T ceiling_end_cut_range = T(1.5);
     /// The path is cut into chunks of about this length; each chunk under a ceiling gets one box.
     T chunk_length = T(0.3);
     /// Walls beside the path (full height, so the sensor's side columns see them, never overhead).
@@ -77,7 +87,8 @@ math::Vec3<T> travel_direction(std::span<const math::Vec3<T>> path, std::span<co
 /// y is ignored, boxes stand on `floor_height`); `headings`: per frame yaw (radians about +Y,
 /// 0 = +Z); `ceilings`: the spans to cover (each gets slabs whose underside is at its height
 /// above the floor, over the path chunks of its frames, extended `ceiling_along_margin` along
-/// the path and `ceiling_half_width` across). Everything else is open overhead: walls,
+/// the path and `ceiling_half_width` across, and cut `ceiling_end_margin` past the span's first
+/// and last root positions). Everything else is open overhead: walls,
 /// clutter and shelves are placed beside the path at least wall_distance_min (walls, shelves) or
 /// 0.4 m (clutter) away from every path point, so none is overhead. Deterministic for `rng`.
 template <class T>
@@ -94,12 +105,38 @@ GeneratedScene<T> generate_scene(std::span<const math::Vec3<T>> path, std::span<
     auto U = [&](T a, T b) { return a + static_cast<T>(uni(rng)) * (b - a); };
 
     // Ceilings: one slab per chunk of path, an AABB around the chunk expanded across and along.
+    if (!(o.ceiling_end_margin >= T(0)) || !std::isfinite(o.ceiling_end_margin) || !(o.ceiling_end_cut_range >= T(0)))
+        ENVMOTION_THROW(invalid_argument, "generate_scene: options ceiling_end_margin / ceiling_end_cut_range: expected finite metres >= 0, found " +
+                                              std::to_string(o.ceiling_end_margin) + " / " + std::to_string(o.ceiling_end_cut_range));
     std::size_t ceiling_id = 0;
     for (const auto& c : ceilings) {
         if (c.first >= c.end || c.end > path.size())
             ENVMOTION_THROW(invalid_argument, "generate_scene: ceiling span [" + std::to_string(c.first) + ", " + std::to_string(c.end) +
                                                   ") outside a path of " + std::to_string(path.size()) + " frames");
         out.ceilings.push_back(c);
+        // The planes that end this span: axis (0 = x, 2 = z), the side that stays, the bound.
+        struct Cut {
+            int axis;
+            T sign;
+            T bound;
+        };
+        auto end_cut = [&](std::size_t k, T outward) {
+            const math::Vec3<T> d = detail::travel_direction(path, headings, k) * outward;
+            const int axis = std::abs(d.x()) > std::abs(d.z()) ? 0 : 2;
+            const T sign = d[axis] >= T(0) ? T(1) : T(-1);  // keep coordinates with sign * (x - bound) <= 0
+            return Cut{axis, sign, path[k][axis] + sign * o.ceiling_end_margin};
+        };
+        const Cut cut_in = end_cut(c.first, T(-1)), cut_out = end_cut(c.end - 1, T(1));
+        std::vector<T> arc(c.end - c.first, T(0));  // path length from the span's first frame
+        for (std::size_t k = c.first + 1; k < c.end; ++k) {
+            math::Vec3<T> d = path[k] - path[k - 1];
+            d.y() = T(0);
+            arc[k - c.first] = arc[k - 1 - c.first] + d.norm();
+        }
+        auto apply_cut = [](math::Aabb<T>& b, const Cut& cut) {
+            if (cut.sign > T(0)) b.max[cut.axis] = std::min(b.max[cut.axis], cut.bound);
+            else b.min[cut.axis] = std::max(b.min[cut.axis], cut.bound);
+        };
         std::size_t f = c.first;
         while (f < c.end) {
             std::size_t g = f;
@@ -122,7 +159,10 @@ GeneratedScene<T> generate_scene(std::span<const math::Vec3<T>> path, std::span<
                     }
             }
             box.max.y() = fy + c.height + o.ceiling_thickness;
-            out.scene.add("ceiling" + std::to_string(ceiling_id) + "_" + std::to_string(f), box);
+            if (arc[f - c.first] <= o.ceiling_end_cut_range) apply_cut(box, cut_in);
+            if (arc.back() - arc[g - c.first] <= o.ceiling_end_cut_range) apply_cut(box, cut_out);
+            if (box.min.x() < box.max.x() && box.min.z() < box.max.z())
+                out.scene.add("ceiling" + std::to_string(ceiling_id) + "_" + std::to_string(f), box);
             f = g + 1;
         }
         ++ceiling_id;
@@ -170,6 +210,35 @@ GeneratedScene<T> generate_scene(std::span<const math::Vec3<T>> path, std::span<
         return beside(U(o.wall_distance_min + T(0.1), o.wall_distance_max), U(T(0.3), T(1.0)), T(0.15), o.shelf_bottom, o.shelf_top);
     }, o.wall_distance_min - T(0.15));
     return out;
+}
+
+/// Frames whose root (path point, plan view) comes within `clearance` metres of the footprint of
+/// a ceiling slab (a box named "ceiling*" in `scene`) although the frame is more than
+/// `guard_frames` away from every span in `spans`: a path that wanders back under its ceiling
+/// outside the crouch (e.g. CMU 09_12, navigating forward, backward and sideways in a small area)
+/// would put an upright target under a ceiling, a contradiction no network can learn. A crouch
+/// take with any such frame should not be made (runtime::evaluation drops it with 1.5 s and
+/// 1.2 m; build_dataset should do the same). Metres, world frame, y ignored.
+template <class T>
+std::size_t frames_revisiting_ceiling(std::span<const math::Vec3<T>> path, const sensor::Scene<T>& scene,
+                                      std::span<const CeilingSpan<T>> spans, std::size_t guard_frames, T clearance) {
+    std::size_t n = 0;
+    for (std::size_t f = 0; f < path.size(); ++f) {
+        bool near_span = false;
+        for (const auto& c : spans) near_span = near_span || (f + guard_frames >= c.first && f < c.end + guard_frames);
+        if (near_span) continue;
+        for (std::size_t b = 0; b < scene.size(); ++b) {
+            if (scene.name(b).rfind("ceiling", 0) != 0) continue;
+            const auto& box = scene.box(b);
+            const T dx = std::max({box.min.x() - path[f].x(), T(0), path[f].x() - box.max.x()});
+            const T dz = std::max({box.min.z() - path[f].z(), T(0), path[f].z() - box.max.z()});
+            if (dx * dx + dz * dz < clearance * clearance) {
+                ++n;
+                break;
+            }
+        }
+    }
+    return n;
 }
 
 }  // namespace envmotion::dataset
