@@ -30,6 +30,7 @@ set(ENVMOTION_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Folder holding mocap/ and kinect/ (real data used by tests and examples; never copied into the repo)")
 
 include(cmake/envmotion_dependencies.cmake)
+include(cmake/envmotion_build_speed.cmake)  # unity builds + precompiled headers for our own binaries
 
 add_library(envmotion INTERFACE)
 add_library(envmotion::envmotion ALIAS envmotion)

@@ -1,6 +1,10 @@
 # Example programs. examples/envmotion is the command-line tool (bin/envmotion); every other
 # examples/<name>/main.cpp is a small standalone example with its own README.
 add_subdirectory(envmotion)
+option(ENVMOTION_BUILD_SMALL_EXAMPLES "Build the standalone examples/<name>/main.cpp programs besides bin/envmotion" ON)
+if(NOT ENVMOTION_BUILD_SMALL_EXAMPLES)
+  return()
+endif()
 file(GLOB _em_example_dirs LIST_DIRECTORIES true "${CMAKE_CURRENT_SOURCE_DIR}/*")
 foreach(_dir IN LISTS _em_example_dirs)
   get_filename_component(_name "${_dir}" NAME)

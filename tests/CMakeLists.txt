@@ -11,6 +11,15 @@ target_compile_definitions(envmotion_test_main PUBLIC
   ENVMOTION_TEST_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}"
   ENVMOTION_TEST_CLI="${PROJECT_BINARY_DIR}/bin/envmotion")
 
+# One precompiled header (Eigen, nlohmann/json, doctest) shared by every test_<folder> binary: they
+# all compile with envmotion_test_main's flags and nothing else.
+if(ENVMOTION_PCH)
+  file(WRITE "${CMAKE_CURRENT_BINARY_DIR}/pch_anchor.cpp" "// generated: the object that owns the tests' precompiled header\n")
+  add_library(envmotion_test_pch OBJECT "${CMAKE_CURRENT_BINARY_DIR}/pch_anchor.cpp")
+  target_link_libraries(envmotion_test_pch PRIVATE envmotion_test_main)
+  envmotion_build_speed(envmotion_test_pch PCH <doctest/doctest.h>)
+endif()
+
 # Every folder with test_*.cpp files becomes one binary test_<folder>, registered with ctest.
 file(GLOB _em_test_dirs LIST_DIRECTORIES true RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}/*")
 foreach(_dir IN LISTS _em_test_dirs)
@@ -21,6 +30,7 @@ foreach(_dir IN LISTS _em_test_dirs)
   set(_exe "test_${_dir}")
   add_executable(${_exe} ${_srcs})
   target_link_libraries(${_exe} PRIVATE envmotion_test_main)
+  envmotion_build_speed(${_exe} PCH_FROM envmotion_test_pch)
   if(TARGET envmotion_cli)
     add_dependencies(${_exe} envmotion_cli)
   endif()
@@ -28,6 +38,14 @@ foreach(_dir IN LISTS _em_test_dirs)
   set_tests_properties(${_dir} PROPERTIES LABELS "unit;${_dir}")
 endforeach()
 
+# Checks that build a second copy of the library or run other programs over its output. The CI's
+# gcc configuration runs them all; the sanitizer configuration turns them off (each would only
+# compile the same code again, instrumented: docs/DEVELOPING.md).
+option(ENVMOTION_SINGLE_HEADER_TESTS "Build and run the single-header tests (test_single_header, single_header_fresh)" ON)
+option(ENVMOTION_CONSUMER_TESTS "Configure and build the three consumer projects under ctest (tests/consumers)" ON)
+option(ENVMOTION_OUTSIDE_TESTS "Check the CLI's outputs with outside readers (tests/outside: three.js, glTF-Validator)" ON)
+
+if(ENVMOTION_SINGLE_HEADER_TESTS)
 # The single header alone, with no include path to include/: a user who copies one file.
 add_executable(test_single_header single_header/test_single_header.cpp)
 target_include_directories(test_single_header PRIVATE "${PROJECT_SOURCE_DIR}/single_include")
@@ -44,6 +62,7 @@ add_test(NAME single_header COMMAND test_single_header)
 find_package(Python3 COMPONENTS Interpreter REQUIRED)
 add_test(NAME single_header_fresh
   COMMAND ${Python3_EXECUTABLE} "${PROJECT_SOURCE_DIR}/tools/amalgamate.py" --check)
+endif()
 
 if(ENVMOTION_HEADER_TESTS)
   add_subdirectory(headers)
@@ -51,7 +70,9 @@ endif()
 # The tests again under -fno-exceptions -fno-rtti, and error paths that must abort with their message.
 add_subdirectory(no_exceptions)
 add_subdirectory(c_api)  # the C ABI from C99 and C# (only with ENVMOTION_BUILD_C_API)
-add_subdirectory(consumers)
-if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/outside/CMakeLists.txt" AND TARGET envmotion_cli)
+if(ENVMOTION_CONSUMER_TESTS)
+  add_subdirectory(consumers)
+endif()
+if(ENVMOTION_OUTSIDE_TESTS AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/outside/CMakeLists.txt" AND TARGET envmotion_cli)
   add_subdirectory(outside)
 endif()

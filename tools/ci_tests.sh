@@ -6,20 +6,28 @@
 #              test, including test_no_exceptions and error_path_* (tests/no_exceptions: the library
 #              tests again under -fno-exceptions -fno-rtti, and error paths that must abort with
 #              their message)
-#   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors (benchmarks are
-#              built by gcc only, to keep CI near 30 minutes: the whole run took 32 min with them), built with
+#   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors, built with
 #              AddressSanitizer + LeakSanitizer + UndefinedBehaviorSanitizer at -O1 with
-#              ENVMOTION_ASSERT on; every test, and the CLI processes the tests start, run
-#              instrumented, plus ENVMOTION_FUZZ's fuzz_smoke_* (each libFuzzer harness over its
-#              seeds, then 10 s of fuzzing). Any sanitizer report from any process fails the
-#              configuration. test_no_exceptions is built in the gcc configuration only (time);
-#              the error_path_* checks run in both.
+#              ENVMOTION_ASSERT on. It builds only what it runs instrumented: the library's test
+#              binaries, the CLI and the tests that start it, the C ABI tests, the error_path_*
+#              checks and ENVMOTION_FUZZ's fuzz_smoke_* (each libFuzzer harness over its seeds, then
+#              10 s of fuzzing). Any sanitizer report from any process fails the configuration.
+#              Built by gcc only, where a second instrumented copy would check nothing new: the
+#              benchmarks, test_no_exceptions, the header checks, the single-header tests, the
+#              consumer projects, the outside-reader checks and the small examples.
 #   openni2    g++ 12 with ENVMOTION_WITH_OPENNI2=ON: builds and runs only the OpenNI2 adapter's tests
 # Usage: tools/ci_tests.sh [gcc|clang-asan|openni2 ...]   (default: all three; `clang` is an alias of
-# clang-asan). Build trees go to build-ci/<name>.
+# clang-asan). Build trees go to build-ci/<name>. Ninja when it is installed (tools/install_deps.sh
+# installs it), unity builds and precompiled headers (cmake/envmotion_build_speed.cmake).
+# Each configuration's wall time is printed, and a table of all of them at the end: the whole of
+# .ci/run must stay within 40 minutes on the slowest machine the project gets (a 2-core Intel
+# Skylake-SP at 2.0 GHz; docs/DEVELOPING.md has the measurements).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs="${ENVMOTION_JOBS:-$(nproc)}"
+generator=()
+if command -v ninja >/dev/null 2>&1; then generator=(-G Ninja); fi
+summary=()
 configs=("$@")
 [ ${#configs[@]} -eq 0 ] && configs=(gcc clang-asan openni2)
 
@@ -38,9 +46,11 @@ run_config() {
   local dir="build-ci/$name"
   local start=$SECONDS status=0
   echo "=== [$name] configure: $*"
-  cmake -S . -B "$dir" -DCMAKE_BUILD_TYPE=Release -DENVMOTION_WERROR=ON "$@"
+  cmake "${generator[@]}" -S . -B "$dir" -DCMAKE_BUILD_TYPE=Release -DENVMOTION_WERROR=ON "$@"
   echo "=== [$name] build ${targets:-all}"
   cmake --build "$dir" -j"$jobs" ${targets:+--target $targets}
+  local built=$((SECONDS - start))
+  echo "=== [$name] built in ${built} s"
   echo "=== [$name] test ${tests:-all}"
   local logs
   logs="$(pwd)/$dir/sanitizer-logs"
@@ -57,7 +67,8 @@ run_config() {
     ctest --test-dir "$dir" --output-on-failure -j"$jobs" --timeout 900 ${tests:+-R "$tests"} || status=$?
   fi
   [ "$status" -eq 0 ] || { echo "=== [$name] FAILED after $((SECONDS - start)) s" >&2; exit "$status"; }
-  echo "=== [$name] done in $((SECONDS - start)) s"
+  echo "=== [$name] done in $((SECONDS - start)) s (build ${built} s, tests $((SECONDS - start - built)) s)"
+  summary+=("$(printf '%-11s %6d s  (build %5d s, tests %5d s)' "$name" $((SECONDS - start)) "$built" $((SECONDS - start - built)))")
 }
 
 # -O1 (not Release's -O3): instrumented -O2 compiles 2.1x and -O1 1.4x as long as plain -O3 (cmd_drive.cpp,
@@ -66,17 +77,20 @@ asan_flags="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-om
 
 for c in "${configs[@]}"; do
   case "$c" in
-    gcc)   targets="" tests="" sanitize="" run_config gcc -DCMAKE_CXX_COMPILER=g++-12 -DCMAKE_CXX_FLAGS=-march=native ;;
+    gcc)   targets="" tests="" sanitize="" run_config gcc -DCMAKE_CXX_COMPILER=g++-12 -DCMAKE_CXX_FLAGS=-march=native -DENVMOTION_UNITY=ON ;;
     clang|clang-asan)
-           targets="" tests="" sanitize=1 run_config clang-asan -DCMAKE_CXX_COMPILER=clang++-14 \
+           targets="" tests="" sanitize=1 run_config clang-asan -DCMAKE_CXX_COMPILER=clang++-14 -DENVMOTION_UNITY=ON \
              -DENVMOTION_HEADER_TESTS=OFF "-DCMAKE_CXX_FLAGS=$asan_flags" \
              "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG -DENVMOTION_ENABLE_ASSERTS" \
              -DENVMOTION_FUZZ=ON -DENVMOTION_FUZZ_SMOKE_SECONDS=10 -DENVMOTION_NO_EXCEPTIONS_TESTS=OFF \
-             -DENVMOTION_BUILD_BENCHMARKS=OFF ;;
+             -DENVMOTION_BUILD_BENCHMARKS=OFF -DENVMOTION_SINGLE_HEADER_TESTS=OFF -DENVMOTION_CONSUMER_TESTS=OFF \
+             -DENVMOTION_OUTSIDE_TESTS=OFF -DENVMOTION_BUILD_SMALL_EXAMPLES=OFF ;;
     openni2) targets="test_openni2" tests="^openni2$" sanitize="" run_config openni2 -DCMAKE_CXX_COMPILER=g++-12 \
                -DENVMOTION_WITH_OPENNI2=ON -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BUILD_BENCHMARKS=OFF \
                -DENVMOTION_BUILD_EXAMPLES=OFF ;;
     *) echo "tools/ci_tests.sh: unknown configuration '$c' (expected gcc, clang-asan or openni2)" >&2; exit 2 ;;
   esac
 done
-echo "=== all configurations passed: ${configs[*]}"
+echo "=== wall time per configuration ($(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | sed 's/.*: //')):"
+printf '    %s\n' "${summary[@]}"
+echo "=== all configurations passed: ${configs[*]} in ${SECONDS} s (budget for all of .ci/run: 2400 s on the 2-core Skylake-SP)"

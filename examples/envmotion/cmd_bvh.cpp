@@ -64,7 +64,7 @@ int bvh_convert(Args& a) {
     return 0;
 }
 
-const Register r_info{{"bvh info", "print a BVH file's joints, frames and timing as JSON",
+const Register r_bvh_info{{"bvh info", "print a BVH file's joints, frames and timing as JSON",
                        "usage: envmotion bvh info FILE\n\n"
                        "Prints {\"joints\": N, \"frames\": N, \"frame_time\": s, \"duration\": s, \"names\": [...]}\n"
                        "(duration = frames x frame_time, joint names in skeleton order).",

@@ -114,7 +114,7 @@ int kinect_convert(Args& a) {
     return 0;
 }
 
-const Register r_info{{"kinect info", "print a Kinect v2 recording's frames, timing and tracking as JSON",
+const Register r_kinect_info{{"kinect info", "print a Kinect v2 recording's frames, timing and tracking as JSON",
                        "usage: envmotion kinect info FILE [--format auto|csv|ntu]\n\n"
                        "FILE is a KinectReader CSV (timestamp + 25 x (x, y, z, state) per line) or, with the\n"
                        "extension .skeleton or --format ntu, an NTU RGB+D skeleton file (first body id followed).\n"

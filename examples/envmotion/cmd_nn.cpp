@@ -258,7 +258,7 @@ Register r_random{{"nn random", "write a model file with random weights and a se
                    "  f32, 16 self-test steps (expected outputs from the reference computation).",
                    {},
                    cmd_random}};
-Register r_info{{"nn info", "print a model file's shape, dtype and metadata",
+Register r_nn_info{{"nn info", "print a model file's shape, dtype and metadata",
                  "usage: envmotion nn info --model M.emw", {}, cmd_info}};
 
 }  // namespace

@@ -19,11 +19,12 @@ foreach(_h IN LISTS _em_headers)
   endif()
   list(APPEND _em_tus "${_tu}")
 endforeach()
-add_library(envmotion_header_tests OBJECT ${_em_tus})
+# Nothing here runs, so the check is -fsyntax-only (parse and instantiate, no code generation) and
+# the object library is left out of `all`: the ctest entry below is the only place it is compiled.
+# (It writes no object files, so every run compiles the headers again, which is the test.)
+add_library(envmotion_header_tests OBJECT EXCLUDE_FROM_ALL ${_em_tus})
 target_link_libraries(envmotion_header_tests PRIVATE envmotion::envmotion envmotion_project_options)
-# Nothing here runs: compile without optimisation (a third of the time of -O3 for ~60 Eigen-heavy TUs).
-target_compile_options(envmotion_header_tests PRIVATE -O0)
-# Building the object library is the test; ctest builds it again so a broken header fails ctest too.
+target_compile_options(envmotion_header_tests PRIVATE -fsyntax-only)
 add_test(NAME headers_self_contained
   COMMAND ${CMAKE_COMMAND} --build "${PROJECT_BINARY_DIR}" --target envmotion_header_tests)
 set_tests_properties(headers_self_contained PROPERTIES RESOURCE_LOCK envmotion_build_tree LABELS headers)
@@ -38,9 +39,9 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
     "#if ENVMOTION_HAS_EXCEPTIONS\n#error \"ENVMOTION_HAS_EXCEPTIONS must be 0 under -fno-exceptions\"\n#endif\n"
     "int envmotion_no_exceptions_probe() { return envmotion::version::major; }\n")
   configure_file("${_em_noexc_tu}.in" "${_em_noexc_tu}" COPYONLY)
-  add_library(envmotion_header_no_exceptions OBJECT "${_em_noexc_tu}")
+  add_library(envmotion_header_no_exceptions OBJECT EXCLUDE_FROM_ALL "${_em_noexc_tu}")
   target_link_libraries(envmotion_header_no_exceptions PRIVATE envmotion::envmotion envmotion_project_options)
-  target_compile_options(envmotion_header_no_exceptions PRIVATE -fno-exceptions -fno-rtti)
+  target_compile_options(envmotion_header_no_exceptions PRIVATE -fno-exceptions -fno-rtti -fsyntax-only)
   add_test(NAME headers_no_exceptions
     COMMAND ${CMAKE_COMMAND} --build "${PROJECT_BINARY_DIR}" --target envmotion_header_no_exceptions)
   set_tests_properties(headers_no_exceptions PROPERTIES RESOURCE_LOCK envmotion_build_tree LABELS headers)

@@ -45,6 +45,13 @@ if(ENVMOTION_NO_EXCEPTIONS_TESTS)
   # Operands of the compiled-out throw checks (bad inputs, helpers) are otherwise unused.
   target_compile_options(test_no_exceptions PRIVATE ${_em_noexc_flags}
     -Wno-unused-variable -Wno-unused-but-set-variable -Wno-unused-function -Wno-unused-local-typedefs)
+  # Each of these files is compiled a second time here, with other flags (objects cannot be shared
+  # between the two builds), so the dependency headers are precompiled once for the ~20 files.
+  # doctest_main.cpp defines DOCTEST_CONFIG_IMPLEMENT_WITH_MAIN before including doctest: it goes
+  # without the precompiled header.
+  set_source_files_properties("${CMAKE_CURRENT_SOURCE_DIR}/../support/doctest_main.cpp" TARGET_DIRECTORY test_no_exceptions
+    PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
+  envmotion_build_speed(test_no_exceptions PCH <doctest/doctest.h>)
   add_test(NAME no_exceptions COMMAND test_no_exceptions)
   set_tests_properties(no_exceptions PROPERTIES LABELS "unit;no_exceptions")
 endif()
