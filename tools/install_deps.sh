@@ -9,8 +9,14 @@ $SUDO apt-get update
 $SUDO apt-get install -y --no-install-recommends \
   cmake make ninja-build g++-12 clang-14 libclang-rt-14-dev python3 pkg-config \
   libeigen3-dev libxsimd-dev doctest-dev libbenchmark-dev nlohmann-json3-dev libopenni2-dev \
-  mono-mcs mono-runtime
+  mono-mcs mono-runtime chromium
 # node + npm for the three.js outside-reader checks (the machine may already have a newer node).
 if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
   $SUDO apt-get install -y --no-install-recommends nodejs npm
 fi
+# three.js for view.html (docs/viewer.md), pinned with its hash in tools/viewer/package-lock.json, and
+# bundled with the parts the page uses into tools/viewer/dist/three-viewer.js (the CLI inlines it into each page).
+# chromium (above) is the browser the viewer test loads the pages in.
+_viewer="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)/viewer"
+npm ci --no-audit --no-fund --prefix "$_viewer"
+npm run --silent --prefix "$_viewer" bundle
