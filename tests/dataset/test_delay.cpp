@@ -1,5 +1,6 @@
 // Delay estimation by normalised cross-correlation: synthetic known answers and real clips with injected delays.
 // SPDX-License-Identifier: MIT
+#include <envmotion/dataset/dataset.hpp>
 #include <envmotion/dataset/delay.hpp>
 #include <envmotion/dataset/operator_sim.hpp>
 #include <envmotion/io/bvh.hpp>
@@ -116,4 +117,107 @@ TEST_CASE("delay: real clips, injected 0-600 ms through the virtual operator, re
     MESSAGE("delay recovery within one frame: " << within << " / " << total << ", worst error " << worst << " frames");
     CHECK(total == 130);
     CHECK(static_cast<double>(within) >= 0.95 * static_cast<double>(total));
+}
+
+TEST_CASE("delay: multi-channel pose signals, synthetic known answers: half a cycle anti-correlates") {
+    // Two "arms" swinging in opposite phase (period 32 frames) plus a slow non-periodic drift.
+    const std::size_t F = 200;
+    auto make = [&](long shift) {
+        dataset::Channels<double> c;
+        c.frames = F;
+        c.channels = 2;
+        for (std::size_t f = 0; f < F; ++f) {
+            const double t = static_cast<double>(static_cast<long>(f) - shift);
+            const double drift = 0.02 * std::sin(t / 37.0);
+            c.values.push_back(std::sin(2.0 * math::pi<double> * t / 32.0) + drift);
+            c.values.push_back(-std::sin(2.0 * math::pi<double> * t / 32.0) + drift);
+        }
+        return c;
+    };
+    const auto a = make(0);
+    // Half a period away the per-side channels swap: correlation about -1, not +1.
+    CHECK(dataset::normalised_cross_correlation<double>(a, a, 16) < -0.9);
+    CHECK(dataset::normalised_cross_correlation<double>(a, a, 0) == doctest::Approx(1.0));
+    // Their sum of speeds (what a speed signal sees) is the same at both lags.
+    for (long lag : {3L, 9L, 15L}) {
+        const auto e = dataset::estimate_delay<double>(a, make(lag), 30.0);
+        CHECK(e.lag == lag);
+        CHECK(std::abs(e.lag_frames - static_cast<double>(lag)) < 0.2);  // parabolic refinement of an exact peak
+        CHECK(e.correlation > 0.9);
+    }
+    dataset::Channels<double> bad = a;
+    bad.channels = 3;
+    bad.values.resize(F * 3);
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::estimate_delay<double>(a, bad, 30.0), "same channel count");
+    dataset::Channels<double> short_c{4, 2, std::vector<double>(8, 0.0)};
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::estimate_delay<double>(short_c, short_c, 30.0), "at least 8 frames");
+    // Pose channels: 16 joints relative to SpineBase, x y z; an untracked joint holds its value.
+    std::vector<math::Vec3<double>> k25(2 * 25, math::Vec3<double>::Zero());
+    std::vector<std::uint8_t> st(2 * 25, 2);
+    const std::size_t hand_left = 7;  // Kinect JointType HandLeft
+    k25[hand_left] = math::Vec3<double>(0.3, 0.9, 0.1);
+    k25[25 + hand_left] = math::Vec3<double>(9, 9, 9);
+    st[25 + hand_left] = 1;  // inferred in frame 1: keeps frame 0's value
+    k25[25 + 0] = math::Vec3<double>(0, 0.1, 0);  // SpineBase moves in frame 1
+    const auto ch = dataset::kinect_upper_body_channels<double>(k25, st);
+    REQUIRE(ch.frames == 2);
+    REQUIRE(ch.channels == 48);
+    std::size_t u_hand = 0;
+    for (std::size_t u = 0; u < 17; ++u)
+        if (skeleton::joint_sets::kinect_v2_upper_indices[u] == hand_left) u_hand = u;
+    REQUIRE(u_hand > 0);
+    CHECK(ch.at(0, (u_hand - 1) * 3 + 0) == 0.3);
+    CHECK(ch.at(0, (u_hand - 1) * 3 + 1) == 0.9);
+    CHECK(ch.at(1, (u_hand - 1) * 3 + 1) == 0.9);  // held, not 9 - 0.1
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::kinect_upper_body_channels<double>(std::span<const math::Vec3<double>>(k25.data(), 24)),
+                                       "frames x 25");
+}
+
+TEST_CASE("delay: real walks through the virtual operator, 100-500 ms: speed aliases by half a gait cycle, pose channels do not") {
+    // Walks of four subjects and a sideways dribble, prepared as build_dataset does (30 fps, path
+    // along +Z, upright seated spine, default Kinect noise: 4 mm jitter, dropouts), delays
+    // 100..500 ms. Measured once over 8 clips x 9 delays: speed 69 / 72 within one frame (07_12,
+    // a brisk walk, at 400-500 ms came back as -29, 18, 51 ms: half its gait cycle), pose
+    // channels 72 / 72.
+    const char* clips[] = {"07_01", "02_01", "07_12", "06_04", "09_12"};
+    std::size_t total = 0, within_speed = 0, within_pose = 0;
+    double worst_pose = 0.0;
+    for (const char* name : clips) {
+        const auto p = test::data_file(std::string("mocap/cmu/") + name + ".bvh");
+        if (!p) continue;
+        const auto target = dataset::align_path_to_z(dataset::prepare_clip<double>(*p, 0.056444, 30.0));
+        dataset::OperatorOptions ideal;
+        ideal.delay_ms = 0;
+        ideal.jitter_m = 0;
+        ideal.dropout_probability = 0;
+        const auto ideal_rec = dataset::simulate_operator(target, ideal);
+        const auto ideal_speed = upper_speed(ideal_rec);
+        const auto ideal_pose = dataset::kinect_upper_body_channels<double>(ideal_rec.positions, ideal_rec.states);
+        std::string line;
+        for (int d = 100; d <= 500; d += 100) {
+            dataset::OperatorOptions o;
+            o.delay_ms = d;
+            o.seed = static_cast<std::uint64_t>(77 + d);
+            const auto rec = dataset::simulate_operator(target, o);
+            const double truth = d * 30.0 / 1000.0;
+            const auto es = dataset::estimate_delay<double>(ideal_speed, upper_speed(rec), 30.0);
+            const auto ep = dataset::estimate_delay<double>(ideal_pose, dataset::kinect_upper_body_channels<double>(rec.positions, rec.states), 30.0);
+            const double err_p = std::abs(ep.lag_frames - truth);
+            line += " " + std::to_string(d) + "->" + std::to_string(static_cast<int>(std::lround(es.lag_seconds * 1000.0))) + "/" +
+                    std::to_string(static_cast<int>(std::lround(ep.lag_seconds * 1000.0)));
+            ++total;
+            within_speed += std::abs(es.lag_frames - truth) <= 1.0 ? 1 : 0;
+            within_pose += err_p <= 1.0 ? 1 : 0;
+            worst_pose = std::max(worst_pose, err_p);
+            CHECK(ep.correlation > 0.5);
+        }
+        MESSAGE(std::string(name) << " injected -> recovered ms (speed / pose channels):" << line);
+    }
+    MESSAGE("within one frame (33 ms): speed " << within_speed << " / " << total << ", pose channels " << within_pose << " / " << total
+                                             << " (worst " << worst_pose << " frames)");
+    if (total > 0) {
+        CHECK(within_pose == total);
+        CHECK(worst_pose <= 1.0);
+        CHECK(within_speed < total);  // the speed signal does alias on these walks (07_12 at 400 and 500 ms)
+    }
 }

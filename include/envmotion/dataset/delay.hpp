@@ -171,32 +171,22 @@ T normalised_cross_correlation(std::span<const T> target, std::span<const T> op,
     return sab / std::sqrt(saa * sbb);
 }
 
-/// Estimates how many frames the operator lags the target, from their angular-speed signals
-/// (bone_angular_speed) sampled at `fps`: the lag maximising the normalised cross-correlation
-/// within +-max_lag_seconds (weighted by the overlap's share of the shorter signal, so one gait
-/// cycle away cannot win on a short overlap), refined to sub-frame precision by a parabola
-/// through the peak.
-template <class T>
-DelayEstimate<T> estimate_delay(std::span<const T> target_speed, std::span<const T> operator_speed, T fps,
-                                const DelayOptions& options = {}) {
-    if (!(fps > T(0))) ENVMOTION_THROW(invalid_argument, "estimate_delay: fps must be > 0");
-    if (target_speed.size() < 8 || operator_speed.size() < 8)
-        ENVMOTION_THROW(invalid_argument, "estimate_delay: expected signals of at least 8 frames, found " +
-                                              std::to_string(target_speed.size()) + " and " +
-                                              std::to_string(operator_speed.size()));
-    const auto a = smooth(target_speed, options.smooth_radius);
-    const auto b = smooth(operator_speed, options.smooth_radius);
+namespace detail {
+/// The lag in [-max_lag, max_lag] frames maximising score(k) x the overlap's share of the shorter
+/// signal, with the parabolic sub-frame refinement; shared by the one- and multi-channel forms.
+template <class T, class Score>
+DelayEstimate<T> best_lag(std::size_t n_a, std::size_t n_b, T fps, const DelayOptions& options, Score&& score_at) {
     const long max_lag = static_cast<long>(std::lround(options.max_lag_seconds * static_cast<double>(fps)));
-    const auto min_len = static_cast<double>(std::min(a.size(), b.size()));
+    const auto min_len = static_cast<double>(std::min(n_a, n_b));
     std::vector<T> score(static_cast<std::size_t>(2 * max_lag + 1), std::numeric_limits<T>::quiet_NaN());
     long best = 0;
     T best_v = -std::numeric_limits<T>::infinity();
     for (long k = -max_lag; k <= max_lag; ++k) {
-        const long overlap = std::min(static_cast<long>(a.size()), static_cast<long>(b.size()) - k) - std::max(0L, -k);
+        const long overlap = std::min(static_cast<long>(n_a), static_cast<long>(n_b) - k) - std::max(0L, -k);
         if (static_cast<double>(overlap) < options.min_overlap * min_len) continue;
         // Weighted by the overlap's share: a periodic motion (walking) correlates again one cycle
         // away, and a short overlap there must not beat the true lag's long one.
-        const T v = normalised_cross_correlation<T>(a, b, k) * static_cast<T>(static_cast<double>(overlap) / min_len);
+        const T v = score_at(k) * static_cast<T>(static_cast<double>(overlap) / min_len);
         score[static_cast<std::size_t>(k + max_lag)] = v;
         if (std::isfinite(v) && v > best_v) {
             best_v = v;
@@ -219,6 +209,134 @@ DelayEstimate<T> estimate_delay(std::span<const T> target_speed, std::span<const
     e.lag_frames = static_cast<T>(best) + refine;
     e.lag_seconds = e.lag_frames / fps;
     return e;
+}
+}  // namespace detail
+
+/// Estimates how many frames the operator lags the target, from their angular-speed signals
+/// (bone_angular_speed) sampled at `fps`: the lag maximising the normalised cross-correlation
+/// within +-max_lag_seconds (weighted by the overlap's share of the shorter signal, so one gait
+/// cycle away cannot win on a short overlap), refined to sub-frame precision by a parabola
+/// through the peak. A speed is the same for a left and a right arm swing, so on walking it also
+/// peaks half a gait cycle from the true lag; the multi-channel form below does not.
+template <class T>
+DelayEstimate<T> estimate_delay(std::span<const T> target_speed, std::span<const T> operator_speed, T fps,
+                                const DelayOptions& options = {}) {
+    if (!(fps > T(0))) ENVMOTION_THROW(invalid_argument, "estimate_delay: fps must be > 0");
+    if (target_speed.size() < 8 || operator_speed.size() < 8)
+        ENVMOTION_THROW(invalid_argument, "estimate_delay: expected signals of at least 8 frames, found " +
+                                              std::to_string(target_speed.size()) + " and " +
+                                              std::to_string(operator_speed.size()));
+    const auto a = smooth(target_speed, options.smooth_radius);
+    const auto b = smooth(operator_speed, options.smooth_radius);
+    return detail::best_lag<T>(a.size(), b.size(), fps, options,
+                               [&](long k) { return normalised_cross_correlation<T>(std::span<const T>(a), std::span<const T>(b), k); });
+}
+
+/// A multi-channel signal: `frames` x `channels` values, frame-major (values[f * channels + c]).
+template <class T>
+struct Channels {
+    std::size_t frames = 0;
+    std::size_t channels = 0;
+    std::vector<T> values;
+    T at(std::size_t f, std::size_t c) const noexcept { return values[f * channels + c]; }
+};
+
+/// Pose channels of frames x 25 Kinect joint positions (JointType order, metres, avatar or camera
+/// space): the 16 upper-body joints other than SpineBase (joint_sets::kinect_v2_upper) relative to
+/// SpineBase, x y z each = 48 channels. Unlike a speed, these are signed and per side: the left and
+/// right arms swing in opposite phase, so a pose half a gait cycle away correlates negatively
+/// instead of as well as the true lag (the aliasing a speed signal has: 500 ms came back as 41 ms).
+/// `states25` (optional): a joint not tracked (state < 2) keeps its last tracked value (its first
+/// tracked one before that), so dropouts add no steps.
+template <class T>
+Channels<T> kinect_upper_body_channels(std::span<const math::Vec3<T>> kinect25, std::span<const std::uint8_t> states25 = {}) {
+    if (kinect25.size() % 25 != 0 || (!states25.empty() && states25.size() != kinect25.size()))
+        ENVMOTION_THROW(dimension_error, "kinect_upper_body_channels: expected frames x 25 positions (and states), found " +
+                                             std::to_string(kinect25.size()) + " positions and " + std::to_string(states25.size()) + " states");
+    Channels<T> out;
+    out.frames = kinect25.size() / 25;
+    out.channels = 16 * 3;
+    out.values.assign(out.frames * out.channels, T(0));
+    const std::size_t base = skeleton::joint_sets::kinect_v2_upper_indices[0];  // SpineBase
+    auto tracked = [&](std::size_t f, std::size_t k) { return states25.empty() || states25[f * 25 + k] >= 2; };
+    for (std::size_t u = 1; u < 17; ++u) {
+        const std::size_t k = skeleton::joint_sets::kinect_v2_upper_indices[u];
+        std::size_t first = 0;  // first frame with both ends tracked
+        while (first < out.frames && !(tracked(first, k) && tracked(first, base))) ++first;
+        math::Vec3<T> held = first < out.frames ? math::Vec3<T>(kinect25[first * 25 + k] - kinect25[first * 25 + base])
+                                                : math::Vec3<T>::Zero();
+        for (std::size_t f = 0; f < out.frames; ++f) {
+            if (tracked(f, k) && tracked(f, base)) held = kinect25[f * 25 + k] - kinect25[f * 25 + base];
+            for (std::size_t c = 0; c < 3; ++c) out.values[f * out.channels + (u - 1) * 3 + c] = held[static_cast<int>(c)];
+        }
+    }
+    return out;
+}
+
+/// Pooled normalised cross-correlation of two multi-channel signals (same channel count) at
+/// integer lag k (target[f] with operator[f + k]): every channel's mean is removed over the
+/// overlap, then sum_c sum_f a b / sqrt(sum_c sum_f a^2 * sum_c sum_f b^2), so channels weigh by
+/// their variance (the swinging arms most, jitter-only channels little). NaN when the overlap is
+/// shorter than 3 frames or a side is constant.
+template <class T>
+T normalised_cross_correlation(const Channels<T>& target, const Channels<T>& op, long k) noexcept {
+    const long n_t = static_cast<long>(target.frames), n_o = static_cast<long>(op.frames);
+    const long f0 = std::max(0L, -k), f1 = std::min(n_t, n_o - k);
+    if (f1 - f0 < 3 || target.channels != op.channels) return std::numeric_limits<T>::quiet_NaN();
+    const std::size_t C = target.channels;
+    T sab = T(0), saa = T(0), sbb = T(0);
+    for (std::size_t c = 0; c < C; ++c) {
+        T ma = T(0), mb = T(0);
+        for (long f = f0; f < f1; ++f) {
+            ma += target.at(static_cast<std::size_t>(f), c);
+            mb += op.at(static_cast<std::size_t>(f + k), c);
+        }
+        ma /= static_cast<T>(f1 - f0);
+        mb /= static_cast<T>(f1 - f0);
+        for (long f = f0; f < f1; ++f) {
+            const T a = target.at(static_cast<std::size_t>(f), c) - ma, b = op.at(static_cast<std::size_t>(f + k), c) - mb;
+            sab += a * b;
+            saa += a * a;
+            sbb += b * b;
+        }
+    }
+    if (saa <= T(0) || sbb <= T(0)) return std::numeric_limits<T>::quiet_NaN();
+    return sab / std::sqrt(saa * sbb);
+}
+
+namespace detail {
+template <class T>
+Channels<T> smooth_channels(const Channels<T>& x, std::size_t radius) {
+    Channels<T> out = x;
+    std::vector<T> col(x.frames);
+    for (std::size_t c = 0; c < x.channels; ++c) {
+        for (std::size_t f = 0; f < x.frames; ++f) col[f] = x.at(f, c);
+        const auto sm = smooth<T>(col, radius);
+        for (std::size_t f = 0; f < x.frames; ++f) out.values[f * x.channels + c] = sm[f];
+    }
+    return out;
+}
+}  // namespace detail
+
+/// estimate_delay on multi-channel signals (e.g. kinect_upper_body_channels of the undelayed,
+/// noise-free operator and of the recorded one): the lag maximising the pooled normalised
+/// cross-correlation within +-max_lag_seconds, weighted by the overlap's share of the shorter
+/// signal (a full gait cycle away cannot win on a shorter overlap; half a cycle away the per-side
+/// channels anti-correlate), refined by a parabola through the peak. Throws invalid_argument /
+/// dimension_error for short signals or different channel counts.
+template <class T>
+DelayEstimate<T> estimate_delay(const Channels<T>& target, const Channels<T>& op, T fps, const DelayOptions& options = {}) {
+    if (!(fps > T(0))) ENVMOTION_THROW(invalid_argument, "estimate_delay: fps must be > 0");
+    if (target.channels == 0 || target.channels != op.channels || target.values.size() != target.frames * target.channels ||
+        op.values.size() != op.frames * op.channels)
+        ENVMOTION_THROW(dimension_error, "estimate_delay: expected two signals of the same channel count (frames x channels values), found " +
+                                             std::to_string(target.channels) + " and " + std::to_string(op.channels) + " channels");
+    if (target.frames < 8 || op.frames < 8)
+        ENVMOTION_THROW(invalid_argument, "estimate_delay: expected signals of at least 8 frames, found " + std::to_string(target.frames) +
+                                              " and " + std::to_string(op.frames));
+    const auto a = detail::smooth_channels(target, options.smooth_radius);
+    const auto b = detail::smooth_channels(op, options.smooth_radius);
+    return detail::best_lag<T>(a.frames, b.frames, fps, options, [&](long k) { return normalised_cross_correlation<T>(a, b, k); });
 }
 
 /// Frame ranges that pair target[target_begin + i] with operator[operator_begin + i] for
