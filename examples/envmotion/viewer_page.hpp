@@ -367,7 +367,7 @@ body{display:flex;flex-direction:column}
 #view{flex:1;position:relative;min-height:200px}
 #view canvas{display:block}
 .plabel{position:absolute;top:6px;padding:2px 8px;background:rgba(0,0,0,.45);border-radius:4px;pointer-events:none}
-#title{position:absolute;right:8px;top:6px;opacity:.7;pointer-events:none}
+#title{position:absolute;left:8px;bottom:152px;opacity:.75;pointer-events:none}
 #bar{display:flex;gap:10px;align-items:center;padding:4px 8px;background:#141924}
 #bar button{min-width:34px}
 #scrub{flex:1}
@@ -479,18 +479,21 @@ function makeSensor(sd) {
   if (root.length !== F * 3 || vals.length !== F * N) throw new Error('sensor: expected ' + F + ' frames');
   const box = new T.BoxGeometry(1, 1, 1), edges = new T.EdgesGeometry(box);
   const edgeMat = new T.LineBasicMaterial({ color: 0x7fb8ff, transparent: true, opacity: 0.22, depthWrite: false });
+  const onEdgeMat = new T.LineBasicMaterial({ color: 0xff6060, transparent: true, opacity: 0.9, depthWrite: false });
   for (let i = 0; i < N; ++i) {
     const g = new T.Group();
     g.position.set(sd.centers[i][0], sd.centers[i][1], sd.centers[i][2]);
     g.scale.set(2 * sd.halves[i][0] * 0.96, 2 * sd.halves[i][1] * 0.96, 2 * sd.halves[i][2] * 0.96);
-    const on = new T.Mesh(box, new T.MeshBasicMaterial({ color: 0xff3b3b, transparent: true, opacity: 0.55, depthWrite: false }));
+    const on = new T.Mesh(box, new T.MeshBasicMaterial({ color: 0xff3b3b, transparent: true, opacity: 0.3, depthWrite: false }));
+    const onEdges = new T.LineSegments(edges, onEdgeMat);
+    on.add(onEdges);
     g.add(new T.LineSegments(edges, edgeMat)); g.add(on);
     group.add(g); cells.push(on);
   }
   return { group, pose(f, floor) {
     group.position.set(root[3 * f], floor, root[3 * f + 1]);
     group.rotation.set(0, root[3 * f + 2], 0);
-    for (let i = 0; i < N; ++i) { const v = vals[f * N + i] / 255; cells[i].visible = v > 0; cells[i].material.opacity = 0.25 + 0.45 * v; }
+    for (let i = 0; i < N; ++i) { const v = vals[f * N + i] / 255; cells[i].visible = v > 0; cells[i].material.opacity = 0.08 + 0.17 * v; }
   }, on(f) { let n = 0; for (let i = 0; i < N; ++i) n += vals[f * N + i] > 0 ? 1 : 0; return n; } };
 }
 
