@@ -48,6 +48,8 @@ int dataset_build(Args& a) {
     o.dev_fraction = a.number("dev-fraction", o.dev_fraction);
     o.mirror = a.flag("mirror");
     o.with_sensor = !a.flag("no-sensor");
+    o.locomotion = a.flag("locomotion");
+    o.contacts = a.flag("contacts");
     o.seed = static_cast<std::uint64_t>(a.number("seed", 1.0));
     o.spine = spine_option(a);
     if (auto e = a.option("encoding")) {
@@ -118,13 +120,17 @@ int dataset_info(Args& a) {
 const Register r_build{{"dataset build", "build training data (.emds) from a folder of BVH clips",
                         "usage: envmotion dataset build --bvh DIR --out data.emds [--scale 0.056444] [--fps 30]\n"
                         "         [--crouch-fraction 0.5] [--mirror] [--seed 1] [--report report.json] [--dev-fraction 0.2]\n"
-                        "         [--seated-spine upright|follow] [--encoding expmap|euler|rot6d] [--no-sensor] [--sensor-mode binary|graded]\n\n"
+                        "         [--seated-spine upright|follow] [--encoding expmap|euler|rot6d] [--no-sensor] [--sensor-mode binary|graded]\n"
+                        "         [--locomotion] [--contacts]\n\n"
                         "Reads every .bvh in DIR, drops T-pose/zero frames, scales to metres, resamples, adds crouched copies with a\n"
                         "ceiling over their walking middle (share --crouch-fraction of the takes), runs the virtual seated operator\n"
                         "(random 100-400 ms reaction delay, then estimated and corrected), generates a scene per take, and writes\n"
                         "inputs (17 x 3 pose values + 50 sensor cells) and targets (31 x 3 joint rotations in the heading frame + root\n"
-                        "height) with train/dev splits by source file and normalisation statistics. --report writes the build report.",
-                        {"mirror", "no-sensor"}, dataset_build}};
+                        "height) with train/dev splits by source file and normalisation statistics. --report writes the build report.\n"
+                        "--locomotion appends 12 path inputs (speed forward / sideways and turn rate over 0.2 s, root positions\n"
+                        "0.25 / 0.5 / 1 s ahead in the heading frame, ceiling ahead at those points); --contacts appends two foot-contact\n"
+                        "targets (ankle or toe within 5 cm of its floor and slower than 0.3 m/s, 5-frame majority vote).",
+                        {"mirror", "no-sensor", "locomotion", "contacts"}, dataset_build}};
 const Register r_delay{{"dataset delay", "inject a reaction delay into the virtual operator and estimate it back",
                         "usage: envmotion dataset delay --bvh CLIP --scale S --delay-ms D [--seed 1] [--seated-spine upright|follow]\n\n"
                         "Prints {\"injected_ms\": D, \"estimated_ms\": E, \"correlation\": c}.",

@@ -162,6 +162,38 @@ EM_API em_status em_driver_world_rotations(const em_driver* driver, float* out_w
 /** Start of a new sequence: clears the network state, held values and the frame counter. */
 EM_API em_status em_driver_reset(em_driver* driver) EM_NOEXCEPT;
 
+/** em_root_motion.fields bits: which optional values of the struct are set. */
+#define EM_ROOT_VELOCITY 1u  /* velocity_x, velocity_z */
+#define EM_ROOT_TURN_RATE 2u /* turn_rate */
+#define EM_ROOT_AHEAD 4u     /* ahead_xz */
+
+/** The avatar's root for em_driver_step_ex. Layout (52 bytes, no packing pragmas): offsets 0, 4,
+ *  8, 12, 16, 20, 24, 28. Values not named in `fields` (or not finite) are ignored: the driver
+ *  then derives the velocity and turn rate from the stream of roots (finite differences over
+ *  0.2 s, as the training data) and extrapolates the look-ahead along a circular arc. Only
+ *  models with locomotion inputs (em_driver_locomotion_input_count > 0) read them. */
+typedef struct em_root_motion {
+    float x, z;                   /* floor position, metres, world frame */
+    float heading;                /* radians about +Y, 0 = facing +Z, pi/2 = facing +X */
+    uint32_t fields;              /* EM_ROOT_* bits */
+    float velocity_x, velocity_z; /* root velocity, world frame, m/s */
+    float turn_rate;              /* heading rate, rad/s (positive turns toward +X) */
+    float ahead_xz[6];            /* the path's floor points 0.25, 0.5 and 1 s ahead: (x, z) each, world frame, metres */
+} em_root_motion;
+
+/** em_driver_step with the full root motion (explicit velocity, turn rate, path look-ahead).
+ *  root must not be NULL; unknown bits in root->fields are an error. Allocation-free. */
+EM_API em_status em_driver_step_ex(em_driver* driver, const float* upper_quats, const float* upper_confidence, const em_root_motion* root,
+                                   float* out_local_quats, float* out_world_positions, em_frame_info* info) EM_NOEXCEPT;
+
+/** Number of locomotion inputs the driver's model takes (0 for the paper's models; 12 for
+ *  models trained with `dataset build --locomotion`); 0 on error. */
+EM_API size_t em_driver_locomotion_input_count(const em_driver* driver) EM_NOEXCEPT;
+
+/** The model's foot contacts of the last step (left, right; in [0, 1]) into out_lr[2]. Returns
+ *  1 when the model predicts contacts, 0 when it has none (out_lr then gets 0, 0), -2 on error. */
+EM_API int em_driver_foot_contacts(const em_driver* driver, float* out_lr) EM_NOEXCEPT;
+
 /** enable != 0: every sensor cell reads value (finite; 0 = "nothing around", the counterfactual);
  *  enable == 0: back to the scene. */
 EM_API em_status em_driver_force_sensor(em_driver* driver, int enable, float value) EM_NOEXCEPT;

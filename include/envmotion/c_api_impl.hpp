@@ -427,6 +427,62 @@ EM_API em_status em_driver_world_rotations(const em_driver* driver, float* out_w
     d::clear_error();
     if (!d::check_driver(driver, "em_driver_world_rotations")) return EM_ERROR_INVALID_ARGUMENT;
     if (!out_world_quats) {
+EM_API em_status em_driver_step_ex(em_driver* driver, const float* upper_quats, const float* upper_confidence, const em_root_motion* root,
+                                   float* out_local_quats, float* out_world_positions, em_frame_info* info) noexcept {
+    namespace d = envmotion::capi::detail;
+    using V = envmotion::math::Vec3<float>;
+    d::clear_error();
+    constexpr const char* fn = "em_driver_step_ex";
+    if (!d::check_driver(driver, fn)) return EM_ERROR_INVALID_ARGUMENT;
+    if (!upper_quats) {
+        d::set_argument_error(fn, "upper_quats is NULL (expected 17 x (w, x, y, z))");
+        return EM_ERROR_INVALID_ARGUMENT;
+    }
+    if (!root) {
+        d::set_argument_error(fn, "root is NULL (expected an em_root_motion)");
+        return EM_ERROR_INVALID_ARGUMENT;
+    }
+    if (root->fields & ~(EM_ROOT_VELOCITY | EM_ROOT_TURN_RATE | EM_ROOT_AHEAD)) {
+        d::set_argument_error(fn, "root->fields: expected a combination of EM_ROOT_VELOCITY (1), EM_ROOT_TURN_RATE (2), EM_ROOT_AHEAD (4)");
+        return EM_ERROR_INVALID_ARGUMENT;
+    }
+    auto& f = driver->frame;
+    for (std::size_t j = 0; j < EM_UPPER_JOINT_COUNT; ++j) {
+        const float* q = upper_quats + 4 * j;
+        f.rotations[j] = envmotion::math::Quat<float>(q[0], q[1], q[2], q[3]);
+        f.confidence[j] = upper_confidence ? upper_confidence[j] : 1.0f;
+    }
+    auto r = d::root_motion(root->x, root->z, root->heading);
+    if (root->fields & EM_ROOT_VELOCITY) r.velocity = V(root->velocity_x, 0.0f, root->velocity_z);
+    if (root->fields & EM_ROOT_TURN_RATE) r.turn_rate = root->turn_rate;
+    if (root->fields & EM_ROOT_AHEAD)
+        r.ahead = std::array<V, 3>{V(root->ahead_xz[0], 0.0f, root->ahead_xz[1]), V(root->ahead_xz[2], 0.0f, root->ahead_xz[3]),
+                                   V(root->ahead_xz[4], 0.0f, root->ahead_xz[5])};
+    const auto& p = driver->driver.step(f, r);
+    d::write_outputs(p, out_local_quats, out_world_positions, info);
+    return EM_OK;
+}
+
+EM_API size_t em_driver_locomotion_input_count(const em_driver* driver) noexcept {
+    namespace d = envmotion::capi::detail;
+    d::clear_error();
+    if (!d::check_driver(driver, "em_driver_locomotion_input_count")) return 0;
+    return driver->driver.model().locomotion_features.size();
+}
+
+EM_API int em_driver_foot_contacts(const em_driver* driver, float* out_lr) noexcept {
+    namespace d = envmotion::capi::detail;
+    d::clear_error();
+    if (!d::check_driver(driver, "em_driver_foot_contacts")) return -2;
+    if (!out_lr) {
+        d::set_argument_error("em_driver_foot_contacts", "out_lr is NULL (expected 2 floats)");
+        return -2;
+    }
+    out_lr[0] = driver->driver.pose().contact[0];
+    out_lr[1] = driver->driver.pose().contact[1];
+    return driver->driver.model().has_contacts ? 1 : 0;
+}
+
         d::set_argument_error("em_driver_world_rotations", "out_world_quats is NULL");
         return EM_ERROR_INVALID_ARGUMENT;
     }

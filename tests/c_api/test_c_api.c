@@ -371,6 +371,69 @@ static void test_nan_inputs(em_driver* d) {
     CHECK(em_driver_set_scene_boxes(d, emt_box_min, emt_box_max, EMT_BOXES, 0) == EM_OK);
     m = em_model_load(g_model_path);
     ref = em_driver_create_shared(m);
+/* em_driver_step_ex: without optional fields it equals em_driver_step; an explicit velocity
+ * changes the pose only for models with locomotion inputs; bad arguments are named. */
+static void test_step_ex(const char* model_path) {
+    em_model* m = em_model_load(model_path);
+    em_driver *a, *b, *c;
+    float q[17 * 4], pa[MAXJ * 3], pb[MAXJ * 3], pc[MAXJ * 3], contact[2] = {-1, -1};
+    em_root_motion r;
+    em_frame_info ia, ib;
+    size_t J, k, loco;
+    int f, same_ab = 1, same_ac = 1;
+    CHECK(m != NULL);
+    if (!m) return;
+    a = em_driver_create_shared(m);
+    b = em_driver_create_shared(m);
+    c = em_driver_create_shared(m);
+    em_model_destroy(m);
+    CHECK(a && b && c);
+    if (!a || !b || !c) return;
+    J = em_driver_joint_count(a);
+    loco = em_driver_locomotion_input_count(a);
+    CHECK(loco == 0 || loco == 12);
+    CHECK(em_driver_input_size(a) == 101 + loco || em_driver_input_size(a) == 51 + loco);
+    for (k = 0; k < 17; ++k) {
+        q[4 * k] = 1;
+        q[4 * k + 1] = q[4 * k + 2] = q[4 * k + 3] = 0;
+    }
+    memset(&r, 0, sizeof r);
+    for (f = 0; f < 20; ++f) {
+        const float z = (float)f / 30.0f; /* 1 m/s along +Z */
+        r.x = 0;
+        r.z = z;
+        r.heading = 0;
+        r.fields = 0;
+        CHECK(em_driver_step(a, q, NULL, 0, z, 0, NULL, pa, &ia) == EM_OK);
+        CHECK(em_driver_step_ex(b, q, NULL, &r, NULL, pb, &ib) == EM_OK);
+        r.fields = EM_ROOT_VELOCITY | EM_ROOT_TURN_RATE | EM_ROOT_AHEAD;
+        r.velocity_x = 0;
+        r.velocity_z = 2.0f; /* not the stream's 1 m/s */
+        r.turn_rate = 0;
+        r.ahead_xz[0] = 0, r.ahead_xz[1] = z + 0.5f, r.ahead_xz[2] = 0, r.ahead_xz[3] = z + 1.0f, r.ahead_xz[4] = 0, r.ahead_xz[5] = z + 2.0f;
+        CHECK(em_driver_step_ex(c, q, NULL, &r, NULL, pc, NULL) == EM_OK);
+        for (k = 0; k < 3 * J; ++k) {
+            same_ab = same_ab && pa[k] == pb[k];
+            same_ac = same_ac && pa[k] == pc[k];
+        }
+        CHECK(ia.frame == ib.frame && ia.flags == ib.flags);
+    }
+    CHECK(same_ab);
+    CHECK(same_ac == (loco == 0)); /* only a locomotion model reads the explicit values */
+    k = (size_t)em_driver_foot_contacts(a, contact);
+    CHECK(k == 0 || k == 1);
+    CHECK(contact[0] >= 0 && contact[0] <= 1 && contact[1] >= 0 && contact[1] <= 1);
+    CHECK_ERROR(em_driver_step_ex(a, q, NULL, NULL, NULL, NULL, NULL), EM_ERROR_INVALID_ARGUMENT, "root is NULL");
+    r.fields = 8;
+    CHECK_ERROR(em_driver_step_ex(a, q, NULL, &r, NULL, NULL, NULL), EM_ERROR_INVALID_ARGUMENT, "root->fields");
+    CHECK_ERROR(em_driver_step_ex(NULL, q, NULL, &r, NULL, NULL, NULL), EM_ERROR_INVALID_ARGUMENT, "driver is NULL");
+    CHECK(em_driver_foot_contacts(a, NULL) == -2);
+    CHECK(em_driver_locomotion_input_count(NULL) == 0 && em_last_status() == EM_ERROR_INVALID_ARGUMENT);
+    em_driver_destroy(a);
+    em_driver_destroy(b);
+    em_driver_destroy(c);
+}
+
     em_model_destroy(m);
     CHECK(ref != NULL);
     if (!ref) return;
@@ -456,11 +519,12 @@ int main(int argc, char** argv) {
     }
     d = em_driver_create_shared(model);
     off = em_driver_create_shared(model);
+    test_step_ex(g_model_path);
     em_model_destroy(model);
     if (!d || !off) return 1;
     J = em_driver_joint_count(d);
     CHECK(J == ref.joints && J <= MAXJ);
-    CHECK(em_driver_input_size(d) == 101);
+    CHECK(em_driver_input_size(d) == 101 + em_driver_locomotion_input_count(d));
     CHECK(strcmp(em_driver_joint_name(d, 0), "Hips") == 0);
     CHECK(em_driver_joint_parent(d, 0) == -1);
     for (j = 0; j < J; ++j) {

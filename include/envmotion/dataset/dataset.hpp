@@ -13,6 +13,8 @@
 #include <envmotion/io/detail/text.hpp>
 #include <envmotion/math/encoding.hpp>
 #include <envmotion/math/euler.hpp>
+#include <envmotion/runtime/locomotion.hpp>
+#include <envmotion/sensor/broad_phase.hpp>
 #include <envmotion/sensor/cube_grid.hpp>
 #include <envmotion/skeleton/clip_ops.hpp>
 #include <envmotion/skeleton/forward_kinematics.hpp>
@@ -233,6 +235,16 @@ struct DatasetOptions {
     double walk_speed_max = 2.2;
     OperatorOptions op;  ///< noise model etc.; delay_ms and seed are set per take
     SceneGenOptions<double> scene;
+    /// Locomotion inputs after pose [+ sensor]: the 12 runtime::LocomotionFeature values in
+    /// enum order (speed forward / sideways, turn rate, path look-ahead 0.25 / 0.5 / 1 s, ceiling
+    /// ahead at those points), from the target's root path and smoothed hip heading through the
+    /// same runtime::LocomotionTracker the driver uses. Off = the paper's inputs.
+    bool locomotion = false;
+    /// Foot-contact targets after the root height: contact_left, contact_right in {0, 1} (see contact_labels).
+    bool contacts = false;
+    double contact_height = 0.05;  ///< metres above the clip's floor for that joint
+    double contact_speed = 0.30;   ///< m/s horizontal
+    std::size_t contact_smooth_radius = 2;  ///< majority vote over 2r+1 frames (removes 1-2 frame flicker)
 };
 
 /// What one take contributed to the dataset.
@@ -265,6 +277,12 @@ struct Dataset {
     std::vector<std::string> input_names;
     std::vector<std::string> target_names;
     std::vector<std::string> target_joints;
+    /// Names of the locomotion inputs (runtime::locomotion_feature_names, input order), the
+    /// last input_names entries; empty without them.
+    std::vector<std::string> locomotion_inputs;
+    /// Names of the contact targets ("contact_left", "contact_right"), right after the root
+    /// height; empty without them.
+    std::vector<std::string> contact_targets;
     std::vector<int> target_parents;
     std::vector<std::array<double, 3>> target_offsets;  ///< rest offsets of the target skeleton (metres)
     nlohmann::ordered_json sensor;                      ///< layout (sensor_layout_json), null without sensor
@@ -336,7 +354,79 @@ inline void compute_stats(const std::vector<float>& rows, std::size_t dim, const
 }
 }  // namespace detail
 
+/// Foot-contact labels of a CMU-31 clip (frames x 2: left, right; 0 or 1): a foot is in contact
+/// when its ankle (LeftFoot) or toe joint (LeftToeBase) is within `height` metres of that
+/// joint's lowest height over the clip (the clip's floor for it) and moves slower than `speed`
+/// m/s horizontally (central difference); then a majority vote over 2 * radius + 1 frames.
+template <class T>
+std::vector<float> contact_labels(const skeleton::Clip<T>& clip, double height = 0.05, double speed = 0.30, std::size_t radius = 2) {
+    const auto& s = clip.skeleton();
+    const char* names[2][2] = {{"LeftFoot", "LeftToeBase"}, {"RightFoot", "RightToeBase"}};
+    std::size_t ix[2][2];
+    for (int side = 0; side < 2; ++side)
+        for (int k = 0; k < 2; ++k) {
+            const auto j = s.find(names[side][k]);
+            if (!j) ENVMOTION_THROW(invalid_argument, std::string("contact_labels: the skeleton has no joint '") + names[side][k] + "'");
+            ix[side][k] = *j;
+        }
+    const std::size_t F = clip.frames(), J = clip.joints();
+    std::vector<math::Vec3<T>> pos(F * J);
+    skeleton::clip_positions(clip, std::span(pos));
+    std::vector<float> raw(F * 2, 0.0f), out(F * 2, 0.0f);
+    for (int side = 0; side < 2; ++side) {
+        std::vector<char> on(F, 0);
+        for (int k = 0; k < 2; ++k) {
+            const std::size_t j = ix[side][k];
+            T low = std::numeric_limits<T>::infinity();
+            for (std::size_t f = 0; f < F; ++f) low = std::min(low, pos[f * J + j].y());
+            for (std::size_t f = 0; f < F; ++f) {
+                const std::size_t a = f > 0 ? f - 1 : f, b = f + 1 < F ? f + 1 : f;
+                math::Vec3<T> d = pos[b * J + j] - pos[a * J + j];
+                d.y() = T(0);
+                const T v = b > a ? d.norm() / (static_cast<T>(b - a) * clip.frame_time()) : T(0);
+                if (pos[f * J + j].y() - low < T(height) && v < T(speed)) on[f] = 1;
+            }
+        }
+        for (std::size_t f = 0; f < F; ++f) {
+            const std::size_t a = f >= radius ? f - radius : 0, b = std::min(F - 1, f + radius);
+            std::size_t n = 0;
+            for (std::size_t g = a; g <= b; ++g) n += on[g] ? 1 : 0;
+            out[f * 2 + static_cast<std::size_t>(side)] = 2 * n > b - a + 1 ? 1.0f : 0.0f;
+        }
+    }
+    return out;
+}
+
 namespace detail {
+/// Appends the 12 locomotion inputs of target frame tf (runtime::LocomotionFeature order);
+/// `tracker` must have been pushed this frame's root already. path: floor points per frame.
+template <class T>
+void append_locomotion(std::vector<float>& out, const runtime::LocomotionTracker& tracker, const std::vector<math::Vec3<T>>& path,
+                       const std::vector<T>& headings, std::size_t tf, double fps, const sensor::BoxBvh<float>& bvh, float floor,
+                       float head_top) {
+    const float h = static_cast<float>(headings[tf]);
+    const auto v = tracker.velocity();
+    const auto vl = runtime::heading_frame(v[0], v[1], h);
+    out.push_back(vl[1]);
+    out.push_back(vl[0]);
+    out.push_back(tracker.turn_rate());
+    std::array<std::array<float, 2>, 3> world{};
+    const double last = static_cast<double>(path.size() - 1);
+    for (std::size_t i = 0; i < 3; ++i) {
+        // Linear interpolation at the fractional frame, held at the clip's last frame.
+        const double fi = std::min(last, static_cast<double>(tf) + static_cast<double>(runtime::lookahead_seconds[i]) * fps);
+        const auto i0 = static_cast<std::size_t>(fi);
+        const std::size_t i1 = std::min(path.size() - 1, i0 + 1);
+        const double a = fi - static_cast<double>(i0);
+        const math::Vec3<T> p = path[i0] * (1.0 - a) + path[i1] * a;
+        world[i] = {static_cast<float>(p.x()), static_cast<float>(p.z())};
+        const auto l = runtime::heading_frame(static_cast<float>(p.x() - path[tf].x()), static_cast<float>(p.z() - path[tf].z()), h);
+        out.push_back(l[0]);
+        out.push_back(l[1]);
+    }
+    for (std::size_t i = 0; i < 3; ++i) out.push_back(runtime::ceiling_ahead(bvh, world[i][0], world[i][1], floor, head_top));
+}
+
 /// "train" / "dev" per file: the first max(1, round(dev_fraction * n)) of a shuffle go to dev.
 inline std::vector<std::string> assign_splits(std::size_t n, double dev_fraction, std::mt19937_64& rng) {
     std::vector<std::size_t> order(n);
@@ -403,14 +493,19 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
     const std::size_t J = skel.size();
     const std::size_t v = math::values_per_joint(o.encoding);
     const std::size_t pose_dim = input::upper_body_value_count(o.encoding);
-    ds.input_dim = pose_dim + (o.with_sensor ? DatasetSensor::cell_count : 0);
-    ds.target_dim = J * v + 1;
+    ds.input_dim = pose_dim + (o.with_sensor ? DatasetSensor::cell_count : 0) + (o.locomotion ? runtime::locomotion_feature_count : 0);
+    ds.target_dim = J * v + 1 + (o.contacts ? 2 : 0);
     for (std::size_t u = 0; u < 17; ++u)
         for (std::size_t k = 0; k < v; ++k)
             ds.input_names.push_back(std::string(skeleton::joint_sets::kinect_v2_upper.names[u]) + "_r" + std::to_string(k));
     if (o.with_sensor)
         for (std::size_t i = 0; i < DatasetSensor::cell_count; ++i)
             ds.input_names.push_back("cell_l" + std::to_string(i / 25) + "_r" + std::to_string((i / 5) % 5) + "_c" + std::to_string(i % 5));
+    if (o.locomotion)
+        for (const auto n : runtime::locomotion_feature_names) {
+            ds.locomotion_inputs.emplace_back(n);
+            ds.input_names.emplace_back(n);
+        }
     for (std::size_t j = 0; j < J; ++j) {
         ds.target_joints.push_back(skel.name(j));
         ds.target_parents.push_back(skel.parent(j));
@@ -418,6 +513,10 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
         for (std::size_t k = 0; k < v; ++k) ds.target_names.push_back(skel.name(j) + "_r" + std::to_string(k));
     }
     ds.target_names.push_back("root_height");
+    if (o.contacts) {
+        ds.contact_targets = {"contact_left", "contact_right"};
+        for (const auto& n : ds.contact_targets) ds.target_names.push_back(n);
+    }
     ds.sensor = o.with_sensor ? sensor_layout_json(layout, o.sensor_mode) : nlohmann::ordered_json();
 
     // Splits by source file (all copies of a take stay together).
@@ -532,6 +631,11 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
             info.first = ds.inputs.size() / ds.input_dim;
             info.frames = range.count;
             const auto pose_vals = operator_pose_inputs(rec, o.encoding);
+            std::optional<sensor::BoxBvh<float>> bvh;
+            runtime::LocomotionTracker tracker(o.fps);
+            if (o.locomotion) bvh.emplace(std::span<const math::Aabb<float>>(boxes));
+            const std::vector<float> contact = o.contacts ? contact_labels(target, o.contact_height, o.contact_speed, o.contact_smooth_radius)
+                                                          : std::vector<float>{};
             std::array<float, DatasetSensor::cell_count> cells{};
             std::vector<T> enc(v);
             for (std::size_t i = 0; i < range.count; ++i) {
@@ -547,6 +651,12 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
                     }
                     info.ceiling_frames += any ? 1 : 0;
                 }
+                if (o.locomotion) {
+                    // The tracker starts at the take's first row, as a driver does after reset().
+                    tracker.push(static_cast<float>(path[tf].x()), static_cast<float>(path[tf].z()), static_cast<float>(headings[tf]));
+                    detail::append_locomotion(ds.inputs, tracker, path, headings, tf, o.fps, *bvh, static_cast<float>(o.scene.floor_height),
+                                              static_cast<float>(head_top));
+                }
                 // Targets: heading-free root rotation, other joints as they are, root height.
                 const math::Quat<T> unheading(Eigen::AngleAxis<T>(-headings[tf], math::Vec3<T>::UnitY()));
                 for (std::size_t j = 0; j < J; ++j) {
@@ -555,6 +665,10 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
                     for (T x : enc) ds.targets.push_back(static_cast<float>(x));
                 }
                 ds.targets.push_back(static_cast<float>(target.root_position(tf).y() - o.scene.floor_height));
+                if (o.contacts) {
+                    ds.targets.push_back(contact[tf * 2]);
+                    ds.targets.push_back(contact[tf * 2 + 1]);
+                }
                 info.crouch_frames += var.weights[tf] > T(0) ? 1 : 0;
             }
             ds.takes.push_back(info);
@@ -576,6 +690,9 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
                      {"scale", o.scale},
                      {"crouch_fraction", o.crouch_fraction},
                      {"mirror", o.mirror},
+                     {"locomotion", o.locomotion},
+                     {"contacts", o.contacts},
+                     {"contact_thresholds", {{"height_m", o.contact_height}, {"speed_m_s", o.contact_speed}, {"smooth_radius_frames", o.contact_smooth_radius}}},
                      {"spine", o.spine == SeatedSpine::upright ? "upright" : "follow"},
                      {"delay_ms_range", {o.delay_min_ms, o.delay_max_ms}},
                      {"files", files.size()},
@@ -613,6 +730,16 @@ inline nlohmann::ordered_json dataset_report(const Dataset& ds) {
     r["delay_recovered_within_one_frame"] = measured ? static_cast<double>(within) / static_cast<double>(measured) : 1.0;
     r["input_dim"] = ds.input_dim;
     r["target_dim"] = ds.target_dim;
+    r["locomotion_inputs"] = ds.locomotion_inputs;
+    r["contact_targets"] = ds.contact_targets;
+    if (ds.contact_targets.size() == 2 && ds.frames() > 0) {
+        double l = 0, rr = 0;
+        for (std::size_t f = 0; f < ds.frames(); ++f) {
+            l += ds.targets[f * ds.target_dim + ds.target_dim - 2];
+            rr += ds.targets[f * ds.target_dim + ds.target_dim - 1];
+        }
+        r["contact_share"] = {l / frames, rr / frames};
+    }
     r["encoding"] = std::string(math::to_string(ds.encoding));
     r["standing_head_top_m"] = ds.standing_head_top;
     r["sensor"] = ds.sensor;
@@ -641,6 +768,8 @@ inline nlohmann::ordered_json dataset_header(const Dataset& ds) {
     h["input_names"] = ds.input_names;
     h["target_names"] = ds.target_names;
     h["target_joints"] = ds.target_joints;
+    h["locomotion_inputs"] = ds.locomotion_inputs;
+    h["contact_targets"] = ds.contact_targets;
     h["target_parents"] = ds.target_parents;
     h["target_offsets"] = ds.target_offsets;
     h["sensor"] = ds.sensor;
@@ -715,6 +844,19 @@ inline Dataset parse_dataset(std::string_view bytes, const std::string& source) 
             fail("header: expected one name per input and target value (" + std::to_string(ds.input_dim) + ", " + std::to_string(ds.target_dim) +
                  "), found " + std::to_string(ds.input_names.size()) + " and " + std::to_string(ds.target_names.size()));
         ds.target_joints = need("target_joints").get<std::vector<std::string>>();
+        // Optional (files from before locomotion / contacts have neither): names that must be
+        // the last inputs / follow the root height.
+        if (h.contains("locomotion_inputs")) ds.locomotion_inputs = h.at("locomotion_inputs").get<std::vector<std::string>>();
+        if (h.contains("contact_targets")) ds.contact_targets = h.at("contact_targets").get<std::vector<std::string>>();
+        if (ds.locomotion_inputs.size() > ds.input_names.size() ||
+            !std::equal(ds.locomotion_inputs.begin(), ds.locomotion_inputs.end(), ds.input_names.end() - static_cast<long>(ds.locomotion_inputs.size())))
+            fail("header field 'locomotion_inputs': expected the last " + std::to_string(ds.locomotion_inputs.size()) + " entries of 'input_names'");
+        for (const auto& n : ds.locomotion_inputs)
+            if (!runtime::parse_locomotion_feature(n)) fail("header field 'locomotion_inputs': unknown feature '" + n + "'");
+        if (!ds.contact_targets.empty() &&
+            (ds.contact_targets.size() != 2 || ds.target_dim != ds.target_joints.size() * math::values_per_joint(ds.encoding) + 3 ||
+             ds.target_names[ds.target_dim - 2] != ds.contact_targets[0] || ds.target_names[ds.target_dim - 1] != ds.contact_targets[1]))
+            fail("header field 'contact_targets': expected 2 names equal to the last 2 'target_names' (after root_height)");
         // Parents are checked here (nlohmann's get<int> of 1e30 is undefined behaviour, and a
         // parent outside [-1, joint) would send a consumer's forward kinematics out of bounds).
         const auto& parents = need("target_parents");

@@ -10,6 +10,7 @@
 #include <envmotion/math/encoding.hpp>
 #include <envmotion/runtime/clearance.hpp>
 #include <envmotion/runtime/foot_lock.hpp>
+#include <envmotion/runtime/locomotion.hpp>
 #include <envmotion/runtime/network.hpp>
 #include <envmotion/runtime/smoothing.hpp>
 #include <envmotion/sensor/broad_phase.hpp>
@@ -58,6 +59,16 @@ struct UpperBodyFrame {
 struct RootMotion {
     math::Vec3<float> position = math::Vec3<float>::Zero();
     float heading = 0.0f;
+    /// Optional, read by models with locomotion inputs (DriverModel::locomotion_inputs): the
+    /// caller's own root velocity (world frame, m/s; y ignored) and turn rate (rad/s about +Y,
+    /// positive turns toward +X). Absent (or not finite) = finite differences of the position
+    /// and heading stream over runtime::velocity_window_seconds, as the training data.
+    std::optional<math::Vec3<float>> velocity;
+    std::optional<float> turn_rate;
+    /// Optional: the path's floor points runtime::lookahead_seconds (0.25, 0.5, 1 s) ahead,
+    /// world frame (y ignored). Absent (or not finite) = extrapolated from the velocity and
+    /// turn rate along a circular arc (runtime::extrapolate_arc).
+    std::optional<std::array<math::Vec3<float>, 3>> ahead;
 };
 
 /// The scene as the sensor queries it: boxes in a bounding-volume hierarchy plus the floor
@@ -112,6 +123,18 @@ struct DriverModel {
     float standing_head_height = 1.34f;
     std::size_t head_joint = 0;
     std::vector<std::size_t> foot_joints;  ///< LeftFoot, RightFoot, LeftToeBase, RightToeBase (those present)
+    /// Locomotion inputs (metadata `extra.locomotion_inputs`, runtime::locomotion_feature_names),
+    /// in input order after the pose values and sensor cells; empty for paper models.
+    std::vector<std::string> locomotion_inputs;
+    std::vector<LocomotionFeature> locomotion_features;  ///< the same, parsed
+    std::size_t locomotion_offset = 0;                   ///< input index of the first one
+    /// Standing head top above the floor (metres; `extra.standing_head_top`, else the standing
+    /// head height + head-top offset): the ceiling-ahead columns are placed relative to it.
+    float standing_head_top = 1.43f;
+    /// Foot-contact outputs (metadata `extra.contact_channels` = [left, right] output channels,
+    /// right after the root height); FullBodyPose::contact holds them.
+    bool has_contacts = false;
+    std::array<std::size_t, 2> contact_channels{};
 
     std::size_t input_size() const noexcept { return network ? network->input() : 0; }
     std::size_t output_size() const noexcept { return network ? network->output() : 0; }
@@ -210,6 +233,12 @@ struct FullBodyPose {
     std::array<float, Sensor::cell_count> sensor{};  ///< the sensor values fed to the network
     std::uint32_t held_inputs = 0;     ///< bit j: upper joint j was held this frame
     std::uint32_t flags = 0;           ///< DriverFlag bits
+    /// The model's foot contacts (left, right), de-normalised and clamped to [0, 1]; 0 when the
+    /// model has none (DriverModel::has_contacts).
+    std::array<float, 2> contact{};
+    /// The locomotion features this frame (index = runtime::LocomotionFeature; all 12 computed
+    /// when the model takes any, zero otherwise), before normalisation.
+    std::array<float, locomotion_feature_count> locomotion{};
     /// Foot lock, per foot (0 left, 1 right): the contact value it used (the model's contact
     /// output, or its kinematic estimate 0 / 1) and the lock weight applied (0 = the network's
     /// foot, 1 = locked where it landed). Zero when the foot lock is off.
@@ -266,6 +295,7 @@ public:
         smoother_ = PoseSmoother(J);
         foot_lock_ = FootLock(*model_->skeleton);
         clearance_ = Clearance(*model_->skeleton);
+        tracker_.set_fps(model_->fps);
         reset();
     }
 
@@ -300,6 +330,7 @@ public:
         smoother_.reset();
         foot_lock_.reset();
         clearance_.reset();
+        tracker_.reset();
     }
 
     /// One frame. noexcept, no allocation.
@@ -349,6 +380,13 @@ public:
                 pose_.flags |= sensor_on;
                 break;
             }
+        // 3b. Locomotion inputs (models with extra.locomotion_inputs), heading frame of this frame.
+        if (!m.locomotion_features.empty()) {
+            tracker_.push(root.position.x(), root.position.z(), root.heading);
+            compute_locomotion(root, floor);
+            for (std::size_t i = 0; i < m.locomotion_features.size(); ++i)
+                x_[m.locomotion_offset + i] = pose_.locomotion[static_cast<std::size_t>(m.locomotion_features[i])];
+        }
         for (std::size_t k = 0; k < x_.size(); ++k) x_[k] = (x_[k] - m.input_mean[k]) * m.input_inv_std[k];
         // 4. Network, de-normalised; a non-finite output holds the last good one.
         const auto y = state_->step(x_);
@@ -372,6 +410,7 @@ public:
         const math::Quat<float> yaw(Eigen::AngleAxis<float>(root.heading, math::Vec3<float>::UnitY()));
         pose_.local_rotations[0] = (yaw * pose_.local_rotations[0]).normalized();
         pose_.network_root_height = out_[m.root_height_channel];
+        for (std::size_t s = 0; s < 2; ++s) pose_.contact[s] = m.has_contacts ? std::clamp(out_[m.contact_channels[s]], 0.0f, 1.0f) : 0.0f;
         pose_.local_translations[0] = math::Vec3<float>(root.position.x(), floor + pose_.network_root_height, root.position.z());
         // 6. Post-network stage: smoothing (decoded rotations and root height), forward kinematics,
         // ground contact, foot lock, clearance safety net (each recomputes the world transforms it
@@ -456,6 +495,36 @@ public:
     std::span<const float> network_input() const noexcept { return x_; }
 
 private:
+    /// All 12 locomotion features into pose_.locomotion (see RootMotion for the optional fields).
+    void compute_locomotion(const RootMotion& root, float floor) noexcept {
+        auto& L = pose_.locomotion;
+        const auto fin = [](const math::Vec3<float>& p) { return std::isfinite(p.x()) && std::isfinite(p.z()); };
+        std::array<float, 2> vw = tracker_.velocity();
+        if (root.velocity && fin(*root.velocity)) vw = {root.velocity->x(), root.velocity->z()};
+        const float w = root.turn_rate && std::isfinite(*root.turn_rate) ? *root.turn_rate : tracker_.turn_rate();
+        const float h = root.heading, c = std::cos(h), s = std::sin(h);
+        const auto vl = heading_frame(vw[0], vw[1], h);
+        L[static_cast<std::size_t>(LocomotionFeature::speed_forward)] = vl[1];
+        L[static_cast<std::size_t>(LocomotionFeature::speed_sideways)] = vl[0];
+        L[static_cast<std::size_t>(LocomotionFeature::turn_rate)] = w;
+        const bool given = root.ahead && fin((*root.ahead)[0]) && fin((*root.ahead)[1]) && fin((*root.ahead)[2]);
+        for (std::size_t i = 0; i < 3; ++i) {
+            std::array<float, 2> local, world;
+            if (given) {
+                const auto& a = (*root.ahead)[i];
+                world = {a.x(), a.z()};
+                local = heading_frame(a.x() - root.position.x(), a.z() - root.position.z(), h);
+            } else {
+                local = extrapolate_arc(vl[0], vl[1], w, lookahead_seconds[i]);
+                world = {root.position.x() + local[0] * c + local[1] * s, root.position.z() - local[0] * s + local[1] * c};
+            }
+            L[static_cast<std::size_t>(LocomotionFeature::ahead_0_x) + 2 * i] = local[0];
+            L[static_cast<std::size_t>(LocomotionFeature::ahead_0_z) + 2 * i] = local[1];
+            L[static_cast<std::size_t>(LocomotionFeature::ceiling_0) + i] =
+                ceiling_ahead(scene_->bvh(), world[0], world[1], floor, model_->standing_head_top);
+        }
+    }
+
     static std::shared_ptr<const SceneIndex> empty_scene() {
         static const auto s = std::make_shared<const SceneIndex>();
         return s;
@@ -477,6 +546,7 @@ private:
     Clearance clearance_;
     input::KinectAdapter<float> adapter_;
     input::UpperBodyPose<float> kinect_pose_;
+    LocomotionTracker tracker_;
 };
 
 // ---- DriverModel::from_file ----------------------------------------------------------------
@@ -539,10 +609,22 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
     if (!parents.is_array() || parents.size() != joints.size() || !offsets.is_array() || offsets.size() != joints.size())
         ENVMOTION_THROW(dimension_error, name + ": metadata fields 'extra.target_parents' / 'extra.target_offsets': expected " +
                                              std::to_string(joints.size()) + " entries (one per output joint)");
-    if (joints.size() * v + 1 != out)
+    // Optional foot-contact outputs: extra.contact_channels = [left, right], right after the root height.
+    if (x.contains("contact_channels")) {
+        const auto& cc = x["contact_channels"];
+        const std::size_t want = joints.size() * v + 1;
+        if (!cc.is_array() || cc.size() != 2 || !cc[0].is_number_unsigned() || !cc[1].is_number_unsigned() || cc[0].get<std::size_t>() != want ||
+            cc[1].get<std::size_t>() != want + 1)
+            ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.contact_channels': expected [" + std::to_string(want) + ", " +
+                                             std::to_string(want + 1) + "] (left, right foot, after the root height), found " + cc.dump());
+        m->has_contacts = true;
+        m->contact_channels = {want, want + 1};
+    }
+    const std::size_t extra_out = m->has_contacts ? 2 : 0;
+    if (joints.size() * v + 1 + extra_out != out)
         ENVMOTION_THROW(dimension_error, name + ": the network has " + std::to_string(out) + " outputs, expected " +
-                                             std::to_string(joints.size()) + " joints x " + std::to_string(v) + " values + root height = " +
-                                             std::to_string(joints.size() * v + 1));
+                                             std::to_string(joints.size()) + " joints x " + std::to_string(v) + " values + root height" +
+                                             (m->has_contacts ? " + 2 contacts" : "") + " = " + std::to_string(joints.size() * v + 1 + extra_out));
     skeleton::SkeletonBuilder<float> b;
     for (std::size_t j = 0; j < joints.size(); ++j) {
         const auto& p = parents[j];
@@ -567,11 +649,13 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
     m->head_joint = *head;
     for (const char* f : {"LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase"})
         if (auto j = m->skeleton->find(f)) m->foot_joints.push_back(*j);
+    const std::size_t root_channel = joints.size() * v;
     m->root_height_channel = x.contains("root_height_channel") && x["root_height_channel"].is_number_integer()
                                  ? x["root_height_channel"].get<std::size_t>()
-                                 : out - 1;
-    if (m->root_height_channel != out - 1)
-        ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.root_height_channel': expected " + std::to_string(out - 1) + " (the last output)");
+                                 : root_channel;
+    if (m->root_height_channel != root_channel)
+        ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.root_height_channel': expected " + std::to_string(root_channel) +
+                                         (m->has_contacts ? " (after the rotations, before the contacts)" : " (the last output)"));
     if (x.contains("fps") && x["fps"].is_number()) m->fps = x["fps"].get<double>();
     // Normalisation (empty = identity).
     auto norm = [&](const std::vector<float>& src, std::size_t n, float identity, const char* field) {
@@ -590,17 +674,42 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
     }
     m->output_mean = norm(md.output_mean, out, 0.0f, "output_mean");
     m->output_std = norm(md.output_std, out, 1.0f, "output_std");
-    // Inputs: 17 rotations, then (optionally) the 50 sensor cells.
+    // Inputs: 17 rotations, then (optionally) the 50 sensor cells, then (optionally) the locomotion inputs.
+    if (x.contains("locomotion_inputs")) {
+        const auto& li = x["locomotion_inputs"];
+        if (!li.is_array() || li.empty())
+            ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.locomotion_inputs': expected a non-empty array of feature names, found " + li.dump());
+        for (std::size_t i = 0; i < li.size(); ++i) {
+            const auto f = li[i].is_string() ? parse_locomotion_feature(li[i].get<std::string>()) : std::nullopt;
+            if (!f) {
+                std::string known;
+                for (auto n : locomotion_feature_names) known += (known.empty() ? "" : ", ") + std::string(n);
+                ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.locomotion_inputs[" + std::to_string(i) + "]': expected one of " + known +
+                                                 ", found " + li[i].dump());
+            }
+            if (std::find(m->locomotion_features.begin(), m->locomotion_features.end(), *f) != m->locomotion_features.end())
+                ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.locomotion_inputs[" + std::to_string(i) + "]': " + li[i].dump() + " is listed twice");
+            m->locomotion_features.push_back(*f);
+            m->locomotion_inputs.push_back(li[i].get<std::string>());
+        }
+        if (m->locomotion_features.size() > in)
+            ENVMOTION_THROW(dimension_error, name + ": metadata field 'extra.locomotion_inputs': " + std::to_string(m->locomotion_features.size()) +
+                                                 " features, but the network takes only " + std::to_string(in) + " inputs");
+    }
     const std::size_t pose_dim = upper_joint_count * v;
-    if (in == pose_dim + Sensor::cell_count) {
+    const std::size_t n_loco = m->locomotion_features.size();
+    m->locomotion_offset = in - n_loco;
+    if (in - n_loco == pose_dim + Sensor::cell_count) {
         m->with_sensor = true;
         if (!md.sensor.is_object() || md.sensor.empty())
             ENVMOTION_THROW(parse_error, name + ": the model takes sensor inputs but its metadata field 'sensor' is empty");
         m->sensor_layout = detail::sensor_layout_from_json(md.sensor, name);
         if (md.sensor.contains("mode") && md.sensor["mode"] == "graded") m->sensor_mode = sensor::ValueMode::graded;
-    } else if (in != pose_dim) {
-        ENVMOTION_THROW(dimension_error, name + ": the network takes " + std::to_string(in) + " inputs, expected " + std::to_string(pose_dim) +
-                                             " (17 rotations) or " + std::to_string(pose_dim + Sensor::cell_count) + " (+ 50 sensor cells)");
+    } else if (in - n_loco != pose_dim) {
+        const std::string loco = n_loco ? " + " + std::to_string(n_loco) + " locomotion inputs" : "";
+        ENVMOTION_THROW(dimension_error, name + ": the network takes " + std::to_string(in) + " inputs, expected " + std::to_string(pose_dim + n_loco) +
+                                             " (17 rotations" + loco + ") or " + std::to_string(pose_dim + Sensor::cell_count + n_loco) +
+                                             " (+ 50 sensor cells" + loco + ")");
     }
     // Standing head height (posture label).
     if (x.contains("standing_head_top") && x["standing_head_top"].is_number() && x["standing_head_top"].get<double>() > 0.5) {
@@ -615,6 +724,9 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
         for (auto f : m->foot_joints) low = std::min(low, w[f].translation.y());
         m->standing_head_height = w[m->head_joint].translation.y() - (std::isfinite(low) ? low : 0.0f);
     }
+    m->standing_head_top = x.contains("standing_head_top") && x["standing_head_top"].is_number() && x["standing_head_top"].get<double>() > 0.5
+                               ? static_cast<float>(x["standing_head_top"].get<double>())
+                               : m->standing_head_height + head_top_offset;
     return m;
 }
 

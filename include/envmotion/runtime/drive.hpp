@@ -53,6 +53,9 @@ struct DriveResult {
 struct DriveOptions {
     std::size_t max_frames = std::numeric_limits<std::size_t>::max();
     bool reset = true;  ///< reset the driver first (a new sequence)
+    /// Give the driver the path's own look-ahead (RootPath::at_with_lookahead) for models with
+    /// locomotion inputs; false = the driver extrapolates from velocity and turn rate.
+    bool lookahead = true;
 };
 
 /// Drives `driver` frame by frame from `source` along `path` (t = frame / source fps) through the
@@ -76,7 +79,7 @@ inline DriveResult drive(AvatarDriver& driver, PoseSource& source, const RootPat
     r.sensor.resize(in.size());
     for (std::size_t f = 0; f < in.size(); ++f) {
         const double t = static_cast<double>(f) / fps;
-        const RootMotion root = path.at(t);
+        const RootMotion root = o.lookahead ? path.at_with_lookahead(t) : path.at(t);
         const auto t0 = std::chrono::steady_clock::now();
         const FullBodyPose& p = driver.step(in[f], root);
         const auto t1 = std::chrono::steady_clock::now();

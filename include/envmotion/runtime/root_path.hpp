@@ -7,8 +7,10 @@
 #include <envmotion/error.hpp>
 #include <envmotion/math/vec3.hpp>
 #include <envmotion/runtime/avatar_driver.hpp>
+#include <envmotion/runtime/locomotion.hpp>
 
 #include <algorithm>
+#include <array>
 #include <charconv>
 #include <cmath>
 #include <cstddef>
@@ -101,6 +103,17 @@ public:
                 return r;
             }
         }
+        return r;
+    }
+
+    /// at(t) plus the look-ahead a locomotion model reads: RootMotion::ahead = the positions at
+    /// t + runtime::lookahead_seconds (a polyline and a clip's samples hold their end, so a path
+    /// that stops looks ahead to where it stops). noexcept, no allocation.
+    RootMotion at_with_lookahead(double t) const noexcept {
+        RootMotion r = at(t);
+        std::array<math::Vec3<float>, 3> a;
+        for (std::size_t i = 0; i < 3; ++i) a[i] = at(std::max(0.0, t) + static_cast<double>(lookahead_seconds[i])).position;
+        r.ahead = a;
         return r;
     }
 

@@ -22,22 +22,34 @@ namespace envmotion::train {
 /// the encoding's own units (the paper's squared rotation error), not in standard deviations.
 struct LossOptions {
     double root_height_weight = 1.0;  ///< 0 drops the root-height channel from the loss
+    /// Weight of each foot-contact channel (after the root height, targets in {0, 1}): squared
+    /// error on the linear output, i.e. the Brier score, a proper scoring rule, so the output
+    /// estimates P(contact) and the runtime needs no output activation (it clamps to [0, 1]).
+    /// Binary cross-entropy would need a sigmoid in the exported network. At 1, a fully wrong
+    /// contact costs 1, about one dev epoch's whole rotation loss, so contacts are not ignored.
+    double contact_weight = 1.0;
     /// Joint name -> weight (joints not named weigh 1).
     std::vector<std::pair<std::string, double>> joint_weights;
     bool normalised_units = false;
 };
 
 /// Weights w_k of the target_dim output channels laid out as the dataset's targets: joint after
-/// joint (values_per_joint each, in target_joints order), then one root-height value.
+/// joint (values_per_joint each, in target_joints order), then one root-height value, then
+/// `contact_channels` foot-contact values (0 or 2) weighted by contact_weight.
 /// invalid_argument naming the joint when a weighted joint is unknown or a weight is negative;
 /// dimension_error when the sizes disagree.
 inline std::vector<double> channel_weights(const std::vector<std::string>& target_joints, std::size_t values_per_joint,
-                                           std::size_t target_dim, std::span<const float> target_std, const LossOptions& o) {
+                                           std::size_t target_dim, std::span<const float> target_std, const LossOptions& o,
+                                           std::size_t contact_channels = 0) {
     const std::size_t J = target_joints.size();
-    if (J * values_per_joint + 1 != target_dim)
+    if (J * values_per_joint + 1 + contact_channels != target_dim)
         ENVMOTION_THROW(dimension_error, "train::channel_weights: " + std::to_string(J) + " joints x " + std::to_string(values_per_joint) +
-                                             " values + root height should be " + std::to_string(J * values_per_joint + 1) +
+                                             " values + root height" + (contact_channels ? " + " + std::to_string(contact_channels) + " contacts" : std::string()) +
+                                             " should be " + std::to_string(J * values_per_joint + 1 + contact_channels) +
                                              " target channels, found " + std::to_string(target_dim));
+    if (!(o.contact_weight >= 0.0) || !std::isfinite(o.contact_weight))
+        ENVMOTION_THROW(invalid_argument, "train::channel_weights: contact_weight must be a finite number >= 0, found " +
+                                              std::to_string(o.contact_weight));
     if (target_std.size() != target_dim)
         ENVMOTION_THROW(dimension_error, "train::channel_weights: expected " + std::to_string(target_dim) +
                                              " target standard deviations, found " + std::to_string(target_std.size()));
@@ -61,7 +73,9 @@ inline std::vector<double> channel_weights(const std::vector<std::string>& targe
     }
     std::vector<double> w(target_dim);
     for (std::size_t k = 0; k < target_dim; ++k) {
-        const double base = k + 1 == target_dim ? o.root_height_weight : joint_w[k / values_per_joint];
+        const double base = k >= J * values_per_joint + 1 ? o.contact_weight
+                            : k == J * values_per_joint ? o.root_height_weight
+                                                        : joint_w[k / values_per_joint];
         const double s = static_cast<double>(target_std[k]);
         w[k] = o.normalised_units ? base : base * s * s;
     }

@@ -102,7 +102,8 @@ public:
         adam_ = Adam<float>(net_->size(), o_.adam);
         best_ = net_->values();
         engine_ = std::make_unique<TbpttEngine<float>>(net_->layout(), o_.batch, o_.window, *pool_);
-        const auto w = channel_weights(ds_.target_joints, math::values_per_joint(ds_.encoding), Out_, ds_.target_std, o_.loss);
+        const auto w = channel_weights(ds_.target_joints, math::values_per_joint(ds_.encoding), Out_, ds_.target_std, o_.loss,
+                                       ds_.contact_targets.size());
         for (std::size_t k = 0; k < Out_; ++k) engine_->channel_weights()[static_cast<Eigen::Index>(k)] = static_cast<float>(w[k]);
         weights_ = w;
         // Normalised copies of the data (network units).
@@ -398,7 +399,8 @@ public:
                 for (auto& v : *t) v = nn::to_float(nn::to_bf16(v));
         auto& m = mf.metadata;
         m.rotation_encoding = ds_.encoding;
-        for (const auto& n : ds_.input_names) {
+        for (std::size_t i = 0; i + ds_.locomotion_inputs.size() < ds_.input_names.size(); ++i) {
+            const auto& n = ds_.input_names[i];
             if (n.rfind("cell_", 0) == 0) continue;
             const auto cut = n.rfind("_r");
             const std::string joint = cut == std::string::npos ? n : n.substr(0, cut);
@@ -416,7 +418,13 @@ public:
         x["fps"] = ds_.fps;
         x["input_channels"] = ds_.input_names;
         x["output_channels"] = ds_.target_names;
-        x["root_height_channel"] = Out_ - 1;
+        const std::size_t root_channel = Out_ - 1 - ds_.contact_targets.size();
+        x["root_height_channel"] = root_channel;
+        // Optional inputs / outputs beyond the paper's (absent in paper models): the names of the
+        // locomotion inputs in input order (after pose and sensor), and the [left, right] output
+        // channels of the foot contacts (after the root height).
+        if (!ds_.locomotion_inputs.empty()) x["locomotion_inputs"] = ds_.locomotion_inputs;
+        if (ds_.contact_targets.size() == 2) x["contact_channels"] = {root_channel + 1, root_channel + 2};
         x["target_parents"] = ds_.target_parents;
         x["target_offsets"] = ds_.target_offsets;
         x["standing_head_top"] = ds_.standing_head_top;
@@ -431,6 +439,7 @@ public:
         t["lr_schedule"] = std::string(to_string(o_.lr.schedule));
         t["clip_norm"] = o_.clip_norm;
         t["root_height_weight"] = o_.loss.root_height_weight;
+        if (!ds_.contact_targets.empty()) t["contact_weight"] = o_.loss.contact_weight;
         t["loss_units"] = o_.loss.normalised_units ? "normalised" : "encoding";
         t["best_epoch"] = best_epoch_;
         t["best_dev_loss"] = std::isfinite(best_dev_) ? nlohmann::json(best_dev_) : nlohmann::json(nullptr);

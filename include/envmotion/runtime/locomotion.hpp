@@ -1,0 +1,174 @@
+// runtime locomotion features: root speed / turn rate / path look-ahead / ceiling ahead in the heading frame, shared by dataset and driver.
+// SPDX-License-Identifier: MIT
+#ifndef ENVMOTION_RUNTIME_LOCOMOTION_HPP
+#define ENVMOTION_RUNTIME_LOCOMOTION_HPP
+
+#include <envmotion/math/aabb.hpp>
+#include <envmotion/math/vec3.hpp>
+#include <envmotion/sensor/broad_phase.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <string_view>
+
+namespace envmotion::runtime {
+
+/// The optional locomotion inputs a model can take (after the pose values and the sensor
+/// cells, in the order its metadata field `extra.locomotion_inputs` lists their names). All
+/// in the avatar's heading frame at this frame: +Z = facing direction, +X = the avatar's left
+/// (heading h faces (sin h, 0, cos h) in the world; +Y up, metres, seconds, radians).
+/// The dataset (dataset::build_dataset with DatasetOptions::locomotion) and the driver compute
+/// them with the same code (LocomotionTracker, heading_frame, ceiling_ahead), so train and run match.
+enum class LocomotionFeature : std::uint8_t {
+    speed_forward,   ///< m/s along +Z: root displacement over the last velocity_window_seconds / that time
+    speed_sideways,  ///< m/s along +X (avatar's left), same window
+    turn_rate,       ///< rad/s, heading change over the same window (positive turns toward +X)
+    ahead_0_x,       ///< root position lookahead_seconds[0] ahead minus the current one, heading frame x (m)
+    ahead_0_z,
+    ahead_1_x,
+    ahead_1_z,
+    ahead_2_x,
+    ahead_2_z,
+    ceiling_0,       ///< 1 if a scene box overlaps the head column above the look-ahead point 0, else 0
+    ceiling_1,
+    ceiling_2,
+};
+inline constexpr std::size_t locomotion_feature_count = 12;
+
+/// Path look-ahead times (seconds after the current frame).
+inline constexpr std::array<float, 3> lookahead_seconds{0.25f, 0.5f, 1.0f};
+/// Velocity and turn rate are finite differences over this window (a box filter of the
+/// per-frame velocity: 6 frames at 30 fps). Short enough that a stop reads 0 m/s 0.2 s later,
+/// long enough to average most of the root's per-step sway in mocap.
+inline constexpr double velocity_window_seconds = 0.2;
+/// The ceiling-ahead column above a look-ahead point: a square of half-width ceiling_radius,
+/// from standing head top - ceiling_below to standing head top + ceiling_above over the floor
+/// (the band where a ceiling would meet an upright head; the sensor's layer 0 uses the same bottom).
+inline constexpr float ceiling_below = 0.35f;
+inline constexpr float ceiling_above = 0.10f;
+inline constexpr float ceiling_radius = 0.2f;
+
+/// Feature names as stored in model and dataset metadata (index = LocomotionFeature value).
+inline constexpr std::array<std::string_view, locomotion_feature_count> locomotion_feature_names{
+    "speed_forward",       "speed_sideways",     "turn_rate",         "ahead_0.25s_x",
+    "ahead_0.25s_z",       "ahead_0.5s_x",       "ahead_0.5s_z",      "ahead_1s_x",
+    "ahead_1s_z",          "ceiling_ahead_0.25s", "ceiling_ahead_0.5s", "ceiling_ahead_1s"};
+
+inline std::optional<LocomotionFeature> parse_locomotion_feature(std::string_view name) noexcept {
+    for (std::size_t i = 0; i < locomotion_feature_count; ++i)
+        if (locomotion_feature_names[i] == name) return static_cast<LocomotionFeature>(i);
+    return std::nullopt;
+}
+
+/// Frames of the velocity window at `fps` (at least 1).
+inline std::size_t velocity_window_frames(double fps) noexcept {
+    return static_cast<std::size_t>(std::max(1.0, std::round(velocity_window_seconds * fps)));
+}
+
+/// A world-frame floor displacement (dx, dz) in the heading frame of heading h: returns
+/// (x, z) with z along the facing direction (sin h, cos h) and x along (cos h, -sin h) (the
+/// avatar's left). The inverse of turning by +h about +Y.
+inline std::array<float, 2> heading_frame(float dx, float dz, float heading) noexcept {
+    const float c = std::cos(heading), s = std::sin(heading);
+    return {dx * c - dz * s, dx * s + dz * c};
+}
+
+/// Where the root is `tau` seconds ahead, in the current heading frame, when the heading-frame
+/// velocity (vx, vz) stays constant while the heading turns at `omega` rad/s (a circular arc;
+/// a straight line when omega is ~0).
+inline std::array<float, 2> extrapolate_arc(float vx, float vz, float omega, float tau) noexcept {
+    float S, C;  // integral over [0, tau] of cos(omega t) and sin(omega t)
+    if (std::abs(omega * tau) < 1e-4f) {
+        S = tau;
+        C = 0.5f * omega * tau * tau;
+    } else {
+        S = std::sin(omega * tau) / omega;
+        C = (1.0f - std::cos(omega * tau)) / omega;
+    }
+    // Turning by a about +Y maps heading-frame (x, z) to (x cos a + z sin a, -x sin a + z cos a).
+    return {vx * S + vz * C, -vx * C + vz * S};
+}
+
+/// The ceiling-ahead query box above a floor point (world frame, metres).
+inline math::Aabb<float> ceiling_column(float x, float z, float floor, float standing_head_top) noexcept {
+    return math::Aabb<float>::from_min_max(math::Vec3<float>(x - ceiling_radius, floor + standing_head_top - ceiling_below, z - ceiling_radius),
+                                           math::Vec3<float>(x + ceiling_radius, floor + standing_head_top + ceiling_above, z + ceiling_radius));
+}
+
+/// 1 if any box of `bvh` overlaps the ceiling column above (x, z), else 0. noexcept, no allocation.
+inline float ceiling_ahead(const sensor::BoxBvh<float>& bvh, float x, float z, float floor, float standing_head_top) noexcept {
+    bool hit = false;
+    bvh.query(ceiling_column(x, z, floor, standing_head_top), [&](const math::Aabb<float>&, std::size_t) {
+        hit = true;
+        return false;
+    });
+    return hit ? 1.0f : 0.0f;
+}
+
+/// The root's recent floor positions and headings (a fixed ring, no allocation), giving the
+/// velocity and turn rate as finite differences over the last min(window, frames seen - 1)
+/// frames: (p_now - p_then) / (k / fps). 0 before the second frame. Headings are unwrapped
+/// (successive differences wrapped to [-pi, pi]).
+class LocomotionTracker {
+public:
+    static constexpr std::size_t max_window = 63;
+
+    explicit LocomotionTracker(double fps = 30.0) noexcept { set_fps(fps); }
+    void set_fps(double fps) noexcept {
+        fps_ = fps > 0.0 ? fps : 30.0;
+        window_ = std::min(max_window, velocity_window_frames(fps_));
+        reset();
+    }
+    void reset() noexcept { count_ = 0; }
+    std::size_t window() const noexcept { return window_; }
+
+    /// Adds this frame's root (world floor position x, z; heading in radians).
+    void push(float x, float z, float heading) noexcept {
+        if (count_ > 0) {
+            const Entry& last = ring_[(count_ - 1) % ring_.size()];
+            float d = heading - last.wrapped;
+            d = std::remainder(d, 6.283185307179586f);
+            Entry e{x, z, last.heading + d, heading};
+            ring_[count_ % ring_.size()] = e;
+        } else {
+            ring_[0] = Entry{x, z, heading, heading};
+        }
+        ++count_;
+    }
+
+    /// World-frame velocity (vx, vz) in m/s over the window.
+    std::array<float, 2> velocity() const noexcept {
+        const std::size_t k = span();
+        if (k == 0) return {0.0f, 0.0f};
+        const Entry& a = at(k);
+        const Entry& b = at(0);
+        const float s = static_cast<float>(fps_ / static_cast<double>(k));
+        return {(b.x - a.x) * s, (b.z - a.z) * s};
+    }
+    /// Turn rate (rad/s) over the window.
+    float turn_rate() const noexcept {
+        const std::size_t k = span();
+        if (k == 0) return 0.0f;
+        return (at(0).heading - at(k).heading) * static_cast<float>(fps_ / static_cast<double>(k));
+    }
+
+private:
+    struct Entry {
+        float x = 0, z = 0, heading = 0, wrapped = 0;
+    };
+    std::size_t span() const noexcept { return count_ == 0 ? 0 : std::min(window_, count_ - 1); }
+    /// The entry `back` frames before the newest.
+    const Entry& at(std::size_t back) const noexcept { return ring_[(count_ - 1 - back) % ring_.size()]; }
+
+    std::array<Entry, max_window + 1> ring_{};
+    std::size_t count_ = 0, window_ = 6;
+    double fps_ = 30.0;
+};
+
+}  // namespace envmotion::runtime
+
+#endif

@@ -1,0 +1,185 @@
+// Dataset locomotion inputs and contact targets: names and dims, features recomputed from the clip's root path,
+// contact labels (known answers), .emds round trip, and the trainer's exported metadata.
+// SPDX-License-Identifier: MIT
+#include <envmotion/train/trainer.hpp>  // first: Eigen include guard (see train/detail/eigen_include.hpp)
+#include <envmotion/dataset/dataset.hpp>
+#include <envmotion/runtime/avatar_driver.hpp>
+
+#include "test_support.hpp"
+
+#include <cmath>
+
+using namespace envmotion;
+namespace rt = envmotion::runtime;
+
+namespace {
+std::optional<std::filesystem::path> clip_file(const char* n) { return test::data_file(std::string("mocap/cmu/") + n + ".bvh"); }
+}  // namespace
+
+TEST_CASE("contact_labels: a standing clip is in contact throughout; a walk alternates feet") {
+    ENVMOTION_REQUIRE_DATA(walk, "mocap/cmu/07_01.bvh");
+    const auto clip = dataset::prepare_clip<double>(walk, 0.056444, 30.0);
+    // Frame 0 held still for 20 frames: every joint at its floor height and speed 0 -> contact.
+    skeleton::Clip<double> still(clip.skeleton_ptr(), clip.frame_time(), 20);
+    for (std::size_t f = 0; f < 20; ++f) {
+        std::copy(clip.rotations(0).begin(), clip.rotations(0).end(), still.rotations(f).begin());
+        std::copy(clip.translations(0).begin(), clip.translations(0).end(), still.translations(f).begin());
+    }
+    const auto c = dataset::contact_labels(still);
+    for (float v : c) CHECK(v == 1.0f);
+    // The walk: each foot in contact for part of the gait (CMU walks: stance ~60 % of a cycle
+    // by this definition, both-feet flight never), never both off for long.
+    const auto w = dataset::contact_labels(clip);
+    double left = 0, right = 0, none = 0;
+    const std::size_t F = clip.frames();
+    std::size_t switches = 0;
+    for (std::size_t f = 0; f < F; ++f) {
+        left += w[2 * f];
+        right += w[2 * f + 1];
+        none += (w[2 * f] == 0.0f && w[2 * f + 1] == 0.0f) ? 1 : 0;
+        if (f > 0 && w[2 * f] != w[2 * f - 2]) ++switches;
+    }
+    CHECK(left / F > 0.3);
+    CHECK(left / F < 0.85);
+    CHECK(right / F > 0.3);
+    CHECK(right / F < 0.85);
+    CHECK(none / F < 0.15);
+    // A 2-second-plus walk has several steps per foot, and no 1-frame flicker survives the vote.
+    CHECK(switches >= 4);
+    for (std::size_t f = 1; f + 1 < F; ++f)
+        CHECK_FALSE((w[2 * f] != w[2 * f - 2] && w[2 * f] != w[2 * f + 2]));
+}
+
+TEST_CASE("dataset --locomotion --contacts: dims, names, features from the target's root path, file round trip, trainer metadata") {
+    const auto a = clip_file("07_01"), b = clip_file("05_01");
+    if (!a || !b) {
+        ENVMOTION_REQUIRE_DATA(missing, "mocap/cmu/07_01.bvh");
+        return;
+    }
+    dataset::DatasetOptions o;
+    o.locomotion = true;
+    o.contacts = true;
+    o.crouch_fraction = 1.0;
+    o.dev_fraction = 0.5;
+    const auto ds = dataset::build_dataset({*a, *b}, o);
+    REQUIRE(ds.input_dim == 101 + 12);
+    REQUIRE(ds.target_dim == 94 + 2);
+    CHECK(ds.input_names[101] == "speed_forward");
+    CHECK(ds.input_names[112] == "ceiling_ahead_1s");
+    CHECK(ds.locomotion_inputs.size() == 12);
+    CHECK(ds.target_names[93] == "root_height");
+    CHECK(ds.target_names[94] == "contact_left");
+    CHECK(ds.contact_targets == std::vector<std::string>{"contact_left", "contact_right"});
+
+    // Recompute one upright take's features from its clip: the same aligned clip and hip heading.
+    const auto clip = dataset::align_path_to_z(dataset::prepare_clip<double>(*a, o.scale, o.fps));
+    const auto headings = dataset::hip_headings(clip);
+    const dataset::TakeInfo* take = nullptr;
+    for (const auto& t : ds.takes)
+        if (t.name == "07_01") take = &t;
+    REQUIRE(take);
+    // Rows start at target frame `first`: the delay correction trims the start or the end. Find
+    // the offset from the look-ahead (a unique fingerprint of the path), then check every row.
+    const std::size_t F = clip.frames();
+    auto row = [&](std::size_t r, std::size_t k) { return ds.inputs[(take->first + r) * ds.input_dim + k]; };
+    std::size_t off = F;
+    for (std::size_t s = 0; s + take->frames <= F && off == F; ++s) {
+        const auto p0 = clip.root_position(s + 20), p1 = clip.root_position(s + 50);
+        const auto l = rt::heading_frame(static_cast<float>(p1.x() - p0.x()), static_cast<float>(p1.z() - p0.z()), static_cast<float>(headings[s + 20]));
+        if (std::abs(row(20, 101 + 8) - l[1]) < 1e-4f && std::abs(row(20, 101 + 7) - l[0]) < 1e-4f) off = s;
+    }
+    REQUIRE(off < F);
+    double fwd_sum = 0;
+    for (std::size_t r = 10; r + 40 < take->frames; ++r) {
+        const std::size_t f = off + r;
+        // Speed: displacement over the last 6 frames / 0.2 s, in the heading frame.
+        const auto d = clip.root_position(f) - clip.root_position(f - 6);
+        const auto v = rt::heading_frame(static_cast<float>(d.x() / 0.2), static_cast<float>(d.z() / 0.2), static_cast<float>(headings[f]));
+        CHECK(row(r, 101) == doctest::Approx(v[1]).epsilon(1e-3).scale(1.0));
+        CHECK(row(r, 102) == doctest::Approx(v[0]).epsilon(1e-3).scale(1.0));
+        const double turn = (headings[f] - headings[f - 6]) / 0.2;
+        CHECK(row(r, 103) == doctest::Approx(turn).epsilon(1e-3).scale(1.0));
+        // 0.5 s ahead is exactly 15 frames.
+        const auto q = clip.root_position(f + 15) - clip.root_position(f);
+        const auto l = rt::heading_frame(static_cast<float>(q.x()), static_cast<float>(q.z()), static_cast<float>(headings[f]));
+        CHECK(row(r, 106) == doctest::Approx(l[0]).epsilon(1e-4).scale(1.0));
+        CHECK(row(r, 107) == doctest::Approx(l[1]).epsilon(1e-4).scale(1.0));
+        // 0.25 s ahead = frame 7.5: the mean of frames 7 and 8.
+        const auto h = (clip.root_position(f + 7) + clip.root_position(f + 8)) * 0.5 - clip.root_position(f);
+        const auto lh = rt::heading_frame(static_cast<float>(h.x()), static_cast<float>(h.z()), static_cast<float>(headings[f]));
+        CHECK(row(r, 105) == doctest::Approx(lh[1]).epsilon(1e-4).scale(1.0));
+        fwd_sum += row(r, 101);
+    }
+    // 07_01 walks forward at about 1.1-1.5 m/s.
+    const double mean_fwd = fwd_sum / static_cast<double>(take->frames - 50);
+    CHECK(mean_fwd > 0.9);
+    CHECK(mean_fwd < 1.8);
+    // Upright takes never see a ceiling ahead along the path; crouch copies do, and before the
+    // sensor's overhead cell: the 1 s column fires first.
+    for (const auto& t : ds.takes) {
+        std::size_t first_1s = t.frames, first_overhead = t.frames, on = 0;
+        for (std::size_t r = 0; r < t.frames; ++r) {
+            const float* x = &ds.inputs[(t.first + r) * ds.input_dim];
+            on += x[112] > 0.5f;
+            if (x[112] > 0.5f && first_1s == t.frames) first_1s = r;
+            if (x[51 + (0 * 5 + 2) * 5 + 2] > 0.5f && first_overhead == t.frames) first_overhead = r;
+        }
+        if (t.variant == "crouch") {
+            CHECK_MESSAGE(on > 0, t.name);
+            CHECK_MESSAGE(first_1s + 10 < first_overhead, t.name << " 1 s ahead at " << first_1s << ", overhead at " << first_overhead);
+        } else if (t.source == "07_01.bvh") {
+            CHECK_MESSAGE(on == 0, t.name);
+        }
+    }
+    // Contacts are 0 / 1 targets.
+    for (std::size_t r = 0; r < ds.frames(); ++r)
+        for (std::size_t k : {94, 95}) {
+            const float c = ds.targets[r * ds.target_dim + k];
+            CHECK((c == 0.0f || c == 1.0f));
+        }
+
+    // .emds round trip keeps the names; a header whose names disagree is rejected.
+    const auto dir = test::temp_dir("locomotion_dataset");
+    dataset::write_dataset(ds, dir / "d.emds");
+    const auto back = dataset::read_dataset(dir / "d.emds");
+    CHECK(back.locomotion_inputs == ds.locomotion_inputs);
+    CHECK(back.contact_targets == ds.contact_targets);
+    CHECK(back.inputs == ds.inputs);
+    {
+        auto h = dataset::dataset_header(ds);
+        h["locomotion_inputs"][0] = "turn_rate";
+        const std::string hs = h.dump();
+        std::string bytes = "EMDS";
+        const std::uint32_t v = 1;
+        const std::uint64_t n = hs.size();
+        bytes.append(reinterpret_cast<const char*>(&v), 4).append(reinterpret_cast<const char*>(&n), 8).append(hs);
+        bytes.append(reinterpret_cast<const char*>(ds.inputs.data()), ds.inputs.size() * 4);
+        bytes.append(reinterpret_cast<const char*>(ds.targets.data()), ds.targets.size() * 4);
+        ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::parse_dataset(bytes, "x.emds"),
+                                           "x.emds: header field 'locomotion_inputs': expected the last 12 entries of 'input_names'");
+    }
+
+    // The trainer: contact channels weighted by contact_weight, metadata for the runtime.
+    train::TrainOptions to;
+    to.hidden = 8;
+    to.epochs = 1;
+    to.max_steps = 2;
+    to.batch = 4;
+    to.threads = 1;
+    to.loss.contact_weight = 0.5;
+    train::Trainer tr(ds, to);
+    const auto& w = tr.channel_loss_weights();
+    CHECK(w[94] == doctest::Approx(0.5 * ds.target_std[94] * ds.target_std[94]));
+    CHECK(w[93] == doctest::Approx(ds.target_std[93] * ds.target_std[93]));
+    tr.train();
+    const auto mf = tr.model_file();
+    CHECK(mf.metadata.extra["locomotion_inputs"].size() == 12);
+    CHECK(mf.metadata.extra["locomotion_inputs"][0] == "speed_forward");
+    CHECK(mf.metadata.extra["contact_channels"] == nlohmann::json::array({94, 95}));
+    CHECK(mf.metadata.extra["root_height_channel"] == 93);
+    CHECK(mf.metadata.input_joints.size() == 17);
+    const auto dm = rt::DriverModel::from_file(mf, "trained");
+    CHECK(dm->locomotion_offset == 101);
+    CHECK(dm->has_contacts);
+    CHECK(dm->with_sensor);
+}

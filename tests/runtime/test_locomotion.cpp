@@ -1,0 +1,280 @@
+// Locomotion inputs: tracker known answers (straight paths, turns, stops), arc extrapolation, ceiling ahead,
+// the driver's features and contact outputs, model metadata round trip and malformed fields.
+// SPDX-License-Identifier: MIT
+#include <envmotion/dataset/dataset.hpp>
+#include <envmotion/io/weights.hpp>
+#include <envmotion/nn/params.hpp>
+#include <envmotion/runtime/drive.hpp>
+#include <envmotion/runtime/locomotion.hpp>
+
+#include "test_support.hpp"
+
+#include <cmath>
+#include <vector>
+
+namespace em = envmotion;
+namespace rt = envmotion::runtime;
+using em::math::Vec3;
+using F = rt::LocomotionFeature;
+
+namespace {
+
+constexpr double pi = 3.14159265358979323846;
+
+std::filesystem::path shipped(const char* n) { return std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / n; }
+
+float feat(const rt::FullBodyPose& p, F f) { return p.locomotion[static_cast<std::size_t>(f)]; }
+
+/// A small random model on the shipped model's skeleton (metadata copied), with `loco`
+/// locomotion inputs after pose + sensor and optional contact outputs whose output mean is
+/// `contact_mean` (the dense rows of the contacts are zeroed, so contact = that mean).
+em::io::ModelFile locomotion_model(bool loco, bool contacts, float contact_mean = 0.7f) {
+    auto mf = em::io::read_model_file(shipped("nosensor.emw"));
+    auto& md = mf.metadata;
+    const std::size_t pose = 51, sensor = 50, nl = loco ? rt::locomotion_feature_count : 0;
+    const std::size_t in = pose + sensor + nl, out = 31 * 3 + 1 + (contacts ? 2 : 0);
+    mf.dtype = em::io::WeightDtype::f32;
+    mf.params = em::nn::random_lstm_dense(in, 8, out, 5);
+    // Sensor layout of the dataset default (the nosensor model has none).
+    md.sensor = nlohmann::json::parse(em::dataset::sensor_layout_json(em::dataset::sensor_layout_for_head_top(1.43), em::sensor::ValueMode::binary).dump());
+    md.input_mean.resize(pose, 0.0f);
+    md.input_std.resize(pose, 1.0f);
+    md.input_mean.resize(in, 0.0f);
+    md.input_std.resize(in, 1.0f);
+    md.output_mean.resize(out, contact_mean);
+    md.output_std.resize(out, 1.0f);
+    if (contacts) {
+        for (std::size_t h = 0; h < 8; ++h)
+            for (std::size_t k : {out - 2, out - 1}) mf.params.dense.weight[k * 8 + h] = 0.0f;
+        mf.params.dense.bias[out - 2] = mf.params.dense.bias[out - 1] = 0.0f;
+        md.extra["contact_channels"] = {94, 95};
+    }
+    md.extra["standing_head_top"] = 1.43;
+    if (loco) {
+        auto names = nlohmann::json::array();
+        for (auto n : rt::locomotion_feature_names) names.push_back(std::string(n));
+        md.extra["locomotion_inputs"] = names;
+    }
+    mf.self_test = em::io::make_self_test(mf.params, 4, 1);
+    return mf;
+}
+
+}  // namespace
+
+TEST_CASE("locomotion tracker: straight paths at 0, 0.5, 1.0, 1.5 m/s give the speed exactly, no turn") {
+    for (double speed : {0.0, 0.5, 1.0, 1.5}) {
+        for (double heading : {0.0, 0.6, -2.5}) {
+            rt::LocomotionTracker t(30.0);
+            CHECK(t.window() == 6);
+            CHECK(t.velocity()[0] == 0.0f);  // nothing seen yet
+            for (int f = 0; f < 20; ++f) {
+                const double d = speed * f / 30.0;
+                t.push(static_cast<float>(3.0 + std::sin(heading) * d), static_cast<float>(-1.0 + std::cos(heading) * d), static_cast<float>(heading));
+                if (f == 0) CHECK(t.velocity()[1] == 0.0f);  // one frame: no difference yet
+            }
+            const auto v = t.velocity();
+            const auto l = rt::heading_frame(v[0], v[1], static_cast<float>(heading));
+            CHECK(l[1] == doctest::Approx(speed).epsilon(1e-4).scale(1.0));  // forward
+            CHECK(std::abs(l[0]) < 1e-4f);                                    // sideways
+            CHECK(std::abs(t.turn_rate()) < 1e-6f);
+        }
+    }
+}
+
+TEST_CASE("locomotion tracker: a turn at 0.9 rad/s reads 0.9 rad/s, also across the +-pi wrap; sideways walking reads sideways") {
+    rt::LocomotionTracker t(30.0);
+    const double w = 0.9, r = 2.0;
+    for (int f = 0; f < 40; ++f) {
+        const double h = 2.6 + w * f / 30.0;  // passes pi at frame 18
+        const double wrapped = std::remainder(h, 2 * pi);
+        // On the circle: facing (sin h, cos h), centre to the +X side of the start heading.
+        t.push(static_cast<float>(r * -std::cos(h)), static_cast<float>(r * std::sin(h)), static_cast<float>(wrapped));
+        if (f >= 7) {
+            CHECK(t.turn_rate() == doctest::Approx(w).epsilon(1e-4));
+            // Chord speed over 0.2 s on a circle: 2 r sin(w dt / 2) / dt (dt = 0.2 s).
+            const auto v = t.velocity();
+            CHECK(std::hypot(v[0], v[1]) == doctest::Approx(2 * r * std::sin(w * 0.2 / 2) / 0.2).epsilon(1e-3));
+        }
+    }
+    // Walking to the avatar's left (+X in the heading frame) while facing +Z.
+    rt::LocomotionTracker s(30.0);
+    for (int f = 0; f < 10; ++f) s.push(0.5f * static_cast<float>(f) / 30.0f, 0.0f, 0.0f);
+    const auto l = rt::heading_frame(s.velocity()[0], s.velocity()[1], 0.0f);
+    CHECK(l[0] == doctest::Approx(0.5).epsilon(1e-4));
+    CHECK(std::abs(l[1]) < 1e-6f);
+}
+
+TEST_CASE("locomotion tracker: a stop reads exactly zero once the 0.2 s window has passed") {
+    rt::LocomotionTracker t(30.0);
+    for (int f = 0; f < 30; ++f) t.push(0.0f, static_cast<float>(f) / 30.0f, 0.0f);
+    CHECK(t.velocity()[1] == doctest::Approx(1.0).epsilon(1e-4));
+    for (int f = 0; f < 6; ++f) {
+        t.push(0.0f, 29.0f / 30.0f, 0.0f);
+        // Settling: (5 - f) of the 6 window frames still moved.
+        CHECK(t.velocity()[1] == doctest::Approx((5.0 - f) / 6.0).epsilon(1e-4));
+    }
+    CHECK(t.velocity()[1] == 0.0f);
+    CHECK(t.turn_rate() == 0.0f);
+}
+
+TEST_CASE("extrapolate_arc: straight lines and a quarter circle") {
+    const auto a = rt::extrapolate_arc(0.0f, 1.2f, 0.0f, 0.5f);
+    CHECK(a[0] == 0.0f);
+    CHECK(a[1] == doctest::Approx(0.6));
+    const auto s = rt::extrapolate_arc(0.3f, 0.0f, 0.0f, 1.0f);
+    CHECK(s[0] == doctest::Approx(0.3));
+    // 1 m/s forward turning pi/2 rad/s for 1 s: a quarter circle of radius 2/pi ends at (r, r).
+    const auto q = rt::extrapolate_arc(0.0f, 1.0f, static_cast<float>(pi / 2), 1.0f);
+    CHECK(q[0] == doctest::Approx(2 / pi).epsilon(1e-5));
+    CHECK(q[1] == doctest::Approx(2 / pi).epsilon(1e-5));
+    // Tiny turn rates use the series (continuous with the exact arc).
+    const auto t = rt::extrapolate_arc(0.0f, 1.0f, 1e-5f, 1.0f);
+    CHECK(t[1] == doctest::Approx(1.0).epsilon(1e-6));
+    CHECK(t[0] == doctest::Approx(0.5e-5).epsilon(1e-3));
+}
+
+TEST_CASE("ceiling_ahead: the head column above a point, against a scene's boxes") {
+    std::vector<em::math::Aabb<float>> boxes{em::math::Aabb<float>::from_min_max({-1, 1.25f, 2}, {1, 2.5f, 3})};
+    em::sensor::BoxBvh<float> bvh{std::span<const em::math::Aabb<float>>(boxes)};
+    // Column: x, z +- 0.2, y from 1.43 - 0.35 = 1.08 to 1.53.
+    CHECK(rt::ceiling_ahead(bvh, 0.0f, 2.5f, 0.0f, 1.43f) == 1.0f);
+    CHECK(rt::ceiling_ahead(bvh, 0.0f, 1.85f, 0.0f, 1.43f) == 1.0f);  // the column reaches z = 2.05
+    CHECK(rt::ceiling_ahead(bvh, 0.0f, 1.75f, 0.0f, 1.43f) == 0.0f);  // reaches only 1.95
+    CHECK(rt::ceiling_ahead(bvh, 0.0f, 2.5f, 0.3f, 1.43f) == 1.0f);   // floor 0.3: column 1.38-1.83
+    CHECK(rt::ceiling_ahead(bvh, 0.0f, 2.5f, -0.5f, 1.43f) == 0.0f);  // column tops at 1.03 < 1.25
+    CHECK(rt::parse_locomotion_feature("ahead_0.5s_z") == F::ahead_1_z);
+    CHECK_FALSE(rt::parse_locomotion_feature("ahead_2s_z"));
+}
+
+TEST_CASE("driver: locomotion features along straight paths with look-ahead, extrapolated, and after a stop") {
+    const auto dm = rt::DriverModel::from_file(locomotion_model(true, false), "loco");
+    CHECK(dm->locomotion_features.size() == 12);
+    CHECK(dm->locomotion_offset == 101);
+    CHECK(dm->with_sensor);
+    CHECK_FALSE(dm->has_contacts);
+    rt::AvatarDriver d(dm);
+    rt::UpperBodyFrame in;
+    for (double speed : {0.0, 0.5, 1.0, 1.5})
+        for (bool lookahead : {true, false}) {
+            const auto path = rt::RootPath::straight(speed, 0.4);
+            d.reset();
+            for (int f = 0; f < 12; ++f) {
+                const double t = f / 30.0;
+                d.step(in, lookahead ? path.at_with_lookahead(t) : path.at(t));
+            }
+            const auto& p = d.pose();
+            CHECK(feat(p, F::speed_forward) == doctest::Approx(speed).epsilon(1e-4).scale(1.0));
+            CHECK(std::abs(feat(p, F::speed_sideways)) < 1e-4f);
+            CHECK(std::abs(feat(p, F::turn_rate)) < 1e-5f);
+            const double ahead[3] = {0.25, 0.5, 1.0};
+            for (int i = 0; i < 3; ++i) {
+                CHECK(std::abs(p.locomotion[3 + 2 * i]) < 1e-4f);
+                CHECK(p.locomotion[4 + 2 * i] == doctest::Approx(speed * ahead[i]).epsilon(1e-4).scale(1.0));
+                CHECK(p.locomotion[9 + i] == 0.0f);  // empty scene
+            }
+            // The network's input carries them (identity normalisation in this model).
+            for (std::size_t k = 0; k < 12; ++k) CHECK(d.network_input()[101 + k] == doctest::Approx(p.locomotion[k]));
+        }
+    // Walk 1 m/s to z = 2 and stop: 0.2 s after the stop every speed and look-ahead is 0.
+    const auto stop = rt::RootPath::polyline({Vec3<float>(0, 0, 0), Vec3<float>(0, 0, 2)}, 1.0);
+    d.reset();
+    int f = 0;
+    for (; f <= 45; ++f) d.step(in, stop.at_with_lookahead(f / 30.0));  // t = 1.5 s: 1 s ahead is already the end
+    CHECK(d.pose().locomotion[8] == doctest::Approx(0.5).epsilon(1e-4));
+    CHECK(d.pose().locomotion[4] == doctest::Approx(0.25).epsilon(1e-4));
+    for (; f <= 60 + 6; ++f) d.step(in, stop.at_with_lookahead(f / 30.0));
+    for (std::size_t k = 0; k < 9; ++k) CHECK_MESSAGE(std::abs(d.pose().locomotion[k]) < 1e-5f, rt::locomotion_feature_names[k]);
+}
+
+TEST_CASE("driver: explicit velocity / turn rate / look-ahead override the stream; ceiling ahead from the scene") {
+    rt::AvatarDriver d(rt::DriverModel::from_file(locomotion_model(true, false), "loco"));
+    rt::UpperBodyFrame in;
+    rt::RootMotion r;
+    r.position = Vec3<float>(1, 0, 1);
+    r.heading = static_cast<float>(pi / 2);  // facing +X
+    r.velocity = Vec3<float>(0.8f, 0.0f, 0.0f);
+    r.turn_rate = 0.5f;
+    d.step(in, r);  // first frame: no stream yet, the explicit values are used
+    CHECK(feat(d.pose(), F::speed_forward) == doctest::Approx(0.8).epsilon(1e-5));
+    CHECK(std::abs(feat(d.pose(), F::speed_sideways)) < 1e-6f);
+    CHECK(feat(d.pose(), F::turn_rate) == 0.5f);
+    // Extrapolated arc (the same formula as extrapolate_arc).
+    const auto e = rt::extrapolate_arc(0.0f, 0.8f, 0.5f, 1.0f);
+    CHECK(feat(d.pose(), F::ahead_2_x) == doctest::Approx(e[0]).epsilon(1e-5));
+    CHECK(feat(d.pose(), F::ahead_2_z) == doctest::Approx(e[1]).epsilon(1e-5));
+    // Given look-ahead: world points -> heading frame (facing +X: world +X is forward, world -Z is the left).
+    r.ahead = std::array<Vec3<float>, 3>{Vec3<float>(1.2f, 0, 1), Vec3<float>(1.4f, 0, 0.9f), Vec3<float>(2.0f, 0, 1.5f)};
+    // A ceiling over x in [1.8, 2.5] at 1.3 m: only the 1 s point's column reaches it.
+    d.set_scene(std::make_shared<const rt::SceneIndex>(std::vector<em::math::Aabb<float>>{em::math::Aabb<float>::from_min_max({1.8f, 1.3f, -1}, {2.5f, 2, 3})}, 0.0));
+    d.step(in, r);
+    const auto& p = d.pose();
+    CHECK(feat(p, F::ahead_0_z) == doctest::Approx(0.2).epsilon(1e-5));
+    CHECK(std::abs(feat(p, F::ahead_0_x)) < 1e-6f);
+    CHECK(feat(p, F::ahead_1_z) == doctest::Approx(0.4).epsilon(1e-5));
+    CHECK(feat(p, F::ahead_1_x) == doctest::Approx(0.1).epsilon(1e-5));
+    CHECK(feat(p, F::ahead_2_x) == doctest::Approx(-0.5).epsilon(1e-5));
+    CHECK(feat(p, F::ceiling_0) == 0.0f);
+    CHECK(feat(p, F::ceiling_1) == 0.0f);
+    CHECK(feat(p, F::ceiling_2) == 1.0f);
+}
+
+TEST_CASE("driver: contact outputs de-normalised and clamped; a paper-layout model has none") {
+    {
+        rt::AvatarDriver d(rt::DriverModel::from_file(locomotion_model(true, true, 0.7f), "c"));
+        CHECK(d.model().has_contacts);
+        CHECK(d.model().contact_channels == std::array<std::size_t, 2>{94, 95});
+        CHECK(d.model().root_height_channel == 93);
+        d.step(rt::UpperBodyFrame{}, rt::RootMotion{});
+        CHECK(d.pose().contact[0] == doctest::Approx(0.7));
+        CHECK(d.pose().contact[1] == doctest::Approx(0.7));
+    }
+    {
+        rt::AvatarDriver d(rt::DriverModel::from_file(locomotion_model(false, true, 1.7f), "c"));
+        CHECK(d.model().locomotion_features.empty());
+        d.step(rt::UpperBodyFrame{}, rt::RootMotion{});
+        CHECK(d.pose().contact[0] == 1.0f);
+    }
+    // The shipped models load as before; the paper layout (no new fields) drives with zeros.
+    for (const char* n : {"nosensor.emw", "paper.emw"}) {
+        if (!std::filesystem::exists(shipped(n))) continue;
+        const auto m = rt::DriverModel::load(shipped(n));
+        if (m->locomotion_features.empty()) {
+            CHECK_FALSE(m->has_contacts);
+            rt::AvatarDriver d(m);
+            d.step(rt::UpperBodyFrame{}, rt::RootMotion{});
+            CHECK(d.pose().contact == std::array<float, 2>{0.0f, 0.0f});
+            CHECK(d.pose().locomotion[0] == 0.0f);
+        }
+    }
+}
+
+TEST_CASE("model metadata: locomotion_inputs / contact_channels round trip through the file; malformed fields name themselves") {
+    const auto dir = envmotion::test::temp_dir("locomotion_meta");
+    const auto file = dir / "loco.emw";
+    em::io::write_model_file(file, locomotion_model(true, true));
+    const auto m = rt::DriverModel::load(file);
+    REQUIRE(m->locomotion_inputs.size() == 12);
+    for (std::size_t i = 0; i < 12; ++i) CHECK(m->locomotion_inputs[i] == rt::locomotion_feature_names[i]);
+    CHECK(m->has_contacts);
+    CHECK(m->standing_head_top == doctest::Approx(1.43));
+
+    auto bad = [](auto edit) {
+        auto mf = locomotion_model(true, true);
+        edit(mf.metadata.extra);
+        return mf;
+    };
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(rt::DriverModel::from_file(bad([](auto& x) { x["locomotion_inputs"][3] = "ahead_2s_x"; }), "m.emw"),
+                                       "m.emw: metadata field 'extra.locomotion_inputs[3]': expected one of speed_forward");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(rt::DriverModel::from_file(bad([](auto& x) { x["locomotion_inputs"] = "speed_forward"; }), "m.emw"),
+                                       "'extra.locomotion_inputs': expected a non-empty array");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(rt::DriverModel::from_file(bad([](auto& x) { x["locomotion_inputs"][1] = "speed_forward"; }), "m.emw"),
+                                       "is listed twice");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(rt::DriverModel::from_file(bad([](auto& x) { x["locomotion_inputs"].erase(11); }), "m.emw"),
+                                       "the network takes 113 inputs, expected 62 (17 rotations + 11 locomotion inputs) or 112 (+ 50 sensor cells + 11 locomotion inputs)");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(rt::DriverModel::from_file(bad([](auto& x) { x["contact_channels"] = {93, 94}; }), "m.emw"),
+                                       "'extra.contact_channels': expected [94, 95]");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(rt::DriverModel::from_file(bad([](auto& x) { x["contact_channels"] = "left"; }), "m.emw"),
+                                       "'extra.contact_channels': expected [94, 95]");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(rt::DriverModel::from_file(bad([](auto& x) { x.erase("contact_channels"); }), "m.emw"),
+                                       "the network has 96 outputs, expected 31 joints x 3 values + root height = 94");
+}
