@@ -28,6 +28,8 @@ if (!chromium || !outDir || specs.length === 0) {
   process.exit(2);
 }
 const TOL = 1e-5;
+// Page size: small keeps software rendering cheap; ENVMOTION_VIEWER_SIZE=1200x700 for the docs' screenshots.
+const [W, H] = (process.env.ENVMOTION_VIEWER_SIZE || '960x540').split('x').map(Number);
 const failures = [];
 const fail = (m) => { failures.push(m); console.error('FAIL: ' + m); };
 const t0 = Date.now();
@@ -86,7 +88,7 @@ function diffPixels(a, b, box) {
 const userDir = mkdtempSync(join(tmpdir(), 'envmotion-chromium-'));
 const browser = spawn(chromium, ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
   '--disable-background-networking', '--disable-component-update', '--disable-sync', `--user-data-dir=${userDir}`,
-  '--enable-unsafe-swiftshader', '--use-angle=swiftshader', '--remote-debugging-port=0', '--window-size=1200,700', 'about:blank'],
+  '--enable-unsafe-swiftshader', '--use-angle=swiftshader', '--remote-debugging-port=0', `--window-size=${W},${H}`, 'about:blank'],
   { stdio: ['ignore', 'ignore', 'pipe'] });
 let browserErr = '';
 browser.stderr.on('data', (d) => { browserErr += d; });
@@ -148,7 +150,7 @@ async function checkPage(pi, spec) {
   await send('Log.enable', {}, s);
   await send('Page.enable', {}, s);
   await send('Page.bringToFront', {}, s);  // a background target gets no animation frames
-  await send('Emulation.setDeviceMetricsOverride', { width: 1200, height: 700, deviceScaleFactor: 1, mobile: false }, s);
+  await send('Emulation.setDeviceMetricsOverride', { width: W, height: H, deviceScaleFactor: 1, mobile: false }, s);
   const url = pathToFileURL(resolve(page)).href + '#paused';
   const tl = Date.now();
   await send('Page.navigate', { url }, s);
