@@ -36,15 +36,17 @@ struct ClearanceOptions {
     /// Ease in: the drop a sphere will need when it reaches a box `t` seconds ahead along the
     /// root's current velocity (estimated from the RootMotion stream), t <= lookahead_seconds,
     /// is approached at max_rate, so the body is already low when the head reaches the edge.
-    /// lookahead_seconds * max_rate is the largest drop eased in fully (0.45 m); 0 = no look-ahead
+    /// lookahead_seconds * max_rate is the largest drop eased in fully (0.4 m); 0 = no look-ahead
     /// (then the drop is applied at once when needed).
-    float lookahead_seconds = 0.75f;
-    float max_rate = 0.6f;      ///< m/s: how fast the drop grows while easing in
-    float release_rate = 0.3f;  ///< m/s: how fast it shrinks after the obstacle (ease out)
-    /// How the drop is made: the pelvis takes pelvis_share of it (at most max_pelvis_drop), spine
-    /// flexion the rest (at most max_spine_flexion); whatever flexion cannot give goes back to
-    /// the pelvis, up to hard_max_pelvis_drop.
-    float pelvis_share = 0.5f;
+    float lookahead_seconds = 1.0f;
+    float max_rate = 0.4f;       ///< m/s: how fast the drop grows while easing in
+    float release_rate = 0.15f;  ///< m/s: how fast it shrinks after the obstacle (ease out)
+    /// How the drop is made: the pelvis takes pelvis_share of it (at most max_pelvis_drop: by
+    /// default the pelvis first, like the crouch solver's depth), spine flexion the rest (at most
+    /// max_spine_flexion); whatever flexion cannot give goes back to the pelvis, up to
+    /// hard_max_pelvis_drop, and so does any penetration left after the solve (flexion moves the
+    /// head forward: the look-ahead widens the head's footprint by last frame's shift).
+    float pelvis_share = 1.0f;
     float max_pelvis_drop = 0.30f;
     float hard_max_pelvis_drop = 0.50f;
     float max_spine_flexion = math::deg_to_rad(60.0f);
@@ -129,6 +131,7 @@ public:
     float applied_drop() const noexcept { return drop_; }
     void reset() noexcept {
         drop_ = 0.0f;
+        shift_ = 0.0f;
         have_prev_ = false;
         velocity_.setZero();
     }
@@ -181,18 +184,28 @@ public:
                 region.max = region.max.cwiseMax(p + math::Vec3<float>::Constant(r));
             }
         }
+        {
+            // The head column: the head sphere also above the pelvis (root x, z), where the upright
+            // head would be and where the sensor and the evaluation place the avatar.
+            const math::Vec3<float> col(world[0].translation.x(), world[spheres_[0].joint].translation.y(), world[0].translation.z());
+            region.min = region.min.cwiseMin(col - math::Vec3<float>::Constant(o.head_radius));
+            region.max = region.max.cwiseMax(col + velocity_ * horizon + math::Vec3<float>::Constant(o.head_radius));
+            region.min = region.min.cwiseMin(col + velocity_ * horizon - math::Vec3<float>::Constant(o.head_radius));
+        }
         const float pelvis_y = world[0].translation.y();
         float need_now = 0.0f, desired = 0.0f;
         boxes.query(region, [&](const math::Aabb<float>& b, std::size_t) {
             if (!(b.min.y() > pelvis_y)) return;
-            for (std::size_t i = 0; i < count_; ++i) {
-                const math::Vec3<float>& c = world[spheres_[i].joint].translation;
-                const float r = radius(i, o);
+            for (std::size_t i = 0; i <= count_; ++i) {  // i == count_: the head column
+                const math::Vec3<float> c = i < count_ ? world[spheres_[i].joint].translation
+                                                       : math::Vec3<float>(world[0].translation.x(), world[spheres_[0].joint].translation.y(),
+                                                                           world[0].translation.z());
+                const float r = radius(i < count_ ? i : 0, o);
                 const float n = sphere_need(c, r, b);
                 need_now = std::max(need_now, n);
                 const float depth = c.y() + r - b.min.y();
                 if (!(depth > 0.0f) || c.y() > b.max.y()) continue;
-                const float t = entry_time(c, velocity_, r, b, horizon);
+                const float t = entry_time(c, velocity_, r + (i == 0 || i == count_ ? shift_ : 0.0f), b, horizon);
                 if (t <= horizon) desired = std::max(desired, depth + o.margin - o.max_rate * t);
             }
         });
@@ -212,6 +225,7 @@ public:
         }
         if (!(drop_ > 0.0f)) {
             drop_ = 0.0f;
+            shift_ = 0.0f;
             return out;
         }
         // 3. Pelvis drop and flexion: the head sphere goes down by drop_.
@@ -268,6 +282,7 @@ public:
                           c.toe != LegChain::npos ? world[c.toe].translation : world[c.foot].translation, world[c.foot].rotation,
                           c.toe != LegChain::npos ? world[c.toe].rotation : world[c.foot].rotation};
         }
+        const math::Vec3<float> head_before = world[spheres_[0].joint].translation;
         translations[0].y() -= pelvis;
         if (phi > 0.0f) {
             // World rotations of the head path after flexion -> locals (children off the path follow).
@@ -281,20 +296,38 @@ public:
                 parent_new = world_new;
             }
         }
-        detail::forward_kinematics_range(s, rotations, translations, world, 0, s.size());
-        for (std::size_t side = 0; side < 2; ++side) {
-            const LegChain& c = legs_[side];
-            const LegPose& k = keep[side];
-            const math::Vec3<float> pole = detail::knee_pole(k.hip, k.knee, k.ankle, k.toe, s.offset(c.lower).norm());
-            detail::solve_leg(s, c, rotations, translations, world, k.ankle, k.foot_rot, k.toe_rot, pole, o.ik);
+        auto finish = [&] {
+            detail::forward_kinematics_range(s, rotations, translations, world, 0, s.size());
+            for (std::size_t side = 0; side < 2; ++side) {
+                const LegChain& c = legs_[side];
+                const LegPose& k = keep[side];
+                const math::Vec3<float> pole = detail::knee_pole(k.hip, k.knee, k.ankle, k.toe, s.offset(c.lower).norm());
+                detail::solve_leg(s, c, rotations, translations, world, k.ankle, k.foot_rot, k.toe_rot, pole, o.ik);
+            }
+        };
+        finish();
+        // Residual penetration of the result (flexion moves the head forward, possibly under a
+        // box it was not under): the pelvis takes it, once.
+        auto residual_now = [&] {
+            float r = 0.0f;
+            for (std::size_t i = 0; i < count_; ++i) r = std::max(r, need_for(i, world, boxes, o));
+            return r;
+        };
+        float residual = residual_now();
+        if (residual > 5e-4f && pelvis < o.hard_max_pelvis_drop) {
+            const float extra = std::min(residual + o.margin, o.hard_max_pelvis_drop - pelvis);
+            pelvis += extra;
+            translations[0].y() -= extra;
+            finish();
+            residual = residual_now();
         }
+        // The head's horizontal shift by the flexion, for the next frame's look-ahead.
+        const math::Vec3<float> shift = world[spheres_[0].joint].translation - head_before;
+        shift_ = std::hypot(shift.x(), shift.z());
         out.active = true;
         out.pelvis_drop = pelvis;
         out.flexion = phi;
         out.drop = h0 - world[ls.joint].translation.y();
-        // Residual penetration now (1 mm tolerance).
-        float residual = 0.0f;
-        for (std::size_t i = 0; i < count_; ++i) residual = std::max(residual, need_for(i, world, boxes, o));
         out.limited = residual > 1e-3f;
         return out;
     }
@@ -380,6 +413,7 @@ private:
     std::size_t joints_ = 0;
     bool chain_ok_ = false;
     float drop_ = 0.0f;
+    float shift_ = 0.0f;  ///< last frame's horizontal head shift by the flexion, metres
     bool have_prev_ = false;
     math::Vec3<float> prev_root_ = math::Vec3<float>::Zero(), velocity_ = math::Vec3<float>::Zero();
 };

@@ -119,11 +119,14 @@ struct FootLockOptions {
     float contact_on = 0.6f;
     float contact_off = 0.4f;
     /// Kinematic estimate (models without contact outputs), on the predicted motion: a foot is
-    /// planted when its lowest joint (ankle or toe) is less than height_on above the floor and
-    /// moves horizontally slower than speed_on; it lifts when that joint rises above height_off
-    /// or moves faster than speed_off.
+    /// planted when its lowest joint (ankle or toe) is less than height_on above the ground
+    /// reference and moves horizontally slower than speed_on; it lifts when that joint rises
+    /// above height_off or moves faster than speed_off. The ground reference is the lowest foot
+    /// joint seen, rising at most ground_rise m/s (the network's feet float anywhere in the
+    /// ground clamp's 0 - 10 cm band; this follows where its stance foot actually is).
     float height_on = 0.035f;
     float height_off = 0.06f;
+    float ground_rise = 0.05f;
     float speed_on = 0.8f;
     float speed_off = 1.6f;
     /// Frames over which a lock blends in after contact starts and out after it ends (the lock
@@ -167,7 +170,10 @@ public:
 
     bool valid() const noexcept { return legs_[0].valid() && legs_[1].valid(); }
     const LegChain& leg(std::size_t side) const noexcept { return legs_[side]; }
-    void reset() noexcept { state_ = {}; }
+    void reset() noexcept {
+        state_ = {};
+        have_ground_ = false;
+    }
 
     /// One frame on a pose whose `world` is current (after ground contact). `model_contact`:
     /// the model's two contact values (left, right), or empty for the kinematic estimate.
@@ -178,6 +184,14 @@ public:
                         std::span<const float> model_contact, float fps, const FootLockOptions& o) noexcept {
         FootLockFrame out;
         if (!valid()) return out;
+        // Ground reference for the kinematic estimate: the lowest foot joint, rising slowly.
+        float lowest = std::numeric_limits<float>::infinity();
+        for (const LegChain& c : legs_) {
+            lowest = std::min(lowest, world[c.foot].translation.y() - floor);
+            if (c.toe != LegChain::npos) lowest = std::min(lowest, world[c.toe].translation.y() - floor);
+        }
+        ground_ref_ = have_ground_ ? std::min(ground_ref_ + o.ground_rise / fps, lowest) : lowest;
+        have_ground_ = true;
         for (std::size_t side = 0; side < 2; ++side) {
             const LegChain& c = legs_[side];
             Leg& st = state_[side];
@@ -197,7 +211,7 @@ public:
                 contact = st.contact ? !(v < o.contact_off) : v > o.contact_on;
                 out.contact[side] = v;
             } else {
-                const float h = low.y() - floor;
+                const float h = low.y() - floor - ground_ref_;
                 contact = st.contact ? !(h > o.height_off || speed > o.speed_off) : (h < o.height_on && speed < o.speed_on);
                 out.contact[side] = contact ? 1.0f : 0.0f;
             }
@@ -225,7 +239,8 @@ public:
             // 3. Weight = smoothstep(phase); the phase rises by 1 / blend_in_frames per locked frame
             // and falls by 1 / blend_out_frames per released one (continuous when contact toggles).
             if (st.locked) st.phase = o.blend_in_frames > 0 ? std::min(1.0f, st.phase + 1.0f / static_cast<float>(o.blend_in_frames)) : 1.0f;
-            else st.phase = o.blend_out_frames > 0 ? std::max(0.0f, st.phase - 1.0f / static_cast<float>(o.blend_out_frames)) : 0.0f;
+            else st.phase = o.blend_out_frames > 0 ? st.phase - 1.0f / static_cast<float>(o.blend_out_frames) : 0.0f;
+            if (st.phase < 1e-4f) st.phase = 0.0f;  // k steps of 1 / k do not sum to exactly 1 in float
             st.w = detail::smoothstep01(st.phase);
             out.weight[side] = st.w;
             if (st.w <= 0.0f) continue;
@@ -256,6 +271,8 @@ private:
     };
     std::array<LegChain, 2> legs_{};
     std::array<Leg, 2> state_{};
+    float ground_ref_ = 0.0f;
+    bool have_ground_ = false;
 };
 
 }  // namespace envmotion::runtime

@@ -42,6 +42,37 @@ struct OneEuroOptions {
     float lag_compensation = 1.0f;  ///< in [0, 1]: 0 = plain One-Euro, 1 = no steady-state ramp lag
 };
 
+namespace detail {
+
+/// Rotation vector (axis * angle, radians) of a unit quaternion, shortest (w >= 0): math::to_expmap
+/// with a series for the small frame-to-frame angles a filter sees (|vec| < 0.25, i.e. < 29 deg:
+/// asin(n) / n to n^8, relative error < 3e-8) instead of atan2. noexcept.
+inline math::Vec3<float> log_rotation(const math::Quat<float>& q) noexcept {
+    const float sign = q.w() < 0.0f ? -1.0f : 1.0f;
+    const math::Vec3<float> v = q.vec() * sign;
+    const float n2 = v.squaredNorm();
+    if (n2 < 0.0625f) {
+        const float f = 2.0f * (1.0f + n2 * (1.0f / 6.0f + n2 * (3.0f / 40.0f + n2 * (5.0f / 112.0f + n2 * (35.0f / 1152.0f)))));
+        return v * f;
+    }
+    return math::to_expmap<float>(q);
+}
+
+/// Unit quaternion of a rotation vector r (radians): math::from_expmap with series below
+/// |r| = 0.5 rad (cos and sin(t/2)/t to t^8, errors < 1e-10). noexcept.
+inline math::Quat<float> exp_rotation(const math::Vec3<float>& r) noexcept {
+    const float t2 = r.squaredNorm();
+    if (t2 < 0.25f) {
+        const float h2 = 0.25f * t2;  // (t / 2)^2
+        const float c = 1.0f - h2 * (0.5f - h2 * (1.0f / 24.0f - h2 * (1.0f / 720.0f - h2 * (1.0f / 40320.0f))));
+        const float sdt = 0.5f * (1.0f - h2 * (1.0f / 6.0f - h2 * (1.0f / 120.0f - h2 * (1.0f / 5040.0f))));
+        return math::Quat<float>(c, r.x() * sdt, r.y() * sdt, r.z() * sdt);
+    }
+    return math::from_expmap<float>(r);
+}
+
+}  // namespace detail
+
 /// The One-Euro smoothing factor for cutoff `fc` (Hz) at `fps` frames per second.
 inline float one_euro_alpha(float fc, float fps) noexcept {
     const float tau = 1.0f / (2.0f * math::pi<float> * fc);
@@ -88,12 +119,12 @@ public:
             return y_;
         }
         // The shortest rotation towards the input (to_expmap takes the canonical hemisphere).
-        const math::Vec3<float> delta = math::to_expmap<float>(y_.conjugate() * x.normalized());
+        const math::Vec3<float> delta = detail::log_rotation((y_.conjugate() * x).normalized());
         const float a = one_euro_alpha(o.min_cutoff + o.beta * dy_.norm(), fps);
-        y_ = (y_ * math::from_expmap<float>(a * delta)).normalized();
+        y_ = (y_ * detail::exp_rotation(a * delta)).normalized();
         dy_ += one_euro_alpha(o.d_cutoff, fps) * (delta * (a * fps) - dy_);
         if (o.lag_compensation == 0.0f) return y_;
-        return (y_ * math::from_expmap<float>(dy_ * (o.lag_compensation * (1.0f - a) / a / fps))).normalized();
+        return (y_ * detail::exp_rotation(dy_ * (o.lag_compensation * (1.0f - a) / a / fps))).normalized();
     }
     void reset() noexcept { init_ = false; }
     const math::Vec3<float>& angular_velocity() const noexcept { return dy_; }  ///< rad/s, rotation frame

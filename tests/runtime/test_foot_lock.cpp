@@ -1,0 +1,252 @@
+// runtime::FootLock: a planted foot stays put while the pelvis moves, the knee keeps its side,
+// blends follow their smoothstep weights, over-stretch releases; and through the driver.
+// SPDX-License-Identifier: MIT
+#include <envmotion/runtime/avatar_driver.hpp>
+#include <envmotion/runtime/foot_lock.hpp>
+#include <envmotion/skeleton/forward_kinematics.hpp>
+#include <envmotion/skeleton/skeleton_builder.hpp>
+
+#include "test_support.hpp"
+
+#include <cmath>
+#include <vector>
+
+namespace em = envmotion;
+namespace rt = envmotion::runtime;
+using em::math::Quat;
+using em::math::Vec3;
+
+namespace {
+
+/// A small fl_biped in metres: hips 0.93 m above the floor when the legs are straight; thigh and
+/// shin 0.42 m each, ankle 0.08 m above the floor, toe 0.12 m forward (+Z) and 0.06 m down.
+em::skeleton::Skeleton<float> fl_biped() {
+    em::skeleton::SkeletonBuilder<float> b;
+    const auto ch = em::skeleton::SkeletonBuilder<float>::bvh_default_channels(false);
+    const auto hips = b.add_joint("Hips", std::nullopt, {0, 0, 0}, em::skeleton::SkeletonBuilder<float>::bvh_default_channels(true));
+    for (float side : {1.0f, -1.0f}) {
+        const std::string s = side > 0 ? "Left" : "Right";
+        const auto up = b.add_joint(s + "UpLeg", hips, {0.1f * side, -0.05f, 0}, ch);
+        const auto knee = b.add_joint(s + "Leg", up, {0, -0.42f, 0}, ch);
+        const auto foot = b.add_joint(s + "Foot", knee, {0, -0.42f, 0}, ch);
+        b.add_joint(s + "ToeBase", foot, {0, -0.06f, 0.12f}, ch);
+    }
+    const auto lb = b.add_joint("LowerBack", hips, {0, 0.05f, 0}, ch);
+    const auto sp = b.add_joint("Spine", lb, {0, 0.15f, 0}, ch);
+    const auto sp1 = b.add_joint("Spine1", sp, {0, 0.15f, 0}, ch);
+    b.add_joint("LeftArm", sp1, {0.18f, 0.05f, 0}, ch);
+    b.add_joint("RightArm", sp1, {-0.18f, 0.05f, 0}, ch);
+    const auto neck = b.add_joint("Neck", sp1, {0, 0.1f, 0}, ch);
+    const auto neck1 = b.add_joint("Neck1", neck, {0, 0.05f, 0}, ch);
+    b.add_joint("Head", neck1, {0, 0.08f, 0}, ch);
+    return b.build();
+}
+
+Quat<float> fl_about_x(float a) { return Quat<float>(Eigen::AngleAxis<float>(a, Vec3<float>::UnitX())); }
+
+/// A pose of the fl_biped: knees bent forward by `knee` radians (thighs forward by knee / 2, ankles
+/// back by knee / 2 so the feet stay flat), hips at (x, height, z).
+struct FlBipedPose {
+    const em::skeleton::Skeleton<float>& s;
+    std::vector<Quat<float>> rot;
+    std::vector<Vec3<float>> trans;
+    std::vector<em::math::Transform<float>> world;
+    explicit FlBipedPose(const em::skeleton::Skeleton<float>& sk) : s(sk), rot(sk.size(), Quat<float>::Identity()), trans(sk.size()), world(sk.size()) {
+        for (std::size_t j = 0; j < s.size(); ++j) trans[j] = s.offset(j);
+    }
+    void set(const Vec3<float>& hips, float knee) {
+        for (auto& q : rot) q = Quat<float>::Identity();
+        for (const char* side : {"Left", "Right"}) {
+            rot[*s.find(std::string(side) + "UpLeg")] = fl_about_x(-0.5f * knee);  // thigh forward (+Z)
+            rot[*s.find(std::string(side) + "Leg")] = fl_about_x(knee);           // shin back
+            rot[*s.find(std::string(side) + "Foot")] = fl_about_x(-0.5f * knee);
+        }
+        trans[0] = hips;
+        em::skeleton::forward_kinematics(s, std::span<const Quat<float>>(rot), std::span<const Vec3<float>>(trans), std::span(world));
+    }
+    Vec3<float> pos(const char* j) const { return world[*s.find(j)].translation; }
+};
+
+float fl_knee_side(const Vec3<float>& hip, const Vec3<float>& knee, const Vec3<float>& ankle, const Vec3<float>& ref) {
+    const Vec3<float> u = (ankle - hip).normalized();
+    const Vec3<float> v = (knee - hip) - u * (knee - hip).dot(u);
+    return v.dot(ref);
+}
+
+}  // namespace
+
+TEST_CASE("LegChain finds both legs of the biped and of the shipped model's skeleton") {
+    const auto s = fl_biped();
+    const auto l = rt::LegChain::find(s, "LeftFoot", "LeftToeBase");
+    REQUIRE(l.valid());
+    CHECK(s.name(l.upper) == "LeftUpLeg");
+    CHECK(s.name(l.lower) == "LeftLeg");
+    CHECK(s.name(l.toe) == "LeftToeBase");
+    CHECK(l.subtree_end == l.upper + 4);
+    CHECK(l.length == doctest::Approx(0.84f));
+    CHECK_FALSE(rt::LegChain::find(s, "NoFoot", "").valid());
+    const auto m = rt::DriverModel::load(std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "default.emw");
+    CHECK(rt::FootLock(*m->skeleton).valid());
+}
+
+TEST_CASE("a planted foot stays put (< 1 mm) while the pelvis moves; the knee keeps its side; blend weights are smoothstep(k / n)") {
+    const auto s = fl_biped();
+    FlBipedPose p(s);
+    rt::FootLock lock(s);
+    rt::FootLockOptions o;  // blend in 3, out 5
+    // The network's pose slides with the root at 0.3 m/s (1 cm per frame): the predicted feet
+    // skate. Knees bent 0.6 rad; the ankle 0.08 m and the toe 0.02 m above the floor (contact).
+    const float knee = 0.6f;
+    const float h = 0.08f + 0.84f * std::cos(0.5f * knee) + 0.05f;
+    std::vector<float> wl;
+    Vec3<float> first_lock = Vec3<float>::Zero();
+    Vec3<float> prev_ankle = Vec3<float>::Zero(), prev_pred = Vec3<float>::Zero();
+    for (int t = 0; t < 25; ++t) {
+        p.set(Vec3<float>(0, h, 0.01f * static_cast<float>(t)), knee);
+        const Vec3<float> pred_ankle = p.pos("LeftFoot"), pred_knee = p.pos("LeftLeg"), pred_hip = p.pos("LeftUpLeg");
+        const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f, {}, 30.0f, o);
+        wl.push_back(r.weight[0]);
+        const Vec3<float> ankle = p.pos("LeftFoot");
+        if (t == 0) {
+            first_lock = pred_ankle;  // where it landed
+            CHECK(r.contact[0] == 1.0f);
+            CHECK((ankle - pred_ankle).norm() < 1e-6f);
+        }
+        if (t >= 2) CHECK((ankle - first_lock).norm() < 1e-3f);  // fully locked from the 3rd frame
+        if (t >= 1) {
+            // Continuity: the output never moves faster than the prediction did.
+            CHECK((ankle - prev_ankle).norm() <= (pred_ankle - prev_pred).norm() + 1e-5f);
+        }
+        // The knee stays bent forward (+Z), the side the network put it.
+        CHECK(fl_knee_side(pred_hip, p.pos("LeftLeg"), ankle, (pred_knee - pred_hip)) > 0.0f);
+        CHECK(fl_knee_side(pred_hip, p.pos("LeftLeg"), ankle, Vec3<float>::UnitZ()) > 0.0f);
+        // The toe stays too (the foot re-oriented to its landing orientation).
+        if (t >= 2) {
+            CHECK((p.pos("LeftToeBase") - (first_lock + Vec3<float>(0, -0.06f, 0.12f))).norm() < 1.5e-3f);
+        }
+        // Bone lengths are kept.
+        CHECK((p.pos("LeftLeg") - p.pos("LeftUpLeg")).norm() == doctest::Approx(0.42f).epsilon(1e-4));
+        CHECK((ankle - p.pos("LeftLeg")).norm() == doctest::Approx(0.42f).epsilon(1e-4));
+        prev_ankle = ankle;
+        prev_pred = pred_ankle;
+    }
+    CHECK(wl[0] == doctest::Approx(7.0 / 27.0));   // smoothstep(1/3)
+    CHECK(wl[1] == doctest::Approx(20.0 / 27.0));  // smoothstep(2/3)
+    CHECK(wl[2] == doctest::Approx(1.0));
+    CHECK(lock.locked(0));
+    // Lift the prediction (swing: knees bent to 1.2 rad, the toe 10.9 cm above where it stood): the
+    // lock blends out over 5 frames, smoothstep(1 - k / 5).
+    const Vec3<float> locked_at = lock.lock_position(0);
+    for (int k = 1; k <= 6; ++k) {
+        p.set(Vec3<float>(0, h, 0.24f + 0.01f * static_cast<float>(k)), 1.2f);
+        const Vec3<float> pred = p.pos("LeftFoot");
+        const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f, {}, 30.0f, o);
+        const double x = std::max(0.0, 1.0 - k / 5.0);
+        const double w = x * x * (3 - 2 * x);
+        CHECK(r.weight[0] == doctest::Approx(w).epsilon(1e-5));
+        CHECK(r.contact[0] == 0.0f);
+        // The ankle is on the segment between the prediction and the lock, at weight w (reached exactly here).
+        CHECK((p.pos("LeftFoot") - (pred + (locked_at - pred) * static_cast<float>(w))).norm() < 1e-3f);
+    }
+    CHECK_FALSE(lock.locked(0));
+}
+
+TEST_CASE("an unreachable lock is released (over-stretch); the foot steps on an arc and plants again where the network has it") {
+    const auto s = fl_biped();
+    FlBipedPose p(s);
+    rt::FootLock lock(s);
+    rt::FootLockOptions o;
+    o.max_root_distance = 10.0f;  // only the stretch test
+    o.speed_on = o.speed_off = 100.0f;
+    const float knee = 0.3f;
+    const float h = 0.08f + 0.84f * std::cos(0.5f * knee) + 0.05f;
+    std::vector<int> releases;
+    float max_lift = 0.0f;
+    for (int t = 0; t < 60; ++t) {
+        p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);  // 0.6 m/s away from the lock
+        const Vec3<float> hip = p.pos("LeftUpLeg");
+        const Vec3<float> pred = p.pos("LeftFoot");
+        const Vec3<float> held = lock.lock_position(0);
+        const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f, {}, 30.0f, o);
+        if (r.released & 1u) {
+            releases.push_back(t);
+            // Released in the first frame where the hip is farther than the leg's length from the lock.
+            CHECK((hip - held).norm() > 0.84f);
+            p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t - 1)), knee);
+            CHECK((p.pos("LeftUpLeg") - held).norm() <= 0.84f);
+            p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);
+        }
+        if (!releases.empty() && t > releases.back() && t < releases.back() + 5) {
+            CHECK_FALSE(lock.locked(0));                                    // stepping
+            max_lift = std::max(max_lift, p.pos("LeftFoot").y() - pred.y());  // on an arc above the prediction
+        }
+        if (!releases.empty() && t == releases.back() + 5) {
+            CHECK(lock.locked(0));  // planted again, where the network's foot is
+            CHECK((lock.lock_position(0) - pred).norm() < 1e-6f);
+        }
+    }
+    REQUIRE(releases.size() >= 2);
+    // The hip outruns the lock after sqrt(0.84^2 - (0.84 cos 0.15)^2) / 0.02 = 6.3 frames: first release at frame 7.
+    CHECK(releases[0] == 7);
+    CHECK(max_lift > 0.5f * o.step_height);
+    MESSAGE("released at frames " << releases[0] << ", " << releases[1] << "; step lift " << max_lift << " m");
+}
+
+TEST_CASE("model contact values: hysteresis between contact_off and contact_on") {
+    const auto s = fl_biped();
+    FlBipedPose p(s);
+    rt::FootLock lock(s);
+    rt::FootLockOptions o;
+    const float h = 1.0f;  // feet in the air: the kinematic estimate would say no contact
+    const float seq[] = {0.5f, 0.7f, 0.5f, 0.45f, 0.35f, 0.5f, 0.65f};
+    const bool want[] = {false, true, true, true, false, false, true};
+    for (int t = 0; t < 7; ++t) {
+        p.set(Vec3<float>(0, h, 0), 0.4f);
+        const float c[2] = {seq[t], 0.0f};
+        const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f,
+                                  std::span<const float>(c, 2), 30.0f, o);
+        CHECK(lock.locked(0) == want[t]);
+        CHECK_FALSE(lock.locked(1));
+        CHECK(r.contact[0] == seq[t]);
+    }
+}
+
+TEST_CASE("driver: the foot lock on the shipped model — locked feet hold within 1 mm, flags and weights agree, off = untouched") {
+    const auto model = rt::DriverModel::load(std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "default.emw");
+    rt::DriverOptions on, off;
+    off.foot_lock.enabled = false;
+    rt::AvatarDriver a(model, on), b(model, off);
+    const auto legs = std::array<rt::LegChain, 2>{rt::LegChain::find(*model->skeleton, "LeftFoot", "LeftToeBase"),
+                                                  rt::LegChain::find(*model->skeleton, "RightFoot", "RightToeBase")};
+    rt::UpperBodyFrame in;
+    std::array<Vec3<float>, 2> prev{};
+    std::array<float, 2> prev_w{};
+    std::size_t locked_frames = 0, held_checks = 0;
+    for (int t = 0; t < 150; ++t) {
+        in.rotations[5] = Quat<float>(Eigen::AngleAxis<float>(0.5f * std::sin(0.2f * static_cast<float>(t)), Vec3<float>::UnitX()));
+        in.rotations[9] = Quat<float>(Eigen::AngleAxis<float>(0.5f * std::cos(0.2f * static_cast<float>(t)), Vec3<float>::UnitX()));
+        rt::RootMotion root;
+        root.position = Vec3<float>(0, 0, 0.02f * static_cast<float>(t));  // 0.6 m/s
+        const auto& p = a.step(in, root);
+        const auto& q = b.step(in, root);
+        CHECK(q.foot_lock_weight[0] == 0.0f);
+        CHECK((q.flags & (rt::foot_locked_left | rt::foot_locked_right)) == 0);
+        for (std::size_t side = 0; side < 2; ++side) {
+            const auto bit = side == 0 ? rt::foot_locked_left : rt::foot_locked_right;
+            CHECK(((p.flags & bit) != 0) == (p.foot_lock_weight[side] > 0.0f));
+            const Vec3<float> ankle = p.world[legs[side].foot].translation;
+            if (p.foot_lock_weight[side] == 1.0f && prev_w[side] == 1.0f) {
+                CHECK((ankle - prev[side]).norm() < 1e-3f);
+                ++held_checks;
+            }
+            locked_frames += p.foot_lock_weight[side] > 0.0f ? 1 : 0;
+            prev[side] = ankle;
+            prev_w[side] = p.foot_lock_weight[side];
+        }
+        // The upper body is not touched by the foot lock.
+        const std::size_t head = model->head_joint;
+        CHECK((p.world[head].translation - q.world[head].translation).norm() < 1e-6f);
+    }
+    CHECK(held_checks > 20);
+    MESSAGE(locked_frames << " locked foot-frames of 300, " << held_checks << " held-lock checks");
+}

@@ -1,0 +1,153 @@
+// runtime smoothing: One-Euro filters against their closed forms (step, ramp lag, white-noise
+// variance), the quaternion filter against the scalar one, and the driver's switch.
+// SPDX-License-Identifier: MIT
+#include <envmotion/runtime/avatar_driver.hpp>
+#include <envmotion/runtime/smoothing.hpp>
+
+#include "test_support.hpp"
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+namespace em = envmotion;
+namespace rt = envmotion::runtime;
+using em::math::Quat;
+using em::math::Vec3;
+
+namespace {
+constexpr float sm_fps = 30.0f;
+rt::OneEuroOptions sm_plain(float min_cutoff, float beta = 0.0f) { return {min_cutoff, beta, 1.0f, 0.0f}; }
+Quat<float> sm_about_x(double angle) { return Quat<float>(Eigen::AngleAxis<float>(static_cast<float>(angle), Vec3<float>::UnitX())); }
+}  // namespace
+
+TEST_CASE("one_euro_alpha: 1 / (1 + fps / (2 pi fc))") {
+    CHECK(rt::one_euro_alpha(1.5f, 30.0f) == doctest::Approx(1.0 / (1.0 + 30.0 / (2.0 * 3.14159265358979 * 1.5))).epsilon(1e-6));
+    CHECK(rt::one_euro_alpha(30.0f / (2.0f * 3.14159265f), 30.0f) == doctest::Approx(0.5).epsilon(1e-6));  // tau = one frame
+}
+
+TEST_CASE("step input: y_n = 1 - (1 - alpha)^n, and the first output after the step already moves (0 frames latency)") {
+    rt::OneEuroScalar f;
+    const auto o = sm_plain(2.0f);
+    const double a = rt::one_euro_alpha(2.0f, sm_fps);
+    CHECK(f.filter(0.0f, sm_fps, o) == 0.0f);  // the first sample passes
+    for (int n = 1; n <= 30; ++n) {
+        const float y = f.filter(1.0f, sm_fps, o);
+        CHECK(y == doctest::Approx(1.0 - std::pow(1.0 - a, n)).epsilon(1e-5));
+    }
+    // A filter with one frame of delay would still output 0 in the step frame.
+    rt::OneEuroScalar g;
+    g.filter(0.0f, sm_fps, o);
+    CHECK(g.filter(1.0f, sm_fps, o) == doctest::Approx(a).epsilon(1e-6));
+    CHECK(a > 0.25);
+}
+
+TEST_CASE("ramp input: the steady-state lag is fps / (2 pi cutoff(speed)) frames; with lag compensation it is 0") {
+    const double v = 0.9;  // units per second
+    for (float beta : {0.0f, 0.5f, 2.0f}) {
+        rt::OneEuroScalar f;
+        const auto o = sm_plain(1.0f, beta);
+        double y = 0, x = 0;
+        for (int n = 0; n < 600; ++n) {
+            x = v * n / sm_fps;
+            y = f.filter(static_cast<float>(x), sm_fps, o);
+        }
+        CHECK(f.speed() == doctest::Approx(v).epsilon(1e-4));  // the raw difference is unbiased
+        const double fc = 1.0 + beta * v;
+        const double lag_frames = sm_fps / (2.0 * 3.14159265358979 * fc);
+        INFO("beta " << beta << " cutoff " << fc << " Hz");
+        CHECK((x - y) * sm_fps / v == doctest::Approx(lag_frames).epsilon(2e-3));
+        rt::OneEuroScalar c;
+        rt::OneEuroOptions oc = o;
+        oc.lag_compensation = 1.0f;
+        for (int n = 0; n < 600; ++n) y = c.filter(static_cast<float>(v * n / sm_fps), sm_fps, oc);
+        CHECK(std::abs(x - y) < 1e-4 * v * 20.0);  // float rounding of a value near 18
+    }
+}
+
+TEST_CASE("white noise: output variance sigma^2 alpha / (2 - alpha) (first-order low-pass, beta 0)") {
+    std::mt19937 rng(7);
+    std::normal_distribution<float> n(0.0f, 1.0f);
+    const auto o = sm_plain(2.0f);
+    const double a = rt::one_euro_alpha(2.0f, sm_fps);
+    rt::OneEuroScalar f;
+    double s2 = 0;
+    const int N = 40000;
+    f.filter(0.0f, sm_fps, o);
+    for (int i = 0; i < 200; ++i) f.filter(n(rng), sm_fps, o);
+    for (int i = 0; i < N; ++i) {
+        const double y = f.filter(n(rng), sm_fps, o);
+        s2 += y * y;
+    }
+    CHECK(s2 / N == doctest::Approx(a / (2.0 - a)).epsilon(0.05));
+    CHECK(a / (2.0 - a) < 0.2);  // i.e. a real reduction of the noise power
+}
+
+TEST_CASE("rotation filter about a fixed axis equals the scalar filter on the angle; q and -q are one input") {
+    for (const auto& o : {rt::OneEuroOptions{1.5f, 0.5f, 1.0f, 1.0f}, rt::OneEuroOptions{1.0f, 0.0f, 1.0f, 0.0f}}) {
+        rt::OneEuroRotation r;
+        rt::OneEuroScalar s;
+        double worst = 0;
+        for (int n = 0; n < 120; ++n) {
+            const double angle = 0.6 * std::sin(0.15 * n) + 0.02 * n + (n == 40 ? 0.3 : 0.0);  // with a spike
+            Quat<float> q = sm_about_x(angle);
+            if (n % 2) q.coeffs() = -q.coeffs();
+            const Quat<float> y = r.filter(q, sm_fps, o);
+            const float ys = s.filter(static_cast<float>(angle), sm_fps, o);
+            const Quat<float> want = sm_about_x(ys);
+            worst = std::max(worst, static_cast<double>(em::math::geodesic_angle(y, want)));
+        }
+        CHECK(worst < 2e-5);
+    }
+}
+
+TEST_CASE("PoseSmoother filters every joint and the root height; first frame passes unchanged") {
+    rt::PoseSmoother sm(3);
+    rt::SmoothingOptions o;
+    std::vector<Quat<float>> q{sm_about_x(0.0), sm_about_x(0.5), sm_about_x(-0.2)};
+    CHECK(sm.filter(std::span<Quat<float>>(q), 0.9f, sm_fps, o) == 0.9f);
+    ENVMOTION_CHECK_QUAT_EQ(q[1], sm_about_x(0.5), 1e-6);
+    std::vector<Quat<float>> q2{sm_about_x(0.3), sm_about_x(0.5), sm_about_x(-0.2)};
+    const float h = sm.filter(std::span<Quat<float>>(q2), 1.0f, sm_fps, o);
+    CHECK(h > 0.9f);
+    CHECK(h < 1.0f + 0.1f);
+    const float a = em::math::geodesic_angle(q2[0], sm_about_x(0.0));
+    CHECK(a > 0.0f);
+    CHECK(a < 0.3f + 0.2f);
+    ENVMOTION_CHECK_QUAT_EQ(q2[1], sm_about_x(0.5), 1e-6);  // a constant joint stays
+}
+
+TEST_CASE("driver: smoothing switch; off = the network's output, on = 0 frames latency (same frame count, flag set)") {
+    const auto model = rt::DriverModel::load(std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "default.emw");
+    rt::DriverOptions off, on;
+    off.smoothing.enabled = off.foot_lock.enabled = off.clearance.enabled = false;
+    on = off;
+    on.smoothing.enabled = true;
+    rt::AvatarDriver a(model, off), b(model, on);
+    rt::UpperBodyFrame in;
+    double diff = 0, jerk_a = 0, jerk_b = 0;
+    std::vector<Vec3<float>> ha, hb;
+    const std::size_t knee = *model->skeleton->find("LeftLeg");
+    for (int t = 0; t < 90; ++t) {
+        in.rotations[5] = Quat<float>(Eigen::AngleAxis<float>(0.5f * std::sin(0.2f * static_cast<float>(t)), Vec3<float>::UnitX()));
+        rt::RootMotion root;
+        root.position = Vec3<float>(0, 0, 0.033f * static_cast<float>(t));
+        const auto& pa = a.step(in, root);
+        const auto& pb = b.step(in, root);
+        CHECK((pa.flags & rt::smoothed) == 0);
+        CHECK((pb.flags & rt::smoothed) != 0);
+        if (t == 0) {
+            CHECK((pa.world[knee].translation - pb.world[knee].translation).norm() < 1e-6f);  // first frame passes
+        }
+        diff = std::max(diff, static_cast<double>((pa.world[knee].translation - pb.world[knee].translation).norm()));
+        ha.push_back(pa.world[knee].translation);
+        hb.push_back(pb.world[knee].translation);
+    }
+    for (std::size_t f = 3; f < ha.size(); ++f) {
+        jerk_a += (ha[f] - 3 * ha[f - 1] + 3 * ha[f - 2] - ha[f - 3]).norm();
+        jerk_b += (hb[f] - 3 * hb[f - 1] + 3 * hb[f - 2] - hb[f - 3]).norm();
+    }
+    CHECK(diff > 1e-4);        // it does change the output
+    CHECK(jerk_b < jerk_a);    // and makes it smoother
+    MESSAGE("knee third-difference sum: off " << jerk_a << ", on " << jerk_b);
+}
