@@ -1,6 +1,7 @@
-// runtime::AvatarDriver per frame (sensor + network + decoding + FK + ground contact) on the
-// shipped model, against the network step alone (the baseline: what the driver adds is the
-// ratio); and the worst frame of a 10,000-frame run (real-time guarantee, issue 8).
+// runtime::AvatarDriver per frame (sensor + network + decoding + smoothing + FK + ground contact
+// + foot lock + clearance) on the shipped model, against the network step alone (the baseline:
+// what the driver adds is the ratio); each post-network stage on and off, and alone; and the
+// worst frame of a 10,000-frame run (real-time guarantee, issue 8).
 // SPDX-License-Identifier: MIT
 #include <envmotion/runtime/avatar_driver.hpp>
 
@@ -72,6 +73,107 @@ void driver_step(benchmark::State& state) {
     state.SetItemsProcessed(state.iterations());
 }
 
+// The post-network stages (issue 13): the whole step with each stage switched on alone, all off
+// and all on (the default), same corridor walk. Arg: bit 0 smoothing, bit 1 foot lock, bit 2
+// clearance. The goal: all on (7) <= 1.5x driver_network_only_baseline.
+void driver_step_stages(benchmark::State& state) {
+    const auto bits = state.range(0);
+    runtime::DriverOptions o;
+    o.smoothing.enabled = (bits & 1) != 0;
+    o.foot_lock.enabled = (bits & 2) != 0;
+    o.clearance.enabled = (bits & 4) != 0;
+    runtime::AvatarDriver d(shipped_model(), o);
+    d.set_scene(corridor());
+    int t = 0;
+    std::size_t locked = 0, cleared = 0;
+    for (auto _ : state) {
+        const auto in = arm_swing(t);
+        runtime::RootMotion root;
+        root.position = math::Vec3<float>(0, 0, 0.04f * static_cast<float>(t % 10000));
+        ++t;
+        const auto& p = d.step(in, root);
+        locked += (p.flags & (runtime::foot_locked_left | runtime::foot_locked_right)) ? 1 : 0;
+        cleared += (p.flags & runtime::clearance_active) ? 1 : 0;
+        benchmark::DoNotOptimize(p.head_height);
+    }
+    state.counters["locked_frac"] = static_cast<double>(locked) / static_cast<double>(std::max(1, t));
+    state.counters["clearance_frac"] = static_cast<double>(cleared) / static_cast<double>(std::max(1, t));
+    state.SetLabel(bits == 0 ? "stages off" : bits == 7 ? "all on (default)" : bits == 1 ? "smoothing" : bits == 2 ? "foot lock" : bits == 4 ? "clearance" : "mixed");
+    state.SetItemsProcessed(state.iterations());
+}
+
+// Each stage alone on a driven pose (the shipped skeleton, 31 joints): smoothing of every local
+// rotation + root height; the foot lock with both feet locked; the clearance net under a ceiling.
+void stage_smoothing(benchmark::State& state) {
+    const auto m = shipped_model();
+    runtime::PoseSmoother sm(m->joints());
+    runtime::SmoothingOptions o;
+    std::vector<math::Quat<float>> q(m->joints());
+    int t = 0;
+    for (auto _ : state) {
+        for (std::size_t j = 0; j < q.size(); ++j)
+            q[j] = math::Quat<float>(Eigen::AngleAxis<float>(0.3f * std::sin(0.1f * static_cast<float>(t + static_cast<int>(j))), math::Vec3<float>::UnitX()));
+        ++t;
+        benchmark::DoNotOptimize(sm.filter(std::span<math::Quat<float>>(q), 0.9f, 30.0f, o));
+        benchmark::ClobberMemory();
+    }
+    state.SetItemsProcessed(state.iterations());
+}
+
+struct DrivenPose {
+    std::vector<math::Quat<float>> rot;
+    std::vector<math::Vec3<float>> trans;
+    std::vector<math::Transform<float>> world;
+};
+DrivenPose driven_pose() {
+    runtime::DriverOptions o;
+    o.foot_lock.enabled = o.clearance.enabled = false;
+    runtime::AvatarDriver d(shipped_model(), o);
+    const runtime::FullBodyPose* p = nullptr;
+    for (int t = 0; t < 30; ++t) p = &d.step(arm_swing(t), {});
+    return {p->local_rotations, p->local_translations, p->world};
+}
+
+void stage_foot_lock(benchmark::State& state) {
+    const auto m = shipped_model();
+    const DrivenPose base = driven_pose();
+    DrivenPose p = base;
+    runtime::FootLock lock(*m->skeleton);
+    runtime::FootLockOptions o;
+    o.height_on = o.height_off = 10.0f;  // always in contact: both legs solved every frame
+    o.max_stretch = o.max_root_distance = 100.0f;
+    int t = 0;
+    for (auto _ : state) {
+        p.rot = base.rot;
+        p.world = base.world;
+        const float dz = 0.002f * static_cast<float>(t++ % 50);
+        for (auto& w : p.world) w.translation.z() += dz;
+        benchmark::DoNotOptimize(lock.apply(*m->skeleton, std::span(p.rot), std::span<const math::Vec3<float>>(p.trans), std::span(p.world), 0.0f, {},
+                                            30.0f, o).locked);
+    }
+    state.SetItemsProcessed(state.iterations());
+}
+
+void stage_clearance(benchmark::State& state) {
+    const auto m = shipped_model();
+    sensor::Scene<double> sc;
+    sc.add("ceiling", math::Aabb<double>::from_min_max({-2, 1.2, -2}, {2, 2.6, 2}));
+    const runtime::SceneIndex scene(sc);
+    const DrivenPose base = driven_pose();
+    DrivenPose p = base;
+    runtime::Clearance c(*m->skeleton);
+    runtime::ClearanceOptions o;
+    std::size_t active = 0;
+    for (auto _ : state) {
+        p.rot = base.rot;
+        p.trans = base.trans;
+        p.world = base.world;
+        active += c.apply(*m->skeleton, std::span(p.rot), std::span(p.trans), std::span(p.world), scene.bvh(), {0, 0, 0}, 30.0f, o).active ? 1 : 0;
+    }
+    state.counters["active_frac"] = static_cast<double>(active) / static_cast<double>(std::max<std::size_t>(1, state.iterations()));
+    state.SetItemsProcessed(state.iterations());
+}
+
 double thread_cpu_us() noexcept {
     timespec ts{};
     clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
@@ -121,4 +223,8 @@ void driver_10000_frames_worst_case(benchmark::State& state) {
 
 BENCHMARK(driver_network_only_baseline);
 BENCHMARK(driver_step);
+BENCHMARK(driver_step_stages)->Arg(0)->Arg(1)->Arg(2)->Arg(4)->Arg(7);
+BENCHMARK(stage_smoothing);
+BENCHMARK(stage_foot_lock);
+BENCHMARK(stage_clearance);
 BENCHMARK(driver_10000_frames_worst_case)->Unit(benchmark::kMillisecond)->Iterations(3);
