@@ -58,6 +58,14 @@ struct DriveInputOptions {
         const std::string ground = a.option("ground").value_or("clamp");
         if (ground == "none") o.driver.ground = em::runtime::GroundContact::none;
         else if (ground != "clamp") throw usage_error("--ground: expected clamp or none, found '" + ground + "'");
+        // Post-network stages (docs/runtime.md), each on by default.
+        const std::pair<const char*, bool*> stages[] = {
+            {"smoothing", &o.driver.smoothing.enabled}, {"foot-lock", &o.driver.foot_lock.enabled}, {"clearance", &o.driver.clearance.enabled}};
+        for (const auto& [name, flag] : stages) {
+            const std::string v = a.option(name).value_or("on");
+            if (v != "on" && v != "off") throw usage_error("--" + std::string(name) + ": expected on or off, found '" + v + "'");
+            *flag = v == "on";
+        }
         if (auto f = a.option("frames")) {
             const double n = Args::to_number(*f, "--frames");
             if (!(n >= 1.0)) throw usage_error("--frames: expected a positive count, found " + *f);
@@ -81,6 +89,9 @@ inline const char* drive_input_help() {
            "--csv-encoding E   rotations of a recorded upper-body CSV: expmap (default), euler or rot6d\n"
            "--kinect-pitch DEG the Kinect's downward tilt for Kinect recordings (default 0)\n"
            "--ground G         clamp (default: lowest foot joint kept 0-10 cm above the floor) or none\n"
+           "--smoothing S      on (default: One-Euro smoothing of the network output, 0 frames latency) or off\n"
+           "--foot-lock S      on (default: planted feet locked where they landed, two-bone IK) or off\n"
+           "--clearance S      on (default: ceiling safety net lowers pelvis / flexes spine just enough) or off\n"
            "--frames N         drive at most N frames\n"
            "--every K          filmstrip: a figure every K frames (default 10)\n"
            "--gltf             also write DIR/motion.gltf (glTF 2.0: skinned bone mesh + animation, docs/gltf.md)\n"

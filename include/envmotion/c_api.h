@@ -54,6 +54,12 @@ typedef int em_status;
 #define EM_FLAG_OUTPUT_HELD 4u     /* the network output was not finite: last pose held, network reset */
 #define EM_FLAG_SENSOR_ON 8u       /* at least one sensor cell is on */
 #define EM_FLAG_GROUND_ADJUSTED 16u /* ground contact moved the body vertically */
+#define EM_FLAG_SMOOTHED 256u            /* the output smoothing ran (EM_FEATURE_SMOOTHING) */
+#define EM_FLAG_FOOT_LOCKED_LEFT 512u     /* the left foot was locked where it landed (EM_FEATURE_FOOT_LOCK) */
+#define EM_FLAG_FOOT_LOCKED_RIGHT 1024u   /* the right foot was locked */
+#define EM_FLAG_FOOT_LOCK_RELEASED 2048u  /* a lock was released early (over-stretched leg / root too far) */
+#define EM_FLAG_CLEARANCE_ACTIVE 4096u    /* the ceiling safety net lowered the body (EM_FEATURE_CLEARANCE) */
+#define EM_FLAG_CLEARANCE_LIMITED 8192u   /* the safety net reached its limits: still > 1 mm inside a box */
 
 /** Number of upper-body input joints (Kinect v2 upper body) and of Kinect v2 joints. */
 #define EM_UPPER_JOINT_COUNT 17
@@ -197,6 +203,16 @@ EM_API int em_driver_foot_contacts(const em_driver* driver, float* out_lr) EM_NO
 /** enable != 0: every sensor cell reads value (finite; 0 = "nothing around", the counterfactual);
  *  enable == 0: back to the scene. */
 EM_API em_status em_driver_force_sensor(em_driver* driver, int enable, float value) EM_NOEXCEPT;
+
+/** Post-network stages for em_driver_set_feature (docs/runtime.md); each is on by default. */
+#define EM_FEATURE_SMOOTHING 1 /* One-Euro smoothing of the network's rotations and root height (0 frames latency) */
+#define EM_FEATURE_FOOT_LOCK 2 /* planted feet locked where they landed, legs re-solved by two-bone IK */
+#define EM_FEATURE_CLEARANCE 3 /* ceiling safety net: pelvis lowered and spine flexed just enough */
+
+/** Switches one post-network stage on (enable != 0) or off; a stage switched off forgets its
+ *  state (locks, drop, filter history). An unknown feature is EM_ERROR_INVALID_ARGUMENT. */
+EM_API em_status em_driver_set_feature(em_driver* driver, int feature, int enable) EM_NOEXCEPT;
+
 
 #if defined(__cplusplus)
 } /* extern "C" */

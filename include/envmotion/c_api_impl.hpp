@@ -28,6 +28,11 @@
 static_assert(EM_FLAG_INPUT_HELD == envmotion::runtime::input_held && EM_FLAG_ROOT_HELD == envmotion::runtime::root_held &&
               EM_FLAG_OUTPUT_HELD == envmotion::runtime::output_held && EM_FLAG_SENSOR_ON == envmotion::runtime::sensor_on &&
               EM_FLAG_GROUND_ADJUSTED == envmotion::runtime::ground_adjusted);
+static_assert(EM_FLAG_SMOOTHED == envmotion::runtime::smoothed && EM_FLAG_FOOT_LOCKED_LEFT == envmotion::runtime::foot_locked_left &&
+              EM_FLAG_FOOT_LOCKED_RIGHT == envmotion::runtime::foot_locked_right &&
+              EM_FLAG_FOOT_LOCK_RELEASED == envmotion::runtime::foot_lock_released &&
+              EM_FLAG_CLEARANCE_ACTIVE == envmotion::runtime::clearance_active &&
+              EM_FLAG_CLEARANCE_LIMITED == envmotion::runtime::clearance_limited);
 static_assert(EM_UPPER_JOINT_COUNT == envmotion::runtime::upper_joint_count);
 static_assert(sizeof(em_frame_info) == 40, "em_frame_info layout is part of the ABI (C# mirrors it)");
 static_assert(static_cast<int>(envmotion::skeleton::TrackingState::tracked) == EM_KINECT_TRACKED &&
@@ -502,6 +507,23 @@ EM_API em_status em_driver_reset(em_driver* driver) noexcept {
     d::clear_error();
     if (!d::check_driver(driver, "em_driver_reset")) return EM_ERROR_INVALID_ARGUMENT;
     driver->driver.reset();
+    return EM_OK;
+}
+
+EM_API em_status em_driver_set_feature(em_driver* driver, int feature, int enable) noexcept {
+    namespace d = envmotion::capi::detail;
+    d::clear_error();
+    if (!d::check_driver(driver, "em_driver_set_feature")) return EM_ERROR_INVALID_ARGUMENT;
+    envmotion::runtime::DriverOptions o = driver->driver.options();
+    switch (feature) {
+        case EM_FEATURE_SMOOTHING: o.smoothing.enabled = enable != 0; break;
+        case EM_FEATURE_FOOT_LOCK: o.foot_lock.enabled = enable != 0; break;
+        case EM_FEATURE_CLEARANCE: o.clearance.enabled = enable != 0; break;
+        default:
+            d::set_argument_error("em_driver_set_feature", "feature: expected EM_FEATURE_SMOOTHING (1), EM_FEATURE_FOOT_LOCK (2) or EM_FEATURE_CLEARANCE (3)");
+            return EM_ERROR_INVALID_ARGUMENT;
+    }
+    driver->driver.set_options(o);
     return EM_OK;
 }
 

@@ -340,6 +340,18 @@ static void test_errors(const char* model_path) {
         CHECK(em_driver_step(d, q, NULL, 0, 0, 0, NULL, NULL, &after) == EM_OK);
         CHECK(after.sensor_on_count == 0 && (after.flags & EM_FLAG_SENSOR_ON) == 0);
         CHECK_ERROR(em_driver_force_sensor(d, 1, nan), EM_ERROR_INVALID_ARGUMENT, "finite");
+        /* Post-network stages: smoothing on by default (flag), switched off and on again. */
+        CHECK((after.flags & EM_FLAG_SMOOTHED) != 0);
+        CHECK_ERROR(em_driver_set_feature(d, 99, 1), EM_ERROR_INVALID_ARGUMENT, "EM_FEATURE_SMOOTHING (1)");
+        CHECK_ERROR(em_driver_set_feature(NULL, EM_FEATURE_SMOOTHING, 1), EM_ERROR_INVALID_ARGUMENT, "driver is NULL");
+        CHECK(em_driver_set_feature(d, EM_FEATURE_SMOOTHING, 0) == EM_OK && em_driver_set_feature(d, EM_FEATURE_FOOT_LOCK, 0) == EM_OK &&
+              em_driver_set_feature(d, EM_FEATURE_CLEARANCE, 0) == EM_OK);
+        CHECK(em_driver_step(d, q, NULL, 0, 0, 0, NULL, NULL, &after) == EM_OK);
+        CHECK((after.flags & (EM_FLAG_SMOOTHED | EM_FLAG_FOOT_LOCKED_LEFT | EM_FLAG_FOOT_LOCKED_RIGHT | EM_FLAG_CLEARANCE_ACTIVE)) == 0);
+        CHECK(em_driver_set_feature(d, EM_FEATURE_SMOOTHING, 1) == EM_OK && em_driver_set_feature(d, EM_FEATURE_FOOT_LOCK, 1) == EM_OK &&
+              em_driver_set_feature(d, EM_FEATURE_CLEARANCE, 1) == EM_OK);
+        CHECK(em_driver_step(d, q, NULL, 0, 0, 0, NULL, NULL, &after) == EM_OK);
+        CHECK((after.flags & EM_FLAG_SMOOTHED) != 0);
     }
     /* Kinect: a bad tracking state; NULL states = all tracked. */
     {

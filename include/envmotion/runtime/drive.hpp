@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstddef>
 #include <limits>
@@ -32,6 +33,11 @@ struct DriveFrame {
     std::uint32_t flags = 0;
     std::uint32_t held_inputs = 0;
     double step_seconds = 0.0;  ///< wall time of AvatarDriver::step
+    /// Post-network stages (FullBodyPose): lock weights per foot, the network's own ceiling
+    /// penetration and the safety net's drop (metres), so one run reports both.
+    std::array<float, 2> foot_lock_weight{};
+    float clearance_need = 0.0f;
+    float clearance_drop = 0.0f;
 };
 
 /// A driven sequence: the motion (model skeleton, metres, the root's rotation and translation in
@@ -96,6 +102,9 @@ inline DriveResult drive(AvatarDriver& driver, PoseSource& source, const RootPat
         d.sensor_on = (p.flags & sensor_on) != 0;
         d.flags = p.flags;
         d.held_inputs = p.held_inputs;
+        d.foot_lock_weight = p.foot_lock_weight;
+        d.clearance_need = p.clearance_need;
+        d.clearance_drop = p.clearance_drop;
         d.step_seconds = std::chrono::duration<double>(t1 - t0).count();
         r.sensor[f] = p.sensor;
     }
