@@ -38,6 +38,7 @@ struct ManualDriver {
     std::vector<Quat<float>> rot;
     std::vector<Vec3<float>> trans;
     std::vector<em::math::Transform<float>> world;
+    std::vector<rt::RootMotion> roots;  // the root stream so far (locomotion inputs)
 
     explicit ManualDriver(const std::filesystem::path& file)
         : mf(em::io::read_model_file(file)), net(mf.params), dm(rt::DriverModel::from_file(mf, file.string(), rt::NetworkKernel::reference)),
@@ -56,6 +57,37 @@ struct ManualDriver {
                         em::sensor::Kernel::scalar);
             x.insert(x.end(), cells.begin(), cells.end());
         }
+        // Locomotion inputs written out: velocity over the last min(6, n - 1) frames, the given
+        // look-ahead, turned into the heading frame with Eigen, ceiling columns by brute force.
+        roots.push_back(root);
+        if (!dm->locomotion_features.empty()) {
+            const std::size_t n = roots.size(), k = std::min<std::size_t>(6, n - 1);
+            const Quat<float> unheading(Eigen::AngleAxis<float>(-root.heading, Vec3<float>::UnitY()));
+            Vec3<float> v = Vec3<float>::Zero();
+            float turn = 0.0f;
+            if (k > 0) {
+                v = (root.position - roots[n - 1 - k].position) * (30.0f / static_cast<float>(k));
+                turn = (root.heading - roots[n - 1 - k].heading) * (30.0f / static_cast<float>(k));  // clip headings are unwrapped
+            }
+            v.y() = 0.0f;
+            const Vec3<float> vl = unheading * v;
+            std::array<float, 12> all{vl.z(), vl.x(), turn};
+            for (std::size_t i = 0; i < 3; ++i) {
+                Vec3<float> a = (*root.ahead)[i] - root.position;
+                a.y() = 0.0f;
+                const Vec3<float> al = unheading * a;
+                all[3 + 2 * i] = al.x();
+                all[4 + 2 * i] = al.z();
+                const Vec3<float> c = (*root.ahead)[i];
+                const float top = dm->standing_head_top;
+                bool hit = false;
+                for (const auto& b : scene.boxes())
+                    hit = hit || (b.min.x() <= c.x() + 0.2 && b.max.x() >= c.x() - 0.2 && b.min.z() <= c.z() + 0.2 && b.max.z() >= c.z() - 0.2 &&
+                                  b.min.y() <= top + 0.1 && b.max.y() >= top - 0.35);
+                all[9 + i] = hit ? 1.0f : 0.0f;
+            }
+            for (auto feature : dm->locomotion_features) x.push_back(all[static_cast<std::size_t>(feature)]);
+        }
         for (std::size_t k = 0; k < x.size(); ++k) x[k] = (x[k] - md.input_mean[k]) / md.input_std[k];
         const auto y = net.step(x);
         std::vector<float> out(y.size());
@@ -66,7 +98,7 @@ struct ManualDriver {
             trans[j] = s.offset(j);
         }
         rot[0] = Quat<float>(Eigen::AngleAxis<float>(root.heading, Vec3<float>::UnitY())) * rot[0];
-        trans[0] = Vec3<float>(root.position.x(), out.back(), root.position.z());
+        trans[0] = Vec3<float>(root.position.x(), out[dm->root_height_channel], root.position.z());
         // Naive recursive FK.
         for (std::size_t j = 0; j < s.size(); ++j) {
             em::math::Transform<float> w{rot[j], trans[j]};
@@ -86,12 +118,17 @@ struct ManualDriver {
 
 TEST_CASE("DriverModel reads the shipped model: skeleton, normalisation, sensor layout") {
     const auto m = rt::DriverModel::load(default_model());
-    CHECK(m->input_size() == 101);
-    CHECK(m->output_size() == 94);
+    // The shipped default takes the 12 locomotion inputs after pose + sensor and predicts the two
+    // foot contacts after the root height (examples/models/README.md).
+    CHECK(m->input_size() == 101 + 12);
+    CHECK(m->output_size() == 94 + 2);
+    CHECK(m->locomotion_offset == 101);
+    CHECK(m->has_contacts);
+    CHECK(m->root_height_channel == 93);
     CHECK(m->joints() == 31);
     CHECK(m->with_sensor);
     CHECK(m->skeleton->name(0) == "Hips");
-    CHECK(m->network->kernel() == "compiled 101x256x94 simd bf16");
+    CHECK(m->network->kernel() == "compiled 113x256x96 simd bf16");
     // The layout is the one the dataset calibrated to the standing head top (known formula).
     const auto mf = em::io::read_model_file(default_model());
     const double head_top = mf.metadata.extra["standing_head_top"].get<double>();
@@ -122,7 +159,7 @@ TEST_CASE("the driver equals the parts composed by hand, frame by frame (real cl
         src.rewind();
         std::size_t f = 0;
         while (src.next(in)) {
-            const auto root = path.at(static_cast<double>(f) / src.fps());
+            const auto root = path.at_with_lookahead(static_cast<double>(f) / src.fps());
             const auto& p = d.step(in, root);
             manual.step(in, root, scene);
             for (std::size_t j = 0; j < manual.world.size(); ++j) worst = std::max(worst, (p.world[j].translation - manual.world[j].translation).norm());

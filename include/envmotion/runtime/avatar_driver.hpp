@@ -613,8 +613,8 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
     if (x.contains("contact_channels")) {
         const auto& cc = x["contact_channels"];
         const std::size_t want = joints.size() * v + 1;
-        if (!cc.is_array() || cc.size() != 2 || !cc[0].is_number_unsigned() || !cc[1].is_number_unsigned() || cc[0].get<std::size_t>() != want ||
-            cc[1].get<std::size_t>() != want + 1)
+        auto index = [](const nlohmann::json& jv) { return jv.is_number_integer() ? jv.get<std::int64_t>() : std::int64_t(-1); };
+        if (!cc.is_array() || cc.size() != 2 || index(cc[0]) != static_cast<std::int64_t>(want) || index(cc[1]) != static_cast<std::int64_t>(want + 1))
             ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.contact_channels': expected [" + std::to_string(want) + ", " +
                                              std::to_string(want + 1) + "] (left, right foot, after the root height), found " + cc.dump());
         m->has_contacts = true;

@@ -114,9 +114,11 @@ struct Shape {
 
 /// The shapes make_network runs with compile-time sized SIMD kernels: the shipped models
 /// (51 pose values + 50 sensor cells, or 51 without the sensor, LSTM 256 -> 31 CMU joints x 3
-/// + root height) and the paper's LSTM width 1000 on the same outputs. Other shapes run on
-/// DynamicNetwork (correct, several times slower); compile yours in with make_network<YourShapes>.
-using DefaultShapes = std::tuple<Shape<101, 256, 94>, Shape<51, 256, 94>, Shape<101, 1000, 94>, Shape<51, 1000, 94>>;
+/// + root height), the paper's LSTM width 1000 on the same outputs, and the locomotion models
+/// (+ 12 locomotion inputs = 113, with or without the 2 contact outputs = 96 / 94). Other shapes
+/// run on DynamicNetwork (correct, several times slower); compile yours in with make_network<YourShapes>.
+using DefaultShapes = std::tuple<Shape<101, 256, 94>, Shape<51, 256, 94>, Shape<101, 1000, 94>, Shape<51, 1000, 94>, Shape<113, 256, 96>,
+                                 Shape<113, 256, 94>>;
 
 /// How make_network chooses.
 enum class NetworkKernel {
