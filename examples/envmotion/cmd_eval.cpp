@@ -1,5 +1,6 @@
-// `envmotion eval`: the model and its baselines on held-out clips through the virtual seated
-// operator and generated scenes; writes report.md and report.json.
+// `envmotion eval`: models (each with driver options) and baselines on held-out clips through the
+// virtual seated operator and generated scenes, plus recorded-input takes; the ablation table;
+// writes report.md and report.json.
 // SPDX-License-Identifier: MIT
 #include "drive_common.hpp"
 
@@ -19,99 +20,404 @@ namespace rt = envmotion::runtime;
 
 namespace {
 
+/// One row of the evaluation: a model file with driver options, or a baseline.
 struct Method {
     std::string name;
+    std::string model_file;                 ///< empty for the baselines
+    std::vector<std::string> options;       ///< as given (for the report)
     std::shared_ptr<const rt::DriverModel> model;  ///< null: mean lower body
+    rt::DriverOptions driver;
+    bool sensor_off = false;                ///< drive with every sensor cell forced to 0
     bool counterfactual = false;
+    bool recorded = true;                   ///< also drive the recorded takes
+    double seconds = 0;                     ///< wall time spent driving this row
 };
 
-std::vector<std::string> split_list(const std::string& s) {
+/// A row as declared (command line or config), before loading.
+struct RowSpec {
+    std::string name, model;
+    std::vector<std::string> options;
+    bool optional = false;
+    std::string where;  ///< "--model 'x'" or "config.json: rows[2]"
+};
+
+struct RecordedSpec {
+    std::string name, input, scene, path;
+    std::string where;
+};
+
+std::vector<std::string> split_list(const std::string& s, char sep = ',') {
     std::vector<std::string> out;
     std::stringstream ss(s);
-    for (std::string item; std::getline(ss, item, ',');)
+    for (std::string item; std::getline(ss, item, sep);)
         if (!item.empty()) out.push_back(item);
     return out;
 }
 
+/// The driver options a row can set, by name: NAME, no-NAME, NAME=VALUE. The names are those of
+/// runtime::DriverOptions (avatar_driver.hpp) plus the row's own switches.
+const char* known_options() {
+    return "foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing, no-smoothing, network-only (all three off), "
+           "ground=clamp|none (no-ground = none), min-confidence=X, crouch-below=M, sensor-off, no-counterfactual, no-recorded";
+}
+
+void apply_option(Method& m, const std::string& token, const std::string& where) {
+    const auto eq = token.find('=');
+    const std::string key = token.substr(0, eq);
+    const std::optional<std::string> value = eq == std::string::npos ? std::nullopt : std::optional<std::string>(token.substr(eq + 1));
+    const auto number = [&]() {
+        if (!value) throw usage_error(where + ": driver option '" + key + "': expected " + key + "=NUMBER");
+        return Args::to_number(*value, where + ": driver option '" + key + "'");
+    };
+    const auto no_value = [&]() {
+        if (value) throw usage_error(where + ": driver option '" + key + "' takes no value, found '" + token + "'");
+    };
+    // The post-network stages (DriverOptions::foot_lock / clearance / smoothing, each on by default).
+    const std::pair<const char*, bool*> stages[] = {{"foot-lock", &m.driver.foot_lock.enabled},
+                                                    {"safety-net", &m.driver.clearance.enabled},
+                                                    {"clearance", &m.driver.clearance.enabled},
+                                                    {"smoothing", &m.driver.smoothing.enabled}};
+    for (const auto& [name, field] : stages) {
+        if (key == name || key == std::string("no-") + name) {
+            no_value();
+            *field = key == name;
+            return;
+        }
+    }
+    if (key == "network-only") {
+        no_value();
+        m.driver.foot_lock.enabled = m.driver.clearance.enabled = m.driver.smoothing.enabled = false;
+    } else if (key == "ground") {
+        if (value == std::optional<std::string>("clamp")) m.driver.ground = rt::GroundContact::clamp;
+        else if (value == std::optional<std::string>("none")) m.driver.ground = rt::GroundContact::none;
+        else throw usage_error(where + ": driver option 'ground': expected ground=clamp or ground=none, found '" + token + "'");
+    } else if (key == "no-ground") {
+        no_value();
+        m.driver.ground = rt::GroundContact::none;
+    } else if (key == "min-confidence") {
+        m.driver.min_confidence = static_cast<float>(number());
+    } else if (key == "crouch-below") {
+        m.driver.crouch_below = static_cast<float>(number());
+    } else if (key == "sensor-off") {
+        no_value();
+        m.sensor_off = true;
+    } else if (key == "no-counterfactual") {
+        no_value();
+        m.counterfactual = false;
+    } else if (key == "no-recorded") {
+        no_value();
+        m.recorded = false;
+    } else {
+        throw usage_error(where + ": unknown driver option '" + token + "' (known: " + known_options() + ")");
+    }
+}
+
+/// --model [NAME=]PATH[:OPTION,OPTION...]: NAME defaults to the file's stem; the options follow
+/// the last ':' unless the whole text names an existing file.
+RowSpec parse_model_arg(const std::string& text) {
+    RowSpec r;
+    r.where = "--model '" + text + "'";
+    std::string rest = text;
+    if (const auto eq = rest.find('='); eq != std::string::npos && rest.substr(0, eq).find('/') == std::string::npos) {
+        r.name = rest.substr(0, eq);
+        rest = rest.substr(eq + 1);
+    }
+    if (const auto colon = rest.rfind(':'); colon != std::string::npos && !std::filesystem::exists(rest)) {
+        r.options = split_list(rest.substr(colon + 1));
+        rest = rest.substr(0, colon);
+    }
+    r.model = rest;
+    if (r.model.empty()) throw usage_error(r.where + ": expected [NAME=]PATH[:OPTION,...]");
+    if (r.name.empty()) r.name = std::filesystem::path(r.model).stem().string();
+    return r;
+}
+
+/// A path from the config: "$DATA/..." under the data folder, relative ones beside the config.
+std::string config_path(const std::string& p, const std::filesystem::path& config_dir, const std::string& data) {
+    if (p.rfind("$DATA", 0) == 0) return (std::filesystem::path(data) / p.substr(p.size() > 5 && p[5] == '/' ? 6 : 5)).lexically_normal().string();
+    const std::filesystem::path q(p);
+    return q.is_absolute() ? p : (config_dir / q).lexically_normal().string();
+}
+
+struct Config {
+    std::optional<std::string> bvh;
+    std::vector<RowSpec> rows;
+    std::vector<RecordedSpec> recorded;
+    std::optional<std::string> nearest_neighbour;  ///< row name whose model the baselines use
+    bool nn = true, mean_lower_body = true;
+};
+
+Config read_config(const std::string& file, const std::string& data) {
+    std::ifstream in(file);
+    if (!in) throw em::io_error(file + ": cannot open for reading");
+    nlohmann::json j;
+    try {
+        j = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::parse_error& e) {
+        throw em::parse_error(file + ": not JSON: " + e.what());
+    }
+    const auto dir = std::filesystem::path(file).parent_path();
+    const auto str = [&](const nlohmann::json& o, const char* key, const std::string& where, bool required) -> std::optional<std::string> {
+        if (!o.contains(key)) {
+            if (required) throw em::parse_error(file + ": " + where + ": expected a field '" + key + "' (a string), found none");
+            return std::nullopt;
+        }
+        if (!o[key].is_string()) throw em::parse_error(file + ": " + where + "." + key + ": expected a string, found " + o[key].dump());
+        return o[key].get<std::string>();
+    };
+    if (!j.is_object()) throw em::parse_error(file + ": expected an object {\"rows\": [...], ...}, found " + std::string(j.type_name()));
+    for (const auto& [key, v] : j.items())
+        if (key != "bvh" && key != "rows" && key != "recorded" && key != "nearest_neighbour" && key != "mean_lower_body" && key != "comment")
+            throw em::parse_error(file + ": unknown field '" + key + "' (expected bvh, rows, recorded, nearest_neighbour, mean_lower_body, comment)");
+    Config c;
+    if (auto b = str(j, "bvh", "top level", false)) c.bvh = config_path(*b, dir, data);
+    if (j.contains("rows")) {
+        if (!j["rows"].is_array()) throw em::parse_error(file + ": rows: expected an array, found " + j["rows"].dump());
+        for (std::size_t i = 0; i < j["rows"].size(); ++i) {
+            const auto& r = j["rows"][i];
+            const std::string where = "rows[" + std::to_string(i) + "]";
+            if (!r.is_object()) throw em::parse_error(file + ": " + where + ": expected an object {name, model, options}");
+            RowSpec s;
+            s.where = file + ": " + where;
+            s.name = *str(r, "name", where, true);
+            s.model = config_path(*str(r, "model", where, true), dir, data);
+            if (r.contains("options")) {
+                if (!r["options"].is_array()) throw em::parse_error(file + ": " + where + ".options: expected an array of strings");
+                for (const auto& o : r["options"]) {
+                    if (!o.is_string()) throw em::parse_error(file + ": " + where + ".options: expected strings, found " + o.dump());
+                    s.options.push_back(o.get<std::string>());
+                }
+            }
+            if (r.contains("optional")) {
+                if (!r["optional"].is_boolean()) throw em::parse_error(file + ": " + where + ".optional: expected true or false");
+                s.optional = r["optional"].get<bool>();
+            }
+            c.rows.push_back(std::move(s));
+        }
+    }
+    if (j.contains("recorded")) {
+        if (!j["recorded"].is_array()) throw em::parse_error(file + ": recorded: expected an array, found " + j["recorded"].dump());
+        for (std::size_t i = 0; i < j["recorded"].size(); ++i) {
+            const auto& r = j["recorded"][i];
+            const std::string where = "recorded[" + std::to_string(i) + "]";
+            if (!r.is_object()) throw em::parse_error(file + ": " + where + ": expected an object {name, input, scene, path}");
+            RecordedSpec s;
+            s.where = file + ": " + where;
+            s.input = config_path(*str(r, "input", where, true), dir, data);
+            if (auto sc = str(r, "scene", where, false)) s.scene = config_path(*sc, dir, data);
+            s.path = *str(r, "path", where, true);
+            s.name = str(r, "name", where, false).value_or(std::filesystem::path(s.input).stem().string());
+            c.recorded.push_back(std::move(s));
+        }
+    }
+    if (j.contains("nearest_neighbour")) {
+        const auto& v = j["nearest_neighbour"];
+        if (v.is_boolean()) c.nn = v.get<bool>();
+        else if (v.is_string()) c.nearest_neighbour = v.get<std::string>();
+        else throw em::parse_error(file + ": nearest_neighbour: expected a row name or false, found " + v.dump());
+    }
+    if (j.contains("mean_lower_body")) {
+        if (!j["mean_lower_body"].is_boolean()) throw em::parse_error(file + ": mean_lower_body: expected true or false");
+        c.mean_lower_body = j["mean_lower_body"].get<bool>();
+    }
+    return c;
+}
+
+/// --recorded INPUT[|SCENE[|PATH]] (PATH default straight:1.0; SCENE empty = no boxes).
+RecordedSpec parse_recorded_arg(const std::string& text) {
+    RecordedSpec r;
+    r.where = "--recorded '" + text + "'";
+    std::vector<std::string> parts;
+    std::size_t start = 0;
+    for (std::size_t bar; (bar = text.find('|', start)) != std::string::npos; start = bar + 1) parts.push_back(text.substr(start, bar - start));
+    parts.push_back(text.substr(start));
+    if (parts.size() > 3 || parts[0].empty()) throw usage_error(r.where + ": expected INPUT[|SCENE[|PATH]]");
+    r.input = parts[0];
+    if (parts.size() > 1) r.scene = parts[1];
+    r.path = parts.size() > 2 && !parts[2].empty() ? parts[2] : "straight:1.0";
+    r.name = std::filesystem::path(r.input).stem().string();
+    return r;
+}
+
+std::string pct(const nlohmann::ordered_json& v) {
+    return v.is_number() ? rt::detail::cell(100.0 * v.get<double>(), 1.0, 1) : std::string("n/a");
+}
+std::string num(const nlohmann::ordered_json& v, int decimals = 2) {
+    return v.is_number() ? rt::detail::cell(v.get<double>(), 1.0, decimals) : std::string("n/a");
+}
+
 int eval_cmd(Args& a) {
-    const std::string model_file = a.required("model");
-    const std::string bvh_dir = a.required("bvh");
-    const std::string out = a.required("out");
+    const std::string data = a.option("data-dir").value_or(data_dir());
+    const auto config_file = a.option("config");
+    const auto model_args = a.options("model");
     const auto baselines = a.options("baseline");
+    const auto recorded_args = a.options("recorded");
+    auto bvh_opt = a.option("bvh");
+    const std::string out = a.required("out");
     const double scale = a.positive("scale", 0.056444);
     const std::string split = a.option("split").value_or("dev");
     const auto seed = static_cast<std::uint64_t>(a.number("seed", 1.0));
     const double dev_fraction = a.number("dev-fraction", 0.2);
     const auto clips_opt = a.option("clips");
     const auto scenes_dir = a.option("scenes");
+    const auto nn_of = a.option("nearest-neighbour-of");
     const bool no_crouch = a.flag("no-crouch");
-    const bool no_nn = a.flag("no-nearest-neighbour");
+    const bool no_nn_flag = a.flag("no-nearest-neighbour");
+    const bool no_mean_flag = a.flag("no-mean-lower-body");
+    const bool no_recorded = a.flag("no-recorded");
+    const bool no_dev = a.flag("no-dev");
     a.finish();
     if (split != "dev" && split != "train" && split != "all") throw usage_error("--split: expected dev, train or all, found '" + split + "'");
     if (!(dev_fraction >= 0.0 && dev_fraction < 1.0)) throw usage_error("--dev-fraction: expected a share in [0, 1)");
     const auto t0 = std::chrono::steady_clock::now();
 
-    // Clips: the folder's BVH files sorted (as `envmotion dataset build` sorts them), then the split.
-    std::vector<std::filesystem::path> files;
-    if (!std::filesystem::is_directory(bvh_dir)) throw em::io_error(bvh_dir + ": not a folder of BVH files");
-    for (const auto& e : std::filesystem::directory_iterator(bvh_dir))
-        if (e.path().extension() == ".bvh") files.push_back(e.path());
-    std::sort(files.begin(), files.end());
-    if (files.empty()) throw em::io_error(bvh_dir + ": no .bvh files");
-    const auto splits = em::dataset::file_splits(files.size(), seed, dev_fraction);
-    std::vector<std::filesystem::path> chosen;
-    if (clips_opt) {
-        for (const auto& c : split_list(*clips_opt)) {
-            const auto it = std::find_if(files.begin(), files.end(), [&](const auto& p) { return p.stem() == c; });
-            if (it == files.end()) throw usage_error("--clips: no " + c + ".bvh in " + bvh_dir);
-            chosen.push_back(*it);
-        }
+    // Rows: --model (replacing the config's rows when given) and --baseline, or the config's.
+    Config cfg;
+    if (config_file) cfg = read_config(*config_file, data);
+    std::vector<RowSpec> specs;
+    if (!model_args.empty()) {
+        for (const auto& m : model_args) specs.push_back(parse_model_arg(m));
     } else {
-        for (std::size_t i = 0; i < files.size(); ++i)
-            if (split == "all" || splits[i] == split) chosen.push_back(files[i]);
+        specs = cfg.rows;
     }
-
-    // Methods.
-    const auto model = rt::DriverModel::load(model_file);
-    std::vector<Method> methods{{std::filesystem::path(model_file).stem().string(), model, model->with_sensor}};
     for (const auto& b : baselines) {
-        auto m = rt::DriverModel::load(b);
-        if (m->fps != model->fps) throw usage_error("--baseline " + b + ": its frame rate differs from the model's");
-        methods.push_back({std::filesystem::path(b).stem().string(), m, m->with_sensor});
+        RowSpec r;
+        r.where = "--baseline '" + b + "'";
+        r.model = b;
+        r.name = std::filesystem::path(b).stem().string();
+        specs.push_back(r);
     }
-    if (!no_nn) {
-        // The model's training data (same split and defaults as `envmotion dataset build`), train rows only.
-        em::dataset::DatasetOptions dso;
-        dso.scale = scale;
-        dso.fps = model->fps;
-        dso.seed = seed;
-        dso.dev_fraction = dev_fraction;
-        dso.encoding = model->encoding;
-        dso.with_sensor = model->with_sensor;
-        std::cerr << "nearest neighbour: building the training frames from " << files.size() << " files...\n";
-        const auto ds = em::dataset::build_dataset(files, dso);
-        methods.push_back({"nearest neighbour", model->with_network(rt::nearest_neighbour_network(*model, ds), "nearest neighbour"), false});
+    if (specs.empty()) throw usage_error("no rows: give --model M.emw (repeatable) or --config FILE.json with \"rows\"");
+    if (!bvh_opt) bvh_opt = cfg.bvh;
+    if (!bvh_opt && !no_dev) throw usage_error("missing --bvh DIR (or \"bvh\" in the config)");
+    std::vector<RecordedSpec> recorded_specs = no_recorded ? std::vector<RecordedSpec>{} : cfg.recorded;
+    for (const auto& r : recorded_args) recorded_specs.push_back(parse_recorded_arg(r));
+
+    std::vector<Method> methods;
+    std::vector<std::string> skipped;
+    for (const auto& s : specs) {
+        if (s.optional && !std::filesystem::exists(s.model)) {
+            skipped.push_back(s.name + " (" + s.model + " not found)");
+            std::cerr << "skipping row '" << s.name << "': " << s.model << " not found (optional)\n";
+            continue;
+        }
+        for (const auto& m : methods)
+            if (m.name == s.name) throw usage_error(s.where + ": a second row named '" + s.name + "'");
+        Method m;
+        m.name = s.name;
+        m.model_file = s.model;
+        m.options = s.options;
+        m.model = rt::DriverModel::load(s.model);
+        m.counterfactual = m.model->with_sensor;
+        for (const auto& o : s.options) apply_option(m, o, s.where);
+        if (m.sensor_off) m.counterfactual = false;
+        if (!methods.empty() && m.model->fps != methods.front().model->fps)
+            throw usage_error(s.where + ": its frame rate (" + rt::detail::cell(m.model->fps) + " fps) differs from the first row's (" +
+                              rt::detail::cell(methods.front().model->fps) + " fps)");
+        methods.push_back(std::move(m));
     }
-    methods.push_back({"mean lower body", nullptr, false});
+    if (methods.empty()) throw usage_error("no rows left: every optional row's model file is missing");
+    // The first row gives the standing head top and the frame rate (copied: methods grows below).
+    const auto ref_model = methods.front().model;
+    const std::string ref_file = methods.front().model_file, ref_name = methods.front().name;
+
+    // Baselines: from the model of a chosen row (default: the first row whose model takes the
+    // paper's inputs, 17 rotations + 50 sensor cells; else the first row). The training frames
+    // are rebuilt with that model's inputs (sensor, locomotion) and outputs (contacts).
+    const Method* base = nullptr;
+    const std::string base_name = nn_of ? *nn_of : cfg.nearest_neighbour.value_or("");
+    for (const auto& m : methods) {
+        if (!base_name.empty() ? m.name == base_name
+                               : m.model->with_sensor && m.model->input_size() == rt::upper_joint_count * m.model->values_per_joint + rt::Sensor::cell_count) {
+            base = &m;
+            break;
+        }
+    }
+    if (!base_name.empty() && !base) throw usage_error("--nearest-neighbour-of / nearest_neighbour: no row named '" + base_name + "'");
+    if (!base) base = &methods.front();
+    const auto base_model = base->model;
+    const std::string base_file = base->model_file, base_row = base->name;
 
     rt::EvalTakeOptions to;
-    const auto mf = em::io::read_model_file(model_file);
+    const auto mf = em::io::read_model_file(ref_file);
     if (mf.metadata.extra.contains("standing_head_top") && mf.metadata.extra["standing_head_top"].is_number())
         to.standing_head_top = mf.metadata.extra["standing_head_top"].get<double>();
     to.crouch_copies = !no_crouch;
     to.seed = seed;
     rt::BvhInputOptions op;
-    op.fps = model->fps;
+    op.fps = ref_model->fps;
     op.scale = scale;
+
+    // Clips: the folder's BVH files sorted (as `envmotion dataset build` sorts them), then the split.
+    std::vector<std::filesystem::path> files, chosen;
+    if (!no_dev) {
+        const std::string bvh_dir = *bvh_opt;
+        if (!std::filesystem::is_directory(bvh_dir)) throw em::io_error(bvh_dir + ": not a folder of BVH files");
+        for (const auto& e : std::filesystem::directory_iterator(bvh_dir))
+            if (e.path().extension() == ".bvh") files.push_back(e.path());
+        std::sort(files.begin(), files.end());
+        if (files.empty()) throw em::io_error(bvh_dir + ": no .bvh files");
+        const auto splits = em::dataset::file_splits(files.size(), seed, dev_fraction);
+        if (clips_opt) {
+            for (const auto& c : split_list(*clips_opt)) {
+                const auto it = std::find_if(files.begin(), files.end(), [&](const auto& p) { return p.stem() == c; });
+                if (it == files.end()) throw usage_error("--clips: no " + c + ".bvh in " + bvh_dir);
+                chosen.push_back(*it);
+            }
+        } else {
+            for (std::size_t i = 0; i < files.size(); ++i)
+                if (split == "all" || splits[i] == split) chosen.push_back(files[i]);
+        }
+    }
+    const bool want_nn = !no_nn_flag && cfg.nn && !files.empty();
+    if (want_nn) {
+        // The base model's training data (same split and defaults as `envmotion dataset build`), train rows only.
+        const auto tn = std::chrono::steady_clock::now();
+        em::dataset::DatasetOptions dso;
+        dso.scale = scale;
+        dso.fps = base_model->fps;
+        dso.seed = seed;
+        dso.dev_fraction = dev_fraction;
+        dso.encoding = base_model->encoding;
+        dso.with_sensor = base_model->with_sensor;
+        dso.locomotion = !base_model->locomotion_inputs.empty();
+        dso.contacts = base_model->has_contacts;
+        std::cerr << "nearest neighbour: building the training frames of " << base_row << " from " << files.size() << " files...\n";
+        const auto ds = em::dataset::build_dataset(files, dso);
+        if (ds.input_dim != base_model->input_size() || ds.target_dim != base_model->output_size()) {
+            skipped.push_back("nearest neighbour (the dataset rebuilt for row '" + base->name + "' has " + std::to_string(ds.input_dim) +
+                              " -> " + std::to_string(ds.target_dim) + " values, its model " + std::to_string(base_model->input_size()) +
+                              " -> " + std::to_string(base_model->output_size()) + ")");
+        } else {
+            Method nn;
+            nn.name = "nearest neighbour";
+            nn.model = base_model->with_network(rt::nearest_neighbour_network(*base_model, ds), "nearest neighbour");
+            nn.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tn).count();
+            methods.push_back(std::move(nn));
+        }
+    }
+    const bool want_mean = !no_mean_flag && cfg.mean_lower_body && !chosen.empty();
+    if (want_mean) {
+        Method mean;
+        mean.name = "mean lower body";
+        mean.recorded = false;
+        methods.push_back(std::move(mean));
+    }
 
     rt::EvalOptions eo;
     eo.standing_head_top = to.standing_head_top;
-    std::map<std::string, std::vector<rt::EvalMetrics>> per_method, per_method_upright, per_method_crouch;
+    const auto timed = [](Method& m, auto&& fn) {
+        const auto ts = std::chrono::steady_clock::now();
+        auto r = fn();
+        m.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count();
+        return r;
+    };
+    std::map<std::string, std::vector<rt::EvalMetrics>> per_method, per_method_upright, per_method_crouch, per_method_recorded;
     nlohmann::ordered_json takes_json = nlohmann::ordered_json::array();
     std::size_t total_frames = 0;
     for (std::size_t ci = 0; ci < chosen.size(); ++ci) {
         const auto& file = chosen[ci];
-        auto clip = em::dataset::align_path_to_z(em::dataset::prepare_clip<double>(file, scale, model->fps));
+        auto clip = em::dataset::align_path_to_z(em::dataset::prepare_clip<double>(file, scale, ref_model->fps));
         std::optional<em::sensor::Scene<double>> given;
         if (scenes_dir) {
             const auto sf = std::filesystem::path(*scenes_dir) / (file.stem().string() + ".json");
@@ -134,11 +440,13 @@ int eval_cmd(Args& a) {
             tj["frames"] = take.target.frames();
             tj["scene_boxes"] = take.scene.size();
             nlohmann::ordered_json mj = nlohmann::ordered_json::object();
-            for (const auto& m : methods) {
-                const auto pred = m.model ? rt::run_model_on_take(*m.model, take, op) : rt::mean_lower_body_on_take(*model, take);
+            for (auto& m : methods) {
+                const auto pred = timed(m, [&] {
+                    return m.model ? rt::run_model_on_take(*m.model, take, op, m.sensor_off, m.driver) : rt::mean_lower_body_on_take(*base_model, take);
+                });
                 auto metrics = rt::evaluate(s, groups, pred.view(), gt.view(), ctx, eo);
                 if (m.counterfactual) {
-                    const auto off = rt::run_model_on_take(*m.model, take, op, true);
+                    const auto off = timed(m, [&] { return rt::run_model_on_take(*m.model, take, op, true, m.driver); });
                     metrics.counterfactual = rt::counterfactual(s, groups, pred.view(), off.view(), gt.view(), ctx.ceiling, eo.head);
                 }
                 mj[m.name] = rt::to_json(metrics);
@@ -151,6 +459,60 @@ int eval_cmd(Args& a) {
             std::cerr << "  " << take.name << ": " << take.target.frames() << " frames\n";
         }
     }
+
+    // Recorded-input takes: no ground truth; the model's own skeleton with a head-top End Site.
+    nlohmann::ordered_json recorded_json = nlohmann::ordered_json::array();
+    std::size_t recorded_frames = 0;
+    DriveInputOptions dio;
+    for (const auto& r : recorded_specs) {
+        auto src = load_input(r.input, dio, ref_model->fps);
+        auto scene = load_scene(r.scene.empty() ? std::nullopt : std::optional<std::string>(r.scene));
+        em::runtime::RootPath path = em::runtime::RootPath::straight(0.0);
+        try {
+            path = em::runtime::parse_path_spec(r.path);
+        } catch (const em::invalid_argument& e) {
+            throw usage_error(r.where + ": " + e.what());
+        }
+        const auto take = rt::make_recorded_take(r.name, std::move(src), std::move(scene), std::move(path), to.standing_head_top);
+        rt::EvalContext ctx;
+        ctx.fps = take.fps;
+        ctx.expected_crouch = take.expected_crouch;
+        ctx.ceiling = take.ceiling;
+        ctx.root = take.root;
+        ctx.stop_frame = take.stop_frame;
+        std::size_t under = 0;
+        for (double c : take.ceiling) under += std::isfinite(c) ? 1 : 0;
+        nlohmann::ordered_json tj;
+        tj["take"] = r.name;
+        tj["input"] = r.input;
+        tj["scene"] = r.scene;
+        tj["path"] = r.path;
+        tj["frames"] = take.frames();
+        tj["ceiling_frames"] = under;
+        tj["stop_frame"] = take.stop_frame ? nlohmann::ordered_json(*take.stop_frame) : nlohmann::ordered_json(nullptr);
+        nlohmann::ordered_json mj = nlohmann::ordered_json::object();
+        for (auto& m : methods) {
+            if (!m.model || !m.recorded) continue;
+            const auto s = rt::model_skeleton_with_head_top(*m.model);
+            const auto pred = timed(m, [&] {
+                if (!m.sensor_off) return rt::run_model_on_recorded(*m.model, take, m.driver);
+                auto src2 = take.source;
+                src2.rewind();
+                rt::AvatarDriver d(m.model, m.driver);
+                d.set_scene(std::make_shared<const rt::SceneIndex>(take.scene));
+                d.force_sensor(0.0f);
+                return rt::motion_from_drive(rt::drive(d, src2, take.path));
+            });
+            const auto metrics = rt::evaluate_motion(s, pred.view(), ctx, eo);
+            mj[m.name] = rt::to_json(metrics);
+            per_method_recorded[m.name].push_back(metrics);
+        }
+        tj["methods"] = mj;
+        recorded_json.push_back(tj);
+        recorded_frames += take.frames();
+        std::cerr << "  recorded " << r.name << ": " << take.frames() << " frames\n";
+    }
+
     auto table = [&](const std::map<std::string, std::vector<rt::EvalMetrics>>& src) {
         std::vector<rt::NamedMetrics> named;
         for (const auto& m : methods) {
@@ -160,14 +522,30 @@ int eval_cmd(Args& a) {
         }
         return named;
     };
-    const auto all = table(per_method), upright = table(per_method_upright), crouch = table(per_method_crouch);
+    const auto all = table(per_method), upright = table(per_method_upright), crouch = table(per_method_crouch),
+               recorded = table(per_method_recorded);
+    std::vector<rt::AblationRow> ablation;
+    for (const auto& m : methods) {
+        const auto find = [&](const std::vector<rt::NamedMetrics>& v) {
+            for (const auto& x : v)
+                if (x.name == m.name) return x.metrics;
+            return rt::EvalMetrics{};
+        };
+        if (per_method.count(m.name)) ablation.push_back({m.name, find(all), find(upright), find(crouch)});
+    }
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
     std::filesystem::create_directories(out);
     nlohmann::ordered_json report;
-    report["model"] = model_file;
-    report["baselines"] = baselines;
-    report["bvh"] = bvh_dir;
+    report["model"] = ref_file;
+    nlohmann::ordered_json rows_json = nlohmann::ordered_json::array();
+    for (const auto& m : methods)
+        rows_json.push_back({{"name", m.name}, {"model", m.model_file}, {"options", m.options}, {"seconds", std::round(m.seconds * 100) / 100}});
+    report["rows"] = rows_json;
+    report["skipped_rows"] = skipped;
+    report["baselines_from"] = base_row;
+    report["config"] = config_file ? nlohmann::ordered_json(*config_file) : nlohmann::ordered_json(nullptr);
+    report["bvh"] = bvh_opt ? nlohmann::ordered_json(*bvh_opt) : nlohmann::ordered_json(nullptr);
     report["split"] = clips_opt ? std::string("--clips") : split;
     report["seed"] = seed;
     report["dev_fraction"] = dev_fraction;
@@ -175,64 +553,147 @@ int eval_cmd(Args& a) {
     for (const auto& c : chosen) cl.push_back(c.filename().string());
     report["clips"] = cl;
     report["frames"] = total_frames;
+    report["recorded_frames"] = recorded_frames;
     report["standing_head_top_m"] = to.standing_head_top;
     report["all"] = rt::to_json(std::span<const rt::NamedMetrics>(all));
     report["upright_takes"] = rt::to_json(std::span<const rt::NamedMetrics>(upright));
     report["crouch_takes"] = rt::to_json(std::span<const rt::NamedMetrics>(crouch));
+    report["recorded_takes"] = rt::to_json(std::span<const rt::NamedMetrics>(recorded));
     report["takes"] = takes_json;
+    report["recorded"] = recorded_json;
     report["seconds"] = seconds;
     std::ofstream(std::filesystem::path(out) / "report.json") << report.dump(1) << "\n";
 
     std::ostringstream md;
-    md << "# envmotion eval\n\n"
-       << "- model: `" << model_file << "` (" << model->network->kernel() << ")\n"
-       << "- clips: " << chosen.size() << " from `" << bvh_dir << "` (" << (clips_opt ? std::string("--clips") : "split " + split)
-       << ", seed " << seed << ", dev fraction " << dev_fraction << "): ";
-    for (std::size_t i = 0; i < chosen.size(); ++i) md << (i ? ", " : "") << chosen[i].stem().string();
-    md << "\n- takes: " << takes_json.size() << " (" << total_frames << " frames at " << model->fps << " fps); each clip upright in a generated scene"
-       << (no_crouch ? "" : " and, when it walks >= 1.5 s, a crouched copy under a ceiling " + rt::detail::cell(to.ceiling_below_head) + " m below the standing head top") << "\n"
-       << "- input: the virtual seated operator (spine upright, 4 mm jitter, dropouts, seed 1), no delay; path = the target's root trajectory\n"
-       << "- predictions are retargeted onto each clip's own skeleton (errors measure pose, not body proportions)\n"
-       << "- methods: the model; baselines: ";
-    for (std::size_t i = 1; i < methods.size(); ++i) md << (i > 1 ? ", " : "") << methods[i].name;
-    md << " (mean lower body = upper body from the ground truth, lower body, root rotation and height from the training mean)\n\n"
-       << "## All takes\n\n" << rt::markdown_table(std::span<const rt::NamedMetrics>(all)) << "\n";
-    md << "## Per take: MPJPE all (cm) and posture accuracy (%)\n\n| take | frames |";
-    for (const auto& m : methods) md << " " << m.name << " |";
-    md << " posture " << methods[0].name << " | posture ground truth |\n|---|---:|";
-    for (std::size_t i = 0; i < methods.size() + 2; ++i) md << "---:|";
-    md << "\n";
-    for (const auto& t : takes_json) {
-        md << "| " << t["take"].get<std::string>() << " | " << t["frames"].get<std::size_t>() << " |";
-        for (const auto& m : methods) md << " " << rt::detail::cell(t["methods"][m.name]["mpjpe_cm"]["all"].get<double>()) << " |";
-        const auto& p = t["methods"][methods[0].name]["posture"];
-        auto pct = [](const nlohmann::ordered_json& v) { return v.is_number() ? rt::detail::cell(100.0 * v.get<double>(), 1.0, 1) : std::string("n/a"); };
-        md << " " << pct(p["predicted"]["accuracy"]) << " | " << pct(p["ground_truth"]["accuracy"]) << " |\n";
+    md << "# envmotion eval\n\n- rows:";
+    for (std::size_t i = 0; i < methods.size(); ++i) {
+        const auto& m = methods[i];
+        md << (i ? "; " : " ") << "**" << m.name << "**";
+        if (!m.model_file.empty()) md << " = `" << m.model_file << "`";
+        if (!m.options.empty()) {
+            md << " with";
+            for (const auto& o : m.options) md << " `" << o << "`";
+        }
+        if (m.model && !m.model_file.empty()) md << " (" << m.model->network->kernel() << ")";
     }
     md << "\n";
-    if (!crouch.empty()) md << "## Crouch takes (ceiling over the walking middle)\n\n" << rt::markdown_table(std::span<const rt::NamedMetrics>(crouch)) << "\n";
-    if (!upright.empty()) md << "## Upright takes\n\n" << rt::markdown_table(std::span<const rt::NamedMetrics>(upright)) << "\n";
-    md << "Evaluated in " << rt::detail::cell(seconds) << " s.\n";
+    if (!skipped.empty()) {
+        md << "- not run:";
+        for (const auto& s : skipped) md << " " << s << ";";
+        md << "\n";
+    }
+    if (!chosen.empty()) {
+        md << "- clips: " << chosen.size() << " from `" << *bvh_opt << "` (" << (clips_opt ? std::string("--clips") : "split " + split) << ", seed "
+           << seed << ", dev fraction " << dev_fraction << "): ";
+        for (std::size_t i = 0; i < chosen.size(); ++i) md << (i ? ", " : "") << chosen[i].stem().string();
+        md << "\n- takes: " << takes_json.size() << " (" << total_frames << " frames at " << ref_model->fps
+           << " fps); each clip upright in a generated scene"
+           << (no_crouch ? "" : " and, when it walks >= 1.5 s, a crouched copy under a ceiling " + rt::detail::cell(to.ceiling_below_head) + " m below the standing head top")
+           << "\n- input: the virtual seated operator (spine upright, 4 mm jitter, dropouts, seed 1), no delay; path = the target's root trajectory\n"
+           << "- predictions are retargeted onto each clip's own skeleton (errors measure pose, not body proportions)\n"
+           << "- baselines from **" << base_row << "** (`" << base_file << "`): nearest neighbour over its training frames; mean lower body = upper body from the ground truth, lower body, root rotation and height from the training mean\n";
+    }
+    if (!recorded_json.empty())
+        md << "- recorded-input takes: " << recorded_json.size() << " (" << recorded_frames << " frames), no ground truth (table below)\n";
+    md << "\n";
+    if (!ablation.empty()) {
+        md << "## Ablation (dev split): the issue-13 definitions\n\n"
+           << rt::ablation_table(std::span<const rt::AblationRow>(ablation)) << "\n"
+           << "Definitions (`runtime/metrics.hpp`): lower MPJPE = hips-relative (Hips subtracted, turned about +Y so "
+              "RightUpLeg->LeftUpLeg lies on +X, prediction and ground truth alike), mean over the 8 leg joints LeftUpLeg..LeftToeBase and "
+              "the right ones; skating = % of frame pairs (f-1, f) whose lower toe at frame f is within 5 cm of the clip's lowest toe "
+              "height and moves > 0.3 m/s horizontally between f-1 and f; toe speed = median of that toe's speed over all pairs; jitter "
+              "= mean |third difference| x 30^3 over joints and frames; ceiling penetration = % of frames under a ceiling with the head "
+              "joint + 0.10 m above its underside; posture = head top below the standing head top - 0.10 m = crouched, against the "
+              "take's expected label; crouched under ceiling / upright in open = takes whose label is right in more than half of their "
+              "ceiling / open frames; onset lag = first frame of >= 5 crouched frames minus the first frame under the ceiling (negative = "
+              "early); exit lag = first frame of >= 5 upright frames after it minus the first frame past the ceiling (positive = stays "
+              "down past the edge); lower-body lag = shift (+-10 frames) maximising the cross-correlation of the hips-relative leg "
+              "positions (positive = late).\n\n";
+    }
+    if (!recorded.empty()) {
+        md << "## Recorded input (no ground truth)\n\n" << rt::recorded_table(std::span<const rt::NamedMetrics>(recorded)) << "\n"
+           << "Per take: lowest-toe median speed (m/s) / skating (%) / toe speed from 1 s after the stop (m/s) / ceiling penetration (%) "
+              "/ crouched under the ceiling (c) or not (-), per row.\n\n| take | input | scene | path | frames | under ceiling | stop frame |";
+        for (const auto& m : methods)
+            if (m.model && m.recorded) md << " " << m.name << " |";
+        md << "\n|---|---|---|---|---:|---:|---:|";
+        for (const auto& m : methods)
+            if (m.model && m.recorded) md << "---|";
+        md << "\n";
+        for (const auto& t : recorded_json) {
+            md << "| " << t["take"].get<std::string>() << " | `" << std::filesystem::path(t["input"].get<std::string>()).filename().string() << "` | "
+               << (t["scene"].get<std::string>().empty() ? std::string("none") : std::filesystem::path(t["scene"].get<std::string>()).stem().string())
+               << " | `" << t["path"].get<std::string>() << "` | " << t["frames"].get<std::size_t>() << " | " << t["ceiling_frames"].get<std::size_t>()
+               << " | " << (t["stop_frame"].is_null() ? std::string("-") : std::to_string(t["stop_frame"].get<std::size_t>())) << " |";
+            for (const auto& m : methods) {
+                if (!m.model || !m.recorded) continue;
+                const auto& d = t["methods"][m.name]["definitions"];
+                md << " " << num(d["lowest_toe_speed_m_per_s"]["predicted"]["median"]) << " / " << pct(d["foot_skating"]["predicted"]["share"])
+                   << " / " << num(d["stop_toe_speed_m_per_s"]["predicted"]["median"], 3) << " / "
+                   << pct(d["ceiling_penetration"]["predicted"]["share"]) << " / "
+                   << (d["takes"]["ceiling"].get<std::size_t>() == 0 ? "n/a" : d["takes"]["crouched"].get<std::size_t>() ? "c" : "-") << " |";
+            }
+            md << "\n";
+        }
+        md << "\n";
+    }
+    if (!all.empty()) {
+        md << "## All takes (the earlier measures)\n\n" << rt::markdown_table(std::span<const rt::NamedMetrics>(all)) << "\n";
+        md << "## Per take: MPJPE all (cm) and posture accuracy (%)\n\n| take | frames |";
+        for (const auto& m : methods) md << " " << m.name << " |";
+        md << " posture " << methods[0].name << " | posture ground truth |\n|---|---:|";
+        for (std::size_t i = 0; i < methods.size() + 2; ++i) md << "---:|";
+        md << "\n";
+        for (const auto& t : takes_json) {
+            md << "| " << t["take"].get<std::string>() << " | " << t["frames"].get<std::size_t>() << " |";
+            for (const auto& m : methods) md << " " << num(t["methods"][m.name]["mpjpe_cm"]["all"]) << " |";
+            const auto& p = t["methods"][methods[0].name]["posture"];
+            md << " " << pct(p["predicted"]["accuracy"]) << " | " << pct(p["ground_truth"]["accuracy"]) << " |\n";
+        }
+        md << "\n";
+        if (!crouch.empty()) md << "## Crouch takes (ceiling over the walking middle)\n\n" << rt::markdown_table(std::span<const rt::NamedMetrics>(crouch)) << "\n";
+        if (!upright.empty()) md << "## Upright takes\n\n" << rt::markdown_table(std::span<const rt::NamedMetrics>(upright)) << "\n";
+    }
+    md << "Evaluated in " << rt::detail::cell(seconds) << " s (driving per row:";
+    for (std::size_t i = 0; i < methods.size(); ++i) md << (i ? ", " : " ") << methods[i].name << " " << rt::detail::cell(methods[i].seconds, 1, 1) << " s";
+    md << ").\n";
     std::ofstream(std::filesystem::path(out) / "report.md") << md.str();
     std::cout << md.str() << "\nwrote " << (std::filesystem::path(out) / "report.md").string() << " and "
               << (std::filesystem::path(out) / "report.json").string() << "\n";
     return 0;
 }
 
-const Register r_eval{{"eval", "evaluate a model and baselines on held-out clips (MPJRE, MPJPE, skating, posture, penetration, counterfactual)",
-                       "usage: envmotion eval --model M.emw --bvh DIR --out REPORT_DIR [--baseline M2.emw ...] [--scale S]\n"
-                       "                      [--split dev|train|all] [--seed N] [--dev-fraction F] [--clips A,B,...]\n"
-                       "                      [--scenes DIR] [--no-crouch] [--no-nearest-neighbour]\n\n"
-                       "For each clip of DIR in the split (`envmotion dataset build`'s split by file: sorted names, --seed,\n"
-                       "--dev-fraction; default the dev clips of seed 1): the virtual seated operator's input (spine upright),\n"
-                       "an upright take in a generated scene and a crouched copy under a ceiling over its walking middle\n"
-                       "(or one take in DIR_SCENES/<clip>.json when --scenes has it). Every method drives the same input:\n"
-                       "the model, each --baseline model (e.g. examples/models/nosensor.emw), nearest neighbour over the\n"
-                       "training frames, and mean lower body. Metrics: MPJRE (geodesic, degrees), MPJPE (cm; all, upper,\n"
-                       "lower, root), jitter, foot skating (foot below 5 cm moving > 2.5 cm per frame; ground truth alongside),\n"
-                       "posture accuracy (head top below standing - 0.10 m = crouch, against the ceiling state), head\n"
-                       "penetration under ceilings, and the counterfactual (sensor forced off vs on) for sensor models.\n"
-                       "Writes REPORT_DIR/report.md and REPORT_DIR/report.json (per take and combined).",
-                       {"no-crouch", "no-nearest-neighbour"}, eval_cmd}};
+const Register r_eval{
+    {"eval", "evaluate models (with driver options) and baselines on held-out clips and recorded input: the ablation table",
+     "usage: envmotion eval --out REPORT_DIR [--config FILE.json] [--model [NAME=]M.emw[:OPTION,...] ...]\n"
+     "                      [--baseline M2.emw ...] [--bvh DIR] [--recorded 'INPUT[|SCENE[|PATH]]' ...]\n"
+     "                      [--scale S] [--split dev|train|all] [--seed N] [--dev-fraction F] [--clips A,B,...]\n"
+     "                      [--scenes DIR] [--data-dir DIR] [--nearest-neighbour-of NAME] [--no-crouch]\n"
+     "                      [--no-nearest-neighbour] [--no-mean-lower-body] [--no-recorded] [--no-dev]\n\n"
+     "Rows: each --model is a model file with driver options (NAME defaults to the file's stem; options after the\n"
+     "last ':', comma-separated: foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing,\n"
+     "no-smoothing, network-only (the three post-network stages off; each is on by default), ground=clamp|none,\n"
+     "no-ground, min-confidence=X, crouch-below=M, sensor-off (every sensor cell 0), no-counterfactual, no-recorded);\n"
+     "each --baseline M2.emw is a row without options (the driver's defaults). Or a config\n"
+     "(examples/eval/ablation.json): {\"bvh\": DIR, \"rows\": [{\"name\", \"model\", \"options\": [...], \"optional\": bool}],\n"
+     "\"recorded\": [{\"name\", \"input\", \"scene\", \"path\"}], \"nearest_neighbour\": ROW | false, \"mean_lower_body\": bool};\n"
+     "its paths are relative to the config's folder, \"$DATA/...\" under --data-dir (default ENVMOTION_DATA_DIR or\n"
+     "../shared/data); an optional row whose model file is missing is skipped (and listed). --model rows replace the\n"
+     "config's rows; --recorded takes add to its takes. Baselines: nearest neighbour over the training frames and mean\n"
+     "lower body, from the --nearest-neighbour-of row's model (default: the first row with the paper's 101 inputs).\n\n"
+     "Dev takes: for each clip of DIR in the split (`envmotion dataset build`'s split by file: sorted names, --seed,\n"
+     "--dev-fraction; default the dev clips of seed 1): the virtual seated operator's input (spine upright), an upright\n"
+     "take in a generated scene and a crouched copy under a ceiling over its walking middle (or one take in\n"
+     "DIR_SCENES/<clip>.json when --scenes has it). Recorded takes: INPUT (Kinect v2 recording, upper-body CSV) along\n"
+     "PATH (straight:SPEED[:HEADING_DEG] or polyline:SPEED:X,Z;X,Z;...) through SCENE (none: no boxes).\n\n"
+     "Measures: the issue-13 definitions (hips-relative lower-body MPJPE, lowest-toe skating and speed, toe speed from\n"
+     "1 s after the path stops, jitter, ceiling penetration of the head joint + 0.10 m, crouch onset/exit lag, the\n"
+     "lower body's cross-correlation lag, takes crouched under the ceiling / upright in the open) in the ablation table\n"
+     "and the recorded-input table; and the earlier ones: MPJRE, MPJPE, foot skating (foot below 5 cm moving > 2.5 cm\n"
+     "per frame), posture accuracy, head-top penetration, the sensor-off counterfactual.\n"
+     "Writes REPORT_DIR/report.md and REPORT_DIR/report.json (per take and combined).",
+     {"no-crouch", "no-nearest-neighbour", "no-mean-lower-body", "no-recorded", "no-dev"},
+     eval_cmd}};
 
 }  // namespace

@@ -262,6 +262,69 @@ inline Motion<double> mean_lower_body_on_take(const DriverModel& model, const Ev
     return motion_from_clip(c);
 }
 
+/// A recorded-input take (no ground truth): a recorded upper body (Kinect v2 recording, recorded
+/// upper-body CSV) driven along a path of one's choosing through a scene. Per frame: the path's
+/// root position, the ceiling underside over it (overhead_ceiling; NaN = none) and the expected
+/// posture (crouch where that ceiling is below the floor + the standing head top).
+struct RecordedTake {
+    std::string name;
+    std::string input, scene_file, path_spec;  ///< as given (for reports)
+    RecordedPoseSource source;                 ///< at the model's rate
+    sensor::Scene<double> scene;
+    RootPath path;
+    double fps = 30;
+    std::vector<math::Vec3<double>> root;        ///< the path at frame f / fps, metres (y = 0)
+    std::vector<double> ceiling;                 ///< per frame, underside height (world y), NaN = none
+    std::vector<unsigned char> expected_crouch;  ///< per frame
+    std::optional<std::size_t> stop_frame;       ///< path_stop_frame of `root`
+    std::size_t frames() const noexcept { return root.size(); }
+};
+
+/// Samples `path` at the source's frames (t = f / fps) and labels them against `scene`.
+/// invalid_argument when the source has no frames.
+inline RecordedTake make_recorded_take(std::string name, RecordedPoseSource source, sensor::Scene<double> scene, RootPath path,
+                                       double standing_head_top) {
+    const auto n = source.frames().value_or(0);
+    if (n == 0) ENVMOTION_THROW(invalid_argument, "recorded take '" + name + "': " + source.describe() + " has no frames");
+    RecordedTake t{std::move(name), {}, {}, {}, std::move(source), std::move(scene), std::move(path), 30.0, {}, {}, {}, {}};
+    t.fps = t.source.fps();
+    const double floor = t.scene.floor_height().value_or(0.0);
+    for (std::size_t f = 0; f < n; ++f) {
+        const auto r = t.path.at(static_cast<double>(f) / t.fps);
+        t.root.emplace_back(double(r.position.x()), 0.0, double(r.position.z()));
+        t.ceiling.push_back(overhead_ceiling(t.scene, t.root.back().x(), t.root.back().z()));
+        t.expected_crouch.push_back(std::isfinite(t.ceiling.back()) && t.ceiling.back() < floor + standing_head_top ? 1 : 0);
+    }
+    t.stop_frame = path_stop_frame(std::span<const math::Vec3<double>>(t.root), t.fps);
+    return t;
+}
+
+/// Drives `model` (its own skeleton) through a recorded take with driver options `dopt`.
+inline Motion<double> run_model_on_recorded(const DriverModel& model, const RecordedTake& take, DriverOptions dopt = {}) {
+    auto src = take.source;
+    src.rewind();
+    AvatarDriver d(std::make_shared<const DriverModel>(model), dopt);
+    d.set_scene(std::make_shared<const SceneIndex>(take.scene));
+    const auto r = drive(d, src, take.path);
+    return motion_from_drive(r);
+}
+
+/// The model's skeleton in double with a head-top End Site `head_top_offset` above the head joint
+/// (the model files carry no End Sites; DriverModel's standing head height uses the same offset),
+/// so head-top measures of driven recorded takes match those of the BVH takes.
+inline skeleton::Skeleton<double> model_skeleton_with_head_top(const DriverModel& model, double head_top_offset = 0.086) {
+    auto s = skeleton_cast<double>(*model.skeleton);
+    skeleton::SkeletonBuilder<double> b;
+    for (std::size_t j = 0; j < s.size(); ++j) {
+        const auto ch = s.channels(j);
+        b.add_joint(s.name(j), s.parent(j) < 0 ? std::nullopt : std::optional<std::size_t>(static_cast<std::size_t>(s.parent(j))), s.offset(j),
+                    std::vector<skeleton::Channel>(ch.begin(), ch.end()));
+        if (s.has_end_site(j)) b.set_end_site(j, s.end_site(j));
+    }
+    b.set_end_site(model.head_joint, math::Vec3<double>(0.0, head_top_offset, 0.0));
+    return b.build();
+}
+
 }  // namespace envmotion::runtime
 
 #endif
