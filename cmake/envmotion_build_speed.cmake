@@ -24,13 +24,6 @@ function(envmotion_build_speed target)
       set(ARG_BATCH 0)
     endif()
     set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE ${ARG_BATCH})
-    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
-      # GCC 12 at -O3 reports a std::string copy in libstdc++'s char_traits as overflowing
-      # ("specified bound between 9223372036854775810 and 18446744073709551615") once the CLI's
-      # files are inlined together (cmd_sensor.cpp in a unity batch); a false positive of GCC 12's
-      # -Wstringop-overflow that the same code compiled alone, and clang 14, do not show.
-      target_compile_options(${target} PRIVATE -Wno-stringop-overflow)
-    endif()
   endif()
   if(ENVMOTION_PCH)
     if(ARG_PCH_FROM)

@@ -175,7 +175,10 @@ int sensor_cmd(Args& a) {
         em::skeleton::clip_positions(clip, std::span<em::math::Vec3<double>>(pos));
         em::io::CsvTable t;
         t.columns = {"frame", "time", "root_x", "root_y", "root_z", "heading_deg"};
-        for (std::size_t i = 0; i < Grid::cell_count; ++i) t.columns.push_back("c" + std::to_string(i));
+        // Appended rather than "c" + std::to_string(i): GCC 12 at -O3 reports that operator+ as a
+        // memcpy overflow (-Wstringop-overflow / -Warray-bounds false positive) once this file is
+        // inlined together with others in the CLI's unity batch.
+        for (std::size_t i = 0; i < Grid::cell_count; ++i) t.columns.push_back(std::string(1, 'c').append(std::to_string(i)));
         for (std::size_t f = 0; f < F; ++f) {
             const auto h = pos[f * J + hips] * scale;
             const auto across = (pos[f * J + lul] - pos[f * J + rul]) * scale;  // the avatar's left
