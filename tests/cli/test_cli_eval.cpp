@@ -1,0 +1,110 @@
+// `envmotion eval` rows (model + driver options), recorded-input takes and the config file, on
+// the bundled recording only (no BVH folder: seconds, also under ASan); errors name the row.
+// SPDX-License-Identifier: MIT
+#include "cli_runner.hpp"
+#include "test_support.hpp"
+
+#include <nlohmann/json.hpp>
+
+#include <fstream>
+#include <string>
+
+using envmotion::test::run_cli;
+
+namespace {
+std::string repo(const std::string& rel) { return (std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / rel).string(); }
+}  // namespace
+
+TEST_CASE("eval: rows with driver options on a recorded take that walks 3 m into the corridor and stops under its ceiling") {
+    const auto dir = envmotion::test::temp_dir("cli_eval_rows");
+    const std::string take = repo("examples/data/wavehand_upper.csv") + "|" + repo("examples/scenes/corridor.json") + "|polyline:1.0:0,0;0,3";
+    const auto r = run_cli("eval --no-dev --model 'net=" + repo("examples/models/default.emw") + ":network-only,no-ground' --model " +
+                           repo("examples/models/default.emw") + " --recorded '" + take + "' --out " + dir.string());
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    const auto j = nlohmann::json::parse(envmotion::test::read_text(dir / "report.json"));
+    REQUIRE(j["rows"].size() == 2);  // no BVH folder: no baselines
+    CHECK(j["rows"][0]["name"] == "net");
+    CHECK(j["rows"][0]["options"] == nlohmann::json::array({"network-only", "no-ground"}));
+    CHECK(j["rows"][1]["name"] == "default");
+    REQUIRE(j["recorded"].size() == 1);
+    const auto& t = j["recorded"][0];
+    // The CSV's 154 rows span 5.1669 s (29.4 fps): resampled to 30 fps, floor(5.1669 * 30) + 1 =
+    // 156 frames. The path reaches z = 3 m at frame 90 and stays; the corridor's ceiling covers
+    // z = 1.6 .. 3.2 m: frames 48 (z = 1.6) to the end, 108 frames.
+    CHECK(t["frames"] == 156);
+    CHECK(t["stop_frame"] == 90);
+    CHECK(t["ceiling_frames"] == 108);
+    for (const char* row : {"net", "default"}) {
+        const auto& d = t["methods"][row]["definitions"];
+        CHECK(d["foot_skating"]["predicted"]["frames"] == 155);
+        CHECK(d["ceiling_penetration"]["predicted"]["ceiling_frames"] == 108);
+        CHECK(d["stop_toe_speed_m_per_s"]["takes"] == 1);
+        CHECK(d["stop_toe_speed_m_per_s"]["predicted"]["samples"] == 36);  // pairs ending at frames 120..155
+        CHECK(d["path_speed_m_per_s"]["samples"] == 155);
+        CHECK(d["takes"]["ceiling"] == 1);
+        CHECK(d["foot_skating"]["ground_truth"]["frames"] == 0);  // recorded input has no ground truth
+        CHECK(t["methods"][row]["mpjpe_cm"]["all"].is_null());
+    }
+    // The path moves 90 of 155 frame pairs at 1 m/s: median 1 m/s.
+    CHECK(t["methods"]["net"]["definitions"]["path_speed_m_per_s"]["median"].get<double>() == doctest::Approx(1.0).epsilon(1e-4));
+    const auto md = envmotion::test::read_text(dir / "report.md");
+    CHECK(md.find("## Recorded input (no ground truth)") != std::string::npos);
+    CHECK(md.find("| method | path speed (m/s) | toe speed (m/s) |") != std::string::npos);
+    CHECK(md.find("**net** = `") != std::string::npos);
+    CHECK(md.find("with `network-only` `no-ground`") != std::string::npos);
+}
+
+TEST_CASE("eval: a config file's rows and takes; optional rows without a model file are skipped and listed") {
+    const auto dir = envmotion::test::temp_dir("cli_eval_config");
+    const auto cfg = dir / "rows.json";
+    std::ofstream(cfg) << R"({"rows": [
+        {"name": "missing", "model": "no_such_model.emw", "optional": true},
+        {"name": "no sensor", "model": ")" << repo("examples/models/nosensor.emw") << R"(", "options": ["no-smoothing"]}],
+      "recorded": [{"name": "open, 0.5 m/s", "input": ")" << repo("examples/data/wavehand_upper.csv") << R"(", "path": "straight:0.5"}]})";
+    const auto r = run_cli("eval --no-dev --config " + cfg.string() + " --out " + (dir / "out").string());
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    const auto j = nlohmann::json::parse(envmotion::test::read_text(dir / "out" / "report.json"));
+    REQUIRE(j["rows"].size() == 1);
+    CHECK(j["rows"][0]["name"] == "no sensor");
+    REQUIRE(j["skipped_rows"].size() == 1);
+    CHECK(j["skipped_rows"][0].get<std::string>().find("missing") == 0);
+    const auto& t = j["recorded"][0];
+    CHECK(t["take"] == "open, 0.5 m/s");
+    CHECK(t["ceiling_frames"] == 0);
+    CHECK(t["stop_frame"].is_null());  // a straight path never stops
+    const auto& d = t["methods"]["no sensor"]["definitions"];
+    CHECK(d["path_speed_m_per_s"]["median"].get<double>() == doctest::Approx(0.5).epsilon(1e-4));
+    CHECK(d["stop_toe_speed_m_per_s"]["takes"] == 0);
+    CHECK(d["takes"]["ceiling"] == 0);
+    CHECK(d["takes"]["open"] == 1);
+}
+
+TEST_CASE("eval: errors name the row, the option and the field") {
+    const std::string m = repo("examples/models/default.emw");
+    auto r = run_cli("eval --no-dev --model 'x=" + m + ":foot-lok' --out /tmp/unused");
+    CHECK(r.exit_code == 2);
+    CHECK(r.err.find("--model 'x=" + m + ":foot-lok': unknown driver option 'foot-lok' (known: foot-lock,") != std::string::npos);
+    r = run_cli("eval --no-dev --model 'x=" + m + ":ground=maybe' --out /tmp/unused");
+    CHECK(r.exit_code == 2);
+    CHECK(r.err.find("driver option 'ground': expected ground=clamp or ground=none, found 'ground=maybe'") != std::string::npos);
+    r = run_cli("eval --no-dev --model a=" + m + " --model a=" + m + " --out /tmp/unused");
+    CHECK(r.exit_code == 2);
+    CHECK(r.err.find("a second row named 'a'") != std::string::npos);
+    r = run_cli("eval --model " + m + " --out /tmp/unused");
+    CHECK(r.exit_code == 2);
+    CHECK(r.err.find("missing --bvh DIR") != std::string::npos);
+    r = run_cli("eval --no-dev --model " + m + " --recorded '" + repo("examples/data/wavehand_upper.csv") + "||zigzag:1' --out /tmp/unused");
+    CHECK(r.exit_code == 2);
+    CHECK(r.err.find("--path 'zigzag:1': expected straight:SPEED") != std::string::npos);
+    const auto dir = envmotion::test::temp_dir("cli_eval_errors");
+    std::ofstream(dir / "bad.json") << R"({"rows": [{"name": "a"}]})";
+    r = run_cli("eval --no-dev --config " + (dir / "bad.json").string() + " --out /tmp/unused");
+    CHECK(r.exit_code != 0);
+    CHECK(r.err.find("bad.json: rows[0]: expected a field 'model' (a string), found none") != std::string::npos);
+    std::ofstream(dir / "bad2.json") << R"({"rows": [], "recorde": []})";
+    r = run_cli("eval --no-dev --config " + (dir / "bad2.json").string() + " --out /tmp/unused");
+    CHECK(r.exit_code != 0);
+    CHECK(r.err.find("bad2.json: unknown field 'recorde'") != std::string::npos);
+}
