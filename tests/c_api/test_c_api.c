@@ -371,18 +371,6 @@ static void test_errors(const char* model_path) {
     em_driver_destroy(d);
 }
 
-static void test_nan_inputs(em_driver* d) {
-    float q[17 * 4], conf[17], lq[MAXJ * 4], wp[MAXJ * 3], lq_ref[MAXJ * 4], wp_ref[MAXJ * 3], rx, rz, h;
-    em_frame_info info;
-    em_driver* ref;
-    em_model* m;
-    size_t J = em_driver_joint_count(d), i;
-    int t;
-    /* A second driver on the same model sees the good value where d sees NaN: the held value must be it. */
-    CHECK(em_driver_reset(d) == EM_OK);
-    CHECK(em_driver_set_scene_boxes(d, emt_box_min, emt_box_max, EMT_BOXES, 0) == EM_OK);
-    m = em_model_load(g_model_path);
-    ref = em_driver_create_shared(m);
 /* em_driver_step_ex: without optional fields it equals em_driver_step; an explicit velocity
  * changes the pose only for models with locomotion inputs; bad arguments are named. */
 static void test_step_ex(const char* model_path) {
@@ -446,6 +434,18 @@ static void test_step_ex(const char* model_path) {
     em_driver_destroy(c);
 }
 
+static void test_nan_inputs(em_driver* d) {
+    float q[17 * 4], conf[17], lq[MAXJ * 4], wp[MAXJ * 3], lq_ref[MAXJ * 4], wp_ref[MAXJ * 3], rx, rz, h;
+    em_frame_info info;
+    em_driver* ref;
+    em_model* m;
+    size_t J = em_driver_joint_count(d), i;
+    int t;
+    /* A second driver on the same model sees the good value where d sees NaN: the held value must be it. */
+    CHECK(em_driver_reset(d) == EM_OK);
+    CHECK(em_driver_set_scene_boxes(d, emt_box_min, emt_box_max, EMT_BOXES, 0) == EM_OK);
+    m = em_model_load(g_model_path);
+    ref = em_driver_create_shared(m);
     em_model_destroy(m);
     CHECK(ref != NULL);
     if (!ref) return;
@@ -519,6 +519,7 @@ int main(int argc, char** argv) {
     CHECK(em_upper_joint_name(16) && strcmp(em_upper_joint_name(16), "ThumbRight") == 0);
 
     test_errors(g_model_path);
+    test_step_ex(g_model_path);
 
     if (!read_reference(ref_path, &ref)) {
         fprintf(stderr, "cannot read the reference %s (written by c_api_reference --write)\n", ref_path);
@@ -531,7 +532,6 @@ int main(int argc, char** argv) {
     }
     d = em_driver_create_shared(model);
     off = em_driver_create_shared(model);
-    test_step_ex(g_model_path);
     em_model_destroy(model);
     if (!d || !off) return 1;
     J = em_driver_joint_count(d);
