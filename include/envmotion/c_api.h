@@ -162,12 +162,6 @@ EM_API em_status em_driver_step_kinect(em_driver* driver, const float* positions
                                        float heading_rad, float* out_local_quats, float* out_world_positions,
                                        em_frame_info* info) EM_NOEXCEPT;
 
-/** World rotations J x (w, x, y, z) of the last step (identity before the first). */
-EM_API em_status em_driver_world_rotations(const em_driver* driver, float* out_world_quats) EM_NOEXCEPT;
-
-/** Start of a new sequence: clears the network state, held values and the frame counter. */
-EM_API em_status em_driver_reset(em_driver* driver) EM_NOEXCEPT;
-
 /** em_root_motion.fields bits: which optional values of the struct are set. */
 #define EM_ROOT_VELOCITY 1u  /* velocity_x, velocity_z */
 #define EM_ROOT_TURN_RATE 2u /* turn_rate */
@@ -200,6 +194,12 @@ EM_API size_t em_driver_locomotion_input_count(const em_driver* driver) EM_NOEXC
  *  1 when the model predicts contacts, 0 when it has none (out_lr then gets 0, 0), -2 on error. */
 EM_API int em_driver_foot_contacts(const em_driver* driver, float* out_lr) EM_NOEXCEPT;
 
+/** World rotations J x (w, x, y, z) of the last step (identity before the first). */
+EM_API em_status em_driver_world_rotations(const em_driver* driver, float* out_world_quats) EM_NOEXCEPT;
+
+/** Start of a new sequence: clears the network state, held values and the frame counter. */
+EM_API em_status em_driver_reset(em_driver* driver) EM_NOEXCEPT;
+
 /** enable != 0: every sensor cell reads value (finite; 0 = "nothing around", the counterfactual);
  *  enable == 0: back to the scene. */
 EM_API em_status em_driver_force_sensor(em_driver* driver, int enable, float value) EM_NOEXCEPT;
@@ -212,7 +212,6 @@ EM_API em_status em_driver_force_sensor(em_driver* driver, int enable, float val
 /** Switches one post-network stage on (enable != 0) or off; a stage switched off forgets its
  *  state (locks, drop, filter history). An unknown feature is EM_ERROR_INVALID_ARGUMENT. */
 EM_API em_status em_driver_set_feature(em_driver* driver, int feature, int enable) EM_NOEXCEPT;
-
 
 #if defined(__cplusplus)
 } /* extern "C" */

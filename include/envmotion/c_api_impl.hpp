@@ -427,11 +427,6 @@ EM_API em_status em_driver_step_kinect(em_driver* driver, const float* positions
     return EM_OK;
 }
 
-EM_API em_status em_driver_world_rotations(const em_driver* driver, float* out_world_quats) noexcept {
-    namespace d = envmotion::capi::detail;
-    d::clear_error();
-    if (!d::check_driver(driver, "em_driver_world_rotations")) return EM_ERROR_INVALID_ARGUMENT;
-    if (!out_world_quats) {
 EM_API em_status em_driver_step_ex(em_driver* driver, const float* upper_quats, const float* upper_confidence, const em_root_motion* root,
                                    float* out_local_quats, float* out_world_positions, em_frame_info* info) noexcept {
     namespace d = envmotion::capi::detail;
@@ -488,6 +483,11 @@ EM_API int em_driver_foot_contacts(const em_driver* driver, float* out_lr) noexc
     return driver->driver.model().has_contacts ? 1 : 0;
 }
 
+EM_API em_status em_driver_world_rotations(const em_driver* driver, float* out_world_quats) noexcept {
+    namespace d = envmotion::capi::detail;
+    d::clear_error();
+    if (!d::check_driver(driver, "em_driver_world_rotations")) return EM_ERROR_INVALID_ARGUMENT;
+    if (!out_world_quats) {
         d::set_argument_error("em_driver_world_rotations", "out_world_quats is NULL");
         return EM_ERROR_INVALID_ARGUMENT;
     }
