@@ -9,6 +9,7 @@
 #include "test_support.hpp"
 
 #include <random>
+#include <sstream>
 
 using namespace envmotion;
 
@@ -193,7 +194,7 @@ TEST_CASE("delay: real walks through the virtual operator, 100-500 ms: speed ali
         const auto ideal_rec = dataset::simulate_operator(target, ideal);
         const auto ideal_speed = upper_speed(ideal_rec);
         const auto ideal_pose = dataset::kinect_upper_body_channels<double>(ideal_rec.positions, ideal_rec.states);
-        std::string line;
+        std::ostringstream line;  // (string concatenation here trips g++ 12's -Wstringop-overflow at -O3)
         for (int d = 100; d <= 500; d += 100) {
             dataset::OperatorOptions o;
             o.delay_ms = d;
@@ -203,15 +204,14 @@ TEST_CASE("delay: real walks through the virtual operator, 100-500 ms: speed ali
             const auto es = dataset::estimate_delay<double>(ideal_speed, upper_speed(rec), 30.0);
             const auto ep = dataset::estimate_delay<double>(ideal_pose, dataset::kinect_upper_body_channels<double>(rec.positions, rec.states), 30.0);
             const double err_p = std::abs(ep.lag_frames - truth);
-            line += " " + std::to_string(d) + "->" + std::to_string(static_cast<int>(std::lround(es.lag_seconds * 1000.0))) + "/" +
-                    std::to_string(static_cast<int>(std::lround(ep.lag_seconds * 1000.0)));
+            line << ' ' << d << "->" << std::lround(es.lag_seconds * 1000.0) << '/' << std::lround(ep.lag_seconds * 1000.0);
             ++total;
             within_speed += std::abs(es.lag_frames - truth) <= 1.0 ? 1 : 0;
             within_pose += err_p <= 1.0 ? 1 : 0;
             worst_pose = std::max(worst_pose, err_p);
             CHECK(ep.correlation > 0.5);
         }
-        MESSAGE(std::string(name) << " injected -> recovered ms (speed / pose channels):" << line);
+        MESSAGE(std::string(name) << " injected -> recovered ms (speed / pose channels):" << line.str());
     }
     MESSAGE("within one frame (33 ms): speed " << within_speed << " / " << total << ", pose channels " << within_pose << " / " << total
                                              << " (worst " << worst_pose << " frames)");
