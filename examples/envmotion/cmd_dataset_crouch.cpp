@@ -131,6 +131,7 @@ int dataset_crouch(Args& a) {
     opt.depth = depth;
     opt.blend_in_seconds = opt.blend_out_seconds = blend;
     opt.lead_distance = opt.lag_distance = lead;
+    opt.head_joint_margin = 0.0;  // --margin is the only clearance this command promises (head top)
     opt.ceiling_margin = margin;
     if (ceiling) opt.ceiling = Args::to_number(*ceiling, "--ceiling");
     for (const auto& r : ranges) opt.segments.push_back(parse_range(r, clip.frame_time(), clip.frames()));

@@ -41,6 +41,7 @@ TEST_CASE("cli: dataset crouch on a real walk equals the library and writes its 
     opt.ceiling = 1.15;
     opt.blend_in_seconds = opt.blend_out_seconds = 0.25;
     opt.lead_distance = opt.lag_distance = 0.0;  // the CLI's default: exactly the ranges at full depth
+    opt.head_joint_margin = 0.0;                  // and only the head-top --margin
     opt.segments = {{60, 240}};  // 0.5 s and 2.0 s at 120 fps
     const auto lib = dataset::crouch_clip(clip, opt);
     REQUIRE(written.frames() == lib.clip.frames());
