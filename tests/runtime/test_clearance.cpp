@@ -175,8 +175,11 @@ TEST_CASE("walking under a ceiling edge: eased in ahead of it at max_rate, no ha
     CHECK(prev == 0.0f);  // back upright 1.7 s after the ceiling (0.256 m at 0.15 m/s)
 }
 
-TEST_CASE("driver: the shipped model under a 1.30 m ceiling — head + 0.10 m below the underside with the net; open scene unchanged") {
-    const auto model = rt::DriverModel::load(std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "default.emw");
+TEST_CASE("driver: a shipped model under a 1.30 m ceiling — head + 0.10 m below the underside with the net; open scene unchanged") {
+    // nosensor.emw sees no ceiling, so its network alone walks into this one (checked below): the
+    // safety net has real work. The default model crouches under it by itself (0 of 72 frames inside
+    // when this test was written), which would leave the net nothing to prove.
+    const auto model = rt::DriverModel::load(std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "nosensor.emw");
     em::sensor::Scene<double> sc;
     sc.add("ceiling", Aabb<double>::from_min_max({-1.5, 1.30, 2.0}, {1.5, 2.6, 4.0}));
     const auto low = std::make_shared<const rt::SceneIndex>(sc);

@@ -211,8 +211,12 @@ TEST_CASE("model contact values: hysteresis between contact_off and contact_on")
     }
 }
 
-TEST_CASE("driver: the foot lock on the shipped model — locked feet hold within 1 mm, flags and weights agree, off = untouched") {
-    const auto model = rt::DriverModel::load(std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "default.emw");
+TEST_CASE("driver: the foot lock on a shipped model — locked feet hold within 1 mm, flags and weights agree, off = untouched") {
+    // nosensor.emw has no contact outputs, so this drives the kinematic contact estimate; on this
+    // synthetic input the default model (contact outputs) plants a foot in only 9 of 300 foot-frames,
+    // too few held-lock checks to mean anything. Its contact path is covered by the eval's takes.
+    const auto model = rt::DriverModel::load(std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "nosensor.emw");
+    REQUIRE_FALSE(model->has_contacts);
     rt::DriverOptions on, off;
     off.foot_lock.enabled = false;
     rt::AvatarDriver a(model, on), b(model, off);
