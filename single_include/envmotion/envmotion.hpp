@@ -8004,6 +8004,7 @@ void kinect_body_from_pose(const KinectAdapter<T>& adapter, std::span<const math
 #include <cstddef>
 #include <limits>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -8042,6 +8043,15 @@ struct CrouchOptions {
     /// outside the segment: a segment's frames are all at full depth.
     T blend_in_seconds = T(0.5);
     T blend_out_seconds = T(0.5);
+    /// Full depth is held this far (metres of horizontal root path, arc length) before each
+    /// segment's first frame and after its last one; the ramps lie outside that. A ceiling placed
+    /// over a segment's frames is then met fully crouched even though the head is ahead of (or,
+    /// walking backwards, behind) the root and the box reaches a little past the segment's root
+    /// positions: the default 0.5 m covers the head's horizontal offset from the root in crouched
+    /// CMU walks (<= 0.3 m, tests/dataset/test_crouch_timing.cpp) plus the slab's reach. 0 = the
+    /// segments alone are at full depth. Needs the root path: crouch_clip passes it.
+    T lead_distance = T(0.5);
+    T lag_distance = T(0.5);
     /// Frame ranges at full depth. Empty (and no `weights`): the whole clip is at full depth, no ramps.
     std::vector<CrouchSegment> segments;
     /// Per-frame weight in [0, 1] (pelvis drop = weight * depth, flexion = weight * the flexion
@@ -8053,6 +8063,11 @@ struct CrouchOptions {
     /// nullopt: no flexion, only the pelvis is lowered.
     std::optional<T> ceiling;
     T ceiling_margin = T(0.05);
+    /// The head joint itself (not its End Site) must also end at or below ceiling -
+    /// head_joint_margin: the issue's penetration test is "head joint + 0.10 m above the
+    /// underside", and with the spine strongly flexed the head top sits forward of the head joint
+    /// rather than 0.1 m above it, so the head-top margin alone let the joint come within 0.1 m.
+    T head_joint_margin = T(0.10);
     /// Upper bound of the total flexion angle, radians; frames that need more are reported.
     T max_spine_flexion = math::deg_to_rad(T(80));
     /// How the total flexion is split (shares >= 0, normalised to sum 1). Every joint must lie on
@@ -8094,7 +8109,10 @@ struct CrouchReport {
     T ceiling = T(0);
     /// min over full-weight frames of (ceiling - head point height), metres; +inf without a ceiling.
     T min_head_clearance = std::numeric_limits<T>::infinity();
-    std::size_t ceiling_unmet_frames = 0;  ///< full-weight frames with clearance < margin
+    /// min over full-weight frames of (ceiling - head joint height), metres; +inf without a ceiling.
+    T min_head_joint_clearance = std::numeric_limits<T>::infinity();
+    /// full-weight frames with clearance < ceiling_margin or head-joint clearance < head_joint_margin
+    std::size_t ceiling_unmet_frames = 0;
     T max_spine_flexion = T(0);            ///< radians, the largest total flexion applied
 };
 
@@ -8110,10 +8128,13 @@ struct CrouchResult {
 };
 
 /// Per-frame crouch weights in [0, 1] for a clip of `frames` frames of `frame_time` seconds, as
-/// crouch_clip uses them (see CrouchOptions::segments, weights and the blends). Throws
+/// crouch_clip uses them (see CrouchOptions::segments, weights, lead/lag distances and the
+/// blends). `root_path`: the root's world positions per frame (metres; only x and z are used),
+/// needed when lead_distance or lag_distance is > 0 and there are segments. Throws
 /// invalid_argument / dimension_error naming the option on bad input.
 template <class T>
-std::vector<T> crouch_weights(std::size_t frames, T frame_time, const CrouchOptions<T>& options) {
+std::vector<T> crouch_weights(std::size_t frames, T frame_time, const CrouchOptions<T>& options,
+                              std::span<const math::Vec3<T>> root_path = {}) {
     if (!options.weights.empty()) {
         if (options.weights.size() != frames)
             ENVMOTION_THROW(dimension_error, "crouch: option weights has " + std::to_string(options.weights.size()) +
@@ -8129,14 +8150,35 @@ std::vector<T> crouch_weights(std::size_t frames, T frame_time, const CrouchOpti
     for (T b : {options.blend_in_seconds, options.blend_out_seconds})
         if (!(b >= T(0)) || !std::isfinite(b))
             ENVMOTION_THROW(invalid_argument, "crouch: blend seconds must be finite and >= 0, found " + std::to_string(b));
+    for (T d : {options.lead_distance, options.lag_distance})
+        if (!(d >= T(0)) || !std::isfinite(d))
+            ENVMOTION_THROW(invalid_argument, "crouch: options lead_distance / lag_distance must be finite metres >= 0, found " +
+                                                  std::to_string(d));
+    const bool extend = options.lead_distance > T(0) || options.lag_distance > T(0);
+    if (extend && root_path.size() != frames)
+        ENVMOTION_THROW(dimension_error, "crouch: options lead_distance / lag_distance > 0 need the root path, one position per frame (" +
+                                             std::to_string(frames) + "), found " + std::to_string(root_path.size()) +
+                                             " (pass it to crouch_weights, or set both to 0)");
+    auto step = [&](std::size_t f) {  // horizontal root travel between frames f and f + 1
+        const math::Vec3<T> d = root_path[f + 1] - root_path[f];
+        return std::hypot(d.x(), d.z());
+    };
     std::vector<T> w(frames, T(0));
     auto smooth = [](T s) { return s <= T(0) ? T(0) : (s >= T(1) ? T(1) : s * s * (T(3) - T(2) * s)); };
     for (std::size_t k = 0; k < options.segments.size(); ++k) {
-        const auto& seg = options.segments[k];
+        CrouchSegment seg = options.segments[k];
         if (seg.first >= seg.end || seg.end > frames)
             ENVMOTION_THROW(invalid_argument, "crouch: segment " + std::to_string(k) + " = frames [" +
                                                   std::to_string(seg.first) + ", " + std::to_string(seg.end) +
                                                   "): expected first < end <= " + std::to_string(frames) + " (the clip's frames)");
+        if (extend) {
+            // Full depth from the earliest frame whose root is within lead_distance (path arc
+            // length) of the segment's first frame, to the latest within lag_distance of its last.
+            T travelled = T(0);
+            while (seg.first > 0 && travelled + step(seg.first - 1) <= options.lead_distance) travelled += step(--seg.first);
+            travelled = T(0);
+            while (seg.end < frames && travelled + step(seg.end - 1) <= options.lag_distance) travelled += step(seg.end++ - 1);
+        }
         for (std::size_t f = 0; f < frames; ++f) {
             T v;
             if (f >= seg.first && f < seg.end) {
@@ -8258,6 +8300,9 @@ CrouchResult<T> crouch_clip(const skeleton::Clip<T>& clip, const CrouchOptions<T
     if (!(options.ceiling_margin >= T(0)) || !std::isfinite(options.ceiling_margin))
         ENVMOTION_THROW(invalid_argument, "crouch: option ceiling_margin: expected a finite number >= 0, found " +
                                               std::to_string(options.ceiling_margin));
+    if (!(options.head_joint_margin >= T(0)) || !std::isfinite(options.head_joint_margin))
+        ENVMOTION_THROW(invalid_argument, "crouch: option head_joint_margin: expected a finite number >= 0, found " +
+                                              std::to_string(options.head_joint_margin));
     if (!(options.max_spine_flexion >= T(0)) || !(options.max_spine_flexion <= math::pi<T>))
         ENVMOTION_THROW(invalid_argument, "crouch: option max_spine_flexion: expected radians in [0, pi], found " +
                                               std::to_string(options.max_spine_flexion));
@@ -8291,7 +8336,10 @@ CrouchResult<T> crouch_clip(const skeleton::Clip<T>& clip, const CrouchOptions<T
     for (std::size_t k = 0; k < path.size(); ++k)
         cum[k] = (k ? cum[k - 1] : T(0)) + (share_sum > T(0) ? own_share[path[k]] / share_sum : T(0));
 
-    CrouchResult<T> out{clip, crouch_weights(F, clip.frame_time(), options), std::vector<T>(F, T(0)),
+    std::vector<math::Vec3<T>> root_path(F);
+    for (std::size_t f = 0; f < F; ++f) root_path[f] = clip.root_position(f);
+    CrouchResult<T> out{clip, crouch_weights(F, clip.frame_time(), options, std::span<const math::Vec3<T>>(root_path)),
+                        std::vector<T>(F, T(0)),
                         std::vector<unsigned char>(F, 0), {}};
     CrouchReport<T>& rep = out.report;
     rep.frames = F;
@@ -8328,6 +8376,8 @@ CrouchResult<T> crouch_clip(const skeleton::Clip<T>& clip, const CrouchOptions<T
         if (options.ceiling) {
             const math::Vec3<T> axis = detail::lateral_axis(w0[0].rotation);
             const math::Vec3<T> drop_full(T(0), -options.depth, T(0));
+            // How far (metres) the head point is above ceiling - margin, or the head joint above
+            // ceiling - head_joint_margin, whichever is more, at total flexion phi and full depth.
             auto head_height = [&](T phi) {
                 math::Vec3<T> pos = w0[path[0]].translation + drop_full;
                 math::Quat<T> r = math::Quat<T>(Eigen::AngleAxis<T>(phi * cum[0], axis)) * w0[path[0]].rotation;
@@ -8335,7 +8385,7 @@ CrouchResult<T> crouch_clip(const skeleton::Clip<T>& clip, const CrouchOptions<T
                     pos += r * clip.translations(f)[path[k]];
                     r = math::Quat<T>(Eigen::AngleAxis<T>(phi * cum[k], axis)) * w0[path[k]].rotation;
                 }
-                return (pos + r * head_local).y();
+                return std::max((pos + r * head_local).y(), pos.y() + options.head_joint_margin - options.ceiling_margin);
             };
             T phi = T(0);
             if (head_height(T(0)) > target_height) {
@@ -8421,8 +8471,11 @@ CrouchResult<T> crouch_clip(const skeleton::Clip<T>& clip, const CrouchOptions<T
         }
         if (options.ceiling && w >= T(1)) {
             const T clearance = *options.ceiling - w1[head].apply(head_local).y();
+            const T joint_clearance = *options.ceiling - w1[head].translation.y();
             rep.min_head_clearance = std::min(rep.min_head_clearance, clearance);
-            if (clearance < options.ceiling_margin - T(1e-9)) ++rep.ceiling_unmet_frames;
+            rep.min_head_joint_clearance = std::min(rep.min_head_joint_clearance, joint_clearance);
+            if (clearance < options.ceiling_margin - T(1e-9) || joint_clearance < options.head_joint_margin - T(1e-9))
+                ++rep.ceiling_unmet_frames;
         }
     }
     if (rep.modified_frames == 0) rep.min_knee_flexion = rep.max_knee_flexion = T(0);
@@ -8658,32 +8711,22 @@ T normalised_cross_correlation(std::span<const T> target, std::span<const T> op,
     return sab / std::sqrt(saa * sbb);
 }
 
-/// Estimates how many frames the operator lags the target, from their angular-speed signals
-/// (bone_angular_speed) sampled at `fps`: the lag maximising the normalised cross-correlation
-/// within +-max_lag_seconds (weighted by the overlap's share of the shorter signal, so one gait
-/// cycle away cannot win on a short overlap), refined to sub-frame precision by a parabola
-/// through the peak.
-template <class T>
-DelayEstimate<T> estimate_delay(std::span<const T> target_speed, std::span<const T> operator_speed, T fps,
-                                const DelayOptions& options = {}) {
-    if (!(fps > T(0))) ENVMOTION_THROW(invalid_argument, "estimate_delay: fps must be > 0");
-    if (target_speed.size() < 8 || operator_speed.size() < 8)
-        ENVMOTION_THROW(invalid_argument, "estimate_delay: expected signals of at least 8 frames, found " +
-                                              std::to_string(target_speed.size()) + " and " +
-                                              std::to_string(operator_speed.size()));
-    const auto a = smooth(target_speed, options.smooth_radius);
-    const auto b = smooth(operator_speed, options.smooth_radius);
+namespace detail {
+/// The lag in [-max_lag, max_lag] frames maximising score(k) x the overlap's share of the shorter
+/// signal, with the parabolic sub-frame refinement; shared by the one- and multi-channel forms.
+template <class T, class Score>
+DelayEstimate<T> best_lag(std::size_t n_a, std::size_t n_b, T fps, const DelayOptions& options, Score&& score_at) {
     const long max_lag = static_cast<long>(std::lround(options.max_lag_seconds * static_cast<double>(fps)));
-    const auto min_len = static_cast<double>(std::min(a.size(), b.size()));
+    const auto min_len = static_cast<double>(std::min(n_a, n_b));
     std::vector<T> score(static_cast<std::size_t>(2 * max_lag + 1), std::numeric_limits<T>::quiet_NaN());
     long best = 0;
     T best_v = -std::numeric_limits<T>::infinity();
     for (long k = -max_lag; k <= max_lag; ++k) {
-        const long overlap = std::min(static_cast<long>(a.size()), static_cast<long>(b.size()) - k) - std::max(0L, -k);
+        const long overlap = std::min(static_cast<long>(n_a), static_cast<long>(n_b) - k) - std::max(0L, -k);
         if (static_cast<double>(overlap) < options.min_overlap * min_len) continue;
         // Weighted by the overlap's share: a periodic motion (walking) correlates again one cycle
         // away, and a short overlap there must not beat the true lag's long one.
-        const T v = normalised_cross_correlation<T>(a, b, k) * static_cast<T>(static_cast<double>(overlap) / min_len);
+        const T v = score_at(k) * static_cast<T>(static_cast<double>(overlap) / min_len);
         score[static_cast<std::size_t>(k + max_lag)] = v;
         if (std::isfinite(v) && v > best_v) {
             best_v = v;
@@ -8706,6 +8749,134 @@ DelayEstimate<T> estimate_delay(std::span<const T> target_speed, std::span<const
     e.lag_frames = static_cast<T>(best) + refine;
     e.lag_seconds = e.lag_frames / fps;
     return e;
+}
+}  // namespace detail
+
+/// Estimates how many frames the operator lags the target, from their angular-speed signals
+/// (bone_angular_speed) sampled at `fps`: the lag maximising the normalised cross-correlation
+/// within +-max_lag_seconds (weighted by the overlap's share of the shorter signal, so one gait
+/// cycle away cannot win on a short overlap), refined to sub-frame precision by a parabola
+/// through the peak. A speed is the same for a left and a right arm swing, so on walking it also
+/// peaks half a gait cycle from the true lag; the multi-channel form below does not.
+template <class T>
+DelayEstimate<T> estimate_delay(std::span<const T> target_speed, std::span<const T> operator_speed, T fps,
+                                const DelayOptions& options = {}) {
+    if (!(fps > T(0))) ENVMOTION_THROW(invalid_argument, "estimate_delay: fps must be > 0");
+    if (target_speed.size() < 8 || operator_speed.size() < 8)
+        ENVMOTION_THROW(invalid_argument, "estimate_delay: expected signals of at least 8 frames, found " +
+                                              std::to_string(target_speed.size()) + " and " +
+                                              std::to_string(operator_speed.size()));
+    const auto a = smooth(target_speed, options.smooth_radius);
+    const auto b = smooth(operator_speed, options.smooth_radius);
+    return detail::best_lag<T>(a.size(), b.size(), fps, options,
+                               [&](long k) { return normalised_cross_correlation<T>(std::span<const T>(a), std::span<const T>(b), k); });
+}
+
+/// A multi-channel signal: `frames` x `channels` values, frame-major (values[f * channels + c]).
+template <class T>
+struct Channels {
+    std::size_t frames = 0;
+    std::size_t channels = 0;
+    std::vector<T> values;
+    T at(std::size_t f, std::size_t c) const noexcept { return values[f * channels + c]; }
+};
+
+/// Pose channels of frames x 25 Kinect joint positions (JointType order, metres, avatar or camera
+/// space): the 16 upper-body joints other than SpineBase (joint_sets::kinect_v2_upper) relative to
+/// SpineBase, x y z each = 48 channels. Unlike a speed, these are signed and per side: the left and
+/// right arms swing in opposite phase, so a pose half a gait cycle away correlates negatively
+/// instead of as well as the true lag (the aliasing a speed signal has: 500 ms came back as 41 ms).
+/// `states25` (optional): a joint not tracked (state < 2) keeps its last tracked value (its first
+/// tracked one before that), so dropouts add no steps.
+template <class T>
+Channels<T> kinect_upper_body_channels(std::span<const math::Vec3<T>> kinect25, std::span<const std::uint8_t> states25 = {}) {
+    if (kinect25.size() % 25 != 0 || (!states25.empty() && states25.size() != kinect25.size()))
+        ENVMOTION_THROW(dimension_error, "kinect_upper_body_channels: expected frames x 25 positions (and states), found " +
+                                             std::to_string(kinect25.size()) + " positions and " + std::to_string(states25.size()) + " states");
+    Channels<T> out;
+    out.frames = kinect25.size() / 25;
+    out.channels = 16 * 3;
+    out.values.assign(out.frames * out.channels, T(0));
+    const std::size_t base = skeleton::joint_sets::kinect_v2_upper_indices[0];  // SpineBase
+    auto tracked = [&](std::size_t f, std::size_t k) { return states25.empty() || states25[f * 25 + k] >= 2; };
+    for (std::size_t u = 1; u < 17; ++u) {
+        const std::size_t k = skeleton::joint_sets::kinect_v2_upper_indices[u];
+        std::size_t first = 0;  // first frame with both ends tracked
+        while (first < out.frames && !(tracked(first, k) && tracked(first, base))) ++first;
+        math::Vec3<T> held = first < out.frames ? math::Vec3<T>(kinect25[first * 25 + k] - kinect25[first * 25 + base])
+                                                : math::Vec3<T>::Zero();
+        for (std::size_t f = 0; f < out.frames; ++f) {
+            if (tracked(f, k) && tracked(f, base)) held = kinect25[f * 25 + k] - kinect25[f * 25 + base];
+            for (std::size_t c = 0; c < 3; ++c) out.values[f * out.channels + (u - 1) * 3 + c] = held[static_cast<int>(c)];
+        }
+    }
+    return out;
+}
+
+/// Pooled normalised cross-correlation of two multi-channel signals (same channel count) at
+/// integer lag k (target[f] with operator[f + k]): every channel's mean is removed over the
+/// overlap, then sum_c sum_f a b / sqrt(sum_c sum_f a^2 * sum_c sum_f b^2), so channels weigh by
+/// their variance (the swinging arms most, jitter-only channels little). NaN when the overlap is
+/// shorter than 3 frames or a side is constant.
+template <class T>
+T normalised_cross_correlation(const Channels<T>& target, const Channels<T>& op, long k) noexcept {
+    const long n_t = static_cast<long>(target.frames), n_o = static_cast<long>(op.frames);
+    const long f0 = std::max(0L, -k), f1 = std::min(n_t, n_o - k);
+    if (f1 - f0 < 3 || target.channels != op.channels) return std::numeric_limits<T>::quiet_NaN();
+    const std::size_t C = target.channels;
+    T sab = T(0), saa = T(0), sbb = T(0);
+    for (std::size_t c = 0; c < C; ++c) {
+        T ma = T(0), mb = T(0);
+        for (long f = f0; f < f1; ++f) {
+            ma += target.at(static_cast<std::size_t>(f), c);
+            mb += op.at(static_cast<std::size_t>(f + k), c);
+        }
+        ma /= static_cast<T>(f1 - f0);
+        mb /= static_cast<T>(f1 - f0);
+        for (long f = f0; f < f1; ++f) {
+            const T a = target.at(static_cast<std::size_t>(f), c) - ma, b = op.at(static_cast<std::size_t>(f + k), c) - mb;
+            sab += a * b;
+            saa += a * a;
+            sbb += b * b;
+        }
+    }
+    if (saa <= T(0) || sbb <= T(0)) return std::numeric_limits<T>::quiet_NaN();
+    return sab / std::sqrt(saa * sbb);
+}
+
+namespace detail {
+template <class T>
+Channels<T> smooth_channels(const Channels<T>& x, std::size_t radius) {
+    Channels<T> out = x;
+    std::vector<T> col(x.frames);
+    for (std::size_t c = 0; c < x.channels; ++c) {
+        for (std::size_t f = 0; f < x.frames; ++f) col[f] = x.at(f, c);
+        const auto sm = smooth<T>(col, radius);
+        for (std::size_t f = 0; f < x.frames; ++f) out.values[f * x.channels + c] = sm[f];
+    }
+    return out;
+}
+}  // namespace detail
+
+/// estimate_delay on multi-channel signals (e.g. kinect_upper_body_channels of the undelayed,
+/// noise-free operator and of the recorded one): the lag maximising the pooled normalised
+/// cross-correlation within +-max_lag_seconds, weighted by the overlap's share of the shorter
+/// signal (a full gait cycle away cannot win on a shorter overlap; half a cycle away the per-side
+/// channels anti-correlate), refined by a parabola through the peak. Throws invalid_argument /
+/// dimension_error for short signals or different channel counts.
+template <class T>
+DelayEstimate<T> estimate_delay(const Channels<T>& target, const Channels<T>& op, T fps, const DelayOptions& options = {}) {
+    if (!(fps > T(0))) ENVMOTION_THROW(invalid_argument, "estimate_delay: fps must be > 0");
+    if (target.channels == 0 || target.channels != op.channels || target.values.size() != target.frames * target.channels ||
+        op.values.size() != op.frames * op.channels)
+        ENVMOTION_THROW(dimension_error, "estimate_delay: expected two signals of the same channel count (frames x channels values), found " +
+                                             std::to_string(target.channels) + " and " + std::to_string(op.channels) + " channels");
+    if (target.frames < 8 || op.frames < 8)
+        ENVMOTION_THROW(invalid_argument, "estimate_delay: expected signals of at least 8 frames, found " + std::to_string(target.frames) +
+                                              " and " + std::to_string(op.frames));
+    const auto a = detail::smooth_channels(target, options.smooth_radius);
+    const auto b = detail::smooth_channels(op, options.smooth_radius);
+    return detail::best_lag<T>(a.frames, b.frames, fps, options, [&](long k) { return normalised_cross_correlation<T>(a, b, k); });
 }
 
 /// Frame ranges that pair target[target_begin + i] with operator[operator_begin + i] for
@@ -8986,6 +9157,16 @@ struct SceneGenOptions {
     T ceiling_thickness = T(0.3);
     T ceiling_half_width = T(1.5);
     T ceiling_along_margin = T(0.2);
+    /// How far (metres) a ceiling may reach past its span's first and last root positions along
+    /// the travel direction there: every slab of the span is cut at that plane (on the dominant
+    /// horizontal axis of the travel direction, the slabs being axis-aligned), so the slabs of a
+    /// diagonal path do not overhang the span's ends by up to half their width. 0 = the ceiling
+    /// starts and ends exactly above the span's end root positions; the crouch's lead/lag distance
+    /// (CrouchOptions) then keeps the head fully down wherever it is under the slab.
+    T ceiling_end_margin = T(0);
+    /// Slabs whose chunk starts within this path length (metres) of a span's end are cut there;
+    /// farther ones are left alone (a path that curves back must keep its ceiling).
+    T ceiling_end_cut_range = T(1.5);
     /// The path is cut into chunks of about this length; each chunk under a ceiling gets one box.
     T chunk_length = T(0.3);
     /// Walls beside the path (full height, so the sensor's side columns see them, never overhead).
@@ -9028,7 +9209,8 @@ math::Vec3<T> travel_direction(std::span<const math::Vec3<T>> path, std::span<co
 /// y is ignored, boxes stand on `floor_height`); `headings`: per frame yaw (radians about +Y,
 /// 0 = +Z); `ceilings`: the spans to cover (each gets slabs whose underside is at its height
 /// above the floor, over the path chunks of its frames, extended `ceiling_along_margin` along
-/// the path and `ceiling_half_width` across). Everything else is open overhead: walls,
+/// the path and `ceiling_half_width` across, and cut `ceiling_end_margin` past the span's first
+/// and last root positions). Everything else is open overhead: walls,
 /// clutter and shelves are placed beside the path at least wall_distance_min (walls, shelves) or
 /// 0.4 m (clutter) away from every path point, so none is overhead. Deterministic for `rng`.
 template <class T>
@@ -9045,12 +9227,38 @@ GeneratedScene<T> generate_scene(std::span<const math::Vec3<T>> path, std::span<
     auto U = [&](T a, T b) { return a + static_cast<T>(uni(rng)) * (b - a); };
 
     // Ceilings: one slab per chunk of path, an AABB around the chunk expanded across and along.
+    if (!(o.ceiling_end_margin >= T(0)) || !std::isfinite(o.ceiling_end_margin) || !(o.ceiling_end_cut_range >= T(0)))
+        ENVMOTION_THROW(invalid_argument, "generate_scene: options ceiling_end_margin / ceiling_end_cut_range: expected finite metres >= 0, found " +
+                                              std::to_string(o.ceiling_end_margin) + " / " + std::to_string(o.ceiling_end_cut_range));
     std::size_t ceiling_id = 0;
     for (const auto& c : ceilings) {
         if (c.first >= c.end || c.end > path.size())
             ENVMOTION_THROW(invalid_argument, "generate_scene: ceiling span [" + std::to_string(c.first) + ", " + std::to_string(c.end) +
                                                   ") outside a path of " + std::to_string(path.size()) + " frames");
         out.ceilings.push_back(c);
+        // The planes that end this span: axis (0 = x, 2 = z), the side that stays, the bound.
+        struct Cut {
+            int axis;
+            T sign;
+            T bound;
+        };
+        auto end_cut = [&](std::size_t k, T outward) {
+            const math::Vec3<T> d = detail::travel_direction(path, headings, k) * outward;
+            const int axis = std::abs(d.x()) > std::abs(d.z()) ? 0 : 2;
+            const T sign = d[axis] >= T(0) ? T(1) : T(-1);  // keep coordinates with sign * (x - bound) <= 0
+            return Cut{axis, sign, path[k][axis] + sign * o.ceiling_end_margin};
+        };
+        const Cut cut_in = end_cut(c.first, T(-1)), cut_out = end_cut(c.end - 1, T(1));
+        std::vector<T> arc(c.end - c.first, T(0));  // path length from the span's first frame
+        for (std::size_t k = c.first + 1; k < c.end; ++k) {
+            math::Vec3<T> d = path[k] - path[k - 1];
+            d.y() = T(0);
+            arc[k - c.first] = arc[k - 1 - c.first] + d.norm();
+        }
+        auto apply_cut = [](math::Aabb<T>& b, const Cut& cut) {
+            if (cut.sign > T(0)) b.max[cut.axis] = std::min(b.max[cut.axis], cut.bound);
+            else b.min[cut.axis] = std::max(b.min[cut.axis], cut.bound);
+        };
         std::size_t f = c.first;
         while (f < c.end) {
             std::size_t g = f;
@@ -9073,7 +9281,10 @@ GeneratedScene<T> generate_scene(std::span<const math::Vec3<T>> path, std::span<
                     }
             }
             box.max.y() = fy + c.height + o.ceiling_thickness;
-            out.scene.add("ceiling" + std::to_string(ceiling_id) + "_" + std::to_string(f), box);
+            if (arc[f - c.first] <= o.ceiling_end_cut_range) apply_cut(box, cut_in);
+            if (arc.back() - arc[g - c.first] <= o.ceiling_end_cut_range) apply_cut(box, cut_out);
+            if (box.min.x() < box.max.x() && box.min.z() < box.max.z())
+                out.scene.add("ceiling" + std::to_string(ceiling_id) + "_" + std::to_string(f), box);
             f = g + 1;
         }
         ++ceiling_id;
@@ -9123,10 +9334,211 @@ GeneratedScene<T> generate_scene(std::span<const math::Vec3<T>> path, std::span<
     return out;
 }
 
+/// Frames whose root (path point, plan view) comes within `clearance` metres of the footprint of
+/// a ceiling slab (a box named "ceiling*" in `scene`) although the frame is more than
+/// `guard_frames` away from every span in `spans`: a path that wanders back under its ceiling
+/// outside the crouch (e.g. CMU 09_12, navigating forward, backward and sideways in a small area)
+/// would put an upright target under a ceiling, a contradiction no network can learn. A crouch
+/// take with any such frame should not be made (runtime::evaluation drops it with 1.5 s and
+/// 1.2 m; build_dataset should do the same). Metres, world frame, y ignored.
+template <class T>
+std::size_t frames_revisiting_ceiling(std::span<const math::Vec3<T>> path, const sensor::Scene<T>& scene,
+                                      std::span<const CeilingSpan<T>> spans, std::size_t guard_frames, T clearance) {
+    std::size_t n = 0;
+    for (std::size_t f = 0; f < path.size(); ++f) {
+        bool near_span = false;
+        for (const auto& c : spans) near_span = near_span || (f + guard_frames >= c.first && f < c.end + guard_frames);
+        if (near_span) continue;
+        for (std::size_t b = 0; b < scene.size(); ++b) {
+            if (scene.name(b).rfind("ceiling", 0) != 0) continue;
+            const auto& box = scene.box(b);
+            const T dx = std::max({box.min.x() - path[f].x(), T(0), path[f].x() - box.max.x()});
+            const T dz = std::max({box.min.z() - path[f].z(), T(0), path[f].z() - box.max.z()});
+            if (dx * dx + dz * dz < clearance * clearance) {
+                ++n;
+                break;
+            }
+        }
+    }
+    return n;
+}
+
 }  // namespace envmotion::dataset
 
 #endif
 // ---- end include/envmotion/dataset/scene_gen.hpp ----
+// ---- begin include/envmotion/runtime/locomotion.hpp ----
+// runtime locomotion features: root speed / turn rate / path look-ahead / ceiling ahead in the heading frame, shared by dataset and driver.
+#ifndef ENVMOTION_RUNTIME_LOCOMOTION_HPP
+#define ENVMOTION_RUNTIME_LOCOMOTION_HPP
+
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <string_view>
+
+namespace envmotion::runtime {
+
+/// The optional locomotion inputs a model can take (after the pose values and the sensor
+/// cells, in the order its metadata field `extra.locomotion_inputs` lists their names). All
+/// in the avatar's heading frame at this frame: +Z = facing direction, +X = the avatar's left
+/// (heading h faces (sin h, 0, cos h) in the world; +Y up, metres, seconds, radians).
+/// The dataset (dataset::build_dataset with DatasetOptions::locomotion) and the driver compute
+/// them with the same code (LocomotionTracker, heading_frame, ceiling_ahead), so train and run match.
+enum class LocomotionFeature : std::uint8_t {
+    speed_forward,   ///< m/s along +Z: root displacement over the last velocity_window_seconds / that time
+    speed_sideways,  ///< m/s along +X (avatar's left), same window
+    turn_rate,       ///< rad/s, heading change over the same window (positive turns toward +X)
+    ahead_0_x,       ///< root position lookahead_seconds[0] ahead minus the current one, heading frame x (m)
+    ahead_0_z,
+    ahead_1_x,
+    ahead_1_z,
+    ahead_2_x,
+    ahead_2_z,
+    ceiling_0,       ///< 1 if a scene box overlaps the head column above the look-ahead point 0, else 0
+    ceiling_1,
+    ceiling_2,
+};
+inline constexpr std::size_t locomotion_feature_count = 12;
+
+/// Path look-ahead times (seconds after the current frame).
+inline constexpr std::array<float, 3> lookahead_seconds{0.25f, 0.5f, 1.0f};
+/// Velocity and turn rate are finite differences over this window (a box filter of the
+/// per-frame velocity: 6 frames at 30 fps). Short enough that a stop reads 0 m/s 0.2 s later,
+/// long enough to average most of the root's per-step sway in mocap.
+inline constexpr double velocity_window_seconds = 0.2;
+/// The ceiling-ahead column above a look-ahead point: a square of half-width ceiling_radius,
+/// from standing head top - ceiling_below to standing head top + ceiling_above over the floor
+/// (the band where a ceiling would meet an upright head; the sensor's layer 0 uses the same bottom).
+inline constexpr float ceiling_below = 0.35f;
+inline constexpr float ceiling_above = 0.10f;
+inline constexpr float ceiling_radius = 0.2f;
+
+/// Feature names as stored in model and dataset metadata (index = LocomotionFeature value).
+inline constexpr std::array<std::string_view, locomotion_feature_count> locomotion_feature_names{
+    "speed_forward",       "speed_sideways",     "turn_rate",         "ahead_0.25s_x",
+    "ahead_0.25s_z",       "ahead_0.5s_x",       "ahead_0.5s_z",      "ahead_1s_x",
+    "ahead_1s_z",          "ceiling_ahead_0.25s", "ceiling_ahead_0.5s", "ceiling_ahead_1s"};
+
+inline std::optional<LocomotionFeature> parse_locomotion_feature(std::string_view name) noexcept {
+    for (std::size_t i = 0; i < locomotion_feature_count; ++i)
+        if (locomotion_feature_names[i] == name) return static_cast<LocomotionFeature>(i);
+    return std::nullopt;
+}
+
+/// Frames of the velocity window at `fps` (at least 1).
+inline std::size_t velocity_window_frames(double fps) noexcept {
+    return static_cast<std::size_t>(std::max(1.0, std::round(velocity_window_seconds * fps)));
+}
+
+/// A world-frame floor displacement (dx, dz) in the heading frame of heading h: returns
+/// (x, z) with z along the facing direction (sin h, cos h) and x along (cos h, -sin h) (the
+/// avatar's left). The inverse of turning by +h about +Y.
+inline std::array<float, 2> heading_frame(float dx, float dz, float heading) noexcept {
+    const float c = std::cos(heading), s = std::sin(heading);
+    return {dx * c - dz * s, dx * s + dz * c};
+}
+
+/// Where the root is `tau` seconds ahead, in the current heading frame, when the heading-frame
+/// velocity (vx, vz) stays constant while the heading turns at `omega` rad/s (a circular arc;
+/// a straight line when omega is ~0).
+inline std::array<float, 2> extrapolate_arc(float vx, float vz, float omega, float tau) noexcept {
+    float S, C;  // integral over [0, tau] of cos(omega t) and sin(omega t)
+    if (std::abs(omega * tau) < 1e-4f) {
+        S = tau;
+        C = 0.5f * omega * tau * tau;
+    } else {
+        S = std::sin(omega * tau) / omega;
+        C = (1.0f - std::cos(omega * tau)) / omega;
+    }
+    // Turning by a about +Y maps heading-frame (x, z) to (x cos a + z sin a, -x sin a + z cos a).
+    return {vx * S + vz * C, -vx * C + vz * S};
+}
+
+/// The ceiling-ahead query box above a floor point (world frame, metres).
+inline math::Aabb<float> ceiling_column(float x, float z, float floor, float standing_head_top) noexcept {
+    return math::Aabb<float>::from_min_max(math::Vec3<float>(x - ceiling_radius, floor + standing_head_top - ceiling_below, z - ceiling_radius),
+                                           math::Vec3<float>(x + ceiling_radius, floor + standing_head_top + ceiling_above, z + ceiling_radius));
+}
+
+/// 1 if any box of `bvh` overlaps the ceiling column above (x, z), else 0. noexcept, no allocation.
+inline float ceiling_ahead(const sensor::BoxBvh<float>& bvh, float x, float z, float floor, float standing_head_top) noexcept {
+    bool hit = false;
+    bvh.query(ceiling_column(x, z, floor, standing_head_top), [&](const math::Aabb<float>&, std::size_t) {
+        hit = true;
+        return false;
+    });
+    return hit ? 1.0f : 0.0f;
+}
+
+/// The root's recent floor positions and headings (a fixed ring, no allocation), giving the
+/// velocity and turn rate as finite differences over the last min(window, frames seen - 1)
+/// frames: (p_now - p_then) / (k / fps). 0 before the second frame. Headings are unwrapped
+/// (successive differences wrapped to [-pi, pi]).
+class LocomotionTracker {
+public:
+    static constexpr std::size_t max_window = 63;
+
+    explicit LocomotionTracker(double fps = 30.0) noexcept { set_fps(fps); }
+    void set_fps(double fps) noexcept {
+        fps_ = fps > 0.0 ? fps : 30.0;
+        window_ = std::min(max_window, velocity_window_frames(fps_));
+        reset();
+    }
+    void reset() noexcept { count_ = 0; }
+    std::size_t window() const noexcept { return window_; }
+
+    /// Adds this frame's root (world floor position x, z; heading in radians).
+    void push(float x, float z, float heading) noexcept {
+        if (count_ > 0) {
+            const Entry& last = ring_[(count_ - 1) % ring_.size()];
+            float d = heading - last.wrapped;
+            d = std::remainder(d, 6.283185307179586f);
+            Entry e{x, z, last.heading + d, heading};
+            ring_[count_ % ring_.size()] = e;
+        } else {
+            ring_[0] = Entry{x, z, heading, heading};
+        }
+        ++count_;
+    }
+
+    /// World-frame velocity (vx, vz) in m/s over the window.
+    std::array<float, 2> velocity() const noexcept {
+        const std::size_t k = span();
+        if (k == 0) return {0.0f, 0.0f};
+        const Entry& a = at(k);
+        const Entry& b = at(0);
+        const float s = static_cast<float>(fps_ / static_cast<double>(k));
+        return {(b.x - a.x) * s, (b.z - a.z) * s};
+    }
+    /// Turn rate (rad/s) over the window.
+    float turn_rate() const noexcept {
+        const std::size_t k = span();
+        if (k == 0) return 0.0f;
+        return (at(0).heading - at(k).heading) * static_cast<float>(fps_ / static_cast<double>(k));
+    }
+
+private:
+    struct Entry {
+        float x = 0, z = 0, heading = 0, wrapped = 0;
+    };
+    std::size_t span() const noexcept { return count_ == 0 ? 0 : std::min(window_, count_ - 1); }
+    /// The entry `back` frames before the newest.
+    const Entry& at(std::size_t back) const noexcept { return ring_[(count_ - 1 - back) % ring_.size()]; }
+
+    std::array<Entry, max_window + 1> ring_{};
+    std::size_t count_ = 0, window_ = 6;
+    double fps_ = 30.0;
+};
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/locomotion.hpp ----
 
 #include <nlohmann/json.hpp>
 
@@ -9344,6 +9756,16 @@ struct DatasetOptions {
     double walk_speed_max = 2.2;
     OperatorOptions op;  ///< noise model etc.; delay_ms and seed are set per take
     SceneGenOptions<double> scene;
+    /// Locomotion inputs after pose [+ sensor]: the 12 runtime::LocomotionFeature values in
+    /// enum order (speed forward / sideways, turn rate, path look-ahead 0.25 / 0.5 / 1 s, ceiling
+    /// ahead at those points), from the target's root path and smoothed hip heading through the
+    /// same runtime::LocomotionTracker the driver uses. Off = the paper's inputs.
+    bool locomotion = false;
+    /// Foot-contact targets after the root height: contact_left, contact_right in {0, 1} (see contact_labels).
+    bool contacts = false;
+    double contact_height = 0.05;  ///< metres above the clip's floor for that joint
+    double contact_speed = 0.30;   ///< m/s horizontal
+    std::size_t contact_smooth_radius = 2;  ///< majority vote over 2r+1 frames (removes 1-2 frame flicker)
 };
 
 /// What one take contributed to the dataset.
@@ -9376,6 +9798,12 @@ struct Dataset {
     std::vector<std::string> input_names;
     std::vector<std::string> target_names;
     std::vector<std::string> target_joints;
+    /// Names of the locomotion inputs (runtime::locomotion_feature_names, input order), the
+    /// last input_names entries; empty without them.
+    std::vector<std::string> locomotion_inputs;
+    /// Names of the contact targets ("contact_left", "contact_right"), right after the root
+    /// height; empty without them.
+    std::vector<std::string> contact_targets;
     std::vector<int> target_parents;
     std::vector<std::array<double, 3>> target_offsets;  ///< rest offsets of the target skeleton (metres)
     nlohmann::ordered_json sensor;                      ///< layout (sensor_layout_json), null without sensor
@@ -9447,7 +9875,79 @@ inline void compute_stats(const std::vector<float>& rows, std::size_t dim, const
 }
 }  // namespace detail
 
+/// Foot-contact labels of a CMU-31 clip (frames x 2: left, right; 0 or 1): a foot is in contact
+/// when its ankle (LeftFoot) or toe joint (LeftToeBase) is within `height` metres of that
+/// joint's lowest height over the clip (the clip's floor for it) and moves slower than `speed`
+/// m/s horizontally (central difference); then a majority vote over 2 * radius + 1 frames.
+template <class T>
+std::vector<float> contact_labels(const skeleton::Clip<T>& clip, double height = 0.05, double speed = 0.30, std::size_t radius = 2) {
+    const auto& s = clip.skeleton();
+    const char* names[2][2] = {{"LeftFoot", "LeftToeBase"}, {"RightFoot", "RightToeBase"}};
+    std::size_t ix[2][2];
+    for (int side = 0; side < 2; ++side)
+        for (int k = 0; k < 2; ++k) {
+            const auto j = s.find(names[side][k]);
+            if (!j) ENVMOTION_THROW(invalid_argument, std::string("contact_labels: the skeleton has no joint '") + names[side][k] + "'");
+            ix[side][k] = *j;
+        }
+    const std::size_t F = clip.frames(), J = clip.joints();
+    std::vector<math::Vec3<T>> pos(F * J);
+    skeleton::clip_positions(clip, std::span(pos));
+    std::vector<float> raw(F * 2, 0.0f), out(F * 2, 0.0f);
+    for (int side = 0; side < 2; ++side) {
+        std::vector<char> on(F, 0);
+        for (int k = 0; k < 2; ++k) {
+            const std::size_t j = ix[side][k];
+            T low = std::numeric_limits<T>::infinity();
+            for (std::size_t f = 0; f < F; ++f) low = std::min(low, pos[f * J + j].y());
+            for (std::size_t f = 0; f < F; ++f) {
+                const std::size_t a = f > 0 ? f - 1 : f, b = f + 1 < F ? f + 1 : f;
+                math::Vec3<T> d = pos[b * J + j] - pos[a * J + j];
+                d.y() = T(0);
+                const T v = b > a ? d.norm() / (static_cast<T>(b - a) * clip.frame_time()) : T(0);
+                if (pos[f * J + j].y() - low < T(height) && v < T(speed)) on[f] = 1;
+            }
+        }
+        for (std::size_t f = 0; f < F; ++f) {
+            const std::size_t a = f >= radius ? f - radius : 0, b = std::min(F - 1, f + radius);
+            std::size_t n = 0;
+            for (std::size_t g = a; g <= b; ++g) n += on[g] ? 1 : 0;
+            out[f * 2 + static_cast<std::size_t>(side)] = 2 * n > b - a + 1 ? 1.0f : 0.0f;
+        }
+    }
+    return out;
+}
+
 namespace detail {
+/// Appends the 12 locomotion inputs of target frame tf (runtime::LocomotionFeature order);
+/// `tracker` must have been pushed this frame's root already. path: floor points per frame.
+template <class T>
+void append_locomotion(std::vector<float>& out, const runtime::LocomotionTracker& tracker, const std::vector<math::Vec3<T>>& path,
+                       const std::vector<T>& headings, std::size_t tf, double fps, const sensor::BoxBvh<float>& bvh, float floor,
+                       float head_top) {
+    const float h = static_cast<float>(headings[tf]);
+    const auto v = tracker.velocity();
+    const auto vl = runtime::heading_frame(v[0], v[1], h);
+    out.push_back(vl[1]);
+    out.push_back(vl[0]);
+    out.push_back(tracker.turn_rate());
+    std::array<std::array<float, 2>, 3> world{};
+    const double last = static_cast<double>(path.size() - 1);
+    for (std::size_t i = 0; i < 3; ++i) {
+        // Linear interpolation at the fractional frame, held at the clip's last frame.
+        const double fi = std::min(last, static_cast<double>(tf) + static_cast<double>(runtime::lookahead_seconds[i]) * fps);
+        const auto i0 = static_cast<std::size_t>(fi);
+        const std::size_t i1 = std::min(path.size() - 1, i0 + 1);
+        const double a = fi - static_cast<double>(i0);
+        const math::Vec3<T> p = path[i0] * (1.0 - a) + path[i1] * a;
+        world[i] = {static_cast<float>(p.x()), static_cast<float>(p.z())};
+        const auto l = runtime::heading_frame(static_cast<float>(p.x() - path[tf].x()), static_cast<float>(p.z() - path[tf].z()), h);
+        out.push_back(l[0]);
+        out.push_back(l[1]);
+    }
+    for (std::size_t i = 0; i < 3; ++i) out.push_back(runtime::ceiling_ahead(bvh, world[i][0], world[i][1], floor, head_top));
+}
+
 /// "train" / "dev" per file: the first max(1, round(dev_fraction * n)) of a shuffle go to dev.
 inline std::vector<std::string> assign_splits(std::size_t n, double dev_fraction, std::mt19937_64& rng) {
     std::vector<std::size_t> order(n);
@@ -9514,14 +10014,19 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
     const std::size_t J = skel.size();
     const std::size_t v = math::values_per_joint(o.encoding);
     const std::size_t pose_dim = input::upper_body_value_count(o.encoding);
-    ds.input_dim = pose_dim + (o.with_sensor ? DatasetSensor::cell_count : 0);
-    ds.target_dim = J * v + 1;
+    ds.input_dim = pose_dim + (o.with_sensor ? DatasetSensor::cell_count : 0) + (o.locomotion ? runtime::locomotion_feature_count : 0);
+    ds.target_dim = J * v + 1 + (o.contacts ? 2 : 0);
     for (std::size_t u = 0; u < 17; ++u)
         for (std::size_t k = 0; k < v; ++k)
             ds.input_names.push_back(std::string(skeleton::joint_sets::kinect_v2_upper.names[u]) + "_r" + std::to_string(k));
     if (o.with_sensor)
         for (std::size_t i = 0; i < DatasetSensor::cell_count; ++i)
             ds.input_names.push_back("cell_l" + std::to_string(i / 25) + "_r" + std::to_string((i / 5) % 5) + "_c" + std::to_string(i % 5));
+    if (o.locomotion)
+        for (const auto n : runtime::locomotion_feature_names) {
+            ds.locomotion_inputs.emplace_back(n);
+            ds.input_names.emplace_back(n);
+        }
     for (std::size_t j = 0; j < J; ++j) {
         ds.target_joints.push_back(skel.name(j));
         ds.target_parents.push_back(skel.parent(j));
@@ -9529,6 +10034,10 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
         for (std::size_t k = 0; k < v; ++k) ds.target_names.push_back(skel.name(j) + "_r" + std::to_string(k));
     }
     ds.target_names.push_back("root_height");
+    if (o.contacts) {
+        ds.contact_targets = {"contact_left", "contact_right"};
+        for (const auto& n : ds.contact_targets) ds.target_names.push_back(n);
+    }
     ds.sensor = o.with_sensor ? sensor_layout_json(layout, o.sensor_mode) : nlohmann::ordered_json();
 
     // Splits by source file (all copies of a take stay together).
@@ -9643,6 +10152,11 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
             info.first = ds.inputs.size() / ds.input_dim;
             info.frames = range.count;
             const auto pose_vals = operator_pose_inputs(rec, o.encoding);
+            std::optional<sensor::BoxBvh<float>> bvh;
+            runtime::LocomotionTracker tracker(o.fps);
+            if (o.locomotion) bvh.emplace(std::span<const math::Aabb<float>>(boxes));
+            const std::vector<float> contact = o.contacts ? contact_labels(target, o.contact_height, o.contact_speed, o.contact_smooth_radius)
+                                                          : std::vector<float>{};
             std::array<float, DatasetSensor::cell_count> cells{};
             std::vector<T> enc(v);
             for (std::size_t i = 0; i < range.count; ++i) {
@@ -9658,6 +10172,12 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
                     }
                     info.ceiling_frames += any ? 1 : 0;
                 }
+                if (o.locomotion) {
+                    // The tracker starts at the take's first row, as a driver does after reset().
+                    tracker.push(static_cast<float>(path[tf].x()), static_cast<float>(path[tf].z()), static_cast<float>(headings[tf]));
+                    detail::append_locomotion(ds.inputs, tracker, path, headings, tf, o.fps, *bvh, static_cast<float>(o.scene.floor_height),
+                                              static_cast<float>(head_top));
+                }
                 // Targets: heading-free root rotation, other joints as they are, root height.
                 const math::Quat<T> unheading(Eigen::AngleAxis<T>(-headings[tf], math::Vec3<T>::UnitY()));
                 for (std::size_t j = 0; j < J; ++j) {
@@ -9666,6 +10186,10 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
                     for (T x : enc) ds.targets.push_back(static_cast<float>(x));
                 }
                 ds.targets.push_back(static_cast<float>(target.root_position(tf).y() - o.scene.floor_height));
+                if (o.contacts) {
+                    ds.targets.push_back(contact[tf * 2]);
+                    ds.targets.push_back(contact[tf * 2 + 1]);
+                }
                 info.crouch_frames += var.weights[tf] > T(0) ? 1 : 0;
             }
             ds.takes.push_back(info);
@@ -9687,6 +10211,9 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
                      {"scale", o.scale},
                      {"crouch_fraction", o.crouch_fraction},
                      {"mirror", o.mirror},
+                     {"locomotion", o.locomotion},
+                     {"contacts", o.contacts},
+                     {"contact_thresholds", {{"height_m", o.contact_height}, {"speed_m_s", o.contact_speed}, {"smooth_radius_frames", o.contact_smooth_radius}}},
                      {"spine", o.spine == SeatedSpine::upright ? "upright" : "follow"},
                      {"delay_ms_range", {o.delay_min_ms, o.delay_max_ms}},
                      {"files", files.size()},
@@ -9724,6 +10251,16 @@ inline nlohmann::ordered_json dataset_report(const Dataset& ds) {
     r["delay_recovered_within_one_frame"] = measured ? static_cast<double>(within) / static_cast<double>(measured) : 1.0;
     r["input_dim"] = ds.input_dim;
     r["target_dim"] = ds.target_dim;
+    r["locomotion_inputs"] = ds.locomotion_inputs;
+    r["contact_targets"] = ds.contact_targets;
+    if (ds.contact_targets.size() == 2 && ds.frames() > 0) {
+        double l = 0, rr = 0;
+        for (std::size_t f = 0; f < ds.frames(); ++f) {
+            l += ds.targets[f * ds.target_dim + ds.target_dim - 2];
+            rr += ds.targets[f * ds.target_dim + ds.target_dim - 1];
+        }
+        r["contact_share"] = {l / frames, rr / frames};
+    }
     r["encoding"] = std::string(math::to_string(ds.encoding));
     r["standing_head_top_m"] = ds.standing_head_top;
     r["sensor"] = ds.sensor;
@@ -9752,6 +10289,8 @@ inline nlohmann::ordered_json dataset_header(const Dataset& ds) {
     h["input_names"] = ds.input_names;
     h["target_names"] = ds.target_names;
     h["target_joints"] = ds.target_joints;
+    h["locomotion_inputs"] = ds.locomotion_inputs;
+    h["contact_targets"] = ds.contact_targets;
     h["target_parents"] = ds.target_parents;
     h["target_offsets"] = ds.target_offsets;
     h["sensor"] = ds.sensor;
@@ -9826,6 +10365,19 @@ inline Dataset parse_dataset(std::string_view bytes, const std::string& source) 
             fail("header: expected one name per input and target value (" + std::to_string(ds.input_dim) + ", " + std::to_string(ds.target_dim) +
                  "), found " + std::to_string(ds.input_names.size()) + " and " + std::to_string(ds.target_names.size()));
         ds.target_joints = need("target_joints").get<std::vector<std::string>>();
+        // Optional (files from before locomotion / contacts have neither): names that must be
+        // the last inputs / follow the root height.
+        if (h.contains("locomotion_inputs")) ds.locomotion_inputs = h.at("locomotion_inputs").get<std::vector<std::string>>();
+        if (h.contains("contact_targets")) ds.contact_targets = h.at("contact_targets").get<std::vector<std::string>>();
+        if (ds.locomotion_inputs.size() > ds.input_names.size() ||
+            !std::equal(ds.locomotion_inputs.begin(), ds.locomotion_inputs.end(), ds.input_names.end() - static_cast<long>(ds.locomotion_inputs.size())))
+            fail("header field 'locomotion_inputs': expected the last " + std::to_string(ds.locomotion_inputs.size()) + " entries of 'input_names'");
+        for (const auto& n : ds.locomotion_inputs)
+            if (!runtime::parse_locomotion_feature(n)) fail("header field 'locomotion_inputs': unknown feature '" + n + "'");
+        if (!ds.contact_targets.empty() &&
+            (ds.contact_targets.size() != 2 || ds.target_dim != ds.target_joints.size() * math::values_per_joint(ds.encoding) + 3 ||
+             ds.target_names[ds.target_dim - 2] != ds.contact_targets[0] || ds.target_names[ds.target_dim - 1] != ds.contact_targets[1]))
+            fail("header field 'contact_targets': expected 2 names equal to the last 2 'target_names' (after root_height)");
         // Parents are checked here (nlohmann's get<int> of 1e30 is undefined behaviour, and a
         // parent outside [-1, joint) would send a consumer's forward kinematics out of bounds).
         const auto& parents = need("target_parents");
@@ -10222,22 +10774,34 @@ namespace envmotion::train {
 /// the encoding's own units (the paper's squared rotation error), not in standard deviations.
 struct LossOptions {
     double root_height_weight = 1.0;  ///< 0 drops the root-height channel from the loss
+    /// Weight of each foot-contact channel (after the root height, targets in {0, 1}): squared
+    /// error on the linear output, i.e. the Brier score, a proper scoring rule, so the output
+    /// estimates P(contact) and the runtime needs no output activation (it clamps to [0, 1]).
+    /// Binary cross-entropy would need a sigmoid in the exported network. At 1, a fully wrong
+    /// contact costs 1, about one dev epoch's whole rotation loss, so contacts are not ignored.
+    double contact_weight = 1.0;
     /// Joint name -> weight (joints not named weigh 1).
     std::vector<std::pair<std::string, double>> joint_weights;
     bool normalised_units = false;
 };
 
 /// Weights w_k of the target_dim output channels laid out as the dataset's targets: joint after
-/// joint (values_per_joint each, in target_joints order), then one root-height value.
+/// joint (values_per_joint each, in target_joints order), then one root-height value, then
+/// `contact_channels` foot-contact values (0 or 2) weighted by contact_weight.
 /// invalid_argument naming the joint when a weighted joint is unknown or a weight is negative;
 /// dimension_error when the sizes disagree.
 inline std::vector<double> channel_weights(const std::vector<std::string>& target_joints, std::size_t values_per_joint,
-                                           std::size_t target_dim, std::span<const float> target_std, const LossOptions& o) {
+                                           std::size_t target_dim, std::span<const float> target_std, const LossOptions& o,
+                                           std::size_t contact_channels = 0) {
     const std::size_t J = target_joints.size();
-    if (J * values_per_joint + 1 != target_dim)
+    if (J * values_per_joint + 1 + contact_channels != target_dim)
         ENVMOTION_THROW(dimension_error, "train::channel_weights: " + std::to_string(J) + " joints x " + std::to_string(values_per_joint) +
-                                             " values + root height should be " + std::to_string(J * values_per_joint + 1) +
+                                             " values + root height" + (contact_channels ? " + " + std::to_string(contact_channels) + " contacts" : std::string()) +
+                                             " should be " + std::to_string(J * values_per_joint + 1 + contact_channels) +
                                              " target channels, found " + std::to_string(target_dim));
+    if (!(o.contact_weight >= 0.0) || !std::isfinite(o.contact_weight))
+        ENVMOTION_THROW(invalid_argument, "train::channel_weights: contact_weight must be a finite number >= 0, found " +
+                                              std::to_string(o.contact_weight));
     if (target_std.size() != target_dim)
         ENVMOTION_THROW(dimension_error, "train::channel_weights: expected " + std::to_string(target_dim) +
                                              " target standard deviations, found " + std::to_string(target_std.size()));
@@ -10261,7 +10825,9 @@ inline std::vector<double> channel_weights(const std::vector<std::string>& targe
     }
     std::vector<double> w(target_dim);
     for (std::size_t k = 0; k < target_dim; ++k) {
-        const double base = k + 1 == target_dim ? o.root_height_weight : joint_w[k / values_per_joint];
+        const double base = k >= J * values_per_joint + 1 ? o.contact_weight
+                            : k == J * values_per_joint ? o.root_height_weight
+                                                        : joint_w[k / values_per_joint];
         const double s = static_cast<double>(target_std[k]);
         w[k] = o.normalised_units ? base : base * s * s;
     }
@@ -10846,7 +11412,8 @@ public:
         adam_ = Adam<float>(net_->size(), o_.adam);
         best_ = net_->values();
         engine_ = std::make_unique<TbpttEngine<float>>(net_->layout(), o_.batch, o_.window, *pool_);
-        const auto w = channel_weights(ds_.target_joints, math::values_per_joint(ds_.encoding), Out_, ds_.target_std, o_.loss);
+        const auto w = channel_weights(ds_.target_joints, math::values_per_joint(ds_.encoding), Out_, ds_.target_std, o_.loss,
+                                       ds_.contact_targets.size());
         for (std::size_t k = 0; k < Out_; ++k) engine_->channel_weights()[static_cast<Eigen::Index>(k)] = static_cast<float>(w[k]);
         weights_ = w;
         // Normalised copies of the data (network units).
@@ -11142,7 +11709,8 @@ public:
                 for (auto& v : *t) v = nn::to_float(nn::to_bf16(v));
         auto& m = mf.metadata;
         m.rotation_encoding = ds_.encoding;
-        for (const auto& n : ds_.input_names) {
+        for (std::size_t i = 0; i + ds_.locomotion_inputs.size() < ds_.input_names.size(); ++i) {
+            const auto& n = ds_.input_names[i];
             if (n.rfind("cell_", 0) == 0) continue;
             const auto cut = n.rfind("_r");
             const std::string joint = cut == std::string::npos ? n : n.substr(0, cut);
@@ -11160,7 +11728,13 @@ public:
         x["fps"] = ds_.fps;
         x["input_channels"] = ds_.input_names;
         x["output_channels"] = ds_.target_names;
-        x["root_height_channel"] = Out_ - 1;
+        const std::size_t root_channel = Out_ - 1 - ds_.contact_targets.size();
+        x["root_height_channel"] = root_channel;
+        // Optional inputs / outputs beyond the paper's (absent in paper models): the names of the
+        // locomotion inputs in input order (after pose and sensor), and the [left, right] output
+        // channels of the foot contacts (after the root height).
+        if (!ds_.locomotion_inputs.empty()) x["locomotion_inputs"] = ds_.locomotion_inputs;
+        if (ds_.contact_targets.size() == 2) x["contact_channels"] = {root_channel + 1, root_channel + 2};
         x["target_parents"] = ds_.target_parents;
         x["target_offsets"] = ds_.target_offsets;
         x["standing_head_top"] = ds_.standing_head_top;
@@ -11175,6 +11749,7 @@ public:
         t["lr_schedule"] = std::string(to_string(o_.lr.schedule));
         t["clip_norm"] = o_.clip_norm;
         t["root_height_weight"] = o_.loss.root_height_weight;
+        if (!ds_.contact_targets.empty()) t["contact_weight"] = o_.loss.contact_weight;
         t["loss_units"] = o_.loss.normalised_units ? "normalised" : "encoding";
         t["best_epoch"] = best_epoch_;
         t["best_dev_loss"] = std::isfinite(best_dev_) ? nlohmann::json(best_dev_) : nlohmann::json(nullptr);
@@ -11704,9 +12279,11 @@ struct Shape {
 
 /// The shapes make_network runs with compile-time sized SIMD kernels: the shipped models
 /// (51 pose values + 50 sensor cells, or 51 without the sensor, LSTM 256 -> 31 CMU joints x 3
-/// + root height) and the paper's LSTM width 1000 on the same outputs. Other shapes run on
-/// DynamicNetwork (correct, several times slower); compile yours in with make_network<YourShapes>.
-using DefaultShapes = std::tuple<Shape<101, 256, 94>, Shape<51, 256, 94>, Shape<101, 1000, 94>, Shape<51, 1000, 94>>;
+/// + root height), the paper's LSTM width 1000 on the same outputs, and the locomotion models
+/// (+ 12 locomotion inputs = 113, with or without the 2 contact outputs = 96 / 94). Other shapes
+/// run on DynamicNetwork (correct, several times slower); compile yours in with make_network<YourShapes>.
+using DefaultShapes = std::tuple<Shape<101, 256, 94>, Shape<51, 256, 94>, Shape<101, 1000, 94>, Shape<51, 1000, 94>, Shape<113, 256, 96>,
+                                 Shape<113, 256, 94>>;
 
 /// How make_network chooses.
 enum class NetworkKernel {
@@ -11745,6 +12322,869 @@ std::shared_ptr<const Network> make_network(const io::ModelFile& mf, NetworkKern
 
 #endif
 // ---- end include/envmotion/runtime/network.hpp ----
+// ---- begin include/envmotion/runtime/smoothing.hpp ----
+// runtime smoothing: One-Euro filters (scalar and quaternion-safe) with optional ramp-lag compensation, and the pose smoother.
+#ifndef ENVMOTION_RUNTIME_SMOOTHING_HPP
+#define ENVMOTION_RUNTIME_SMOOTHING_HPP
+
+
+#include <cmath>
+#include <cstddef>
+#include <span>
+#include <vector>
+
+namespace envmotion::runtime {
+
+/// Parameters of a One-Euro filter (Casiez, Roussel & Vogel, CHI 2012): a first-order low-pass
+/// whose cutoff rises with the signal's (low-passed) speed, so slow motion is smoothed hard and
+/// fast motion passes with little lag.
+///
+///   cutoff = min_cutoff + beta * |speed|          (Hz; speed in units/s, rad/s for rotations)
+///   alpha(fc) = 1 / (1 + fps / (2 pi fc))        (smoothing factor per frame)
+///   y_n = y_{n-1} + alpha * (x_n - y_{n-1})       (for rotations: y_{n-1} * exp(alpha * log(y_{n-1}^-1 x_n)))
+///
+/// The speed is the output's finite difference (y_n - y_{n-1}) * fps, low-passed at d_cutoff; the
+/// cutoff of frame n uses the speed of frame n-1. (The reference implementation differences the
+/// input against y_{n-1}, which overestimates a ramp's speed by 1 / alpha; the raw input
+/// difference is unbiased but carries the full input noise into the lag compensation below; the
+/// output difference is unbiased on a ramp, y moving at the ramp's speed in steady state, and
+/// already smoothed.)
+///
+/// Latency: the output of frame n is computed from inputs up to and including frame n (nothing
+/// is buffered or looked ahead), so the filter adds 0 frames of pipeline latency; its phase lag
+/// on a constant-speed input is (1 - alpha) / alpha = fps / (2 pi cutoff) frames. With
+/// `lag_compensation` = 1 the filter adds the low-passed speed times that lag back,
+/// y'_n = y_n + lag_compensation * (1 - alpha) / alpha * speed / fps, which makes the steady-state
+/// lag on a constant-speed input exactly 0 (at the price of an overshoot after a step).
+struct OneEuroOptions {
+    float min_cutoff = 1.0f;        ///< Hz, > 0: cutoff at rest
+    float beta = 0.3f;              ///< Hz per (unit/s), >= 0: how fast the cutoff rises with speed
+    float d_cutoff = 1.0f;          ///< Hz, > 0: cutoff of the speed estimate
+    float lag_compensation = 1.0f;  ///< in [0, 1]: 0 = plain One-Euro, 1 = no steady-state ramp lag
+};
+
+namespace detail {
+
+/// Rotation vector (axis * angle, radians) of a unit quaternion, shortest (w >= 0): math::to_expmap
+/// with a series for the small frame-to-frame angles a filter sees (|vec| < 0.25, i.e. < 29 deg:
+/// asin(n) / n to n^8, relative error < 3e-8) instead of atan2. noexcept.
+inline math::Vec3<float> log_rotation(const math::Quat<float>& q) noexcept {
+    const float sign = q.w() < 0.0f ? -1.0f : 1.0f;
+    const math::Vec3<float> v = q.vec() * sign;
+    const float n2 = v.squaredNorm();
+    if (n2 < 0.0625f) {
+        const float f = 2.0f * (1.0f + n2 * (1.0f / 6.0f + n2 * (3.0f / 40.0f + n2 * (5.0f / 112.0f + n2 * (35.0f / 1152.0f)))));
+        return v * f;
+    }
+    return math::to_expmap<float>(q);
+}
+
+/// Unit quaternion of a rotation vector r (radians): math::from_expmap with series below
+/// |r| = 0.5 rad (cos and sin(t/2)/t to t^8, errors < 1e-10). noexcept.
+inline math::Quat<float> exp_rotation(const math::Vec3<float>& r) noexcept {
+    const float t2 = r.squaredNorm();
+    if (t2 < 0.25f) {
+        const float h2 = 0.25f * t2;  // (t / 2)^2
+        const float c = 1.0f - h2 * (0.5f - h2 * (1.0f / 24.0f - h2 * (1.0f / 720.0f - h2 * (1.0f / 40320.0f))));
+        const float sdt = 0.5f * (1.0f - h2 * (1.0f / 6.0f - h2 * (1.0f / 120.0f - h2 * (1.0f / 5040.0f))));
+        return math::Quat<float>(c, r.x() * sdt, r.y() * sdt, r.z() * sdt);
+    }
+    return math::from_expmap<float>(r);
+}
+
+}  // namespace detail
+
+/// The One-Euro smoothing factor for cutoff `fc` (Hz) at `fps` frames per second.
+inline float one_euro_alpha(float fc, float fps) noexcept {
+    const float tau = 1.0f / (2.0f * math::pi<float> * fc);
+    return 1.0f / (1.0f + tau * fps);
+}
+
+/// One-Euro filter of one scalar channel. noexcept, no allocation. The first sample (after
+/// construction or reset()) passes unchanged.
+class OneEuroScalar {
+public:
+    float filter(float x, float fps, const OneEuroOptions& o) noexcept {
+        if (!init_) {
+            init_ = true;
+            y_ = x;
+            dy_ = 0.0f;
+            return x;
+        }
+        const float a = one_euro_alpha(o.min_cutoff + o.beta * std::abs(dy_), fps);
+        const float step = a * (x - y_);
+        y_ += step;
+        dy_ += one_euro_alpha(o.d_cutoff, fps) * (step * fps - dy_);
+        return y_ + o.lag_compensation * (1.0f - a) / a * dy_ / fps;
+    }
+    void reset() noexcept { init_ = false; }
+    float speed() const noexcept { return dy_; }  ///< low-passed speed, units per second
+
+private:
+    float y_ = 0.0f, dy_ = 0.0f;
+    bool init_ = false;
+};
+
+/// One-Euro filter of a rotation (unit quaternion, any convention: the filter works in the
+/// rotation's own frame, y^-1 x). The step towards the input is a slerp by alpha; the speed is
+/// the low-passed angular velocity (rad/s, a vector in the rotation's frame, so rotations about
+/// one fixed axis are filtered exactly like their angle by OneEuroScalar). q and -q are the same
+/// input. noexcept, no allocation; the first sample passes unchanged.
+class OneEuroRotation {
+public:
+    math::Quat<float> filter(const math::Quat<float>& x, float fps, const OneEuroOptions& o) noexcept {
+        if (!init_) {
+            init_ = true;
+            y_ = x.normalized();
+            dy_.setZero();
+            return y_;
+        }
+        // The shortest rotation towards the input (to_expmap takes the canonical hemisphere).
+        const math::Vec3<float> delta = detail::log_rotation((y_.conjugate() * x).normalized());
+        const float a = one_euro_alpha(o.min_cutoff + o.beta * dy_.norm(), fps);
+        y_ = (y_ * detail::exp_rotation(a * delta)).normalized();
+        dy_ += one_euro_alpha(o.d_cutoff, fps) * (delta * (a * fps) - dy_);
+        if (o.lag_compensation == 0.0f) return y_;
+        return (y_ * detail::exp_rotation(dy_ * (o.lag_compensation * (1.0f - a) / a / fps))).normalized();
+    }
+    void reset() noexcept { init_ = false; }
+    const math::Vec3<float>& angular_velocity() const noexcept { return dy_; }  ///< rad/s, rotation frame
+
+private:
+    math::Quat<float> y_ = math::Quat<float>::Identity();
+    math::Vec3<float> dy_ = math::Vec3<float>::Zero();
+    bool init_ = false;
+};
+
+/// Options of the driver's output smoothing (DriverOptions::smoothing).
+struct SmoothingOptions {
+    bool enabled = true;
+    OneEuroOptions rotations{};                         ///< every joint's local rotation (root: in the heading frame)
+    OneEuroOptions root_height{1.0f, 2.0f, 1.0f, 1.0f};  ///< the network's root-height channel, metres
+};
+
+/// Smooths a pose's local rotations (one OneEuroRotation per joint) and the root height. Built
+/// for a joint count (allocates once); filter() is noexcept and allocation-free.
+class PoseSmoother {
+public:
+    PoseSmoother() = default;
+    explicit PoseSmoother(std::size_t joints) : rot_(joints) {}
+
+    /// Filters `rotations` in place (unit quaternions, local; the caller passes the root's in a
+    /// frame that does not turn with the path, e.g. the heading frame) and returns the filtered
+    /// root height (metres). 0 frames of latency (see OneEuroOptions).
+    float filter(std::span<math::Quat<float>> rotations, float root_height, float fps, const SmoothingOptions& o) noexcept {
+        const std::size_t n = rotations.size() < rot_.size() ? rotations.size() : rot_.size();
+        for (std::size_t j = 0; j < n; ++j) rotations[j] = rot_[j].filter(rotations[j], fps, o.rotations);
+        return height_.filter(root_height, fps, o.root_height);
+    }
+    void reset() noexcept {
+        for (auto& r : rot_) r.reset();
+        height_.reset();
+    }
+    std::size_t joints() const noexcept { return rot_.size(); }
+
+private:
+    std::vector<OneEuroRotation> rot_;
+    OneEuroScalar height_;
+};
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/smoothing.hpp ----
+// ---- begin include/envmotion/runtime/foot_lock.hpp ----
+// runtime::FootLock: per-foot contact (the model's or estimated), planted feet locked in the world, legs re-solved by two-bone IK.
+#ifndef ENVMOTION_RUNTIME_FOOT_LOCK_HPP
+#define ENVMOTION_RUNTIME_FOOT_LOCK_HPP
+
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <span>
+
+namespace envmotion::runtime {
+
+/// One leg of a skeleton: hip joint (upper, e.g. LeftUpLeg), knee (lower, LeftLeg), ankle (foot,
+/// LeftFoot) and toe (LeftToeBase; npos = none). lower's parent is upper, foot's is lower, toe's
+/// is foot. Joints [upper, subtree_end) are upper's subtree (depth-first order).
+struct LegChain {
+    static constexpr std::size_t npos = static_cast<std::size_t>(-1);
+    std::size_t upper = npos, lower = npos, foot = npos, toe = npos;
+    std::size_t subtree_end = 0;
+    float length = 0.0f;  ///< thigh + shin (rest offsets), metres
+    bool valid() const noexcept { return foot != npos; }
+
+    /// The leg ending at joint `foot_name` (its parent is the knee, the knee's parent the hip;
+    /// `toe_name` is used when it is a child of the foot). Invalid (foot == npos) when the
+    /// skeleton has no such chain below the root.
+    static LegChain find(const skeleton::Skeleton<float>& s, const char* foot_name, const char* toe_name) noexcept {
+        LegChain c;
+        const auto f = s.find(foot_name);
+        if (!f || s.parent(*f) <= 0) return c;
+        const auto lower = static_cast<std::size_t>(s.parent(*f));
+        if (s.parent(lower) <= 0) return c;
+        c.foot = *f;
+        c.lower = lower;
+        c.upper = static_cast<std::size_t>(s.parent(lower));
+        if (const auto t = s.find(toe_name); t && s.parent(*t) == static_cast<int>(*f)) c.toe = *t;
+        c.subtree_end = c.upper + 1;
+        while (c.subtree_end < s.size()) {
+            int p = s.parent(c.subtree_end);
+            while (p > static_cast<int>(c.upper)) p = s.parent(static_cast<std::size_t>(p));
+            if (p != static_cast<int>(c.upper)) break;
+            ++c.subtree_end;
+        }
+        c.length = s.offset(c.lower).norm() + s.offset(c.foot).norm();
+        return c;
+    }
+};
+
+namespace detail {
+
+/// world[j] = world[parent(j)] * (rotations[j], translations[j]) for j in [first, end): forward
+/// kinematics of a subtree whose ancestors' world transforms are current. noexcept.
+inline void forward_kinematics_range(const skeleton::Skeleton<float>& s, std::span<const math::Quat<float>> rotations,
+                                     std::span<const math::Vec3<float>> translations, std::span<math::Transform<float>> world,
+                                     std::size_t first, std::size_t end) noexcept {
+    for (std::size_t j = first; j < end; ++j) {
+        const math::Transform<float> local{rotations[j], translations[j]};
+        const int p = s.parent(j);
+        world[j] = p < 0 ? local : world[static_cast<std::size_t>(p)] * local;
+    }
+}
+
+/// Knee pole for re-solving a leg: the part of hip->knee perpendicular to hip->ankle (the side
+/// the knee is bent to), plus a small push along the foot's horizontal forward direction so a
+/// nearly straight leg bends forward rather than by rounding noise. World frame.
+inline math::Vec3<float> knee_pole(const math::Vec3<float>& hip, const math::Vec3<float>& knee, const math::Vec3<float>& ankle,
+                                   const math::Vec3<float>& toe, float thigh) noexcept {
+    const math::Vec3<float> axis = ankle - hip;
+    const float n = axis.norm();
+    math::Vec3<float> v = knee - hip;
+    if (n > 1e-6f) v -= axis * (v.dot(axis) / (n * n));
+    math::Vec3<float> fwd = toe - ankle;
+    fwd.y() = 0.0f;
+    const float fn = fwd.norm();
+    if (fn > 1e-6f) v += fwd * (0.05f * thigh / fn);
+    return v;
+}
+
+/// Re-solves leg `c` so its ankle reaches `ankle_target` (world, metres) with the knee on the
+/// side `pole` gives, then sets the ankle's (and toe's) local rotation so their world rotations
+/// become `foot_world` / `toe_world`; updates the leg's subtree in `world`. noexcept.
+inline skeleton::IkClamp solve_leg(const skeleton::Skeleton<float>& s, const LegChain& c, std::span<math::Quat<float>> rotations,
+                                   std::span<const math::Vec3<float>> translations, std::span<math::Transform<float>> world,
+                                   const math::Vec3<float>& ankle_target, const math::Quat<float>& foot_world,
+                                   const math::Quat<float>& toe_world, const math::Vec3<float>& pole,
+                                   const skeleton::TwoBoneIkOptions<float>& ik) noexcept {
+    const auto r = skeleton::solve_two_bone_ik<float>(world[c.upper].translation, world[c.lower].translation, world[c.foot].translation,
+                                                      ankle_target, pole, ik);
+    const std::size_t parent = static_cast<std::size_t>(s.parent(c.upper));
+    skeleton::two_bone_ik_locals<float>(r, world[parent].rotation, world[c.upper].rotation, world[c.lower].rotation, rotations[c.upper],
+                                        rotations[c.lower]);
+    const math::Quat<float> lower_world = world[parent].rotation * rotations[c.upper] * rotations[c.lower];
+    rotations[c.foot] = (lower_world.conjugate() * foot_world).normalized();
+    if (c.toe != LegChain::npos) rotations[c.toe] = (foot_world.conjugate() * toe_world).normalized();
+    forward_kinematics_range(s, rotations, translations, world, c.upper, c.subtree_end);
+    return r.clamp;
+}
+
+inline float smoothstep01(float x) noexcept {
+    x = std::clamp(x, 0.0f, 1.0f);
+    return x * x * (3.0f - 2.0f * x);
+}
+
+}  // namespace detail
+
+/// Options of the foot lock (DriverOptions::foot_lock). Metres, seconds, m/s; world +Y up.
+struct FootLockOptions {
+    bool enabled = true;
+    /// Contact from the model's contact outputs (values in [0, 1]): on above contact_on, off
+    /// below contact_off (hysteresis).
+    float contact_on = 0.6f;
+    float contact_off = 0.4f;
+    /// Kinematic estimate (models without contact outputs), on the predicted motion: a foot is
+    /// planted when its lowest joint (ankle or toe) is less than height_on above the ground
+    /// reference and moves horizontally slower than speed_on; it lifts when that joint rises
+    /// above height_off or moves faster than speed_off. The ground reference is the lowest foot
+    /// joint seen, rising at most ground_rise m/s (the network's feet float anywhere in the
+    /// ground clamp's 0 - 10 cm band; this follows where its stance foot actually is).
+    float height_on = 0.035f;
+    float height_off = 0.06f;
+    float ground_rise = 0.05f;
+    float speed_on = 0.8f;
+    float speed_off = 1.6f;
+    /// Frames over which a lock blends in after contact starts and out after it ends (the lock
+    /// weight follows a smoothstep over k / frames; 0 = switch at once).
+    int blend_in_frames = 3;
+    int blend_out_frames = 5;
+    /// Release early when the hip is farther than max_stretch x (thigh + shin) from the locked
+    /// ankle, or the root (horizontally) farther than max_root_distance from it: the foot then
+    /// steps to the predicted position over blend_out_frames, lifted on an arc of step_height
+    /// (4 w (1 - w) x step_height, w the lock weight), and plants again there if it is still in
+    /// contact (the network's stride is shorter than the path's: the foot keeps up by stepping
+    /// rather than sliding).
+    float max_stretch = 1.0f;
+    float max_root_distance = 0.6f;
+    float step_height = 0.06f;
+    skeleton::TwoBoneIkOptions<float> ik{};
+};
+
+/// What the foot lock did in one frame, per foot (0 left, 1 right).
+struct FootLockFrame {
+    std::array<float, 2> contact{};  ///< the contact value used: the model's, or the estimate (0 / 1)
+    std::array<float, 2> weight{};   ///< lock weight applied (0 = the network's foot, 1 = fully locked)
+    std::uint32_t locked = 0;        ///< bit s: foot s was locked (weight > 0) this frame
+    std::uint32_t released = 0;      ///< bit s: foot s's lock was released by over-stretch / distance this frame
+};
+
+/// Locks planted feet. Per foot: a contact state (hysteresis on the model's contact value, or
+/// the kinematic estimate of FootLockOptions); when contact starts (or a forced release's step
+/// has ended with the foot still in contact), the ankle's world position
+/// and the foot's and toe's world rotations are recorded where the foot landed (the blended
+/// output at that frame, so a lock that starts during another's blend-out does not jump); while
+/// locked, the leg is re-solved with skeleton::solve_two_bone_ik so the ankle reaches
+/// lerp(predicted, locked, weight), the knee on the side the network bent it (pole from the
+/// predicted knee: no flips), the foot and toe re-oriented by slerp(predicted, locked, weight).
+/// Built from a skeleton once; apply() is noexcept and allocation-free.
+class FootLock {
+public:
+    FootLock() = default;
+    explicit FootLock(const skeleton::Skeleton<float>& s) noexcept
+        : legs_{LegChain::find(s, "LeftFoot", "LeftToeBase"), LegChain::find(s, "RightFoot", "RightToeBase")} {}
+
+    bool valid() const noexcept { return legs_[0].valid() && legs_[1].valid(); }
+    const LegChain& leg(std::size_t side) const noexcept { return legs_[side]; }
+    void reset() noexcept {
+        state_ = {};
+        have_ground_ = false;
+    }
+
+    /// One frame on a pose whose `world` is current (after ground contact). `model_contact`:
+    /// the model's two contact values (left, right), or empty for the kinematic estimate.
+    /// `root`: the root's world position. Changes the legs' local rotations and their subtrees'
+    /// world transforms in place. noexcept, no allocation.
+    FootLockFrame apply(const skeleton::Skeleton<float>& s, std::span<math::Quat<float>> rotations,
+                        std::span<const math::Vec3<float>> translations, std::span<math::Transform<float>> world, float floor,
+                        std::span<const float> model_contact, float fps, const FootLockOptions& o) noexcept {
+        FootLockFrame out;
+        if (!valid()) return out;
+        // Ground reference for the kinematic estimate: the lowest foot joint, rising slowly.
+        float lowest = std::numeric_limits<float>::infinity();
+        for (const LegChain& c : legs_) {
+            lowest = std::min(lowest, world[c.foot].translation.y() - floor);
+            if (c.toe != LegChain::npos) lowest = std::min(lowest, world[c.toe].translation.y() - floor);
+        }
+        ground_ref_ = have_ground_ ? std::min(ground_ref_ + o.ground_rise / fps, lowest) : lowest;
+        have_ground_ = true;
+        for (std::size_t side = 0; side < 2; ++side) {
+            const LegChain& c = legs_[side];
+            Leg& st = state_[side];
+            const math::Vec3<float> ankle = world[c.foot].translation;
+            const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
+            const math::Quat<float> foot_rot = world[c.foot].rotation;
+            const math::Quat<float> toe_rot = c.toe != LegChain::npos ? world[c.toe].rotation : foot_rot;
+            // 1. Contact.
+            const math::Vec3<float> low = toe.y() < ankle.y() ? toe : ankle;
+            float speed = 0.0f;
+            if (st.have_prev) speed = std::hypot(low.x() - st.prev_low.x(), low.z() - st.prev_low.z()) * fps;
+            st.prev_low = low;
+            st.have_prev = true;
+            bool contact;
+            if (model_contact.size() >= 2) {
+                const float v = model_contact[side];
+                contact = st.contact ? !(v < o.contact_off) : v > o.contact_on;
+                out.contact[side] = v;
+            } else {
+                const float h = low.y() - floor - ground_ref_;
+                contact = st.contact ? !(h > o.height_off || speed > o.speed_off) : (h < o.height_on && speed < o.speed_on);
+                out.contact[side] = contact ? 1.0f : 0.0f;
+            }
+            st.contact = contact;
+            if (st.stepping && st.phase <= 0.0f) st.stepping = false;  // the step after a forced release is done
+            // 2. Lock state: start, hold, release.
+            if (contact && !st.locked && !st.stepping) {
+                // Where it landed: the output this frame would have had (the blend of an old lock, if any).
+                st.lock_pos = ankle + (st.lock_pos - ankle) * st.w;
+                st.lock_foot = foot_rot.slerp(st.w, st.lock_foot);
+                st.lock_toe = toe_rot.slerp(st.w, st.lock_toe);
+                st.locked = true;
+            } else if (!contact && st.locked) {
+                st.locked = false;
+            }
+            if (st.locked) {
+                const float reach = (world[c.upper].translation - st.lock_pos).norm();
+                const float root_dist = std::hypot(world[0].translation.x() - st.lock_pos.x(), world[0].translation.z() - st.lock_pos.z());
+                if (reach > o.max_stretch * c.length || root_dist > o.max_root_distance) {
+                    st.locked = false;
+                    st.stepping = true;
+                    out.released |= 1u << side;
+                }
+            }
+            // 3. Weight = smoothstep(phase); the phase rises by 1 / blend_in_frames per locked frame
+            // and falls by 1 / blend_out_frames per released one (continuous when contact toggles).
+            if (st.locked) st.phase = o.blend_in_frames > 0 ? std::min(1.0f, st.phase + 1.0f / static_cast<float>(o.blend_in_frames)) : 1.0f;
+            else st.phase = o.blend_out_frames > 0 ? st.phase - 1.0f / static_cast<float>(o.blend_out_frames) : 0.0f;
+            if (st.phase < 1e-4f) st.phase = 0.0f;  // k steps of 1 / k do not sum to exactly 1 in float
+            st.w = detail::smoothstep01(st.phase);
+            out.weight[side] = st.w;
+            if (st.w <= 0.0f) continue;
+            // 4. Solve the leg towards the (blended) lock; a forced release steps on an arc.
+            math::Vec3<float> target = ankle + (st.lock_pos - ankle) * st.w;
+            if (st.stepping) target.y() += 4.0f * st.w * (1.0f - st.w) * o.step_height;
+            const math::Quat<float> foot_w = foot_rot.slerp(st.w, st.lock_foot).normalized();
+            const math::Quat<float> toe_w = toe_rot.slerp(st.w, st.lock_toe).normalized();
+            const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
+                                                             s.offset(c.lower).norm());
+            detail::solve_leg(s, c, rotations, translations, world, target, foot_w, toe_w, pole, o.ik);
+            out.locked |= 1u << side;
+        }
+        return out;
+    }
+
+    /// Lock state of foot `side` (0 left, 1 right): whether a lock is held, and where (world, metres).
+    bool locked(std::size_t side) const noexcept { return state_[side].locked; }
+    const math::Vec3<float>& lock_position(std::size_t side) const noexcept { return state_[side].lock_pos; }
+
+private:
+    struct Leg {
+        bool contact = false, locked = false, stepping = false, have_prev = false;
+        float phase = 0.0f;  ///< blend phase in [0, 1]
+        float w = 0.0f;      ///< lock weight = smoothstep(phase)
+        math::Vec3<float> lock_pos = math::Vec3<float>::Zero(), prev_low = math::Vec3<float>::Zero();
+        math::Quat<float> lock_foot = math::Quat<float>::Identity(), lock_toe = math::Quat<float>::Identity();
+    };
+    std::array<LegChain, 2> legs_{};
+    std::array<Leg, 2> state_{};
+    float ground_ref_ = 0.0f;
+    bool have_ground_ = false;
+};
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/foot_lock.hpp ----
+// ---- begin include/envmotion/runtime/clearance.hpp ----
+// runtime::Clearance: the ceiling safety net — lowers the pelvis and flexes the spine just enough, eased in with a path look-ahead.
+#ifndef ENVMOTION_RUNTIME_CLEARANCE_HPP
+#define ENVMOTION_RUNTIME_CLEARANCE_HPP
+
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <span>
+
+namespace envmotion::runtime {
+
+/// Options of the clearance safety net (DriverOptions::clearance). Metres, seconds, radians;
+/// world +Y up.
+struct ClearanceOptions {
+    bool enabled = true;
+    /// Spheres that must stay out of overhead boxes: the head joint with head_radius (the issue's
+    /// penetration test is head joint + 0.10 m), and the neck, upper spine and shoulder joints
+    /// (Neck, Neck1, Spine1, LeftArm, RightArm, those present) with body_radius.
+    float head_radius = 0.10f;
+    float body_radius = 0.07f;
+    /// Extra clearance kept below the underside, metres.
+    float margin = 0.01f;
+    /// Ease in: the drop a sphere will need when it reaches a box `t` seconds ahead along the
+    /// root's current velocity (estimated from the RootMotion stream), t <= lookahead_seconds,
+    /// is approached at max_rate, so the body is already low when the head reaches the edge.
+    /// lookahead_seconds * max_rate is the largest drop eased in fully (0.4 m); 0 = no look-ahead
+    /// (then the drop is applied at once when needed).
+    float lookahead_seconds = 1.0f;
+    float max_rate = 0.4f;       ///< m/s: how fast the drop grows while easing in
+    float release_rate = 0.15f;  ///< m/s: how fast it shrinks after the obstacle (ease out)
+    /// How the drop is made: the pelvis takes pelvis_share of it (at most max_pelvis_drop: by
+    /// default the pelvis first, like the crouch solver's depth), spine flexion the rest (at most
+    /// max_spine_flexion); whatever flexion cannot give goes back to the pelvis, up to
+    /// hard_max_pelvis_drop, and so does any penetration left after the solve (flexion moves the
+    /// head forward: the look-ahead widens the head's footprint by last frame's shift).
+    float pelvis_share = 1.0f;
+    float max_pelvis_drop = 0.30f;
+    float hard_max_pelvis_drop = 0.50f;
+    float max_spine_flexion = math::deg_to_rad(60.0f);
+    /// Boxes whose underside is above the pelvis count as overhead (a wall or a table does not).
+    float max_root_speed = 3.0f;  ///< m/s: clamp of the velocity estimate
+    skeleton::TwoBoneIkOptions<float> ik{};
+};
+
+/// What the safety net did in one frame.
+struct ClearanceFrame {
+    float need = 0.0f;         ///< penetration of the incoming pose (the network's, after foot lock), metres, >= 0
+    float drop = 0.0f;         ///< how far the safety net lowered the head joint, metres (0 = untouched)
+    float pelvis_drop = 0.0f;  ///< of which by lowering the pelvis, metres
+    float flexion = 0.0f;      ///< total spine flexion added, radians
+    bool active = false;       ///< the pose was changed
+    bool limited = false;      ///< a sphere still penetrates by more than 1 mm (limits reached)
+};
+
+/// The safety net. Built from a skeleton once (resolves the spheres, the flexion chain and the
+/// legs); apply() is noexcept and allocation-free. The runtime-safe form of the crouch solver in
+/// dataset/crouch.hpp (that one is offline and throws): the same pelvis drop, the same flexion
+/// about the avatar's lateral axis (world up x heading forward) split over LowerBack 0.35,
+/// Spine 0.25, Spine1 0.2, Neck 0.1, Neck1 0.1 (Head 0: it turns with the neck), the same leg
+/// re-solve with the feet kept where they were (position and orientation, knee on its side) —
+/// the math duplicated here, minimal, rather than shared, so the dataset code can change freely.
+class Clearance {
+public:
+    static constexpr std::size_t max_spheres = 8;
+    static constexpr std::size_t max_path = 16;
+    static constexpr std::size_t max_joints = 64;  ///< larger skeletons: the safety net is off (valid() false)
+
+    Clearance() = default;
+    explicit Clearance(const skeleton::Skeleton<float>& s) noexcept
+        : legs_{LegChain::find(s, "LeftFoot", "LeftToeBase"), LegChain::find(s, "RightFoot", "RightToeBase")} {
+        const auto head = s.find("Head");
+        if (!head || s.size() > max_joints) return;
+        std::array<float, max_joints> share{};
+        const std::size_t J = s.size();
+        auto set_share = [&](const char* n, float v) {
+            if (auto j = s.find(n)) share[*j] = v;
+        };
+        set_share("LowerBack", 0.35f);
+        set_share("Spine", 0.25f);
+        set_share("Spine1", 0.2f);
+        set_share("Neck", 0.1f);
+        set_share("Neck1", 0.1f);
+        auto add = [&](std::size_t j, bool is_head) {
+            if (count_ >= max_spheres) return;
+            Sphere& sp = spheres_[count_];
+            std::array<std::size_t, max_path> rev{};
+            std::size_t n = 0;
+            for (int k = static_cast<int>(j); k >= 0 && n < max_path; k = s.parent(static_cast<std::size_t>(k))) rev[n++] = static_cast<std::size_t>(k);
+            if (n == max_path && s.parent(rev[n - 1]) >= 0) return;  // deeper than max_path: skip
+            sp.path_len = n;
+            for (std::size_t k = 0; k < n; ++k) sp.path[k] = rev[n - 1 - k];
+            sp.is_head = is_head;
+            sp.joint = j;
+            ++count_;
+        };
+        add(*head, true);
+        for (const char* n : {"Neck1", "Neck", "Spine1", "LeftArm", "RightArm"})
+            if (auto j = s.find(n)) add(*j, false);
+        // Cumulative flexion shares along the head path (normalised to sum 1); joints off it get their parent's.
+        const Sphere& hs = spheres_[0];
+        float sum = 0.0f;
+        for (std::size_t k = 0; k < hs.path_len; ++k) sum += share[hs.path[k]];
+        if (!(sum > 0.0f)) return;
+        std::array<float, max_joints> cum{};
+        cum_.fill(0.0f);
+        for (std::size_t j = 0; j < J; ++j) {
+            const int p = s.parent(j);
+            cum[j] = (p >= 0 ? cum[static_cast<std::size_t>(p)] : 0.0f) + share[j] / sum;
+        }
+        for (std::size_t j = 0; j < J; ++j) cum_[j] = cum[j];
+        joints_ = J;
+        chain_ok_ = true;
+    }
+
+    bool valid() const noexcept { return chain_ok_ && count_ > 0 && legs_[0].valid() && legs_[1].valid(); }
+    std::size_t sphere_count() const noexcept { return count_; }
+    std::size_t sphere_joint(std::size_t i) const noexcept { return spheres_[i].joint; }
+    float applied_drop() const noexcept { return drop_; }
+    void reset() noexcept {
+        drop_ = 0.0f;
+        shift_ = 0.0f;
+        have_prev_ = false;
+        velocity_.setZero();
+    }
+
+    /// Vertical drop (metres, >= 0) that sphere (center, radius) needs to clear the underside of
+    /// `box` when moved straight down: center.y + sqrt(r^2 - d^2) - box.min.y, with d the
+    /// horizontal distance from the center to the box's footprint (0 when d >= r, or when the
+    /// center is above the box's top).
+    static float sphere_need(const math::Vec3<float>& c, float r, const math::Aabb<float>& box) noexcept {
+        const float dx = std::max({box.min.x() - c.x(), 0.0f, c.x() - box.max.x()});
+        const float dz = std::max({box.min.z() - c.z(), 0.0f, c.z() - box.max.z()});
+        const float d2 = dx * dx + dz * dz;
+        if (d2 >= r * r || c.y() > box.max.y()) return 0.0f;
+        return std::max(0.0f, c.y() + std::sqrt(r * r - d2) - box.min.y());
+    }
+
+    /// One frame on a pose whose `world` is current (after ground contact and foot lock). `root`:
+    /// this frame's root position on the path (for the velocity estimate; pass the same value to
+    /// hold it), `fps` the frame rate. Lowers translations[0].y, changes the flexion chain's and
+    /// the legs' local rotations, and recomputes `world`. noexcept, no allocation.
+    ClearanceFrame apply(const skeleton::Skeleton<float>& s, std::span<math::Quat<float>> rotations,
+                         std::span<math::Vec3<float>> translations, std::span<math::Transform<float>> world,
+                         const sensor::BoxBvh<float>& boxes, const math::Vec3<float>& root, float fps,
+                         const ClearanceOptions& o) noexcept {
+        ClearanceFrame out;
+        if (!valid() || s.size() != joints_) return out;
+        const float te = 1.0f / fps;
+        // Root velocity (horizontal), for the look-ahead.
+        if (have_prev_) {
+            math::Vec3<float> v = (root - prev_root_) * fps;
+            v.y() = 0.0f;
+            const float n = v.norm();
+            if (n > o.max_root_speed) v *= o.max_root_speed / n;
+            velocity_ = v;
+        }
+        prev_root_ = root;
+        have_prev_ = true;
+        // 1. Need now, and ahead: for each sphere and overhead box near the spheres' look-ahead
+        // path, the time t_enter (<= lookahead_seconds) at which the sphere moving with the root
+        // velocity reaches the box's footprint (expanded by its radius); the drop it will then
+        // need (its full depth, conservative) can be approached at max_rate, so the drop wanted
+        // now is need - max_rate * t_enter.
+        const float horizon = std::max(0.0f, o.lookahead_seconds);
+        math::Aabb<float> region = math::Aabb<float>::empty();
+        for (std::size_t i = 0; i < count_; ++i) {
+            const math::Vec3<float>& c = world[spheres_[i].joint].translation;
+            const float r = radius(i, o);
+            for (const math::Vec3<float>& p : {c, math::Vec3<float>(c + velocity_ * horizon)}) {
+                region.min = region.min.cwiseMin(p - math::Vec3<float>::Constant(r));
+                region.max = region.max.cwiseMax(p + math::Vec3<float>::Constant(r));
+            }
+        }
+        {
+            // The head column: the head sphere also above the pelvis (root x, z), where the upright
+            // head would be and where the sensor and the evaluation place the avatar.
+            const math::Vec3<float> col(world[0].translation.x(), world[spheres_[0].joint].translation.y(), world[0].translation.z());
+            region.min = region.min.cwiseMin(col - math::Vec3<float>::Constant(o.head_radius));
+            region.max = region.max.cwiseMax(col + velocity_ * horizon + math::Vec3<float>::Constant(o.head_radius));
+            region.min = region.min.cwiseMin(col + velocity_ * horizon - math::Vec3<float>::Constant(o.head_radius));
+        }
+        const float pelvis_y = world[0].translation.y();
+        float need_now = 0.0f, desired = 0.0f;
+        boxes.query(region, [&](const math::Aabb<float>& b, std::size_t) {
+            if (!(b.min.y() > pelvis_y)) return;
+            for (std::size_t i = 0; i <= count_; ++i) {  // i == count_: the head column
+                const math::Vec3<float> c = i < count_ ? world[spheres_[i].joint].translation
+                                                       : math::Vec3<float>(world[0].translation.x(), world[spheres_[0].joint].translation.y(),
+                                                                           world[0].translation.z());
+                const float r = radius(i < count_ ? i : 0, o);
+                const float n = sphere_need(c, r, b);
+                need_now = std::max(need_now, n);
+                const float depth = c.y() + r - b.min.y();
+                if (!(depth > 0.0f) || c.y() > b.max.y()) continue;
+                const float t = entry_time(c, velocity_, r + (i == 0 || i == count_ ? shift_ : 0.0f), b, horizon);
+                if (t <= horizon) desired = std::max(desired, depth + o.margin - o.max_rate * t);
+            }
+        });
+        out.need = need_now;
+        if (need_now > 0.0f) desired = std::max(desired, need_now + o.margin);
+        // The drop is made on the head sphere whichever sphere asked for it (a fixed reference
+        // keeps the pelvis / flexion split continuous in time); the others are checked below.
+        constexpr std::size_t limiting = 0;
+        const float need_at0 = need_now;
+        // 2. Rate-limited drop: grows at max_rate (at once when the pose would penetrate now),
+        // shrinks at release_rate.
+        if (desired > drop_) {
+            drop_ = std::min(desired, drop_ + o.max_rate * te);
+            if (need_at0 > 0.0f) drop_ = std::max(drop_, need_at0 + o.margin);
+        } else {
+            drop_ = std::max(desired, drop_ - o.release_rate * te);
+        }
+        if (!(drop_ > 0.0f)) {
+            drop_ = 0.0f;
+            shift_ = 0.0f;
+            return out;
+        }
+        // 3. Pelvis drop and flexion: the head sphere goes down by drop_.
+        const math::Vec3<float> axis = lateral_axis(world[0].rotation);
+        const Sphere& ls = spheres_[limiting];
+        float pelvis = std::min(o.max_pelvis_drop, o.pelvis_share * drop_);
+        const float h0 = world[ls.joint].translation.y();
+        const float h_target = h0 - drop_;
+        float phi = 0.0f;
+        if (sphere_height(ls, world, translations, axis, pelvis, 0.0f) > h_target) {
+            // Regula falsi (Illinois) on the sphere height, monotone in phi over [0, max].
+            float lo = 0.0f, hi = o.max_spine_flexion;
+            float f_lo = sphere_height(ls, world, translations, axis, pelvis, lo) - h_target;
+            float f_hi = sphere_height(ls, world, translations, axis, pelvis, hi) - h_target;
+            if (f_hi > 0.0f) {
+                phi = hi;
+            } else {
+                int side = 0;
+                for (int it = 0; it < 12; ++it) {
+                    phi = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+                    const float f = sphere_height(ls, world, translations, axis, pelvis, phi) - h_target;
+                    if (std::abs(f) < 2e-4f) break;
+                    if (f > 0.0f) {
+                        lo = phi;
+                        f_lo = f;
+                        if (side == 1) f_hi *= 0.5f;
+                        side = 1;
+                    } else {
+                        hi = phi;
+                        f_hi = f;
+                        if (side == -1) f_lo *= 0.5f;
+                        side = -1;
+                    }
+                }
+            }
+            // What flexion cannot give goes to the pelvis.
+            pelvis += std::max(0.0f, sphere_height(ls, world, translations, axis, pelvis, phi) - h_target);
+        }
+        // Every other sphere must clear too (the shoulders drop less under flexion than the head).
+        for (std::size_t i = 0; i < count_; ++i) {
+            if (i == limiting) continue;
+            const float hi0 = world[spheres_[i].joint].translation.y();
+            const float n_i = need_for(i, world, boxes, o);
+            const float need_i = n_i > 0.0f ? n_i + o.margin : 0.0f;
+            const float lowered = hi0 - sphere_height(spheres_[i], world, translations, axis, pelvis, phi);
+            if (need_i > lowered) pelvis += need_i - lowered;
+        }
+        pelvis = std::min(pelvis, o.hard_max_pelvis_drop);
+        // 4. Apply: keep the feet (after foot lock) where they are.
+        std::array<LegPose, 2> keep;
+        for (std::size_t side = 0; side < 2; ++side) {
+            const LegChain& c = legs_[side];
+            keep[side] = {world[c.upper].translation, world[c.lower].translation, world[c.foot].translation,
+                          c.toe != LegChain::npos ? world[c.toe].translation : world[c.foot].translation, world[c.foot].rotation,
+                          c.toe != LegChain::npos ? world[c.toe].rotation : world[c.foot].rotation};
+        }
+        const math::Vec3<float> head_before = world[spheres_[0].joint].translation;
+        translations[0].y() -= pelvis;
+        if (phi > 0.0f) {
+            // World rotations of the head path after flexion -> locals (children off the path follow).
+            const Sphere& hs = spheres_[0];
+            math::Quat<float> parent_new = math::Quat<float>::Identity();
+            for (std::size_t k = 0; k < hs.path_len; ++k) {
+                const std::size_t j = hs.path[k];
+                const math::Quat<float> world_new = flex(axis, phi * cum_[j]) * world[j].rotation;
+                if (k > 0) rotations[j] = (parent_new.conjugate() * world_new).normalized();
+                else rotations[j] = world_new.normalized();
+                parent_new = world_new;
+            }
+        }
+        auto finish = [&] {
+            detail::forward_kinematics_range(s, rotations, translations, world, 0, s.size());
+            for (std::size_t side = 0; side < 2; ++side) {
+                const LegChain& c = legs_[side];
+                const LegPose& k = keep[side];
+                const math::Vec3<float> pole = detail::knee_pole(k.hip, k.knee, k.ankle, k.toe, s.offset(c.lower).norm());
+                detail::solve_leg(s, c, rotations, translations, world, k.ankle, k.foot_rot, k.toe_rot, pole, o.ik);
+            }
+        };
+        finish();
+        // Residual penetration of the result (flexion moves the head forward, possibly under a
+        // box it was not under): the pelvis takes it, once.
+        auto residual_now = [&] {
+            float r = 0.0f;
+            for (std::size_t i = 0; i < count_; ++i) r = std::max(r, need_for(i, world, boxes, o));
+            return r;
+        };
+        float residual = residual_now();
+        if (residual > 5e-4f && pelvis < o.hard_max_pelvis_drop) {
+            const float extra = std::min(residual + o.margin, o.hard_max_pelvis_drop - pelvis);
+            pelvis += extra;
+            translations[0].y() -= extra;
+            finish();
+            residual = residual_now();
+        }
+        // The head's horizontal shift by the flexion, for the next frame's look-ahead.
+        const math::Vec3<float> shift = world[spheres_[0].joint].translation - head_before;
+        shift_ = std::hypot(shift.x(), shift.z());
+        out.active = true;
+        out.pelvis_drop = pelvis;
+        out.flexion = phi;
+        out.drop = h0 - world[ls.joint].translation.y();
+        out.limited = residual > 1e-3f;
+        return out;
+    }
+
+private:
+    struct Sphere {
+        std::size_t joint = 0;
+        bool is_head = false;
+        std::array<std::size_t, max_path> path{};
+        std::size_t path_len = 0;
+    };
+    struct LegPose {
+        math::Vec3<float> hip, knee, ankle, toe;
+        math::Quat<float> foot_rot, toe_rot;
+    };
+
+    float radius(std::size_t i, const ClearanceOptions& o) const noexcept { return spheres_[i].is_head ? o.head_radius : o.body_radius; }
+
+    static math::Quat<float> flex(const math::Vec3<float>& axis, float angle) noexcept {
+        const float h = 0.5f * angle;
+        const float sn = std::sin(h);
+        return math::Quat<float>(std::cos(h), axis.x() * sn, axis.y() * sn, axis.z() * sn);
+    }
+
+    /// First time in [0, horizon] at which point c + v t enters box b's footprint (x, z) expanded
+    /// by r; +inf when it does not (slab test on the floor plane).
+    static float entry_time(const math::Vec3<float>& c, const math::Vec3<float>& v, float r, const math::Aabb<float>& b, float horizon) noexcept {
+        float t0 = 0.0f, t1 = horizon;
+        for (int axis : {0, 2}) {
+            const float lo = b.min[axis] - r, hi = b.max[axis] + r;
+            if (std::abs(v[axis]) < 1e-9f) {
+                if (c[axis] < lo || c[axis] > hi) return std::numeric_limits<float>::infinity();
+                continue;
+            }
+            float a = (lo - c[axis]) / v[axis], e = (hi - c[axis]) / v[axis];
+            if (a > e) std::swap(a, e);
+            t0 = std::max(t0, a);
+            t1 = std::min(t1, e);
+        }
+        return t0 <= t1 ? t0 : std::numeric_limits<float>::infinity();
+    }
+
+    /// Lateral axis: world up x the root's forward (+Z) on the floor.
+    static math::Vec3<float> lateral_axis(const math::Quat<float>& root_world) noexcept {
+        math::Vec3<float> fwd = root_world * math::Vec3<float>::UnitZ();
+        fwd.y() = 0.0f;
+        if (fwd.norm() < 1e-6f) fwd = math::Vec3<float>::UnitZ();
+        return math::Vec3<float>::UnitY().cross(fwd.normalized()).normalized();
+    }
+
+    /// Height of sphere `sp`'s joint after lowering the pelvis by `pelvis` and flexing by `phi`
+    /// (each path joint's world rotation pre-multiplied by a turn of phi * cum about `axis`).
+    float sphere_height(const Sphere& sp, std::span<const math::Transform<float>> world, std::span<const math::Vec3<float>> translations,
+                        const math::Vec3<float>& axis, float pelvis, float phi) const noexcept {
+        math::Vec3<float> pos = world[sp.path[0]].translation;
+        pos.y() -= pelvis;
+        math::Quat<float> r = flex(axis, phi * cum_[sp.path[0]]) * world[sp.path[0]].rotation;
+        for (std::size_t k = 1; k < sp.path_len; ++k) {
+            const std::size_t j = sp.path[k];
+            pos += r * translations[j];
+            r = flex(axis, phi * cum_[j]) * world[j].rotation;
+        }
+        return pos.y();
+    }
+
+    /// Penetration of sphere i at its current world position against the overhead boxes.
+    float need_for(std::size_t i, std::span<const math::Transform<float>> world, const sensor::BoxBvh<float>& boxes,
+                   const ClearanceOptions& o) const noexcept {
+        const math::Vec3<float>& c = world[spheres_[i].joint].translation;
+        const float r = radius(i, o);
+        const float pelvis_y = world[0].translation.y();
+        float n = 0.0f;
+        boxes.query(math::Aabb<float>::from_center_half(c, math::Vec3<float>::Constant(r)), [&](const math::Aabb<float>& b, std::size_t) {
+            if (b.min.y() > pelvis_y) n = std::max(n, sphere_need(c, r, b));
+        });
+        return n;
+    }
+
+    std::array<LegChain, 2> legs_{};
+    std::array<Sphere, max_spheres> spheres_{};
+    std::size_t count_ = 0;
+    std::array<float, max_joints> cum_{};
+    std::size_t joints_ = 0;
+    bool chain_ok_ = false;
+    float drop_ = 0.0f;
+    float shift_ = 0.0f;  ///< last frame's horizontal head shift by the flexion, metres
+    bool have_prev_ = false;
+    math::Vec3<float> prev_root_ = math::Vec3<float>::Zero(), velocity_ = math::Vec3<float>::Zero();
+};
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/clearance.hpp ----
 // ---- begin include/envmotion/runtime/avatar_driver.hpp ----
 // runtime::AvatarDriver: per frame, upper-body input + root path + scene -> sensor -> network ->
 // decoding -> forward kinematics -> the avatar's full-body pose. noexcept, allocation-free.
@@ -11791,6 +13231,16 @@ struct UpperBodyFrame {
 struct RootMotion {
     math::Vec3<float> position = math::Vec3<float>::Zero();
     float heading = 0.0f;
+    /// Optional, read by models with locomotion inputs (DriverModel::locomotion_inputs): the
+    /// caller's own root velocity (world frame, m/s; y ignored) and turn rate (rad/s about +Y,
+    /// positive turns toward +X). Absent (or not finite) = finite differences of the position
+    /// and heading stream over runtime::velocity_window_seconds, as the training data.
+    std::optional<math::Vec3<float>> velocity;
+    std::optional<float> turn_rate;
+    /// Optional: the path's floor points runtime::lookahead_seconds (0.25, 0.5, 1 s) ahead,
+    /// world frame (y ignored). Absent (or not finite) = extrapolated from the velocity and
+    /// turn rate along a circular arc (runtime::extrapolate_arc).
+    std::optional<std::array<math::Vec3<float>, 3>> ahead;
 };
 
 /// The scene as the sensor queries it: boxes in a bounding-volume hierarchy plus the floor
@@ -11845,6 +13295,18 @@ struct DriverModel {
     float standing_head_height = 1.34f;
     std::size_t head_joint = 0;
     std::vector<std::size_t> foot_joints;  ///< LeftFoot, RightFoot, LeftToeBase, RightToeBase (those present)
+    /// Locomotion inputs (metadata `extra.locomotion_inputs`, runtime::locomotion_feature_names),
+    /// in input order after the pose values and sensor cells; empty for paper models.
+    std::vector<std::string> locomotion_inputs;
+    std::vector<LocomotionFeature> locomotion_features;  ///< the same, parsed
+    std::size_t locomotion_offset = 0;                   ///< input index of the first one
+    /// Standing head top above the floor (metres; `extra.standing_head_top`, else the standing
+    /// head height + head-top offset): the ceiling-ahead columns are placed relative to it.
+    float standing_head_top = 1.43f;
+    /// Foot-contact outputs (metadata `extra.contact_channels` = [left, right] output channels,
+    /// right after the root height); FullBodyPose::contact holds them.
+    bool has_contacts = false;
+    std::array<std::size_t, 2> contact_channels{};
 
     std::size_t input_size() const noexcept { return network ? network->input() : 0; }
     std::size_t output_size() const noexcept { return network ? network->output() : 0; }
@@ -11906,6 +13368,12 @@ struct DriverOptions {
     float min_confidence = 0.25f;
     /// Posture label: crouched when the head joint is this far below its standing height.
     float crouch_below = 0.15f;
+    /// Post-network stages, in this order after decoding (each on by default, each switchable
+    /// with its `enabled`): output smoothing (before forward kinematics), then after ground
+    /// contact the foot lock and the ceiling clearance safety net. See docs/runtime.md.
+    SmoothingOptions smoothing{};
+    FootLockOptions foot_lock{};
+    ClearanceOptions clearance{};
 };
 
 /// Status bits of a frame (FullBodyPose::flags).
@@ -11914,7 +13382,14 @@ enum DriverFlag : std::uint32_t {
     root_held = 1u << 1,      ///< the root motion was not finite: the last good one was used
     output_held = 1u << 2,    ///< the network output was not finite: last pose held, network reset
     sensor_on = 1u << 3,      ///< at least one sensor cell is on
-    ground_adjusted = 1u << 4 ///< ground contact moved the body
+    ground_adjusted = 1u << 4, ///< ground contact moved the body
+    // Bits 8-15: the post-network stages (DriverOptions::smoothing / foot_lock / clearance).
+    smoothed = 1u << 8,            ///< the output smoothing ran
+    foot_locked_left = 1u << 9,    ///< the left foot was locked (lock weight > 0, see FullBodyPose::foot_lock_weight)
+    foot_locked_right = 1u << 10,  ///< the right foot was locked
+    foot_lock_released = 1u << 11, ///< a lock was released early (over-stretched leg or root too far away)
+    clearance_active = 1u << 12,   ///< the clearance safety net lowered the body (FullBodyPose::clearance_drop > 0)
+    clearance_limited = 1u << 13   ///< the safety net reached its limits: a sphere still penetrates by > 1 mm
 };
 
 /// The driver's output for one frame (owned by the driver, valid until the next step).
@@ -11930,8 +13405,45 @@ struct FullBodyPose {
     std::array<float, Sensor::cell_count> sensor{};  ///< the sensor values fed to the network
     std::uint32_t held_inputs = 0;     ///< bit j: upper joint j was held this frame
     std::uint32_t flags = 0;           ///< DriverFlag bits
+    /// The model's foot contacts (left, right), de-normalised and clamped to [0, 1]; 0 when the
+    /// model has none (DriverModel::has_contacts).
+    std::array<float, 2> contact{};
+    /// The locomotion features this frame (index = runtime::LocomotionFeature; all 12 computed
+    /// when the model takes any, zero otherwise), before normalisation.
+    std::array<float, locomotion_feature_count> locomotion{};
+    /// Foot lock, per foot (0 left, 1 right): the contact value it used (the model's contact
+    /// output, or its kinematic estimate 0 / 1) and the lock weight applied (0 = the network's
+    /// foot, 1 = locked where it landed). Zero when the foot lock is off.
+    std::array<float, 2> foot_contact{};
+    std::array<float, 2> foot_lock_weight{};
+    /// Clearance safety net: how far the incoming pose (the network's, after ground contact and
+    /// foot lock) would penetrate an overhead box (head joint + 0.10 m or a body sphere above the
+    /// underside, metres; the network alone), and how far the safety net lowered it (metres; of
+    /// which pelvis drop, and the spine flexion added in radians). Zero when it is off.
+    float clearance_need = 0.0f;
+    float clearance_drop = 0.0f;
+    float clearance_pelvis_drop = 0.0f;
+    float clearance_flexion = 0.0f;
     math::Vec3<float> position(std::size_t j) const noexcept { return world[j].translation; }
 };
+
+namespace detail {
+/// The model's contact outputs (left, right foot, in [0, 1]) when it has them
+/// (DriverModel::has_contacts, filled into FullBodyPose::contact by the decoding); false otherwise.
+template <class Model, class Pose>
+bool model_contacts(const Model& m, const Pose& p, std::array<float, 2>& out) noexcept {
+    if constexpr (requires { bool(m.has_contacts); p.contact[0]; p.contact[1]; }) {
+        if (m.has_contacts) {
+            out = {static_cast<float>(p.contact[0]), static_cast<float>(p.contact[1])};
+            return true;
+        }
+    }
+    (void)m;
+    (void)p;
+    (void)out;
+    return false;
+}
+}  // namespace detail
 
 /// Drives one avatar. Construct from a shared DriverModel (allocates every buffer); then per
 /// frame step() is noexcept and allocates nothing. Many drivers may share one model and one
@@ -11952,13 +13464,23 @@ public:
         pose_.local_translations.resize(J);
         for (std::size_t j = 0; j < J; ++j) pose_.local_translations[j] = model_->skeleton->offset(j);
         pose_.world.assign(J, math::Transform<float>{});
+        smoother_ = PoseSmoother(J);
+        foot_lock_ = FootLock(*model_->skeleton);
+        clearance_ = Clearance(*model_->skeleton);
+        tracker_.set_fps(model_->fps);
         reset();
     }
 
     const DriverModel& model() const noexcept { return *model_; }
     const std::shared_ptr<const DriverModel>& model_ptr() const noexcept { return model_; }
     const DriverOptions& options() const noexcept { return options_; }
-    void set_options(const DriverOptions& o) noexcept { options_ = o; }
+    /// New options; a stage switched off forgets its state (locks, drop, filter history).
+    void set_options(const DriverOptions& o) noexcept {
+        if (!o.smoothing.enabled) smoother_.reset();
+        if (!o.foot_lock.enabled) foot_lock_.reset();
+        if (!o.clearance.enabled) clearance_.reset();
+        options_ = o;
+    }
     const FullBodyPose& pose() const noexcept { return pose_; }
     const std::shared_ptr<const SceneIndex>& scene() const noexcept { return scene_; }
 
@@ -11977,6 +13499,10 @@ public:
         last_root_ = RootMotion{};
         have_output_ = false;
         pose_.frame = 0;
+        smoother_.reset();
+        foot_lock_.reset();
+        clearance_.reset();
+        tracker_.reset();
     }
 
     /// One frame. noexcept, no allocation.
@@ -12026,6 +13552,13 @@ public:
                 pose_.flags |= sensor_on;
                 break;
             }
+        // 3b. Locomotion inputs (models with extra.locomotion_inputs), heading frame of this frame.
+        if (!m.locomotion_features.empty()) {
+            tracker_.push(root.position.x(), root.position.z(), root.heading);
+            compute_locomotion(root, floor);
+            for (std::size_t i = 0; i < m.locomotion_features.size(); ++i)
+                x_[m.locomotion_offset + i] = pose_.locomotion[static_cast<std::size_t>(m.locomotion_features[i])];
+        }
         for (std::size_t k = 0; k < x_.size(); ++k) x_[k] = (x_[k] - m.input_mean[k]) * m.input_inv_std[k];
         // 4. Network, de-normalised; a non-finite output holds the last good one.
         const auto y = state_->step(x_);
@@ -12049,8 +13582,22 @@ public:
         const math::Quat<float> yaw(Eigen::AngleAxis<float>(root.heading, math::Vec3<float>::UnitY()));
         pose_.local_rotations[0] = (yaw * pose_.local_rotations[0]).normalized();
         pose_.network_root_height = out_[m.root_height_channel];
+        for (std::size_t s = 0; s < 2; ++s) pose_.contact[s] = m.has_contacts ? std::clamp(out_[m.contact_channels[s]], 0.0f, 1.0f) : 0.0f;
         pose_.local_translations[0] = math::Vec3<float>(root.position.x(), floor + pose_.network_root_height, root.position.z());
-        // 6. Forward kinematics and ground contact.
+        // 6. Post-network stage: smoothing (decoded rotations and root height), forward kinematics,
+        // ground contact, foot lock, clearance safety net (each recomputes the world transforms it
+        // changes). DriverOptions::smoothing / foot_lock / clearance switch the three.
+        const float fps = static_cast<float>(m.fps);
+        if (options_.smoothing.enabled) {
+            // The root is filtered in the heading frame: turning along the path is not delayed.
+            const math::Quat<float> heading(Eigen::AngleAxis<float>(root.heading, math::Vec3<float>::UnitY()));
+            pose_.local_rotations[0] = heading.conjugate() * pose_.local_rotations[0];
+            const float h = smoother_.filter(std::span<math::Quat<float>>(pose_.local_rotations), pose_.local_translations[0].y() - floor, fps,
+                                             options_.smoothing);
+            pose_.local_rotations[0] = (heading * pose_.local_rotations[0]).normalized();
+            pose_.local_translations[0].y() = floor + h;
+            pose_.flags |= smoothed;
+        }
         skeleton::forward_kinematics(*m.skeleton, std::span<const math::Quat<float>>(pose_.local_rotations),
                                      std::span<const math::Vec3<float>>(pose_.local_translations), std::span<math::Transform<float>>(pose_.world));
         pose_.ground_offset = 0.0f;
@@ -12066,6 +13613,35 @@ public:
                 for (auto& w : pose_.world) w.translation.y() += shift;
                 pose_.flags |= ground_adjusted;
             }
+        }
+        pose_.foot_contact = {};
+        pose_.foot_lock_weight = {};
+        if (options_.foot_lock.enabled) {
+            std::array<float, 2> contact{};
+            const bool has_contact = detail::model_contacts(m, pose_, contact);
+            const FootLockFrame fl = foot_lock_.apply(*m.skeleton, std::span<math::Quat<float>>(pose_.local_rotations),
+                                                      std::span<const math::Vec3<float>>(pose_.local_translations),
+                                                      std::span<math::Transform<float>>(pose_.world), floor,
+                                                      has_contact ? std::span<const float>(contact) : std::span<const float>(), fps,
+                                                      options_.foot_lock);
+            pose_.foot_contact = fl.contact;
+            pose_.foot_lock_weight = fl.weight;
+            if (fl.locked & 1u) pose_.flags |= foot_locked_left;
+            if (fl.locked & 2u) pose_.flags |= foot_locked_right;
+            if (fl.released) pose_.flags |= foot_lock_released;
+        }
+        pose_.clearance_need = pose_.clearance_drop = pose_.clearance_pelvis_drop = pose_.clearance_flexion = 0.0f;
+        if (options_.clearance.enabled) {
+            const ClearanceFrame c = clearance_.apply(*m.skeleton, std::span<math::Quat<float>>(pose_.local_rotations),
+                                                      std::span<math::Vec3<float>>(pose_.local_translations),
+                                                      std::span<math::Transform<float>>(pose_.world), scene_->bvh(), root.position, fps,
+                                                      options_.clearance);
+            pose_.clearance_need = c.need;
+            pose_.clearance_drop = c.drop;
+            pose_.clearance_pelvis_drop = c.pelvis_drop;
+            pose_.clearance_flexion = c.flexion;
+            if (c.active) pose_.flags |= clearance_active;
+            if (c.limited) pose_.flags |= clearance_limited;
         }
         pose_.head_height = pose_.world[m.head_joint].translation.y() - floor;
         pose_.crouched = pose_.head_height < m.standing_head_height - options_.crouch_below;
@@ -12091,6 +13667,36 @@ public:
     std::span<const float> network_input() const noexcept { return x_; }
 
 private:
+    /// All 12 locomotion features into pose_.locomotion (see RootMotion for the optional fields).
+    void compute_locomotion(const RootMotion& root, float floor) noexcept {
+        auto& L = pose_.locomotion;
+        const auto fin = [](const math::Vec3<float>& p) { return std::isfinite(p.x()) && std::isfinite(p.z()); };
+        std::array<float, 2> vw = tracker_.velocity();
+        if (root.velocity && fin(*root.velocity)) vw = {root.velocity->x(), root.velocity->z()};
+        const float w = root.turn_rate && std::isfinite(*root.turn_rate) ? *root.turn_rate : tracker_.turn_rate();
+        const float h = root.heading, c = std::cos(h), s = std::sin(h);
+        const auto vl = heading_frame(vw[0], vw[1], h);
+        L[static_cast<std::size_t>(LocomotionFeature::speed_forward)] = vl[1];
+        L[static_cast<std::size_t>(LocomotionFeature::speed_sideways)] = vl[0];
+        L[static_cast<std::size_t>(LocomotionFeature::turn_rate)] = w;
+        const bool given = root.ahead && fin((*root.ahead)[0]) && fin((*root.ahead)[1]) && fin((*root.ahead)[2]);
+        for (std::size_t i = 0; i < 3; ++i) {
+            std::array<float, 2> local, world;
+            if (given) {
+                const auto& a = (*root.ahead)[i];
+                world = {a.x(), a.z()};
+                local = heading_frame(a.x() - root.position.x(), a.z() - root.position.z(), h);
+            } else {
+                local = extrapolate_arc(vl[0], vl[1], w, lookahead_seconds[i]);
+                world = {root.position.x() + local[0] * c + local[1] * s, root.position.z() - local[0] * s + local[1] * c};
+            }
+            L[static_cast<std::size_t>(LocomotionFeature::ahead_0_x) + 2 * i] = local[0];
+            L[static_cast<std::size_t>(LocomotionFeature::ahead_0_z) + 2 * i] = local[1];
+            L[static_cast<std::size_t>(LocomotionFeature::ceiling_0) + i] =
+                ceiling_ahead(scene_->bvh(), world[0], world[1], floor, model_->standing_head_top);
+        }
+    }
+
     static std::shared_ptr<const SceneIndex> empty_scene() {
         static const auto s = std::make_shared<const SceneIndex>();
         return s;
@@ -12107,8 +13713,12 @@ private:
     RootMotion last_root_;
     bool have_output_ = false;
     FullBodyPose pose_;
+    PoseSmoother smoother_;
+    FootLock foot_lock_;
+    Clearance clearance_;
     input::KinectAdapter<float> adapter_;
     input::UpperBodyPose<float> kinect_pose_;
+    LocomotionTracker tracker_;
 };
 
 // ---- DriverModel::from_file ----------------------------------------------------------------
@@ -12171,10 +13781,22 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
     if (!parents.is_array() || parents.size() != joints.size() || !offsets.is_array() || offsets.size() != joints.size())
         ENVMOTION_THROW(dimension_error, name + ": metadata fields 'extra.target_parents' / 'extra.target_offsets': expected " +
                                              std::to_string(joints.size()) + " entries (one per output joint)");
-    if (joints.size() * v + 1 != out)
+    // Optional foot-contact outputs: extra.contact_channels = [left, right], right after the root height.
+    if (x.contains("contact_channels")) {
+        const auto& cc = x["contact_channels"];
+        const std::size_t want = joints.size() * v + 1;
+        auto index = [](const nlohmann::json& jv) { return jv.is_number_integer() ? jv.get<std::int64_t>() : std::int64_t(-1); };
+        if (!cc.is_array() || cc.size() != 2 || index(cc[0]) != static_cast<std::int64_t>(want) || index(cc[1]) != static_cast<std::int64_t>(want + 1))
+            ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.contact_channels': expected [" + std::to_string(want) + ", " +
+                                             std::to_string(want + 1) + "] (left, right foot, after the root height), found " + cc.dump());
+        m->has_contacts = true;
+        m->contact_channels = {want, want + 1};
+    }
+    const std::size_t extra_out = m->has_contacts ? 2 : 0;
+    if (joints.size() * v + 1 + extra_out != out)
         ENVMOTION_THROW(dimension_error, name + ": the network has " + std::to_string(out) + " outputs, expected " +
-                                             std::to_string(joints.size()) + " joints x " + std::to_string(v) + " values + root height = " +
-                                             std::to_string(joints.size() * v + 1));
+                                             std::to_string(joints.size()) + " joints x " + std::to_string(v) + " values + root height" +
+                                             (m->has_contacts ? " + 2 contacts" : "") + " = " + std::to_string(joints.size() * v + 1 + extra_out));
     skeleton::SkeletonBuilder<float> b;
     for (std::size_t j = 0; j < joints.size(); ++j) {
         const auto& p = parents[j];
@@ -12199,11 +13821,13 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
     m->head_joint = *head;
     for (const char* f : {"LeftFoot", "RightFoot", "LeftToeBase", "RightToeBase"})
         if (auto j = m->skeleton->find(f)) m->foot_joints.push_back(*j);
+    const std::size_t root_channel = joints.size() * v;
     m->root_height_channel = x.contains("root_height_channel") && x["root_height_channel"].is_number_integer()
                                  ? x["root_height_channel"].get<std::size_t>()
-                                 : out - 1;
-    if (m->root_height_channel != out - 1)
-        ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.root_height_channel': expected " + std::to_string(out - 1) + " (the last output)");
+                                 : root_channel;
+    if (m->root_height_channel != root_channel)
+        ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.root_height_channel': expected " + std::to_string(root_channel) +
+                                         (m->has_contacts ? " (after the rotations, before the contacts)" : " (the last output)"));
     if (x.contains("fps") && x["fps"].is_number()) m->fps = x["fps"].get<double>();
     // Normalisation (empty = identity).
     auto norm = [&](const std::vector<float>& src, std::size_t n, float identity, const char* field) {
@@ -12222,17 +13846,42 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
     }
     m->output_mean = norm(md.output_mean, out, 0.0f, "output_mean");
     m->output_std = norm(md.output_std, out, 1.0f, "output_std");
-    // Inputs: 17 rotations, then (optionally) the 50 sensor cells.
+    // Inputs: 17 rotations, then (optionally) the 50 sensor cells, then (optionally) the locomotion inputs.
+    if (x.contains("locomotion_inputs")) {
+        const auto& li = x["locomotion_inputs"];
+        if (!li.is_array() || li.empty())
+            ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.locomotion_inputs': expected a non-empty array of feature names, found " + li.dump());
+        for (std::size_t i = 0; i < li.size(); ++i) {
+            const auto f = li[i].is_string() ? parse_locomotion_feature(li[i].get<std::string>()) : std::nullopt;
+            if (!f) {
+                std::string known;
+                for (auto n : locomotion_feature_names) known += (known.empty() ? "" : ", ") + std::string(n);
+                ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.locomotion_inputs[" + std::to_string(i) + "]': expected one of " + known +
+                                                 ", found " + li[i].dump());
+            }
+            if (std::find(m->locomotion_features.begin(), m->locomotion_features.end(), *f) != m->locomotion_features.end())
+                ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.locomotion_inputs[" + std::to_string(i) + "]': " + li[i].dump() + " is listed twice");
+            m->locomotion_features.push_back(*f);
+            m->locomotion_inputs.push_back(li[i].get<std::string>());
+        }
+        if (m->locomotion_features.size() > in)
+            ENVMOTION_THROW(dimension_error, name + ": metadata field 'extra.locomotion_inputs': " + std::to_string(m->locomotion_features.size()) +
+                                                 " features, but the network takes only " + std::to_string(in) + " inputs");
+    }
     const std::size_t pose_dim = upper_joint_count * v;
-    if (in == pose_dim + Sensor::cell_count) {
+    const std::size_t n_loco = m->locomotion_features.size();
+    m->locomotion_offset = in - n_loco;
+    if (in - n_loco == pose_dim + Sensor::cell_count) {
         m->with_sensor = true;
         if (!md.sensor.is_object() || md.sensor.empty())
             ENVMOTION_THROW(parse_error, name + ": the model takes sensor inputs but its metadata field 'sensor' is empty");
         m->sensor_layout = detail::sensor_layout_from_json(md.sensor, name);
         if (md.sensor.contains("mode") && md.sensor["mode"] == "graded") m->sensor_mode = sensor::ValueMode::graded;
-    } else if (in != pose_dim) {
-        ENVMOTION_THROW(dimension_error, name + ": the network takes " + std::to_string(in) + " inputs, expected " + std::to_string(pose_dim) +
-                                             " (17 rotations) or " + std::to_string(pose_dim + Sensor::cell_count) + " (+ 50 sensor cells)");
+    } else if (in - n_loco != pose_dim) {
+        const std::string loco = n_loco ? " + " + std::to_string(n_loco) + " locomotion inputs" : "";
+        ENVMOTION_THROW(dimension_error, name + ": the network takes " + std::to_string(in) + " inputs, expected " + std::to_string(pose_dim + n_loco) +
+                                             " (17 rotations" + loco + ") or " + std::to_string(pose_dim + Sensor::cell_count + n_loco) +
+                                             " (+ 50 sensor cells" + loco + ")");
     }
     // Standing head height (posture label).
     if (x.contains("standing_head_top") && x["standing_head_top"].is_number() && x["standing_head_top"].get<double>() > 0.5) {
@@ -12247,6 +13896,9 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
         for (auto f : m->foot_joints) low = std::min(low, w[f].translation.y());
         m->standing_head_height = w[m->head_joint].translation.y() - (std::isfinite(low) ? low : 0.0f);
     }
+    m->standing_head_top = x.contains("standing_head_top") && x["standing_head_top"].is_number() && x["standing_head_top"].get<double>() > 0.5
+                               ? static_cast<float>(x["standing_head_top"].get<double>())
+                               : m->standing_head_height + head_top_offset;
     return m;
 }
 
@@ -12262,6 +13914,7 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
 
 
 #include <algorithm>
+#include <array>
 #include <charconv>
 #include <cmath>
 #include <cstddef>
@@ -12354,6 +14007,17 @@ public:
                 return r;
             }
         }
+        return r;
+    }
+
+    /// at(t) plus the look-ahead a locomotion model reads: RootMotion::ahead = the positions at
+    /// t + runtime::lookahead_seconds (a polyline and a clip's samples hold their end, so a path
+    /// that stops looks ahead to where it stops). noexcept, no allocation.
+    RootMotion at_with_lookahead(double t) const noexcept {
+        RootMotion r = at(t);
+        std::array<math::Vec3<float>, 3> a;
+        for (std::size_t i = 0; i < 3; ++i) a[i] = at(std::max(0.0, t) + static_cast<double>(lookahead_seconds[i])).position;
+        r.ahead = a;
         return r;
     }
 
@@ -12740,6 +14404,7 @@ inline RecordedPoseSource load_pose_source(const std::filesystem::path& path, co
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstddef>
 #include <limits>
@@ -12759,6 +14424,11 @@ struct DriveFrame {
     std::uint32_t flags = 0;
     std::uint32_t held_inputs = 0;
     double step_seconds = 0.0;  ///< wall time of AvatarDriver::step
+    /// Post-network stages (FullBodyPose): lock weights per foot, the network's own ceiling
+    /// penetration and the safety net's drop (metres), so one run reports both.
+    std::array<float, 2> foot_lock_weight{};
+    float clearance_need = 0.0f;
+    float clearance_drop = 0.0f;
 };
 
 /// A driven sequence: the motion (model skeleton, metres, the root's rotation and translation in
@@ -12780,6 +14450,9 @@ struct DriveResult {
 struct DriveOptions {
     std::size_t max_frames = std::numeric_limits<std::size_t>::max();
     bool reset = true;  ///< reset the driver first (a new sequence)
+    /// Give the driver the path's own look-ahead (RootPath::at_with_lookahead) for models with
+    /// locomotion inputs; false = the driver extrapolates from velocity and turn rate.
+    bool lookahead = true;
 };
 
 /// Drives `driver` frame by frame from `source` along `path` (t = frame / source fps) through the
@@ -12803,7 +14476,7 @@ inline DriveResult drive(AvatarDriver& driver, PoseSource& source, const RootPat
     r.sensor.resize(in.size());
     for (std::size_t f = 0; f < in.size(); ++f) {
         const double t = static_cast<double>(f) / fps;
-        const RootMotion root = path.at(t);
+        const RootMotion root = o.lookahead ? path.at_with_lookahead(t) : path.at(t);
         const auto t0 = std::chrono::steady_clock::now();
         const FullBodyPose& p = driver.step(in[f], root);
         const auto t1 = std::chrono::steady_clock::now();
@@ -12820,6 +14493,9 @@ inline DriveResult drive(AvatarDriver& driver, PoseSource& source, const RootPat
         d.sensor_on = (p.flags & sensor_on) != 0;
         d.flags = p.flags;
         d.held_inputs = p.held_inputs;
+        d.foot_lock_weight = p.foot_lock_weight;
+        d.clearance_need = p.clearance_need;
+        d.clearance_drop = p.clearance_drop;
         d.step_seconds = std::chrono::duration<double>(t1 - t0).count();
         r.sensor[f] = p.sensor;
     }
@@ -13305,6 +14981,339 @@ CounterfactualResult counterfactual(const skeleton::Skeleton<T>& s, const JointG
 }
 
 // ---------------------------------------------------------------------------------------------
+// Believable motion: the definitions of issue 13 (reported next to the measures above)
+//
+// - hips-relative lower-body MPJPE: hips_relative_lower_mpjpe_cm
+// - foot skating: lowest_toe_track + lowest_toe_skating (the lower of the two toe joints)
+// - jitter: the `jitter` above is that definition already (third difference x fps^3, fps = 30)
+// - ceiling penetration: head_joint_penetration (head joint + 0.10 m above the underside)
+// plus the lowest toe's median horizontal speed, its median from 1 s after the path stops,
+// crouch onset / exit relative to the ceiling's edges, and the cross-correlation lag of the legs.
+
+/// CMU-31 leg joints of the hips-relative lower-body MPJPE, left then right.
+inline constexpr std::array<std::string_view, 8> cmu31_leg_names{"LeftUpLeg",  "LeftLeg",  "LeftFoot",  "LeftToeBase",
+                                                                 "RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"};
+/// CMU-31 toe joints whose lower one defines the skating and toe-speed measures.
+inline constexpr std::array<std::string_view, 2> cmu31_toe_names{"LeftToeBase", "RightToeBase"};
+
+/// Joint indices the hips-relative measures use (CMU-31 names).
+struct LegJoints {
+    std::size_t hips = 0, left_up_leg = 0, right_up_leg = 0;
+    std::array<std::size_t, 8> legs{};  ///< cmu31_leg_names order
+};
+
+/// invalid_argument naming the joint when one of Hips, the eight leg joints is missing.
+template <class T>
+LegJoints leg_joints(const skeleton::Skeleton<T>& s) {
+    LegJoints l;
+    l.hips = detail::metrics_joint(s, "Hips", "leg_joints");
+    for (std::size_t k = 0; k < cmu31_leg_names.size(); ++k) l.legs[k] = detail::metrics_joint(s, cmu31_leg_names[k], "leg_joints");
+    l.left_up_leg = l.legs[0];
+    l.right_up_leg = l.legs[4];
+    return l;
+}
+
+/// The hips-relative frame of frame f: world position p (metres) -> R_y(theta) (p - p_hips), with
+/// theta the yaw about +Y that puts the horizontal part of RightUpLeg -> LeftUpLeg on +X (so a
+/// body facing +Z keeps facing +Z; the opposite choice, LeftUpLeg -> RightUpLeg on +X, turns
+/// prediction and ground truth alike by 180 degrees and gives the same distances). A vertical
+/// hip line (no horizontal part) leaves the yaw at 0.
+template <class T>
+struct HipsFrame {
+    math::Vec3<double> origin = math::Vec3<double>::Zero();
+    double c = 1.0, s = 0.0;  ///< cos, sin of theta
+    static HipsFrame of(const MotionView<T>& m, std::size_t f, const LegJoints& l) noexcept {
+        HipsFrame h;
+        h.origin = m.position(f, l.hips).template cast<double>();
+        const math::Vec3<double> d = (m.position(f, l.left_up_leg) - m.position(f, l.right_up_leg)).template cast<double>();
+        const double r = std::sqrt(d.x() * d.x() + d.z() * d.z());
+        if (r > 0) {
+            h.c = d.x() / r;  // R_y(theta) = [c 0 s; 0 1 0; -s 0 c] maps (dx, dz) to (r, 0)
+            h.s = d.z() / r;
+        }
+        return h;
+    }
+    math::Vec3<double> apply(const math::Vec3<T>& p) const noexcept {
+        const math::Vec3<double> q = p.template cast<double>() - origin;
+        return {c * q.x() + s * q.z(), q.y(), -s * q.x() + c * q.z()};
+    }
+};
+
+/// Hips-relative lower-body MPJPE, centimetres: per frame, every position minus the Hips position,
+/// turned about +Y by HipsFrame (prediction and ground truth each by their own), then the mean
+/// over frames and over LeftUpLeg, LeftLeg, LeftFoot, LeftToeBase and the right ones of the
+/// distance between prediction and ground truth, x 100. NaN without frames.
+template <class T>
+double hips_relative_lower_mpjpe_cm(const skeleton::Skeleton<T>& s, const MotionView<T>& pred, const MotionView<T>& gt) {
+    detail::check_pair(s, pred, gt, "hips_relative_lower_mpjpe_cm");
+    const auto l = leg_joints(s);
+    double sum = 0;
+    for (std::size_t f = 0; f < gt.frames; ++f) {
+        const auto a = HipsFrame<T>::of(pred, f, l), b = HipsFrame<T>::of(gt, f, l);
+        for (std::size_t j : l.legs) sum += (a.apply(pred.position(f, j)) - b.apply(gt.position(f, j))).norm();
+    }
+    return 100.0 * detail::ratio(sum, double(gt.frames) * double(l.legs.size()));
+}
+
+/// The lower of the two toe joints, per frame pair. Entry i is frame f = i + 1 and the pair
+/// (f - 1, f): the toe that is lower at frame f (the first toe on a tie), its horizontal speed
+/// |(x, z)[f] - (x, z)[f - 1]| * fps (m/s, the same toe in both frames) and its height at frame f
+/// above `floor` (metres). `floor` = the clip's lowest toe height (both toes, all frames).
+struct ToeTrack {
+    std::vector<double> speed;
+    std::vector<double> height;
+    double floor = std::numeric_limits<double>::quiet_NaN();
+    double fps = 30;
+};
+
+/// ToeTrack of `toes` (two joint indices, e.g. LeftToeBase and RightToeBase) at `fps` frames per
+/// second. Empty for fewer than 2 frames; invalid_argument for a bad index or fps.
+template <class T>
+ToeTrack lowest_toe_track(const MotionView<T>& m, std::array<std::size_t, 2> toes, double fps) {
+    if (!(fps > 0) || !std::isfinite(fps)) ENVMOTION_THROW(invalid_argument, "lowest_toe_track: expected fps > 0, found " + std::to_string(fps));
+    for (std::size_t j : toes)
+        if (j >= m.joints)
+            ENVMOTION_THROW(invalid_argument, "lowest_toe_track: toe joint index " + std::to_string(j) + " out of range (" +
+                                                  std::to_string(m.joints) + " joints)");
+    ToeTrack t;
+    t.fps = fps;
+    if (m.frames == 0) return t;
+    t.floor = std::numeric_limits<double>::infinity();
+    for (std::size_t f = 0; f < m.frames; ++f)
+        for (std::size_t j : toes) t.floor = std::min(t.floor, double(m.position(f, j).y()));
+    for (std::size_t f = 1; f < m.frames; ++f) {
+        const std::size_t j = m.position(f, toes[1]).y() < m.position(f, toes[0]).y() ? toes[1] : toes[0];
+        const auto& a = m.position(f - 1, j);
+        const auto& b = m.position(f, j);
+        const double dx = double(b.x() - a.x()), dz = double(b.z() - a.z());
+        t.speed.push_back(std::sqrt(dx * dx + dz * dz) * fps);
+        t.height.push_back(double(b.y()) - t.floor);
+    }
+    return t;
+}
+
+/// The CMU-31 toes (LeftToeBase, RightToeBase) of `s`; invalid_argument when one is missing.
+template <class T>
+std::array<std::size_t, 2> toe_joints(const skeleton::Skeleton<T>& s) {
+    return {detail::metrics_joint(s, cmu31_toe_names[0], "toe_joints"), detail::metrics_joint(s, cmu31_toe_names[1], "toe_joints")};
+}
+
+/// Thresholds of lowest_toe_skating (issue 13: 5 cm, 0.3 m/s).
+struct ToeSkatingOptions {
+    double within = 0.05;  ///< metres above the clip's floor (<=)
+    double speed = 0.3;    ///< m/s horizontally (>)
+};
+
+/// Foot skating (issue 13): the share of frame pairs of `t` whose lower toe is within
+/// `within` of the floor (height <= within) and moves faster than `speed` (m/s, > speed).
+/// frames = F - 1 pairs.
+inline SkatingResult lowest_toe_skating(const ToeTrack& t, const ToeSkatingOptions& o = {}) {
+    SkatingResult r;
+    r.frames = t.speed.size();
+    for (std::size_t i = 0; i < t.speed.size(); ++i)
+        if (t.height[i] <= o.within && t.speed[i] > o.speed) ++r.skating_frames;
+    return r;
+}
+
+/// A median of speed samples (m/s). `samples` lives in memory only (combine pools them, so a
+/// combined median is the median of all samples); JSON keeps the median and the count.
+struct SpeedStat {
+    std::vector<double> samples;
+    std::size_t count = 0;
+    double median = std::numeric_limits<double>::quiet_NaN();
+    static SpeedStat of(std::vector<double> v) {
+        SpeedStat s;
+        s.count = v.size();
+        s.median = runtime::median(v);
+        s.samples = std::move(v);
+        return s;
+    }
+};
+
+/// Horizontal speeds (m/s) of `root` positions (one per frame, metres; x and z used) at `fps`:
+/// entry i is |(x, z)[i + 1] - (x, z)[i]| * fps.
+template <class T>
+std::vector<double> horizontal_speeds(std::span<const math::Vec3<T>> root, double fps) {
+    std::vector<double> v;
+    for (std::size_t f = 1; f < root.size(); ++f) {
+        const double dx = double(root[f].x() - root[f - 1].x()), dz = double(root[f].z() - root[f - 1].z());
+        v.push_back(std::sqrt(dx * dx + dz * dz) * fps);
+    }
+    return v;
+}
+
+/// The frame at which a path stops: the last frame f whose pair (f - 1, f) moves faster than
+/// `speed` m/s (horizontal_speeds), i.e. the frame it arrives where it stays; 0 when no pair
+/// does; nullopt when the last pair does (still moving at the end). A path at 1 m/s over 3 m at
+/// 30 fps stops at frame 90.
+template <class T>
+std::optional<std::size_t> path_stop_frame(std::span<const math::Vec3<T>> root, double fps, double speed = 0.05) {
+    const auto v = horizontal_speeds(root, fps);
+    std::size_t stop = 0;
+    for (std::size_t i = 0; i < v.size(); ++i)
+        if (v[i] > speed) stop = i + 1;  // pair i = frames (i, i + 1)
+    if (!v.empty() && stop == v.size()) return std::nullopt;
+    return stop;
+}
+
+/// "Stop" behaviour: the lowest-toe speeds of `t` of the frame pairs ending at frames
+/// f >= stop_frame + round(after_seconds * fps) (from 1 s after the path stops, by default).
+inline SpeedStat speed_after_stop(const ToeTrack& t, std::size_t stop_frame, double after_seconds = 1.0) {
+    const auto first = stop_frame + static_cast<std::size_t>(std::lround(after_seconds * t.fps));
+    std::vector<double> v;
+    for (std::size_t i = 0; i < t.speed.size(); ++i)
+        if (i + 1 >= first) v.push_back(t.speed[i]);
+    return SpeedStat::of(std::move(v));
+}
+
+/// Ceiling penetration (issue 13): over frames under a ceiling (ceiling[f] finite, world y of its
+/// underside in metres; NaN = none), the frames where the head joint's height + `clearance`
+/// (0.10 m) is above the underside (strictly). Depths are head + clearance - underside.
+template <class T>
+PenetrationResult head_joint_penetration(const skeleton::Skeleton<T>& s, const MotionView<T>& m, std::span<const double> ceiling,
+                                         double clearance = 0.10, const std::string& head_joint = "Head") {
+    HeadOptions h;
+    h.joint = head_joint;
+    h.use_end_site = false;
+    h.radius = clearance;
+    return head_penetration(head_top_heights(s, m, h), ceiling, 0.0);
+}
+
+/// A mean over takes of a per-take value (e.g. a lag in frames).
+struct TakeMean {
+    double sum = 0;
+    std::size_t takes = 0;
+    double mean() const noexcept { return detail::ratio(sum, double(takes)); }
+    void add(std::optional<double> v) noexcept {
+        if (v && std::isfinite(*v)) {
+            sum += *v;
+            ++takes;
+        }
+    }
+};
+
+/// When the posture goes down and up again around the first ceiling of a take, in frames.
+struct CrouchTiming {
+    bool has_ceiling = false;
+    /// onset frame - edge frame: edge = the first frame under the ceiling, onset = the first frame
+    /// from `lead` frames before the edge until the ceiling ends that starts `hold` consecutive
+    /// crouched frames (fewer at the clip's end). Negative = down before the edge (in time).
+    /// nullopt: never down under this ceiling.
+    std::optional<double> onset;
+    /// up frame - leave frame: leave = the first frame after the ceiling's run, up = the first
+    /// frame after the onset that starts `hold` consecutive upright frames. Positive = still down
+    /// after leaving (in time); negative = up under the ceiling. nullopt: no onset, or still down
+    /// at the end of the clip.
+    std::optional<double> exit;
+};
+
+/// CrouchTiming from a per-frame crouch label (non-zero = crouched) and ceiling heights (finite =
+/// under a ceiling; the first contiguous run counts). dimension_error when the lengths differ.
+inline CrouchTiming crouch_timing(std::span<const unsigned char> crouched, std::span<const double> ceiling, std::size_t hold = 5,
+                                  std::size_t lead = 60) {
+    if (crouched.size() != ceiling.size())
+        ENVMOTION_THROW(dimension_error, "crouch_timing: expected " + std::to_string(crouched.size()) + " ceiling heights (one per frame), found " +
+                                             std::to_string(ceiling.size()));
+    CrouchTiming t;
+    const std::size_t F = ceiling.size();
+    std::size_t edge = 0;
+    while (edge < F && !std::isfinite(ceiling[edge])) ++edge;
+    if (edge == F) return t;
+    t.has_ceiling = true;
+    std::size_t leave = edge;
+    while (leave < F && std::isfinite(ceiling[leave])) ++leave;
+    hold = std::max<std::size_t>(hold, 1);
+    const auto run = [&](std::size_t f, bool down) {
+        for (std::size_t k = f; k < std::min(F, f + hold); ++k)
+            if ((crouched[k] != 0) != down) return false;
+        return true;
+    };
+    std::size_t onset = edge > lead ? edge - lead : 0;
+    while (onset < leave && !run(onset, true)) ++onset;
+    if (onset == leave) return t;
+    t.onset = double(onset) - double(edge);
+    std::size_t up = onset + 1;
+    while (up < F && !run(up, false)) ++up;
+    if (up < F) t.exit = double(up) - double(leave);
+    return t;
+}
+
+/// Cross-correlation lag of the lower body, frames: the shift k in [-max_lag, max_lag] that
+/// maximises the normalised cross-correlation
+///   sum_f <x_pred(f + k), x_gt(f)> / sqrt(sum_f |x_pred(f + k)|^2 sum_f |x_gt(f)|^2)
+/// over the frames both cover, where x is the 24-vector of hips-relative (HipsFrame) leg joint
+/// positions with each channel's mean over the clip removed. Positive k: the prediction is k
+/// frames late. nullopt when the clip is shorter than 2 max_lag + 2 frames or a signal is constant
+/// (RMS below 1 micrometre).
+template <class T>
+std::optional<int> lower_body_lag(const skeleton::Skeleton<T>& s, const MotionView<T>& pred, const MotionView<T>& gt, int max_lag = 10) {
+    detail::check_pair(s, pred, gt, "lower_body_lag");
+    const auto l = leg_joints(s);
+    const std::size_t F = gt.frames, C = 3 * l.legs.size();
+    if (max_lag < 0 || F < 2 * static_cast<std::size_t>(max_lag) + 2) return std::nullopt;
+    const auto signal = [&](const MotionView<T>& m) {
+        std::vector<double> x(F * C);
+        std::vector<double> mean(C, 0.0);
+        for (std::size_t f = 0; f < F; ++f) {
+            const auto h = HipsFrame<T>::of(m, f, l);
+            for (std::size_t k = 0; k < l.legs.size(); ++k) {
+                const auto p = h.apply(m.position(f, l.legs[k]));
+                for (std::size_t c = 0; c < 3; ++c) {
+                    x[f * C + 3 * k + c] = p[static_cast<Eigen::Index>(c)];
+                    mean[3 * k + c] += p[static_cast<Eigen::Index>(c)] / double(F);
+                }
+            }
+        }
+        for (std::size_t f = 0; f < F; ++f)
+            for (std::size_t c = 0; c < C; ++c) x[f * C + c] -= mean[c];
+        return x;
+    };
+    const auto a = signal(pred), b = signal(gt);
+    std::optional<int> best;
+    double best_r = -std::numeric_limits<double>::infinity();
+    for (int k = -max_lag; k <= max_lag; ++k) {
+        double ab = 0, aa = 0, bb = 0;
+        for (std::size_t f = 0; f < F; ++f) {
+            const long g = static_cast<long>(f) + k;  // pred frame
+            if (g < 0 || g >= static_cast<long>(F)) continue;
+            for (std::size_t c = 0; c < C; ++c) {
+                const double u = a[static_cast<std::size_t>(g) * C + c], v = b[f * C + c];
+                ab += u * v;
+                aa += u * u;
+                bb += v * v;
+            }
+        }
+        // A (nearly) constant signal, RMS below 1 micrometre over the overlap: nothing to correlate.
+        const double n = double(C) * double(F - static_cast<std::size_t>(std::abs(k)));
+        if (!(aa > 1e-12 * n && bb > 1e-12 * n)) return std::nullopt;
+        const double r = ab / std::sqrt(aa * bb);
+        if (r > best_r) {
+            best_r = r;
+            best = k;
+        }
+    }
+    return best;
+}
+
+/// The issue-13 measures of one take (or several combined). `_gt` = the same on the ground truth.
+struct QualityMetrics {
+    double lower_mpjpe_hips_cm = std::numeric_limits<double>::quiet_NaN();  ///< hips-relative, 8 leg joints
+    std::size_t mpjpe_frames = 0;                                           ///< frames behind it
+    SkatingResult skating, skating_gt;     ///< lowest toe within 5 cm of the floor, > 0.3 m/s
+    SpeedStat toe_speed, toe_speed_gt;     ///< lowest toe, horizontal, m/s
+    SpeedStat path_speed;                  ///< the root path, horizontal, m/s
+    SpeedStat stop_toe_speed, stop_toe_speed_gt;  ///< lowest toe from 1 s after the path stops (takes that stop)
+    std::size_t stop_takes = 0;            ///< takes whose path stops (with frames from 1 s after)
+    PenetrationResult penetration, penetration_gt;  ///< head joint + 0.10 m above a ceiling's underside
+    TakeMean onset_lag, onset_lag_gt, exit_lag, exit_lag_gt;  ///< CrouchTiming, frames
+    TakeMean lower_lag;                     ///< lower_body_lag, frames (prediction late > 0)
+    /// Takes with expected-crouch frames, and of those the ones whose posture label is crouch in
+    /// most (> half) of them; takes with expected-upright frames, and the ones upright in most.
+    std::size_t ceiling_takes = 0, crouched_takes = 0, open_takes = 0, upright_takes = 0;
+    std::size_t crouched_takes_gt = 0, upright_takes_gt = 0;
+};
+
+// ---------------------------------------------------------------------------------------------
 // Everything together
 
 /// Per-frame context of one evaluated clip.
@@ -13314,6 +15323,11 @@ struct EvalContext {
     std::span<const unsigned char> expected_crouch;
     /// One height per frame: world y (metres) of the ceiling underside over the avatar, NaN = none; empty: no ceilings.
     std::span<const double> ceiling;
+    /// The root path, one position per frame (metres; x and z used), for the path speed; empty:
+    /// the ground truth's Hips (evaluate) or the prediction's (evaluate_motion).
+    std::span<const math::Vec3<double>> root;
+    /// The frame at which the path stops (path_stop_frame), for the stop measure; nullopt: it does not.
+    std::optional<std::size_t> stop_frame;
 };
 
 struct EvalOptions {
@@ -13330,6 +15344,14 @@ struct EvalOptions {
     std::optional<double> standing_head_top;
     /// Head above the ceiling underside by more than this (metres) counts as penetration.
     double penetration_tolerance = 0;
+    /// Issue-13 measures (QualityMetrics): skating thresholds, the head joint's clearance for
+    /// ceiling penetration, the speed measure's start after a stop, the crouch timing's hold and
+    /// lead (frames), the cross-correlation's largest lag (frames).
+    ToeSkatingOptions toe_skating;
+    double head_clearance = 0.10;
+    double stop_after_seconds = 1.0;
+    std::size_t crouch_hold = 5, crouch_lead = 60;
+    int max_lag = 10;
 };
 
 /// All metrics of one clip (or of several combined). `_gt` members are the same measure on the
@@ -13344,7 +15366,63 @@ struct EvalMetrics {
     PostureResult posture, posture_gt;
     PenetrationResult penetration, penetration_gt;
     std::optional<CounterfactualResult> counterfactual;
+    QualityMetrics quality;  ///< the issue-13 definitions
 };
+
+namespace detail {
+/// The measures of QualityMetrics that need one motion alone (prediction or ground truth).
+struct MotionAlone {
+    SkatingResult skating;
+    SpeedStat toe, stop;
+    PenetrationResult penetration;
+    CrouchTiming timing;
+};
+
+template <class T>
+MotionAlone motion_alone(const skeleton::Skeleton<T>& s, const MotionView<T>& m, const EvalContext& ctx, const EvalOptions& o,
+                         std::span<const double> head_top, double standing_head_top) {
+    MotionAlone r;
+    const auto track = lowest_toe_track(m, toe_joints(s), ctx.fps);
+    r.skating = lowest_toe_skating(track, o.toe_skating);
+    r.toe = SpeedStat::of(track.speed);
+    if (ctx.stop_frame) r.stop = speed_after_stop(track, *ctx.stop_frame, o.stop_after_seconds);
+    r.penetration = head_joint_penetration(s, m, ctx.ceiling, o.head_clearance, o.head.joint);
+    if (!ctx.ceiling.empty()) {
+        std::vector<unsigned char> down(head_top.size());
+        for (std::size_t f = 0; f < down.size(); ++f) down[f] = head_top[f] < standing_head_top - o.posture_threshold ? 1 : 0;
+        r.timing = crouch_timing(down, ctx.ceiling, o.crouch_hold, o.crouch_lead);
+    }
+    return r;
+}
+
+/// The path speed of ctx.root, or of the Hips of `m`.
+template <class T>
+SpeedStat path_speed(const skeleton::Skeleton<T>& s, const MotionView<T>& m, const EvalContext& ctx) {
+    if (!ctx.root.empty()) {
+        if (ctx.root.size() != m.frames)
+            ENVMOTION_THROW(dimension_error, "evaluate: expected " + std::to_string(m.frames) + " root path positions (one per frame), found " +
+                                                 std::to_string(ctx.root.size()));
+        return SpeedStat::of(horizontal_speeds(ctx.root, ctx.fps));
+    }
+    const std::size_t hips = metrics_joint(s, "Hips", "evaluate: path speed");
+    std::vector<math::Vec3<double>> r(m.frames);
+    for (std::size_t f = 0; f < m.frames; ++f) r[f] = m.position(f, hips).template cast<double>();
+    return SpeedStat::of(horizontal_speeds(std::span<const math::Vec3<double>>(r), ctx.fps));
+}
+
+inline void take_counts(QualityMetrics& q, const PostureResult& p, const PostureResult* gt) {
+    if (p.crouch_as_crouch + p.crouch_as_upright > 0) {
+        ++q.ceiling_takes;
+        if (p.crouch_as_crouch > p.crouch_as_upright) ++q.crouched_takes;
+        if (gt && gt->crouch_as_crouch > gt->crouch_as_upright) ++q.crouched_takes_gt;
+    }
+    if (p.upright_as_upright + p.upright_as_crouch > 0) {
+        ++q.open_takes;
+        if (p.upright_as_upright > p.upright_as_crouch) ++q.upright_takes;
+        if (gt && gt->upright_as_upright > gt->upright_as_crouch) ++q.upright_takes_gt;
+    }
+}
+}  // namespace detail
 
 /// Evaluates `pred` against `gt` (same skeleton, same frame count). Throws dimension_error on
 /// mismatched sizes, invalid_argument on missing joints or fps <= 0.
@@ -13375,6 +15453,74 @@ EvalMetrics evaluate(const skeleton::Skeleton<T>& s, const JointGroups& g, const
     m.posture_gt = posture_accuracy(h_gt, ctx.expected_crouch, m.standing_head_top, o.posture_threshold);
     m.penetration = head_penetration(h_pred, ctx.ceiling, o.penetration_tolerance);
     m.penetration_gt = head_penetration(h_gt, ctx.ceiling, o.penetration_tolerance);
+    // The issue-13 definitions.
+    auto& q = m.quality;
+    q.lower_mpjpe_hips_cm = hips_relative_lower_mpjpe_cm(s, pred, gt);
+    q.mpjpe_frames = gt.frames;
+    const auto a = detail::motion_alone(s, pred, ctx, o, h_pred, m.standing_head_top);
+    const auto b = detail::motion_alone(s, gt, ctx, o, h_gt, m.standing_head_top);
+    q.skating = a.skating;
+    q.skating_gt = b.skating;
+    q.toe_speed = a.toe;
+    q.toe_speed_gt = b.toe;
+    q.path_speed = detail::path_speed(s, gt, ctx);
+    if (ctx.stop_frame && a.stop.count > 0) {
+        q.stop_takes = 1;
+        q.stop_toe_speed = a.stop;
+        q.stop_toe_speed_gt = b.stop;
+    }
+    q.penetration = a.penetration;
+    q.penetration_gt = b.penetration;
+    q.onset_lag.add(a.timing.onset);
+    q.onset_lag_gt.add(b.timing.onset);
+    q.exit_lag.add(a.timing.exit);
+    q.exit_lag_gt.add(b.timing.exit);
+    if (const auto lag = lower_body_lag(s, pred, gt, o.max_lag)) q.lower_lag.add(double(*lag));
+    detail::take_counts(q, m.posture, &m.posture_gt);
+    return m;
+}
+
+/// The measures of a motion without ground truth (recorded input): jitter, the posture against
+/// the expected labels (standing head top: o.standing_head_top, else the motion's median head top
+/// over the expected-upright frames), head penetration and the QualityMetrics that need no ground
+/// truth (skating, toe and path speeds, stop, ceiling penetration, crouch timing, take counts).
+/// Errors, ground-truth members and the lower-body lag stay NaN / empty.
+template <class T>
+EvalMetrics evaluate_motion(const skeleton::Skeleton<T>& s, const MotionView<T>& pred, const EvalContext& ctx, const EvalOptions& o = {}) {
+    detail::check_motion(s, pred, "evaluate_motion");
+    constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+    EvalMetrics m;
+    m.frames = pred.frames;
+    m.mpjre_deg = {nan, nan, nan, nan};
+    m.mpjpe_cm = {nan, nan, nan, nan};
+    m.jitter = jitter(pred, ctx.fps);
+    const std::vector<std::string_view> foot_names(o.feet.begin(), o.feet.end());
+    const auto feet = foot_joints(s, foot_names);
+    m.skating = foot_skating(pred, std::span<const std::size_t>(feet), o.skating);
+    const auto h = head_top_heights(s, pred, o.head);
+    if (o.standing_head_top) {
+        m.standing_head_top = *o.standing_head_top;
+    } else {
+        std::vector<double> upright;
+        for (std::size_t f = 0; f < pred.frames; ++f)
+            if (ctx.expected_crouch.size() != pred.frames || !ctx.expected_crouch[f]) upright.push_back(h[f]);
+        m.standing_head_top = median(upright.empty() ? h : upright);
+    }
+    m.posture = posture_accuracy(h, ctx.expected_crouch, m.standing_head_top, o.posture_threshold);
+    m.penetration = head_penetration(h, ctx.ceiling, o.penetration_tolerance);
+    auto& q = m.quality;
+    const auto a = detail::motion_alone(s, pred, ctx, o, h, m.standing_head_top);
+    q.skating = a.skating;
+    q.toe_speed = a.toe;
+    q.path_speed = detail::path_speed(s, pred, ctx);
+    if (ctx.stop_frame && a.stop.count > 0) {
+        q.stop_takes = 1;
+        q.stop_toe_speed = a.stop;
+    }
+    q.penetration = a.penetration;
+    q.onset_lag.add(a.timing.onset);
+    q.exit_lag.add(a.timing.exit);
+    detail::take_counts(q, m.posture, nullptr);
     return m;
 }
 
@@ -13391,11 +15537,36 @@ struct WeightedMean {
     double get() const noexcept { return ratio(sum, weight); }
 };
 
-inline PenetrationResult combine_penetration(std::span<const EvalMetrics> parts, bool gt) {
+/// Pools speed samples (the median of all of them); NaN when a part has a count but no samples
+/// (read back from JSON: medians do not combine).
+inline SpeedStat pool_speeds(std::span<const EvalMetrics> parts, SpeedStat QualityMetrics::*member) {
+    std::vector<double> v;
+    std::size_t count = 0;
+    bool complete = true;
+    for (const auto& p : parts) {
+        const auto& s = p.quality.*member;
+        count += s.count;
+        complete = complete && s.samples.size() == s.count;
+        v.insert(v.end(), s.samples.begin(), s.samples.end());
+    }
+    if (!complete) {
+        SpeedStat s;
+        s.count = count;
+        return s;
+    }
+    return SpeedStat::of(std::move(v));
+}
+
+inline void add_take_mean(TakeMean& to, const TakeMean& x) noexcept {
+    to.sum += x.sum;
+    to.takes += x.takes;
+}
+
+inline PenetrationResult combine_penetration(std::span<const EvalMetrics> parts, bool gt, bool quality = false) {
     PenetrationResult r;
     WeightedMean depth;
     for (const auto& p : parts) {
-        const auto& x = gt ? p.penetration_gt : p.penetration;
+        const auto& x = quality ? (gt ? p.quality.penetration_gt : p.quality.penetration) : gt ? p.penetration_gt : p.penetration;
         r.ceiling_frames += x.ceiling_frames;
         r.penetrating_frames += x.penetrating_frames;
         r.max_depth = std::max(r.max_depth, x.max_depth);
@@ -13411,7 +15582,9 @@ inline PenetrationResult combine_penetration(std::span<const EvalMetrics> parts,
 /// for skating, penetrating frames for the depth), counts are summed, shares and accuracies are
 /// recomputed from the sums, the maximum depth is the maximum. Equal to evaluating all frames at
 /// once, except that no difference spans a clip boundary. The counterfactual is combined over the
-/// clips that have one (absent if none has).
+/// clips that have one (absent if none has). The issue-13 measures (quality): hips-relative MPJPE
+/// frame-weighted, speed samples pooled (the median of all of them; NaN for parts read back from
+/// JSON, which keeps only medians), lags averaged over the takes that have one, counts summed.
 inline EvalMetrics combine(std::span<const EvalMetrics> parts) {
     EvalMetrics out;
     std::array<detail::WeightedMean, 8> err;
@@ -13460,6 +15633,40 @@ inline EvalMetrics combine(std::span<const EvalMetrics> parts) {
     out.standing_head_top = head_top.get();
     out.penetration = detail::combine_penetration(parts, false);
     out.penetration_gt = detail::combine_penetration(parts, true);
+    // The issue-13 definitions: frame-weighted MPJPE, summed counts, pooled speed samples.
+    auto& q = out.quality;
+    detail::WeightedMean hips;
+    for (const auto& p : parts) {
+        const auto& x = p.quality;
+        hips.add(x.lower_mpjpe_hips_cm, double(x.mpjpe_frames));
+        q.mpjpe_frames += std::isfinite(x.lower_mpjpe_hips_cm) ? x.mpjpe_frames : 0;
+        for (int gt = 0; gt < 2; ++gt) {
+            const auto& a = gt ? x.skating_gt : x.skating;
+            auto& b = gt ? q.skating_gt : q.skating;
+            b.frames += a.frames;
+            b.skating_frames += a.skating_frames;
+        }
+        q.stop_takes += x.stop_takes;
+        detail::add_take_mean(q.onset_lag, x.onset_lag);
+        detail::add_take_mean(q.onset_lag_gt, x.onset_lag_gt);
+        detail::add_take_mean(q.exit_lag, x.exit_lag);
+        detail::add_take_mean(q.exit_lag_gt, x.exit_lag_gt);
+        detail::add_take_mean(q.lower_lag, x.lower_lag);
+        q.ceiling_takes += x.ceiling_takes;
+        q.crouched_takes += x.crouched_takes;
+        q.crouched_takes_gt += x.crouched_takes_gt;
+        q.open_takes += x.open_takes;
+        q.upright_takes += x.upright_takes;
+        q.upright_takes_gt += x.upright_takes_gt;
+    }
+    q.lower_mpjpe_hips_cm = hips.get();
+    q.toe_speed = detail::pool_speeds(parts, &QualityMetrics::toe_speed);
+    q.toe_speed_gt = detail::pool_speeds(parts, &QualityMetrics::toe_speed_gt);
+    q.path_speed = detail::pool_speeds(parts, &QualityMetrics::path_speed);
+    q.stop_toe_speed = detail::pool_speeds(parts, &QualityMetrics::stop_toe_speed);
+    q.stop_toe_speed_gt = detail::pool_speeds(parts, &QualityMetrics::stop_toe_speed_gt);
+    q.penetration = detail::combine_penetration(parts, false, true);
+    q.penetration_gt = detail::combine_penetration(parts, true, true);
     if (any_cf) {
         cf.head_change = cf_all.get();
         cf.head_change_ceiling = cf_ceil.get();
@@ -13513,6 +15720,30 @@ inline nlohmann::ordered_json penetration_json(const PenetrationResult& p) {
     return j;
 }
 
+inline nlohmann::ordered_json speed_json(const SpeedStat& s) {
+    return {{"median", num_or_null(s.median)}, {"samples", s.count}};
+}
+inline nlohmann::ordered_json take_mean_json(const TakeMean& t) {
+    return {{"mean", num_or_null(t.mean())}, {"sum", t.sum}, {"takes", t.takes}};
+}
+inline nlohmann::ordered_json quality_json(const QualityMetrics& q) {
+    nlohmann::ordered_json j;
+    j["lower_mpjpe_hips_cm"] = num_or_null(q.lower_mpjpe_hips_cm);
+    j["mpjpe_frames"] = q.mpjpe_frames;
+    j["foot_skating"] = {{"predicted", skating_json(q.skating)}, {"ground_truth", skating_json(q.skating_gt)}};
+    j["lowest_toe_speed_m_per_s"] = {{"predicted", speed_json(q.toe_speed)}, {"ground_truth", speed_json(q.toe_speed_gt)}};
+    j["path_speed_m_per_s"] = speed_json(q.path_speed);
+    j["stop_toe_speed_m_per_s"] = {
+        {"takes", q.stop_takes}, {"predicted", speed_json(q.stop_toe_speed)}, {"ground_truth", speed_json(q.stop_toe_speed_gt)}};
+    j["ceiling_penetration"] = {{"predicted", penetration_json(q.penetration)}, {"ground_truth", penetration_json(q.penetration_gt)}};
+    j["crouch_onset_lag_frames"] = {{"predicted", take_mean_json(q.onset_lag)}, {"ground_truth", take_mean_json(q.onset_lag_gt)}};
+    j["crouch_exit_lag_frames"] = {{"predicted", take_mean_json(q.exit_lag)}, {"ground_truth", take_mean_json(q.exit_lag_gt)}};
+    j["lower_body_lag_frames"] = take_mean_json(q.lower_lag);
+    j["takes"] = {{"ceiling", q.ceiling_takes}, {"crouched", q.crouched_takes}, {"crouched_ground_truth", q.crouched_takes_gt},
+                  {"open", q.open_takes},       {"upright", q.upright_takes},   {"upright_ground_truth", q.upright_takes_gt}};
+    return j;
+}
+
 inline double num_from(const nlohmann::ordered_json& j, const char* key, const std::string& where) {
     if (!j.contains(key))
         ENVMOTION_THROW(parse_error, "metrics JSON: " + where + ": expected field '" + key + "', found none");
@@ -13544,6 +15775,58 @@ inline PostureResult posture_from(const nlohmann::ordered_json& j, const std::st
     return {count_from(j, "crouch_as_crouch", w), count_from(j, "crouch_as_upright", w), count_from(j, "upright_as_crouch", w),
             count_from(j, "upright_as_upright", w)};
 }
+inline SpeedStat speed_from(const nlohmann::ordered_json& j, const std::string& w) {
+    SpeedStat s;
+    s.median = num_from(j, "median", w);
+    s.count = count_from(j, "samples", w);
+    return s;
+}
+inline TakeMean take_mean_from(const nlohmann::ordered_json& j, const std::string& w) {
+    TakeMean t;
+    t.sum = num_from(j, "sum", w);
+    t.takes = count_from(j, "takes", w);
+    return t;
+}
+inline PenetrationResult penetration_from(const nlohmann::ordered_json& j, const std::string& w);
+inline QualityMetrics quality_from(const nlohmann::ordered_json& j) {
+    const std::string w = "definitions";
+    QualityMetrics q;
+    q.lower_mpjpe_hips_cm = num_from(j, "lower_mpjpe_hips_cm", w);
+    q.mpjpe_frames = count_from(j, "mpjpe_frames", w);
+    const auto pair = [&](const char* key) -> std::pair<const nlohmann::ordered_json&, const nlohmann::ordered_json&> {
+        const auto& o = obj_from(j, key, w);
+        return {obj_from(o, "predicted", w + "." + key), obj_from(o, "ground_truth", w + "." + key)};
+    };
+    const auto sk = pair("foot_skating");
+    q.skating = skating_from(sk.first, w + ".foot_skating.predicted");
+    q.skating_gt = skating_from(sk.second, w + ".foot_skating.ground_truth");
+    const auto ts = pair("lowest_toe_speed_m_per_s");
+    q.toe_speed = speed_from(ts.first, w + ".lowest_toe_speed_m_per_s.predicted");
+    q.toe_speed_gt = speed_from(ts.second, w + ".lowest_toe_speed_m_per_s.ground_truth");
+    q.path_speed = speed_from(obj_from(j, "path_speed_m_per_s", w), w + ".path_speed_m_per_s");
+    const auto st = pair("stop_toe_speed_m_per_s");
+    q.stop_takes = count_from(obj_from(j, "stop_toe_speed_m_per_s", w), "takes", w + ".stop_toe_speed_m_per_s");
+    q.stop_toe_speed = speed_from(st.first, w + ".stop_toe_speed_m_per_s.predicted");
+    q.stop_toe_speed_gt = speed_from(st.second, w + ".stop_toe_speed_m_per_s.ground_truth");
+    const auto pe = pair("ceiling_penetration");
+    q.penetration = penetration_from(pe.first, w + ".ceiling_penetration.predicted");
+    q.penetration_gt = penetration_from(pe.second, w + ".ceiling_penetration.ground_truth");
+    const auto on = pair("crouch_onset_lag_frames");
+    q.onset_lag = take_mean_from(on.first, w + ".crouch_onset_lag_frames.predicted");
+    q.onset_lag_gt = take_mean_from(on.second, w + ".crouch_onset_lag_frames.ground_truth");
+    const auto ex = pair("crouch_exit_lag_frames");
+    q.exit_lag = take_mean_from(ex.first, w + ".crouch_exit_lag_frames.predicted");
+    q.exit_lag_gt = take_mean_from(ex.second, w + ".crouch_exit_lag_frames.ground_truth");
+    q.lower_lag = take_mean_from(obj_from(j, "lower_body_lag_frames", w), w + ".lower_body_lag_frames");
+    const auto& tk = obj_from(j, "takes", w);
+    q.ceiling_takes = count_from(tk, "ceiling", w + ".takes");
+    q.crouched_takes = count_from(tk, "crouched", w + ".takes");
+    q.crouched_takes_gt = count_from(tk, "crouched_ground_truth", w + ".takes");
+    q.open_takes = count_from(tk, "open", w + ".takes");
+    q.upright_takes = count_from(tk, "upright", w + ".takes");
+    q.upright_takes_gt = count_from(tk, "upright_ground_truth", w + ".takes");
+    return q;
+}
 inline PenetrationResult penetration_from(const nlohmann::ordered_json& j, const std::string& w) {
     PenetrationResult p;
     p.ceiling_frames = count_from(j, "ceiling_frames", w);
@@ -13563,7 +15846,15 @@ inline PenetrationResult penetration_from(const nlohmann::ordered_json& j, const
 ///  "head_penetration": {predicted: {share, penetrating_frames, ceiling_frames, mean_depth_m,
 ///                       max_depth_m}, ground_truth: {...}},
 ///  "counterfactual" (when present): {frames, ceiling_frames, head_change_m,
-///                       head_change_ceiling_m, upper_mpjpe_on_cm, upper_mpjpe_off_cm, upper_mpjpe_change_cm}}
+///                       head_change_ceiling_m, upper_mpjpe_on_cm, upper_mpjpe_off_cm, upper_mpjpe_change_cm},
+///  "definitions" (issue 13, QualityMetrics): {lower_mpjpe_hips_cm, mpjpe_frames,
+///                       foot_skating: {predicted, ground_truth}, lowest_toe_speed_m_per_s: {predicted:
+///                       {median, samples}, ground_truth}, path_speed_m_per_s: {median, samples},
+///                       stop_toe_speed_m_per_s: {takes, predicted, ground_truth}, ceiling_penetration:
+///                       {predicted, ground_truth}, crouch_onset_lag_frames / crouch_exit_lag_frames:
+///                       {predicted: {mean, sum, takes}, ground_truth}, lower_body_lag_frames: {mean, sum,
+///                       takes}, takes: {ceiling, crouched, crouched_ground_truth, open, upright,
+///                       upright_ground_truth}}}
 inline nlohmann::ordered_json to_json(const EvalMetrics& m) {
     using detail::num_or_null;
     nlohmann::ordered_json j;
@@ -13590,11 +15881,13 @@ inline nlohmann::ordered_json to_json(const EvalMetrics& m) {
                                {"upper_mpjpe_off_cm", num_or_null(c.upper_mpjpe_off)},
                                {"upper_mpjpe_change_cm", num_or_null(c.upper_mpjpe_change())}};
     }
+    j["definitions"] = detail::quality_json(m.quality);
     return j;
 }
 
-/// Reads what to_json wrote (null -> NaN). parse_error naming the field when one is missing or
-/// has the wrong type.
+/// Reads what to_json wrote (null -> NaN; speed samples are not kept, only their medians and
+/// counts; a report without "definitions", written before they existed, leaves them empty).
+/// parse_error naming the field when one is missing or has the wrong type.
 inline EvalMetrics eval_metrics_from_json(const nlohmann::ordered_json& j) {
     using namespace detail;
     if (!j.is_object()) ENVMOTION_THROW(parse_error, "metrics JSON: expected an object, found " + j.dump());
@@ -13626,6 +15919,7 @@ inline EvalMetrics eval_metrics_from_json(const nlohmann::ordered_json& j) {
         r.upper_mpjpe_off = num_from(c, "upper_mpjpe_off_cm", "counterfactual");
         m.counterfactual = r;
     }
+    if (j.contains("definitions")) m.quality = quality_from(obj_from(j, "definitions", "top level"));
     return m;
 }
 
@@ -13714,6 +16008,80 @@ inline std::string markdown_table(std::span<const NamedMetrics> methods) {
     out += "| frames |";
     for (const auto& m : methods) add({" ", std::to_string(m.metrics.frames), " |"});
     add({" ", methods.empty() ? std::string() : std::to_string(methods.front().metrics.frames), " |\n"});
+    return out;
+}
+
+/// One row of the ablation table: a method's metrics on the dev takes (all, upright, crouch).
+struct AblationRow {
+    std::string name;
+    EvalMetrics all, upright, crouch;
+};
+
+namespace detail {
+inline std::string count_of(std::size_t k, std::size_t n) { return n ? std::to_string(k) + "/" + std::to_string(n) : std::string("n/a"); }
+inline std::string md_row(std::initializer_list<std::string> cells) {
+    std::string out = "|";
+    for (const auto& c : cells) {
+        out += ' ';
+        out += c;
+        out += " |";
+    }
+    out += '\n';
+    return out;
+}
+}  // namespace detail
+
+/// The ablation table (issue 13, item 8): one row per method, then a "mocap (ground truth)" row
+/// from the first row's ground-truth measures (the same takes for every method). Columns: the
+/// hips-relative lower-body MPJPE on upright and on crouch takes (cm), foot skating (% frame
+/// pairs), lowest-toe median horizontal speed (m/s), jitter (m/s^3), ceiling penetration (% of
+/// frames under a ceiling, head joint + 0.10 m), posture accuracy on crouch takes (%), takes
+/// crouched under the ceiling and upright in the open (k/n), crouch onset and exit lag (frames,
+/// mean over takes) and the lower body's cross-correlation lag (frames). All but the MPJPE and
+/// posture columns are over all takes.
+inline std::string ablation_table(std::span<const AblationRow> rows) {
+    using detail::cell;
+    std::string out =
+        "| method | lower MPJPE upright (cm) | lower MPJPE crouch (cm) | skating (%) | toe speed (m/s) | jitter (m/s³) | "
+        "ceiling penetration (%) | posture crouch takes (%) | crouched under ceiling | upright in open | crouch onset lag (fr) | "
+        "crouch exit lag (fr) | lower-body lag (fr) |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    for (const auto& r : rows) {
+        const auto& q = r.all.quality;
+        out += detail::md_row({detail::md_escape(r.name), cell(r.upright.quality.lower_mpjpe_hips_cm), cell(r.crouch.quality.lower_mpjpe_hips_cm),
+                               cell(100 * q.skating.share(), 1, 1), cell(q.toe_speed.median), cell(r.all.jitter.mean, 1, 0),
+                               cell(100 * q.penetration.share(), 1, 1), cell(100 * r.crouch.posture.accuracy(), 1, 1),
+                               detail::count_of(q.crouched_takes, q.ceiling_takes), detail::count_of(q.upright_takes, q.open_takes),
+                               cell(q.onset_lag.mean(), 1, 1), cell(q.exit_lag.mean(), 1, 1), cell(q.lower_lag.mean(), 1, 1)});
+    }
+    if (!rows.empty()) {
+        const auto& a = rows.front();
+        const auto& q = a.all.quality;
+        out += detail::md_row({"mocap (ground truth)", "0.00", "0.00", cell(100 * q.skating_gt.share(), 1, 1), cell(q.toe_speed_gt.median),
+                               cell(a.all.jitter_gt.mean, 1, 0), cell(100 * q.penetration_gt.share(), 1, 1),
+                               cell(100 * a.crouch.posture_gt.accuracy(), 1, 1), detail::count_of(q.crouched_takes_gt, q.ceiling_takes),
+                               detail::count_of(q.upright_takes_gt, q.open_takes), cell(q.onset_lag_gt.mean(), 1, 1),
+                               cell(q.exit_lag_gt.mean(), 1, 1), "0.0"});
+    }
+    return out;
+}
+
+/// Recorded-input takes (no ground truth): one row per method with the path's median speed, the
+/// lowest toe's median speed, foot skating (%), the toe's median speed from 1 s after the path
+/// stops (over the takes that stop; their count), jitter, ceiling penetration (%), takes crouched
+/// under the ceiling and upright in the open, crouch onset and exit lag (frames).
+inline std::string recorded_table(std::span<const NamedMetrics> methods) {
+    using detail::cell;
+    std::string out =
+        "| method | path speed (m/s) | toe speed (m/s) | skating (%) | toe speed 1 s after stop (m/s) | stop takes | jitter (m/s³) | "
+        "ceiling penetration (%) | crouched under ceiling | upright in open | crouch onset lag (fr) | crouch exit lag (fr) |\n"
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    for (const auto& m : methods) {
+        const auto& q = m.metrics.quality;
+        out += detail::md_row({detail::md_escape(m.name), cell(q.path_speed.median), cell(q.toe_speed.median), cell(100 * q.skating.share(), 1, 1),
+                               cell(q.stop_toe_speed.median, 1, 3), std::to_string(q.stop_takes), cell(m.metrics.jitter.mean, 1, 0),
+                               cell(100 * q.penetration.share(), 1, 1), detail::count_of(q.crouched_takes, q.ceiling_takes),
+                               detail::count_of(q.upright_takes, q.open_takes), cell(q.onset_lag.mean(), 1, 1), cell(q.exit_lag.mean(), 1, 1)});
+    }
     return out;
 }
 
@@ -14340,6 +16708,69 @@ inline Motion<double> mean_lower_body_on_take(const DriverModel& model, const Ev
         c.translations(f)[0].y() = take.scene.floor_height().value_or(0.0) + root_h;
     }
     return motion_from_clip(c);
+}
+
+/// A recorded-input take (no ground truth): a recorded upper body (Kinect v2 recording, recorded
+/// upper-body CSV) driven along a path of one's choosing through a scene. Per frame: the path's
+/// root position, the ceiling underside over it (overhead_ceiling; NaN = none) and the expected
+/// posture (crouch where that ceiling is below the floor + the standing head top).
+struct RecordedTake {
+    std::string name;
+    std::string input, scene_file, path_spec;  ///< as given (for reports)
+    RecordedPoseSource source;                 ///< at the model's rate
+    sensor::Scene<double> scene;
+    RootPath path;
+    double fps = 30;
+    std::vector<math::Vec3<double>> root;        ///< the path at frame f / fps, metres (y = 0)
+    std::vector<double> ceiling;                 ///< per frame, underside height (world y), NaN = none
+    std::vector<unsigned char> expected_crouch;  ///< per frame
+    std::optional<std::size_t> stop_frame;       ///< path_stop_frame of `root`
+    std::size_t frames() const noexcept { return root.size(); }
+};
+
+/// Samples `path` at the source's frames (t = f / fps) and labels them against `scene`.
+/// invalid_argument when the source has no frames.
+inline RecordedTake make_recorded_take(std::string name, RecordedPoseSource source, sensor::Scene<double> scene, RootPath path,
+                                       double standing_head_top) {
+    const auto n = source.frames().value_or(0);
+    if (n == 0) ENVMOTION_THROW(invalid_argument, "recorded take '" + name + "': " + source.describe() + " has no frames");
+    RecordedTake t{std::move(name), {}, {}, {}, std::move(source), std::move(scene), std::move(path), 30.0, {}, {}, {}, {}};
+    t.fps = t.source.fps();
+    const double floor = t.scene.floor_height().value_or(0.0);
+    for (std::size_t f = 0; f < n; ++f) {
+        const auto r = t.path.at(static_cast<double>(f) / t.fps);
+        t.root.emplace_back(double(r.position.x()), 0.0, double(r.position.z()));
+        t.ceiling.push_back(overhead_ceiling(t.scene, t.root.back().x(), t.root.back().z()));
+        t.expected_crouch.push_back(std::isfinite(t.ceiling.back()) && t.ceiling.back() < floor + standing_head_top ? 1 : 0);
+    }
+    t.stop_frame = path_stop_frame(std::span<const math::Vec3<double>>(t.root), t.fps);
+    return t;
+}
+
+/// Drives `model` (its own skeleton) through a recorded take with driver options `dopt`.
+inline Motion<double> run_model_on_recorded(const DriverModel& model, const RecordedTake& take, DriverOptions dopt = {}) {
+    auto src = take.source;
+    src.rewind();
+    AvatarDriver d(std::make_shared<const DriverModel>(model), dopt);
+    d.set_scene(std::make_shared<const SceneIndex>(take.scene));
+    const auto r = drive(d, src, take.path);
+    return motion_from_drive(r);
+}
+
+/// The model's skeleton in double with a head-top End Site `head_top_offset` above the head joint
+/// (the model files carry no End Sites; DriverModel's standing head height uses the same offset),
+/// so head-top measures of driven recorded takes match those of the BVH takes.
+inline skeleton::Skeleton<double> model_skeleton_with_head_top(const DriverModel& model, double head_top_offset = 0.086) {
+    auto s = skeleton_cast<double>(*model.skeleton);
+    skeleton::SkeletonBuilder<double> b;
+    for (std::size_t j = 0; j < s.size(); ++j) {
+        const auto ch = s.channels(j);
+        b.add_joint(s.name(j), s.parent(j) < 0 ? std::nullopt : std::optional<std::size_t>(static_cast<std::size_t>(s.parent(j))), s.offset(j),
+                    std::vector<skeleton::Channel>(ch.begin(), ch.end()));
+        if (s.has_end_site(j)) b.set_end_site(j, s.end_site(j));
+    }
+    b.set_end_site(model.head_joint, math::Vec3<double>(0.0, head_top_offset, 0.0));
+    return b.build();
 }
 
 }  // namespace envmotion::runtime
