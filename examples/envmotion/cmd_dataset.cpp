@@ -135,7 +135,7 @@ const Register r_delay{{"dataset delay", "inject a reaction delay into the virtu
                         "usage: envmotion dataset delay --bvh CLIP --scale S --delay-ms D [--seed 1] [--seated-spine upright|follow]\n\n"
                         "Prints {\"injected_ms\": D, \"estimated_ms\": E, \"correlation\": c}.",
                         {}, dataset_delay}};
-const Register r_info{{"dataset info", "print the report of an .emds dataset file",
+const Register r_dataset_info{{"dataset info", "print the report of an .emds dataset file",
                        "usage: envmotion dataset info FILE.emds", {}, dataset_info}};
 
 }  // namespace
