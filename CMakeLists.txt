@@ -58,11 +58,13 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   # checking uninitialised use in CI.
   target_compile_options(envmotion_project_options INTERFACE -Wno-maybe-uninitialized)
   # GCC 12 at -O3 also reports std::string concatenation inside libstdc++'s char_traits::copy as a
-  # memcpy out of bounds (-Warray-bounds, -Wstringop-overflow), depending on what else was inlined:
-  # tests/nn/test_cli.cpp's `std::string(...) + " " + args` started to trip it once the precompiled
-  # header changed the include order, cmd_sensor.cpp inside a unity batch. False positives of GCC 12
+  # memcpy out of bounds (-Warray-bounds, -Wstringop-overflow, -Wstringop-overread, -Wrestrict),
+  # depending on what else was inlined: with the precompiled header (cmake/envmotion_build_speed.cmake)
+  # `std::string(...) + " " + args` in tests/nn/test_cli.cpp and tests/sensor/test_cli_sensor.cpp,
+  # and cmd_sensor.cpp inside a unity batch, tripped them. False positives of GCC 12 in libstdc++
   # (gone in GCC 13); clang 14 keeps -Warray-bounds on, and ASan checks real overflows at run time.
-  target_compile_options(envmotion_project_options INTERFACE -Wno-array-bounds -Wno-stringop-overflow)
+  target_compile_options(envmotion_project_options INTERFACE -Wno-array-bounds -Wno-stringop-overflow
+    -Wno-stringop-overread -Wno-restrict)
 endif()
 
 # envmotion::openni2, only with ENVMOTION_WITH_OPENNI2=ON (the core never depends on it).
