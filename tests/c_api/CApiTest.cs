@@ -40,6 +40,7 @@ static class Em {
     [DllImport(Lib)] public static extern IntPtr em_driver_joint_name(IntPtr driver, UIntPtr i);
     [DllImport(Lib)] public static extern int em_driver_joint_parent(IntPtr driver, UIntPtr i);
     [DllImport(Lib)] public static extern UIntPtr em_driver_input_size(IntPtr driver);
+    [DllImport(Lib)] public static extern UIntPtr em_driver_locomotion_input_count(IntPtr d);
     [DllImport(Lib)] public static extern int em_driver_set_scene_boxes(IntPtr driver, float[] minXyz, float[] maxXyz, UIntPtr count, float floorHeight);
     [DllImport(Lib)] public static extern int em_driver_step(IntPtr driver, float[] upperQuats, float[] upperConfidence, float rootX, float rootZ,
                                                              float headingRad, [Out] float[] outLocalQuats, [Out] float[] outWorldPositions, out EmFrameInfo info);
@@ -135,7 +136,9 @@ static class CApiTest {
         if (d == IntPtr.Zero) return 1;
         int J = (int)(ulong)Em.em_driver_joint_count(d);
         Check(J == 31, "31 joints");
-        Check((ulong)Em.em_driver_input_size(d) == 101, "101 inputs");
+        // 101 = the paper's inputs (17 x 3 pose values + 50 sensor cells); the default model adds its locomotion inputs.
+        Check((ulong)Em.em_driver_input_size(d) == 101 + (ulong)Em.em_driver_locomotion_input_count(d), "101 + locomotion inputs");
+        Check((ulong)Em.em_driver_locomotion_input_count(d) == 12, "12 locomotion inputs");
         Check(Em.Str(Em.em_driver_joint_name(d, (UIntPtr)0)) == "Hips", "joint 0 is Hips");
         bool head = false;
         for (int j = 0; j < J; ++j) head |= Em.Str(Em.em_driver_joint_name(d, (UIntPtr)j)) == "Head";

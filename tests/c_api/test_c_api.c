@@ -495,6 +495,59 @@ static void test_nan_inputs(em_driver* d) {
     em_driver_destroy(ref);
 }
 
+/* The sensor reaches the network through the C API (paper.emw beside the default model: the paper's
+ * 101 inputs, the sensor its only view of the scene; safety net off so only the network acts): the head
+ * is lower under the ceiling than with the sensor forced off by at least 5 cm, and forced off the head
+ * under the ceiling is where it is in the open. */
+static void test_sensor_counterfactual_paper(void) {
+    char path[4096];
+    const char* slash = strrchr(g_model_path, '/');
+    const size_t dir = slash ? (size_t)(slash - g_model_path) + 1 : 0;
+    em_driver *on, *off;
+    em_frame_info info, info_off;
+    float q[17 * 4], lq[MAXJ * 4], wp[MAXJ * 3];
+    float rx, rz, h;
+    double head_open = 0, head_ceil = 0, head_ceil_off = 0;
+    int n_open = 0, n_ceil = 0, t;
+    if (dir + 16 >= sizeof path) return;
+    memcpy(path, g_model_path, dir);
+    strcpy(path + dir, "paper.emw");
+    on = em_driver_create(path);
+    off = em_driver_create(path);
+    CHECK(on != NULL && off != NULL);
+    if (!on || !off) return;
+    CHECK(em_driver_input_size(on) == 101 && em_driver_locomotion_input_count(on) == 0);
+    CHECK(em_driver_set_feature(on, EM_FEATURE_CLEARANCE, 0) == EM_OK && em_driver_set_feature(off, EM_FEATURE_CLEARANCE, 0) == EM_OK);
+    CHECK(em_driver_set_scene_boxes(on, emt_box_min, emt_box_max, EMT_BOXES, 0.0f) == EM_OK);
+    CHECK(em_driver_set_scene_boxes(off, emt_box_min, emt_box_max, EMT_BOXES, 0.0f) == EM_OK);
+    CHECK(em_driver_force_sensor(off, 1, 0.0f) == EM_OK);
+    for (t = 0; t < EMT_FRAMES; ++t) {
+        emt_frame(t, q, &rx, &rz, &h);
+        CHECK(em_driver_step(on, q, NULL, rx, rz, h, lq, wp, &info) == EM_OK);
+        CHECK(em_driver_step(off, q, NULL, rx, rz, h, lq, wp, &info_off) == EM_OK);
+        if (rz > 1.0f && rz < 2.5f) {
+            head_open += info.head_height;
+            ++n_open;
+        } else if (rz > EMT_CEIL_Z0 + 0.5 && rz < EMT_CEIL_Z1) {
+            head_ceil += info.head_height;
+            head_ceil_off += info_off.head_height;
+            ++n_ceil;
+        }
+    }
+    CHECK(n_open > 20 && n_ceil > 20);
+    if (n_open && n_ceil) {
+        head_open /= n_open;
+        head_ceil /= n_ceil;
+        head_ceil_off /= n_ceil;
+    }
+    printf("paper.emw sensor counterfactual: head open %.3f m, under the ceiling %.3f m with the sensor, %.3f m forced off\n", head_open,
+           head_ceil, head_ceil_off);
+    CHECK(head_ceil < head_ceil_off - 0.05);
+    CHECK(fabs(head_ceil_off - head_open) < 0.02);
+    em_driver_destroy(on);
+    em_driver_destroy(off);
+}
+
 int main(int argc, char** argv) {
     const char* ref_path = EMT_DEFAULT_REFERENCE;
     reference ref;
@@ -593,12 +646,12 @@ int main(int argc, char** argv) {
            head_open, n_open, head_ceil, head_ceil_off, n_ceil, sensor_frames);
     CHECK(n_open > 20 && n_ceil > 20);
     CHECK(sensor_frames > n_ceil && sensor_frames < EMT_FRAMES);
-    /* The sensor reaches the network through the C API: the head is lower under the ceiling than in
-     * the open, and lower than the same run with the sensor forced off, by at least 5 cm (the crouch
-     * data's ceiling margin). Forced off, the network sees the same input under the ceiling as in the open. */
+    /* The default model (everything on) is lower under the ceiling than in the open by at least 5 cm
+     * (the crouch data's ceiling margin). It also sees the ceiling through its look-ahead inputs and has
+     * the safety net, so forcing the sensor off does not take the crouch away: the sensor counterfactual
+     * is checked on paper.emw below, whose only view of the scene is the sensor. */
     CHECK(head_ceil < head_open - 0.05);
-    CHECK(head_ceil < head_ceil_off - 0.05);
-    CHECK(fabs(head_ceil_off - head_open) < 0.02);
+    test_sensor_counterfactual_paper();
 
     test_unity_conversion(d, lq, J);
     test_offsets(d, wp, J);
@@ -623,6 +676,8 @@ int main(int argc, char** argv) {
             if (ns) {
                 float a[MAXJ * 3], b[MAXJ * 3];
                 CHECK(em_driver_input_size(ns) == 51);
+                /* The network ignores boxes; the safety net would not (it lowers the body under them). */
+                CHECK(em_driver_set_feature(ns, EM_FEATURE_CLEARANCE, 0) == EM_OK);
                 emt_frame(0, q, &rx, &rz, &h);
                 CHECK(em_driver_step(ns, q, NULL, 0.0f, 4.5f, 0.0f, NULL, a, &info) == EM_OK);
                 CHECK(info.sensor_on_count == 0);
