@@ -495,23 +495,32 @@ static void test_nan_inputs(em_driver* d) {
     em_driver_destroy(ref);
 }
 
+/* path = the directory of g_model_path + file (the other shipped models lie beside the default).
+ * 0 when it does not fit. */
+static int emt_sibling_model(char* path, size_t size, const char* file) {
+    const char* slash = strrchr(g_model_path, '/');
+    const size_t dir = slash ? (size_t)(slash - g_model_path) + 1 : 0;
+    if (dir + strlen(file) + 1 > size) return 0;
+    memcpy(path, g_model_path, dir);
+    strcpy(path + dir, file);
+    return 1;
+}
+
 /* The sensor reaches the network through the C API (paper.emw beside the default model: the paper's
  * 101 inputs, the sensor its only view of the scene; safety net off so only the network acts): the head
  * is lower under the ceiling than with the sensor forced off by at least 5 cm, and forced off the head
  * under the ceiling is where it is in the open. */
 static void test_sensor_counterfactual_paper(void) {
     char path[4096];
-    const char* slash = strrchr(g_model_path, '/');
-    const size_t dir = slash ? (size_t)(slash - g_model_path) + 1 : 0;
     em_driver *on, *off;
     em_frame_info info, info_off;
     float q[17 * 4], lq[MAXJ * 4], wp[MAXJ * 3];
     float rx, rz, h;
     double head_open = 0, head_ceil = 0, head_ceil_off = 0;
-    int n_open = 0, n_ceil = 0, t;
-    if (dir + 16 >= sizeof path) return;
-    memcpy(path, g_model_path, dir);
-    strcpy(path + dir, "paper.emw");
+    int n_open = 0, n_ceil = 0, t, have_path;
+    have_path = emt_sibling_model(path, sizeof path, "paper.emw");
+    CHECK(have_path);
+    if (!have_path) return;
     on = em_driver_create(path);
     off = em_driver_create(path);
     CHECK(on != NULL && off != NULL);
@@ -665,12 +674,8 @@ int main(int argc, char** argv) {
     /* The no-sensor model: 51 inputs; boxes are accepted and change nothing. */
     {
         char path[4096];
-        const char* slash = strrchr(g_model_path, '/');
-        const size_t dir = slash ? (size_t)(slash - g_model_path) + 1 : 0;
         em_driver* ns;
-        if (dir + 16 < sizeof path) {
-            memcpy(path, g_model_path, dir);
-            strcpy(path + dir, "nosensor.emw");
+        if (emt_sibling_model(path, sizeof path, "nosensor.emw")) {
             ns = em_driver_create(path);
             CHECK(ns != NULL);
             if (ns) {
