@@ -7,6 +7,7 @@
 #include <envmotion/skeleton/forward_kinematics.hpp>
 #include <envmotion/skeleton/skeleton_builder.hpp>
 
+#include "test_biped.hpp"
 #include "test_support.hpp"
 
 #include <cmath>
@@ -20,28 +21,8 @@ using em::math::Vec3;
 
 namespace {
 
-/// The cl_biped of test_foot_lock.cpp: hips 0.93 m up with straight legs, head joint at hips + 0.58 m.
-em::skeleton::Skeleton<float> cl_biped() {
-    em::skeleton::SkeletonBuilder<float> b;
-    const auto ch = em::skeleton::SkeletonBuilder<float>::bvh_default_channels(false);
-    const auto hips = b.add_joint("Hips", std::nullopt, {0, 0, 0}, em::skeleton::SkeletonBuilder<float>::bvh_default_channels(true));
-    for (float side : {1.0f, -1.0f}) {
-        const std::string s = side > 0 ? "Left" : "Right";
-        const auto up = b.add_joint(s + "UpLeg", hips, {0.1f * side, -0.05f, 0}, ch);
-        const auto knee = b.add_joint(s + "Leg", up, {0, -0.42f, 0}, ch);
-        const auto foot = b.add_joint(s + "Foot", knee, {0, -0.42f, 0}, ch);
-        b.add_joint(s + "ToeBase", foot, {0, -0.06f, 0.12f}, ch);
-    }
-    const auto lb = b.add_joint("LowerBack", hips, {0, 0.05f, 0}, ch);
-    const auto sp = b.add_joint("Spine", lb, {0, 0.15f, 0}, ch);
-    const auto sp1 = b.add_joint("Spine1", sp, {0, 0.15f, 0}, ch);
-    b.add_joint("LeftArm", sp1, {0.18f, 0.05f, 0}, ch);
-    b.add_joint("RightArm", sp1, {-0.18f, 0.05f, 0}, ch);
-    const auto neck = b.add_joint("Neck", sp1, {0, 0.1f, 0}, ch);
-    const auto neck1 = b.add_joint("Neck1", neck, {0, 0.05f, 0}, ch);
-    b.add_joint("Head", neck1, {0, 0.08f, 0}, ch);
-    return b.build();
-}
+/// The small biped of tests/support/test_biped.hpp.
+em::skeleton::Skeleton<float> cl_biped() { return em::test::small_biped(); }
 
 Quat<float> cl_about_x(float a) { return Quat<float>(Eigen::AngleAxis<float>(a, Vec3<float>::UnitX())); }
 
