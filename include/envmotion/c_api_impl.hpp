@@ -217,6 +217,15 @@ inline runtime::RootMotion root_motion(float x, float z, float heading) noexcept
     return r;
 }
 
+/// 17 x (w, x, y, z) quaternions and optional confidences (NULL = all 1) into the driver's frame.
+inline void fill_upper_frame(runtime::UpperBodyFrame& f, const float* upper_quats, const float* upper_confidence) noexcept {
+    for (std::size_t j = 0; j < EM_UPPER_JOINT_COUNT; ++j) {
+        const float* q = upper_quats + 4 * j;
+        f.rotations[j] = math::Quat<float>(q[0], q[1], q[2], q[3]);
+        f.confidence[j] = upper_confidence ? upper_confidence[j] : 1.0f;
+    }
+}
+
 }  // namespace envmotion::capi::detail
 
 // ---- The exported functions (not inline: this header is compiled into one TU) -----------------
@@ -389,11 +398,7 @@ EM_API em_status em_driver_step(em_driver* driver, const float* upper_quats, con
         return EM_ERROR_INVALID_ARGUMENT;
     }
     auto& f = driver->frame;
-    for (std::size_t j = 0; j < EM_UPPER_JOINT_COUNT; ++j) {
-        const float* q = upper_quats + 4 * j;
-        f.rotations[j] = envmotion::math::Quat<float>(q[0], q[1], q[2], q[3]);
-        f.confidence[j] = upper_confidence ? upper_confidence[j] : 1.0f;
-    }
+    d::fill_upper_frame(f, upper_quats, upper_confidence);
     const auto& p = driver->driver.step(f, d::root_motion(root_x, root_z, heading_rad));
     d::write_outputs(p, out_local_quats, out_world_positions, info);
     return EM_OK;
@@ -447,11 +452,7 @@ EM_API em_status em_driver_step_ex(em_driver* driver, const float* upper_quats, 
         return EM_ERROR_INVALID_ARGUMENT;
     }
     auto& f = driver->frame;
-    for (std::size_t j = 0; j < EM_UPPER_JOINT_COUNT; ++j) {
-        const float* q = upper_quats + 4 * j;
-        f.rotations[j] = envmotion::math::Quat<float>(q[0], q[1], q[2], q[3]);
-        f.confidence[j] = upper_confidence ? upper_confidence[j] : 1.0f;
-    }
+    d::fill_upper_frame(f, upper_quats, upper_confidence);
     auto r = d::root_motion(root->x, root->z, root->heading);
     if (root->fields & EM_ROOT_VELOCITY) r.velocity = V(root->velocity_x, 0.0f, root->velocity_z);
     if (root->fields & EM_ROOT_TURN_RATE) r.turn_rate = root->turn_rate;
