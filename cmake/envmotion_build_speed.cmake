@@ -3,14 +3,16 @@
 # measured in docs/DEVELOPING.md ("Where the CI time goes").
 # Unity builds pay off from scratch (CI) and cost in incremental work (touching one file recompiles
 # its whole batch), so they are off by default and tools/ci_tests.sh turns them on.
-option(ENVMOTION_UNITY "Compile the CLI and the benchmarks as unity translation units (CI)" OFF)
+option(ENVMOTION_UNITY "Compile the CLI, the benchmarks and the test binaries as unity translation units (CI)" OFF)
 option(ENVMOTION_PCH "Precompile the heavy dependency headers (Eigen, nlohmann/json, doctest, benchmark) for the project's own binaries" ON)
 
 # envmotion_build_speed(<target> [UNITY BATCH n] [PCH <header>...] [PCH_FROM <target>])
 #   UNITY BATCH n    with ENVMOTION_UNITY, compile the target as unity translation units of n source
-#                    files (0 = all in one). Only for targets whose files share no file-local names:
-#                    the CLI and the benchmarks (checked by CI). The test binaries are not unity
-#                    built: their files reuse helper names (V, kTiny, random_rotation, ...) freely.
+#                    files (0 = all in one): the CLI, the benchmarks and every test_<folder> binary.
+#                    The files of one target then share a translation unit, so file-local names
+#                    (anonymous-namespace helpers, `using V = ...` aliases) must not clash between
+#                    them: give them distinct names or move shared helpers to tests/support/
+#                    (CI builds with ENVMOTION_UNITY=ON and fails on a clash).
 #   PCH <header>...  precompile Eigen, nlohmann/json and these headers for this target
 #   PCH_FROM <tgt>   use <tgt>'s precompiled header instead (same compile flags required: the test
 #                    binaries share one, built once, since compiling it costs about what it saves

@@ -18,7 +18,6 @@ using envmotion::test::run_cli;
 namespace em = envmotion;
 
 namespace {
-std::string repo(const std::string& rel) { return (std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / rel).string(); }
 
 std::size_t count(const std::string& text, const std::string& what) {
     std::size_t n = 0;
@@ -56,8 +55,8 @@ bool well_formed(const std::string& x) {
 TEST_CASE("drive: a real clip through the bundled corridor; the BVH, CSV, SVG and summary agree") {
     ENVMOTION_REQUIRE_DATA(bvh, "mocap/cmu/05_01.bvh");
     const auto dir = envmotion::test::temp_dir("cli_drive");
-    const auto r = run_cli("drive --model " + repo("examples/models/default.emw") + " --input " + bvh.string() + " --scene " +
-                           repo("examples/scenes/corridor.json") + " --out " + (dir / "run").string() + " --every 10");
+    const auto r = run_cli("drive --model " + envmotion::test::repo_path("examples/models/default.emw") + " --input " + bvh.string() + " --scene " +
+                           envmotion::test::repo_path("examples/scenes/corridor.json") + " --out " + (dir / "run").string() + " --every 10");
     INFO(r.err);
     REQUIRE(r.exit_code == 0);
     CHECK(r.out.find((dir / "run" / "motion.bvh").string()) != std::string::npos);  // says where the outputs are
@@ -99,8 +98,8 @@ TEST_CASE("drive: a real clip through the bundled corridor; the BVH, CSV, SVG an
 TEST_CASE("figure: the same input through the open and the low-ceiling corridor; only the ceiling makes it crouch") {
     ENVMOTION_REQUIRE_DATA(bvh, "mocap/cmu/05_01.bvh");
     const auto dir = envmotion::test::temp_dir("cli_figure");
-    const auto r = run_cli("figure --model " + repo("examples/models/default.emw") + " --input " + bvh.string() + " --open " +
-                           repo("examples/scenes/open.json") + " --obstacle " + repo("examples/scenes/corridor.json") + " --out " + dir.string());
+    const auto r = run_cli("figure --model " + envmotion::test::repo_path("examples/models/default.emw") + " --input " + bvh.string() + " --open " +
+                           envmotion::test::repo_path("examples/scenes/open.json") + " --obstacle " + envmotion::test::repo_path("examples/scenes/corridor.json") + " --out " + dir.string());
     INFO(r.err);
     REQUIRE(r.exit_code == 0);
     const auto open = nlohmann::json::parse(envmotion::test::read_text(dir / "open" / "summary.json"));
@@ -121,7 +120,7 @@ TEST_CASE("drive: a recorded upper-body CSV written by `kinect convert` from a r
     ENVMOTION_REQUIRE_DATA(kin, "kinect/microsoft_labanotationsuite/Ges01_wavehand.csv");
     const auto dir = envmotion::test::temp_dir("cli_drive_csv");
     REQUIRE(run_cli("kinect convert " + kin.string() + " --out " + (dir / "upper.csv").string()).exit_code == 0);
-    const auto r = run_cli("drive --model " + repo("examples/models/default.emw") + " --input " + (dir / "upper.csv").string() +
+    const auto r = run_cli("drive --model " + envmotion::test::repo_path("examples/models/default.emw") + " --input " + (dir / "upper.csv").string() +
                            " --path straight:0.8 --out " + (dir / "run").string());
     INFO(r.err);
     REQUIRE(r.exit_code == 0);
@@ -129,8 +128,8 @@ TEST_CASE("drive: a recorded upper-body CSV written by `kinect convert` from a r
     const auto summary = nlohmann::json::parse(envmotion::test::read_text(dir / "run" / "summary.json"));
     CHECK(summary["frames"].get<double>() == doctest::Approx(static_cast<double>(in.rows.size())).epsilon(0.02));
     // The bundled sample is the same kind of file.
-    const auto s = run_cli("drive --model " + repo("examples/models/default.emw") + " --input " + repo("examples/data/wavehand_upper.csv") +
-                           " --scene " + repo("examples/scenes/corridor.json") + " --path straight:1.0 --gltf --out " + (dir / "sample").string());
+    const auto s = run_cli("drive --model " + envmotion::test::repo_path("examples/models/default.emw") + " --input " + envmotion::test::repo_path("examples/data/wavehand_upper.csv") +
+                           " --scene " + envmotion::test::repo_path("examples/scenes/corridor.json") + " --path straight:1.0 --gltf --out " + (dir / "sample").string());
     INFO(s.err);
     REQUIRE(s.exit_code == 0);
     // --gltf: a glTF 2.0 document with one animation and the model's 31 joints.
@@ -141,7 +140,7 @@ TEST_CASE("drive: a recorded upper-body CSV written by `kinect convert` from a r
 }
 
 TEST_CASE("drive: usage and input errors") {
-    const auto m = repo("examples/models/default.emw");
+    const auto m = envmotion::test::repo_path("examples/models/default.emw");
     auto r = run_cli("drive --input x.bvh --out /tmp/x");
     CHECK(r.exit_code == 2);
     CHECK(r.err.find("missing required option --model") != std::string::npos);
@@ -160,7 +159,7 @@ TEST_CASE("drive: usage and input errors") {
 TEST_CASE("eval: every method on a dev clip; the oracle upper body of 'mean lower body' has zero upper-body rotation error") {
     ENVMOTION_REQUIRE_DATA(dir_probe, "mocap/cmu/07_09.bvh");
     const auto dir = envmotion::test::temp_dir("cli_eval");
-    const auto r = run_cli("eval --model " + repo("examples/models/default.emw") + " --baseline " + repo("examples/models/nosensor.emw") +
+    const auto r = run_cli("eval --model " + envmotion::test::repo_path("examples/models/default.emw") + " --baseline " + envmotion::test::repo_path("examples/models/nosensor.emw") +
                            " --bvh " + dir_probe.parent_path().string() + " --clips 07_09 --out " + dir.string());
     INFO(r.err);
     REQUIRE(r.exit_code == 0);

@@ -11,15 +11,11 @@
 
 using envmotion::test::run_cli;
 
-namespace {
-std::string repo(const std::string& rel) { return (std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / rel).string(); }
-}  // namespace
-
 TEST_CASE("eval: rows with driver options on a recorded take that walks 3 m into the corridor and stops under its ceiling") {
     const auto dir = envmotion::test::temp_dir("cli_eval_rows");
-    const std::string take = repo("examples/data/wavehand_upper.csv") + "|" + repo("examples/scenes/corridor.json") + "|polyline:1.0:0,0;0,3";
-    const auto r = run_cli("eval --no-dev --model 'net=" + repo("examples/models/default.emw") + ":network-only,no-ground' --model " +
-                           repo("examples/models/default.emw") + " --recorded '" + take + "' --out " + dir.string());
+    const std::string take = envmotion::test::repo_path("examples/data/wavehand_upper.csv") + "|" + envmotion::test::repo_path("examples/scenes/corridor.json") + "|polyline:1.0:0,0;0,3";
+    const auto r = run_cli("eval --no-dev --model 'net=" + envmotion::test::repo_path("examples/models/default.emw") + ":network-only,no-ground' --model " +
+                           envmotion::test::repo_path("examples/models/default.emw") + " --recorded '" + take + "' --out " + dir.string());
     INFO(r.err);
     REQUIRE(r.exit_code == 0);
     const auto j = nlohmann::json::parse(envmotion::test::read_text(dir / "report.json"));
@@ -60,8 +56,8 @@ TEST_CASE("eval: a config file's rows and takes; optional rows without a model f
     const auto cfg = dir / "rows.json";
     std::ofstream(cfg) << R"({"rows": [
         {"name": "missing", "model": "no_such_model.emw", "optional": true},
-        {"name": "no sensor", "model": ")" << repo("examples/models/nosensor.emw") << R"(", "options": ["no-smoothing"]}],
-      "recorded": [{"name": "open, 0.5 m/s", "input": ")" << repo("examples/data/wavehand_upper.csv") << R"(", "path": "straight:0.5"}]})";
+        {"name": "no sensor", "model": ")" << envmotion::test::repo_path("examples/models/nosensor.emw") << R"(", "options": ["no-smoothing"]}],
+      "recorded": [{"name": "open, 0.5 m/s", "input": ")" << envmotion::test::repo_path("examples/data/wavehand_upper.csv") << R"(", "path": "straight:0.5"}]})";
     const auto r = run_cli("eval --no-dev --config " + cfg.string() + " --out " + (dir / "out").string());
     INFO(r.err);
     REQUIRE(r.exit_code == 0);
@@ -82,7 +78,7 @@ TEST_CASE("eval: a config file's rows and takes; optional rows without a model f
 }
 
 TEST_CASE("eval: errors name the row, the option and the field") {
-    const std::string m = repo("examples/models/default.emw");
+    const std::string m = envmotion::test::repo_path("examples/models/default.emw");
     auto r = run_cli("eval --no-dev --model 'x=" + m + ":foot-lok' --out /tmp/unused");
     CHECK(r.exit_code == 2);
     CHECK(r.err.find("--model 'x=" + m + ":foot-lok': unknown driver option 'foot-lok' (known: foot-lock,") != std::string::npos);
@@ -95,7 +91,7 @@ TEST_CASE("eval: errors name the row, the option and the field") {
     r = run_cli("eval --model " + m + " --out /tmp/unused");
     CHECK(r.exit_code == 2);
     CHECK(r.err.find("missing --bvh DIR") != std::string::npos);
-    r = run_cli("eval --no-dev --model " + m + " --recorded '" + repo("examples/data/wavehand_upper.csv") + "||zigzag:1' --out /tmp/unused");
+    r = run_cli("eval --no-dev --model " + m + " --recorded '" + envmotion::test::repo_path("examples/data/wavehand_upper.csv") + "||zigzag:1' --out /tmp/unused");
     CHECK(r.exit_code == 2);
     CHECK(r.err.find("--path 'zigzag:1': expected straight:SPEED") != std::string::npos);
     const auto dir = envmotion::test::temp_dir("cli_eval_errors");

@@ -25,7 +25,7 @@ using Q = math::Quat<double>;
 
 namespace {
 
-const char* kTiny =
+const char* kTinyGltfSource =
     "HIERARCHY\n"
     "ROOT root\n"
     "{\n"
@@ -185,7 +185,7 @@ TEST_CASE("gltf: base64 encoder, RFC 4648 test vectors") {
 }
 
 TEST_CASE("gltf: tiny clip, structure, accessor sizes and known samples") {
-    const auto clip = io::parse_bvh<double>(kTiny, "tiny.bvh");
+    const auto clip = io::parse_bvh<double>(kTinyGltfSource, "tiny.bvh");
     io::GltfOptions opt;
     opt.scale = 0.5;
     const Gltf g(io::format_gltf(clip, opt));
@@ -262,7 +262,7 @@ TEST_CASE("gltf: tiny clip, structure, accessor sizes and known samples") {
 }
 
 TEST_CASE("gltf: rotation signs are kept continuous across frames") {
-    auto clip = io::parse_bvh<double>(kTiny, "tiny.bvh");
+    auto clip = io::parse_bvh<double>(kTinyGltfSource, "tiny.bvh");
     // Frame 2's arm = -(frame 1's arm): the same rotation, opposite sign.
     clip.rotations(2)[1] = Q(-clip.rotations(1)[1].coeffs());
     const Gltf g(io::format_gltf(clip));
@@ -271,8 +271,8 @@ TEST_CASE("gltf: rotation signs are kept continuous across frames") {
 }
 
 TEST_CASE("gltf: a float clip gives the same document as a double clip") {
-    const Gltf d(io::format_gltf(io::parse_bvh<double>(kTiny, "tiny.bvh")));
-    const Gltf f(io::format_gltf(io::parse_bvh<float>(kTiny, "tiny.bvh")));
+    const Gltf d(io::format_gltf(io::parse_bvh<double>(kTinyGltfSource, "tiny.bvh")));
+    const Gltf f(io::format_gltf(io::parse_bvh<float>(kTinyGltfSource, "tiny.bvh")));
     json a = d.j, b = f.j;
     a.erase("buffers");
     b.erase("buffers");
@@ -286,7 +286,7 @@ TEST_CASE("gltf: a float clip gives the same document as a double clip") {
 }
 
 TEST_CASE("gltf: a clip without frames gives the skeleton, skin and mesh but no animation") {
-    const auto tiny = io::parse_bvh<double>(kTiny, "tiny.bvh");
+    const auto tiny = io::parse_bvh<double>(kTinyGltfSource, "tiny.bvh");
     const skeleton::Clip<double> empty(tiny.skeleton_ptr(), 0.5, 0);
     const Gltf g(io::format_gltf(empty));
     CHECK_FALSE(g.j.contains("animations"));
@@ -296,7 +296,7 @@ TEST_CASE("gltf: a clip without frames gives the skeleton, skin and mesh but no 
 }
 
 TEST_CASE("gltf: glb container holds the same JSON and buffer") {
-    const auto clip = io::parse_bvh<double>(kTiny, "tiny.bvh");
+    const auto clip = io::parse_bvh<double>(kTinyGltfSource, "tiny.bvh");
     const std::string glb = io::format_glb(clip);
     const Gltf text(io::format_gltf(clip));
     CHECK(le32(glb, 0) == 0x46546C67u);
@@ -319,7 +319,7 @@ TEST_CASE("gltf: glb container holds the same JSON and buffer") {
 }
 
 TEST_CASE("gltf: write_gltf picks the container from the extension; errors") {
-    const auto clip = io::parse_bvh<double>(kTiny, "tiny.bvh");
+    const auto clip = io::parse_bvh<double>(kTinyGltfSource, "tiny.bvh");
     const auto dir = test::temp_dir("gltf");
     io::write_gltf(clip, dir / "a.gltf");
     io::write_gltf(clip, dir / "a.GLB");

@@ -10,12 +10,9 @@
 using namespace envmotion::math;
 using Q = Quat<double>;
 using V = Vec3<double>;
+using envmotion::test::random_rotation;
 
 namespace {
-Q random_rotation(std::mt19937& rng) {
-    std::normal_distribution<double> n(0.0, 1.0);
-    return Q(n(rng), n(rng), n(rng), n(rng)).normalized();
-}
 Q axis_angle(double deg, const V& axis) { return Q(Eigen::AngleAxisd(deg_to_rad(deg), axis)); }
 }  // namespace
 

@@ -13,13 +13,7 @@
 using namespace envmotion::math;
 using Q = Quat<double>;
 using V = Vec3<double>;
-
-namespace {
-Q random_rotation(std::mt19937& rng) {
-    std::normal_distribution<double> n(0.0, 1.0);
-    return Q(n(rng), n(rng), n(rng), n(rng)).normalized();
-}
-}  // namespace
+using envmotion::test::random_rotation;
 
 TEST_CASE("expmap: known answers") {
     const V r = to_expmap(Q(Eigen::AngleAxisd(0.5, V::UnitY())));

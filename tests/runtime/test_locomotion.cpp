@@ -10,20 +10,20 @@
 #include "test_support.hpp"
 
 #include <cmath>
+#include <numbers>
 #include <vector>
 
 namespace em = envmotion;
 namespace rt = envmotion::runtime;
 using em::math::Vec3;
-using F = rt::LocomotionFeature;
+using Feature = rt::LocomotionFeature;
 
 namespace {
 
-constexpr double pi = 3.14159265358979323846;
 
 std::filesystem::path shipped(const char* n) { return std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / n; }
 
-float feat(const rt::FullBodyPose& p, F f) { return p.locomotion[static_cast<std::size_t>(f)]; }
+float feat(const rt::FullBodyPose& p, Feature f) { return p.locomotion[static_cast<std::size_t>(f)]; }
 
 /// A small random model on the shipped model's skeleton (metadata copied), with `loco`
 /// locomotion inputs after pose + sensor and optional contact outputs whose output mean is
@@ -86,7 +86,7 @@ TEST_CASE("locomotion tracker: a turn at 0.9 rad/s reads 0.9 rad/s, also across 
     const double w = 0.9, r = 2.0;
     for (int f = 0; f < 40; ++f) {
         const double h = 2.6 + w * f / 30.0;  // passes pi at frame 18
-        const double wrapped = std::remainder(h, 2 * pi);
+        const double wrapped = std::remainder(h, 2 * std::numbers::pi);
         // On the circle: facing (sin h, cos h), centre to the +X side of the start heading.
         t.push(static_cast<float>(r * -std::cos(h)), static_cast<float>(r * std::sin(h)), static_cast<float>(wrapped));
         if (f >= 7) {
@@ -124,9 +124,9 @@ TEST_CASE("extrapolate_arc: straight lines and a quarter circle") {
     const auto s = rt::extrapolate_arc(0.3f, 0.0f, 0.0f, 1.0f);
     CHECK(s[0] == doctest::Approx(0.3));
     // 1 m/s forward turning pi/2 rad/s for 1 s: a quarter circle of radius 2/pi ends at (r, r).
-    const auto q = rt::extrapolate_arc(0.0f, 1.0f, static_cast<float>(pi / 2), 1.0f);
-    CHECK(q[0] == doctest::Approx(2 / pi).epsilon(1e-5));
-    CHECK(q[1] == doctest::Approx(2 / pi).epsilon(1e-5));
+    const auto q = rt::extrapolate_arc(0.0f, 1.0f, static_cast<float>(std::numbers::pi / 2), 1.0f);
+    CHECK(q[0] == doctest::Approx(2 / std::numbers::pi).epsilon(1e-5));
+    CHECK(q[1] == doctest::Approx(2 / std::numbers::pi).epsilon(1e-5));
     // Tiny turn rates use the series (continuous with the exact arc).
     const auto t = rt::extrapolate_arc(0.0f, 1.0f, 1e-5f, 1.0f);
     CHECK(t[1] == doctest::Approx(1.0).epsilon(1e-6));
@@ -142,7 +142,7 @@ TEST_CASE("ceiling_ahead: the head column above a point, against a scene's boxes
     CHECK(rt::ceiling_ahead(bvh, 0.0f, 1.75f, 0.0f, 1.43f) == 0.0f);  // reaches only 1.95
     CHECK(rt::ceiling_ahead(bvh, 0.0f, 2.5f, 0.3f, 1.43f) == 1.0f);   // floor 0.3: column 1.38-1.83
     CHECK(rt::ceiling_ahead(bvh, 0.0f, 2.5f, -0.5f, 1.43f) == 0.0f);  // column tops at 1.03 < 1.25
-    CHECK(rt::parse_locomotion_feature("ahead_0.5s_z") == F::ahead_1_z);
+    CHECK(rt::parse_locomotion_feature("ahead_0.5s_z") == Feature::ahead_1_z);
     CHECK_FALSE(rt::parse_locomotion_feature("ahead_2s_z"));
 }
 
@@ -163,9 +163,9 @@ TEST_CASE("driver: locomotion features along straight paths with look-ahead, ext
                 d.step(in, lookahead ? path.at_with_lookahead(t) : path.at(t));
             }
             const auto& p = d.pose();
-            CHECK(feat(p, F::speed_forward) == doctest::Approx(speed).epsilon(1e-4).scale(1.0));
-            CHECK(std::abs(feat(p, F::speed_sideways)) < 1e-4f);
-            CHECK(std::abs(feat(p, F::turn_rate)) < 1e-5f);
+            CHECK(feat(p, Feature::speed_forward) == doctest::Approx(speed).epsilon(1e-4).scale(1.0));
+            CHECK(std::abs(feat(p, Feature::speed_sideways)) < 1e-4f);
+            CHECK(std::abs(feat(p, Feature::turn_rate)) < 1e-5f);
             const double ahead[3] = {0.25, 0.5, 1.0};
             for (int i = 0; i < 3; ++i) {
                 CHECK(std::abs(p.locomotion[3 + 2 * i]) < 1e-4f);
@@ -191,31 +191,31 @@ TEST_CASE("driver: explicit velocity / turn rate / look-ahead override the strea
     rt::UpperBodyFrame in;
     rt::RootMotion r;
     r.position = Vec3<float>(1, 0, 1);
-    r.heading = static_cast<float>(pi / 2);  // facing +X
+    r.heading = static_cast<float>(std::numbers::pi / 2);  // facing +X
     r.velocity = Vec3<float>(0.8f, 0.0f, 0.0f);
     r.turn_rate = 0.5f;
     d.step(in, r);  // first frame: no stream yet, the explicit values are used
-    CHECK(feat(d.pose(), F::speed_forward) == doctest::Approx(0.8).epsilon(1e-5));
-    CHECK(std::abs(feat(d.pose(), F::speed_sideways)) < 1e-6f);
-    CHECK(feat(d.pose(), F::turn_rate) == 0.5f);
+    CHECK(feat(d.pose(), Feature::speed_forward) == doctest::Approx(0.8).epsilon(1e-5));
+    CHECK(std::abs(feat(d.pose(), Feature::speed_sideways)) < 1e-6f);
+    CHECK(feat(d.pose(), Feature::turn_rate) == 0.5f);
     // Extrapolated arc (the same formula as extrapolate_arc).
     const auto e = rt::extrapolate_arc(0.0f, 0.8f, 0.5f, 1.0f);
-    CHECK(feat(d.pose(), F::ahead_2_x) == doctest::Approx(e[0]).epsilon(1e-5));
-    CHECK(feat(d.pose(), F::ahead_2_z) == doctest::Approx(e[1]).epsilon(1e-5));
+    CHECK(feat(d.pose(), Feature::ahead_2_x) == doctest::Approx(e[0]).epsilon(1e-5));
+    CHECK(feat(d.pose(), Feature::ahead_2_z) == doctest::Approx(e[1]).epsilon(1e-5));
     // Given look-ahead: world points -> heading frame (facing +X: world +X is forward, world -Z is the left).
     r.ahead = std::array<Vec3<float>, 3>{Vec3<float>(1.2f, 0, 1), Vec3<float>(1.4f, 0, 0.9f), Vec3<float>(2.0f, 0, 1.5f)};
     // A ceiling over x in [1.8, 2.5] at 1.3 m: only the 1 s point's column reaches it.
     d.set_scene(std::make_shared<const rt::SceneIndex>(std::vector<em::math::Aabb<float>>{em::math::Aabb<float>::from_min_max({1.8f, 1.3f, -1}, {2.5f, 2, 3})}, 0.0));
     d.step(in, r);
     const auto& p = d.pose();
-    CHECK(feat(p, F::ahead_0_z) == doctest::Approx(0.2).epsilon(1e-5));
-    CHECK(std::abs(feat(p, F::ahead_0_x)) < 1e-6f);
-    CHECK(feat(p, F::ahead_1_z) == doctest::Approx(0.4).epsilon(1e-5));
-    CHECK(feat(p, F::ahead_1_x) == doctest::Approx(0.1).epsilon(1e-5));
-    CHECK(feat(p, F::ahead_2_x) == doctest::Approx(-0.5).epsilon(1e-5));
-    CHECK(feat(p, F::ceiling_0) == 0.0f);
-    CHECK(feat(p, F::ceiling_1) == 0.0f);
-    CHECK(feat(p, F::ceiling_2) == 1.0f);
+    CHECK(feat(p, Feature::ahead_0_z) == doctest::Approx(0.2).epsilon(1e-5));
+    CHECK(std::abs(feat(p, Feature::ahead_0_x)) < 1e-6f);
+    CHECK(feat(p, Feature::ahead_1_z) == doctest::Approx(0.4).epsilon(1e-5));
+    CHECK(feat(p, Feature::ahead_1_x) == doctest::Approx(0.1).epsilon(1e-5));
+    CHECK(feat(p, Feature::ahead_2_x) == doctest::Approx(-0.5).epsilon(1e-5));
+    CHECK(feat(p, Feature::ceiling_0) == 0.0f);
+    CHECK(feat(p, Feature::ceiling_1) == 0.0f);
+    CHECK(feat(p, Feature::ceiling_2) == 1.0f);
 }
 
 TEST_CASE("driver: contact outputs de-normalised and clamped; a paper-layout model has none") {

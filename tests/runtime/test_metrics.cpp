@@ -15,6 +15,7 @@
 
 using namespace envmotion;
 using namespace envmotion::runtime;
+using envmotion::test::joint_index;
 using V = math::Vec3<double>;
 using Q = math::Quat<double>;
 
@@ -55,7 +56,6 @@ Motion<double> static_motion(std::size_t frames, std::size_t joints, unsigned se
     return m;
 }
 
-std::size_t idx(const skeleton::Skeleton<double>& s, const char* name) { return *s.find(name); }
 
 skeleton::Clip<double> real_clip(const std::filesystem::path& p) {
     auto c = skeleton::scaled(skeleton::drop_first_frame(io::read_bvh<double>(p)), 0.056444);
@@ -75,10 +75,10 @@ TEST_CASE("metrics: CMU-31 joint groups by name partition the skeleton") {
     for (auto j : g.lower) lower.push_back(s.name(j));
     CHECK(lower == std::vector<std::string>{"LHipJoint", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase",
                                             "RHipJoint", "RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"});
-    CHECK(std::find(g.upper.begin(), g.upper.end(), idx(s, "Head")) != g.upper.end());
-    CHECK(std::find(g.upper.begin(), g.upper.end(), idx(s, "LowerBack")) != g.upper.end());
-    CHECK(std::find(g.lower.begin(), g.lower.end(), idx(s, "RightToeBase")) != g.lower.end());
-    CHECK(foot_joints(s) == std::vector<std::size_t>{idx(s, "LeftFoot"), idx(s, "LeftToeBase"), idx(s, "RightFoot"), idx(s, "RightToeBase")});
+    CHECK(std::find(g.upper.begin(), g.upper.end(), joint_index(s, "Head")) != g.upper.end());
+    CHECK(std::find(g.upper.begin(), g.upper.end(), joint_index(s, "LowerBack")) != g.upper.end());
+    CHECK(std::find(g.lower.begin(), g.lower.end(), joint_index(s, "RightToeBase")) != g.lower.end());
+    CHECK(foot_joints(s) == std::vector<std::size_t>{joint_index(s, "LeftFoot"), joint_index(s, "LeftToeBase"), joint_index(s, "RightFoot"), joint_index(s, "RightToeBase")});
 
     skeleton::SkeletonBuilder<double> b;
     b.add_joint("root", std::nullopt, V::Zero(), {});
@@ -108,7 +108,7 @@ TEST_CASE("metrics: identical motion has zero errors; a 10 cm shift is exactly 1
 
     // A shift of one joint only: that joint's group carries it, diluted by the group size.
     auto one = gt;
-    for (std::size_t f = 0; f < one.frames; ++f) one.positions[f * one.joints + idx(s, "LeftFoot")] += V(0, 0.2, 0);
+    for (std::size_t f = 0; f < one.frames; ++f) one.positions[f * one.joints + joint_index(s, "LeftFoot")] += V(0, 0.2, 0);
     const auto e1 = mpjpe_cm(s, g, one.view(), gt.view());
     CHECK(e1.all == doctest::Approx(20.0 / 31));
     CHECK(e1.lower == doctest::Approx(20.0 / 10));
@@ -124,7 +124,7 @@ TEST_CASE("metrics: rotating one joint by a known angle gives MPJRE = angle / J"
         auto pred = gt;
         const Q turn(Eigen::AngleAxisd(math::deg_to_rad(deg), V(1, 2, -0.5).normalized()));
         for (std::size_t f = 0; f < pred.frames; ++f) {
-            auto& q = pred.rotations[f * pred.joints + idx(s, "LeftArm")];
+            auto& q = pred.rotations[f * pred.joints + joint_index(s, "LeftArm")];
             q = q * turn;
             if (f % 2) q.coeffs() = -q.coeffs();  // the same rotation: must not count
         }
@@ -178,7 +178,7 @@ TEST_CASE("metrics: jitter is 0 for constant velocity and 6a for the cubic a t^3
 TEST_CASE("metrics: a foot dragged along the floor skates; a lifted or slow foot does not") {
     const auto s = cmu31_skeleton();
     const auto feet = foot_joints(s);
-    const std::size_t toe = idx(s, "LeftToeBase"), F = 30;
+    const std::size_t toe = joint_index(s, "LeftToeBase"), F = 30;
     auto base = static_motion(F, s.size());  // every joint >= 0.5 m high: no contact at all
     CHECK(foot_skating(base.view(), feet).skating_frames == 0);
     CHECK(foot_skating(base.view(), feet).frames == F - 1);
@@ -199,7 +199,7 @@ TEST_CASE("metrics: a foot dragged along the floor skates; a lifted or slow foot
     // Dragged for frames 0..10, then lifted: 10 skating pairs; the lift-off pair (10 -> 11) does not count.
     auto m = base;
     for (std::size_t f = 0; f < F; ++f)
-        m.positions[f * m.joints + idx(s, "RightFoot")] = V(0.03 * double(f), f <= 10 ? 0.01 : 0.2, 0.4);
+        m.positions[f * m.joints + joint_index(s, "RightFoot")] = V(0.03 * double(f), f <= 10 ? 0.01 : 0.2, 0.4);
     const auto r = foot_skating(m.view(), feet);
     CHECK(r.skating_frames == 10);
     CHECK(r.share() == doctest::Approx(10.0 / double(F - 1)));
@@ -217,12 +217,12 @@ TEST_CASE("metrics: a foot dragged along the floor skates; a lifted or slow foot
 
 TEST_CASE("metrics: head top from the End Site follows the world rotation; posture and penetration counts") {
     const auto s = cmu31_skeleton();
-    const std::size_t head = idx(s, "Head");
+    const std::size_t head = joint_index(s, "Head");
     auto m = static_motion(4, s.size());
     for (auto& q : m.rotations) q = Q::Identity();
     for (std::size_t f = 0; f < 4; ++f) m.positions[f * m.joints + head] = V(0, 1.5, 0);
     m.rotations[1 * m.joints + 0] = Q(Eigen::AngleAxisd(math::pi<double>, V::UnitX()));           // root flipped: site points down
-    m.rotations[2 * m.joints + idx(s, "Neck1")] = Q(Eigen::AngleAxisd(math::pi<double> / 2, V::UnitZ()));  // site sideways
+    m.rotations[2 * m.joints + joint_index(s, "Neck1")] = Q(Eigen::AngleAxisd(math::pi<double> / 2, V::UnitZ()));  // site sideways
     m.rotations[3 * m.joints + head] = Q(Eigen::AngleAxisd(math::pi<double> / 3, V::UnitX()));      // tilted 60 deg
     const auto h = head_top_heights(s, m.view());
     REQUIRE(h.size() == 4);
@@ -270,7 +270,7 @@ TEST_CASE("metrics: head top from the End Site follows the world rotation; postu
 TEST_CASE("metrics: evaluate, combine frame-weighted, JSON round trip and the markdown table") {
     const auto s = cmu31_skeleton();
     const auto g = cmu31_joint_groups(s);
-    const std::size_t head = idx(s, "Head"), F = 20;
+    const std::size_t head = joint_index(s, "Head"), F = 20;
     auto gt = static_motion(F, s.size(), 3);
     for (auto& q : gt.rotations) q = Q::Identity();
     for (std::size_t f = 0; f < F; ++f) gt.positions[f * gt.joints + head] = V(0, f < 10 ? 1.6 : 1.4, 0);  // head top 1.7 / 1.5

@@ -11,16 +11,17 @@
 
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 using namespace envmotion;
 using namespace envmotion::runtime;
+using envmotion::test::joint_index;
 using V = math::Vec3<double>;
 using Q = math::Quat<double>;
 
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double pi = 3.14159265358979323846;
 
 // CMU-31 names and parents; offsets do not matter (the measures read positions only).
 skeleton::Skeleton<double> cmu31() {
@@ -47,7 +48,6 @@ Motion<double> still(std::size_t frames, std::size_t joints) {
 
 V& at(Motion<double>& m, std::size_t f, std::size_t j) { return m.positions[f * m.joints + j]; }
 
-std::size_t idx(const skeleton::Skeleton<double>& s, const char* n) { return *s.find(n); }
 
 // The legs of a standing body in its hips frame (Hips at the origin, LeftUpLeg on +X).
 const std::array<V, 8> legs_hips_frame{V(0.1, 0, 0),    V(0.1, -0.45, 0),  V(0.1, -0.85, 0),  V(0.1, -0.9, 0.15),
@@ -56,8 +56,8 @@ const std::array<V, 8> legs_hips_frame{V(0.1, 0, 0),    V(0.1, -0.45, 0),  V(0.1
 // Places Hips at `hips` and the eight leg joints at hips + R_y(yaw) legs[k] in frame f.
 void place_legs(Motion<double>& m, const skeleton::Skeleton<double>& s, std::size_t f, const std::array<V, 8>& legs, const V& hips, double yaw) {
     const Q r(Eigen::AngleAxis<double>(yaw, V::UnitY()));
-    at(m, f, idx(s, "Hips")) = hips;
-    for (std::size_t k = 0; k < 8; ++k) at(m, f, idx(s, std::string(cmu31_leg_names[k]).c_str())) = hips + r * legs[k];
+    at(m, f, joint_index(s, "Hips")) = hips;
+    for (std::size_t k = 0; k < 8; ++k) at(m, f, joint_index(s, std::string(cmu31_leg_names[k]).c_str())) = hips + r * legs[k];
 }
 
 }  // namespace
@@ -90,8 +90,8 @@ TEST_CASE("definitions: hips-relative lower-body MPJPE is blind to where the bod
     // sqrt(2 (x^2 + z^2)): 0.1 sqrt 2 for the knees and ankles, sqrt(2 (0.01 + 0.0225)) for the toes.
     auto turned = gt;
     for (std::size_t f = 0; f < F; ++f) {
-        at(turned, f, idx(s, "LeftUpLeg")) = V(0, 1, 0.1);
-        at(turned, f, idx(s, "RightUpLeg")) = V(0, 1, -0.1);
+        at(turned, f, joint_index(s, "LeftUpLeg")) = V(0, 1, 0.1);
+        at(turned, f, joint_index(s, "RightUpLeg")) = V(0, 1, -0.1);
     }
     const double expect = 100.0 * (4 * 0.1 * std::sqrt(2.0) + 2 * std::sqrt(2 * (0.01 + 0.0225))) / 8;
     CHECK(expect == doctest::Approx(13.4448).epsilon(1e-5));
@@ -103,7 +103,7 @@ TEST_CASE("definitions: hips-relative lower-body MPJPE is blind to where the bod
 
 TEST_CASE("definitions: skating counts the lower toe near the clip's floor moving faster than 0.3 m/s") {
     const auto s = cmu31();
-    const std::size_t F = 31, L = idx(s, "LeftToeBase"), R = idx(s, "RightToeBase");
+    const std::size_t F = 31, L = joint_index(s, "LeftToeBase"), R = joint_index(s, "RightToeBase");
     const double fps = 30;
     const auto toes = toe_joints(s);
     CHECK(toes[0] == L);
@@ -193,7 +193,7 @@ TEST_CASE("definitions: stop behaviour is the lowest toe's median speed from 1 s
     CHECK(path_stop_frame(std::span<const V>(standing), 30.0) == std::optional<std::size_t>(0));
 
     const auto s = cmu31();
-    const std::size_t L = idx(s, "LeftToeBase"), R = idx(s, "RightToeBase");
+    const std::size_t L = joint_index(s, "LeftToeBase"), R = joint_index(s, "RightToeBase");
     // The lowest toe keeps stepping at 0.25 m/s until frame 130, then stands: pairs ending at
     // frames 120..130 (11) move, 131..149 (19) do not: median 0. Stepping to the end: 0.25.
     for (std::size_t until : {std::size_t(130), F}) {
@@ -240,7 +240,7 @@ TEST_CASE("definitions: jitter of a cubic trajectory is its analytic third deriv
 
 TEST_CASE("definitions: ceiling penetration is the head joint + 0.10 m above the slab's underside") {
     const auto s = cmu31();
-    const std::size_t head = idx(s, "Head"), F = 10;
+    const std::size_t head = joint_index(s, "Head"), F = 10;
     auto m = still(F, s.size());
     // A slab with its underside at 1.30 m over frames 2..7; the head joint (not the head top: the
     // End Site's 0.10 m would count twice) at 1.10, 1.19, 1.15, 1.21, 1.25, 1.40 under it, and at
@@ -301,7 +301,7 @@ TEST_CASE("definitions: the lower body's cross-correlation lag finds a known del
         auto l = legs_hips_frame;
         for (std::size_t k = 1; k < 8; ++k) {
             if (k == 4) continue;
-            const double ph = 2 * pi * f / 30.0 + (k < 4 ? 0.0 : pi) + 0.2 * double(k);
+            const double ph = 2 * std::numbers::pi * f / 30.0 + (k < 4 ? 0.0 : std::numbers::pi) + 0.2 * double(k);
             l[k] += V(0, 0.05 * std::max(0.0, std::sin(ph)), 0.2 * std::cos(ph) * double(k % 4) / 3.0);
         }
         return l;
@@ -320,7 +320,7 @@ TEST_CASE("definitions: the lower body's cross-correlation lag finds a known del
 TEST_CASE("definitions: evaluate, evaluate_motion, combine, JSON and the tables") {
     const auto s = cmu31();
     const auto g = cmu31_joint_groups(s);
-    const std::size_t F = 30, L = idx(s, "LeftToeBase"), R = idx(s, "RightToeBase"), head = idx(s, "Head");
+    const std::size_t F = 30, L = joint_index(s, "LeftToeBase"), R = joint_index(s, "RightToeBase"), head = joint_index(s, "Head");
     // Ground truth: planted toes, head joint at 1.5 (top 1.6), crouching to 1.2 (top 1.3) under a
     // 1.45 m slab over frames 10..19 from frame 8. Prediction: the left toe slides at 0.5 m/s on
     // the floor, the head stays up (1.5 + 0.10 > 1.45: all 10 ceiling frames in).

@@ -8,12 +8,12 @@
 #include <random>
 
 using namespace envmotion::math;
-using V = Vec3<double>;
+using Vd = Vec3<double>;
 using B = Aabb<double>;
 
 namespace {
-Obb<double> yaw_box(const V& c, double deg, const V& h) {
-    return Obb<double>::from_quat(c, Quat<double>(Eigen::AngleAxisd(deg_to_rad(deg), V::UnitY())), h);
+Obb<double> yaw_box(const Vd& c, double deg, const Vd& h) {
+    return Obb<double>::from_quat(c, Quat<double>(Eigen::AngleAxisd(deg_to_rad(deg), Vd::UnitY())), h);
 }
 }  // namespace
 
@@ -26,28 +26,28 @@ TEST_CASE("aabb: validity, touching overlap, containment, distance") {
     CHECK(a.overlaps(B{{1, 0, 0}, {2, 1, 1}}));        // shared face
     CHECK(a.overlaps(B{{1, 1, 1}, {2, 2, 2}}));        // shared corner
     CHECK(!a.overlaps(B{{1.0000001, 0, 0}, {2, 1, 1}}));
-    CHECK(a.contains(V(1, 1, 1)));
-    CHECK(!a.contains(V(1, 1, 1.01)));
+    CHECK(a.contains(Vd(1, 1, 1)));
+    CHECK(!a.contains(Vd(1, 1, 1.01)));
     CHECK(a.contains(B{{0, 0.2, 0.2}, {1, 0.5, 0.5}}));
-    CHECK(a.squared_distance(V(0.5, 0.5, 0.5)) == 0.0);
-    CHECK(a.squared_distance(V(3, 0.5, 0.5)) == doctest::Approx(4.0));
-    CHECK(a.squared_distance(V(2, 2, 2)) == doctest::Approx(3.0));
-    CHECK(a.closest_point(V(2, 0.5, -1)) == V(1, 0.5, 0));
+    CHECK(a.squared_distance(Vd(0.5, 0.5, 0.5)) == 0.0);
+    CHECK(a.squared_distance(Vd(3, 0.5, 0.5)) == doctest::Approx(4.0));
+    CHECK(a.squared_distance(Vd(2, 2, 2)) == doctest::Approx(3.0));
+    CHECK(a.closest_point(Vd(2, 0.5, -1)) == Vd(1, 0.5, 0));
     B m;
     m.merge(a);
-    m.merge(V(-1, 2, 0.5));
-    CHECK(m.min == V(-1, 0, 0));
-    CHECK(m.max == V(1, 2, 1));
-    CHECK(a.inflated(0.5).min == V(-0.5, -0.5, -0.5));
+    m.merge(Vd(-1, 2, 0.5));
+    CHECK(m.min == Vd(-1, 0, 0));
+    CHECK(m.max == Vd(1, 2, 1));
+    CHECK(a.inflated(0.5).min == Vd(-0.5, -0.5, -0.5));
 }
 
 TEST_CASE("obb: corners, bounds and the separating axes of a yaw rotation") {
     const auto o = yaw_box({0, 0, 0}, 45, {1, 1, 1});
     const double r2 = std::sqrt(2.0);
-    CHECK((o.bounds().max - V(r2, 1, r2)).norm() < 1e-12);
-    CHECK(o.contains(V(1.3, 0, 0)));
-    CHECK(!o.contains(V(1.3, 0, 0.3)));
-    CHECK((o.corner(7) - o.rotation * V(1, 1, 1)).norm() < 1e-12);
+    CHECK((o.bounds().max - Vd(r2, 1, r2)).norm() < 1e-12);
+    CHECK(o.contains(Vd(1.3, 0, 0)));
+    CHECK(!o.contains(Vd(1.3, 0, 0.3)));
+    CHECK((o.corner(7) - o.rotation * Vd(1, 1, 1)).norm() < 1e-12);
     CHECK(SeparatingAxes<double>(o.rotation).count == 5);
     CHECK(SeparatingAxes<double>(Mat3<double>::Identity()).count == 3);
     std::mt19937 rng(3);
@@ -78,14 +78,14 @@ TEST_CASE("obb vs aabb: known answers (faces, rotated corners, edge-edge, contai
     int cross_only = 0;
     for (int c = 0; c < 20000; ++c) {
         const Quat<double> q = Quat<double>(n(rng), n(rng), n(rng), n(rng)).normalized();
-        const V dir = V(n(rng), n(rng), n(rng)).normalized();
+        const Vd dir = Vd(n(rng), n(rng), n(rng)).normalized();
         const Obb<double> o = Obb<double>::from_quat(dir * 2.1, q, {0.9, 0.9, 0.9});
         bool faces_overlap = true;
         for (int k = 0; k < 3; ++k) {
-            const V e = V::Unit(k);
+            const Vd e = Vd::Unit(k);
             const auto pa = project(o, e), pb = project(box, e);
             faces_overlap = faces_overlap && !(pa.hi < pb.lo || pb.hi < pa.lo);
-            const V f = o.rotation.col(k);
+            const Vd f = o.rotation.col(k);
             const auto qa = project(o, f), qb = project(box, f);
             faces_overlap = faces_overlap && !(qa.hi < qb.lo || qb.hi < qa.lo);
         }
@@ -100,10 +100,10 @@ TEST_CASE("obb vs aabb: a point inside both always means overlap; reported separ
     std::normal_distribution<double> n;
     int sep = 0, hit = 0;
     for (int c = 0; c < 10000; ++c) {
-        const Obb<double> o = Obb<double>::from_quat(V(u(rng), u(rng), u(rng)) * 1.5,
+        const Obb<double> o = Obb<double>::from_quat(Vd(u(rng), u(rng), u(rng)) * 1.5,
                                                      Quat<double>(n(rng), n(rng), n(rng), n(rng)).normalized(),
-                                                     V(h(rng), h(rng), h(rng)));
-        const V bc(u(rng), u(rng), u(rng)), bh(h(rng), h(rng), h(rng));
+                                                     Vd(h(rng), h(rng), h(rng)));
+        const Vd bc(u(rng), u(rng), u(rng)), bh(h(rng), h(rng), h(rng));
         const B b{bc - bh, bc + bh};
         const bool ov = overlaps(o, b);
         if (ov) {
@@ -117,8 +117,8 @@ TEST_CASE("obb vs aabb: a point inside both always means overlap; reported separ
         for (std::size_t k = 0; k < axes.count && !certified; ++k) {
             long double alo = INFINITY, ahi = -INFINITY, blo = INFINITY, bhi = -INFINITY;
             for (std::size_t i = 0; i < 8; ++i) {
-                const V ca = o.corner(i);
-                const V cb((i & 1) ? b.max.x() : b.min.x(), (i & 2) ? b.max.y() : b.min.y(), (i & 4) ? b.max.z() : b.min.z());
+                const Vd ca = o.corner(i);
+                const Vd cb((i & 1) ? b.max.x() : b.min.x(), (i & 2) ? b.max.y() : b.min.y(), (i & 4) ? b.max.z() : b.min.z());
                 long double pa = 0, pb = 0;
                 for (int j = 0; j < 3; ++j) {
                     pa += (long double)axes.axis[k][j] * ca[j];
@@ -131,7 +131,7 @@ TEST_CASE("obb vs aabb: a point inside both always means overlap; reported separ
         CHECK(certified);
         // And no sampled point lies in both.
         for (int s = 0; s < 20; ++s) {
-            const V p = o.center + o.rotation * V(u(rng) * o.half.x(), u(rng) * o.half.y(), u(rng) * o.half.z());
+            const Vd p = o.center + o.rotation * Vd(u(rng) * o.half.x(), u(rng) * o.half.y(), u(rng) * o.half.z());
             CHECK(!b.contains(p));
         }
     }

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <optional>
+#include <random>
 #include <sstream>
 #include <string>
 
@@ -64,6 +65,30 @@ inline std::string read_text(const std::filesystem::path& p) {
     std::stringstream ss;
     ss << f.rdbuf();
     return ss.str();
+}
+
+/// A path in the source tree (tests/.. = the repository root), e.g. "examples/models/default.emw".
+inline std::string repo_path(const std::string& relative) {
+#ifdef ENVMOTION_TEST_SOURCE_DIR
+    return (std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / relative).string();
+#else
+    return relative;
+#endif
+}
+
+/// Index of a joint that must exist (a skeleton's find() returns an optional).
+template <class Skeleton>
+std::size_t joint_index(const Skeleton& s, const char* name) {
+    const auto j = s.find(name);
+    REQUIRE_MESSAGE(j.has_value(), "no joint named " << name);
+    return *j;
+}
+
+/// A rotation drawn uniformly (normalised 4-D Gaussian).
+template <class Rng>
+Eigen::Quaterniond random_rotation(Rng& rng) {
+    std::normal_distribution<double> n(0.0, 1.0);
+    return Eigen::Quaterniond(n(rng), n(rng), n(rng), n(rng)).normalized();
 }
 
 /// Angle in radians between two rotations (q and -q are the same rotation). Written
