@@ -71,6 +71,12 @@ endif()
 include(cmake/envmotion_openni2.cmake)
 include(cmake/envmotion_c_api.cmake)  # envmotion_c: the C ABI shared library (docs/c_api.md)
 
+# Debian's interpreter: its python3-torch / numpy / pytest are what the Python tests use (a python3
+# earlier on PATH, e.g. pyenv's, has none of them).
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS "/usr/bin/python3")
+  set(Python3_EXECUTABLE "/usr/bin/python3" CACHE FILEPATH "Python 3 for the bindings and the Python tests")
+endif()
+
 if(ENVMOTION_INSTALL)
   include(cmake/envmotion_install.cmake)
 endif()

@@ -14,7 +14,8 @@
 #              10 s of fuzzing). Any sanitizer report from any process fails the configuration.
 #              Built by gcc only, where a second instrumented copy would check nothing new: the
 #              benchmarks, test_no_exceptions, the header checks, the single-header tests, the
-#              consumer projects, the outside-reader checks and the small examples.
+#              consumer projects, the outside-reader checks, the small examples and the Python side
+#              (an instrumented module cannot load into an uninstrumented python3).
 #   openni2    g++ 12 with ENVMOTION_WITH_OPENNI2=ON: builds and runs only the OpenNI2 adapter's tests
 # Usage: tools/ci_tests.sh [gcc|clang-asan|openni2 ...]   (default: all three; `clang` is an alias of
 # clang-asan). Build trees go to build-ci/<name>. Ninja when it is installed (tools/install_deps.sh
@@ -84,7 +85,8 @@ for c in "${configs[@]}"; do
              "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG -DENVMOTION_ENABLE_ASSERTS" \
              -DENVMOTION_FUZZ=ON -DENVMOTION_FUZZ_SMOKE_SECONDS=10 -DENVMOTION_NO_EXCEPTIONS_TESTS=OFF \
              -DENVMOTION_BUILD_BENCHMARKS=OFF -DENVMOTION_SINGLE_HEADER_TESTS=OFF -DENVMOTION_CONSUMER_TESTS=OFF \
-             -DENVMOTION_OUTSIDE_TESTS=OFF -DENVMOTION_BUILD_SMALL_EXAMPLES=OFF ;;
+             -DENVMOTION_OUTSIDE_TESTS=OFF -DENVMOTION_BUILD_SMALL_EXAMPLES=OFF \
+             -DENVMOTION_BUILD_PYTHON=OFF -DENVMOTION_PYTHON_TESTS=OFF ;;
     openni2) targets="test_openni2" tests="^openni2$" sanitize="" run_config openni2 -DCMAKE_CXX_COMPILER=g++-12 \
                -DENVMOTION_WITH_OPENNI2=ON -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BUILD_BENCHMARKS=OFF \
                -DENVMOTION_BUILD_EXAMPLES=OFF ;;

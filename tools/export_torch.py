@@ -12,69 +12,19 @@ The self-test block holds `--self-test-steps` random inputs (uniform in [-1, 1],
 outputs PyTorch computes for them statefully from zero state; envmotion checks them at load.
 --safetensors / --npz also write the same six tensors in those formats (read by
 envmotion::io::read_safetensors / read_npz). The file format is in docs/inference.md.
-Needs only the standard library, numpy and torch (Debian: python3-torch, python3-numpy).
+Needs only the standard library, numpy and torch (Debian: python3-torch, python3-numpy); the writer is
+envmotion.emw from python/ (the package `python3 -m envmotion.train` uses too).
 """
 import argparse
-import json
-import struct
+import os
 import sys
-import zlib
 
 import numpy as np
 
-KEYS = ["lstm.weight_ih_l0", "lstm.weight_hh_l0", "lstm.bias_ih_l0", "lstm.bias_hh_l0",
-        "linear.weight", "linear.bias"]
-MAGIC = b"EMWMODEL"
-VERSION = 1
-ENCODINGS = ("expmap", "euler", "rot6d")
-
-
-def dims_of(sd):
-    missing = [k for k in KEYS if k not in sd]
-    if missing:
-        raise SystemExit("state dict lacks " + ", ".join(missing) + " (has: " + ", ".join(sorted(sd)) + ")")
-    g, n_in = sd["lstm.weight_ih_l0"].shape
-    if g % 4:
-        raise SystemExit("lstm.weight_ih_l0 has %d rows, not a multiple of 4 (gates i, f, g, o)" % g)
-    h = g // 4
-    out = sd["linear.weight"].shape[0]
-    expect = {"lstm.weight_ih_l0": (4 * h, n_in), "lstm.weight_hh_l0": (4 * h, h),
-              "lstm.bias_ih_l0": (4 * h,), "lstm.bias_hh_l0": (4 * h,),
-              "linear.weight": (out, h), "linear.bias": (out,)}
-    for k, shape in expect.items():
-        if tuple(sd[k].shape) != shape:
-            raise SystemExit("%s has shape %s, expected %s" % (k, list(sd[k].shape), list(shape)))
-        if not np.all(np.isfinite(sd[k])):
-            raise SystemExit("%s contains NaN or infinity" % k)
-    return n_in, h, out
-
-
-def to_bf16_bits(a):
-    """float32 array -> uint16 bfloat16 bits, round to nearest even (as envmotion::nn::to_bf16)."""
-    u = np.ascontiguousarray(a, dtype="<f4").view("<u4").astype(np.uint64)
-    u = u + 0x7FFF + ((u >> 16) & 1)
-    return (u >> 16).astype("<u2")
-
-
-def from_bf16_bits(b):
-    return (b.astype(np.uint32) << 16).view(np.float32)
-
-
-def run_torch(sd, inputs):
-    """Outputs of nn.LSTM + nn.Linear for inputs [steps, In], from zero state, float32."""
-    import torch
-    n_in, h, out = dims_of(sd)
-    lstm = torch.nn.LSTM(n_in, h, batch_first=True)
-    lin = torch.nn.Linear(h, out)
-    with torch.no_grad():
-        lstm.weight_ih_l0.copy_(torch.from_numpy(sd["lstm.weight_ih_l0"]))
-        lstm.weight_hh_l0.copy_(torch.from_numpy(sd["lstm.weight_hh_l0"]))
-        lstm.bias_ih_l0.copy_(torch.from_numpy(sd["lstm.bias_ih_l0"]))
-        lstm.bias_hh_l0.copy_(torch.from_numpy(sd["lstm.bias_hh_l0"]))
-        lin.weight.copy_(torch.from_numpy(sd["linear.weight"]))
-        lin.bias.copy_(torch.from_numpy(sd["linear.bias"]))
-        y, _ = lstm(torch.from_numpy(inputs).unsqueeze(0))
-        return lin(y).squeeze(0).numpy().astype(np.float32)
+# The model-file writer lives in the Python package (python/envmotion/emw.py), shared with envmotion.train.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "python"))
+from envmotion.emw import (ENCODINGS, KEYS, dims_of, from_bf16_bits, model_bytes, run_torch,  # noqa: E402,F401
+                           safetensors_bytes, to_bf16_bits)
 
 
 def load_state_dict(path):
@@ -83,49 +33,6 @@ def load_state_dict(path):
     if not isinstance(sd, dict):
         raise SystemExit("%s: expected a dict of tensors (torch.save(model.state_dict())), found %s" % (path, type(sd)))
     return {k: v.detach().cpu().float().numpy().astype(np.float32) for k, v in sd.items()}
-
-
-def model_bytes(sd, dtype="f32", self_test=None, tolerance=1e-5, metadata=None):
-    """The .emw file's bytes (version 1). self_test = (inputs [steps, In], outputs [steps, Out])."""
-    n_in, h, out = dims_of(sd)
-    meta = {"format": "envmotion-model", "rotation_encoding": "expmap", "input_joints": [],
-            "output_joints": [], "normalisation": {}, "sensor": {}}
-    meta.update(metadata or {})
-    if meta["rotation_encoding"] not in ENCODINGS:
-        raise SystemExit("rotation_encoding must be one of %s" % (ENCODINGS,))
-    meta_b = json.dumps(meta, separators=(",", ":")).encode("utf-8")
-    b = bytearray()
-    b += MAGIC
-    b += struct.pack("<8I", VERSION, 1 if dtype == "bf16" else 0, n_in, h, out, len(KEYS),
-                     1 if self_test is not None else 0, len(meta_b))
-    b += meta_b
-    for k in KEYS:
-        a = sd[k]
-        name = k.encode()
-        b += struct.pack("<I", len(name)) + name
-        b += struct.pack("<I", a.ndim) + struct.pack("<%dI" % a.ndim, *a.shape)
-        b += (to_bf16_bits(a) if dtype == "bf16" else np.ascontiguousarray(a, dtype="<f4")).tobytes()
-    if self_test is not None:
-        x, y = self_test
-        b += b"TEST" + struct.pack("<If", x.shape[0], tolerance)
-        b += np.ascontiguousarray(x, dtype="<f4").tobytes() + np.ascontiguousarray(y, dtype="<f4").tobytes()
-    b += struct.pack("<I", zlib.crc32(bytes(b)) & 0xFFFFFFFF)
-    return bytes(b)
-
-
-def safetensors_bytes(sd, metadata=None):
-    """The six tensors as a .safetensors file (u64 header length, JSON header, raw F32 data)."""
-    header, blobs, off = {}, [], 0
-    for k in KEYS:
-        raw = np.ascontiguousarray(sd[k], dtype="<f4").tobytes()
-        header[k] = {"dtype": "F32", "shape": list(sd[k].shape), "data_offsets": [off, off + len(raw)]}
-        blobs.append(raw)
-        off += len(raw)
-    if metadata:
-        header["__metadata__"] = {str(a): str(v) for a, v in metadata.items()}
-    h = json.dumps(header, separators=(",", ":")).encode()
-    h += b" " * ((8 - len(h) % 8) % 8)
-    return struct.pack("<Q", len(h)) + h + b"".join(blobs)
 
 
 def main(argv=None):
@@ -168,4 +75,7 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except ValueError as e:  # envmotion.emw.ModelFileError: a bad state dict, said in one line
+        sys.exit(str(e))

@@ -9,7 +9,10 @@ $SUDO apt-get update
 $SUDO apt-get install -y --no-install-recommends \
   cmake make ninja-build g++-12 clang-14 libclang-rt-14-dev python3 pkg-config \
   libeigen3-dev libxsimd-dev doctest-dev libbenchmark-dev nlohmann-json3-dev libopenni2-dev \
-  mono-mcs mono-runtime chromium
+  mono-mcs mono-runtime chromium \
+  python3-numpy python3-torch python3-pytest python3-dev pybind11-dev python3-pybind11
+# (the Python side, docs/python.md: Debian's /usr/bin/python3 with numpy + torch for envmotion.train and
+# its parity tests, pytest for tests/python, pybind11 + the Python headers for the envmotion_python module)
 # node + npm for the three.js outside-reader checks (the machine may already have a newer node).
 if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
   $SUDO apt-get install -y --no-install-recommends nodejs npm

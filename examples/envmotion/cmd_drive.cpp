@@ -35,6 +35,7 @@ int drive_cmd(Args& a) {
     const auto scene_file = a.option("scene");
     const std::string out = a.required("out");
     const bool sensor_off = a.flag("sensor-off");
+    const auto network_csv = a.option("network-csv");
     auto o = DriveInputOptions::from(a);
     a.finish();
     const auto three = o.html ? std::optional<viewer::ThreeBundle>(viewer::load_three_bundle()) : std::nullopt;
@@ -47,7 +48,26 @@ int drive_cmd(Args& a) {
     if (sensor_off) driver.force_sensor(0.0f);
     em::runtime::DriveOptions dopt;
     dopt.max_frames = o.max_frames;
+    // --network-csv: per frame the network's normalised inputs and de-normalised outputs (%.9g:
+    // float round trip), for checks against another implementation (tests/python).
+    std::ofstream net;
+    if (network_csv) {
+        net.open(*network_csv);
+        if (!net) throw em::io_error(*network_csv + ": cannot open for writing");
+        net << "frame";
+        for (std::size_t k = 0; k < model->input_size(); ++k) net << ",in_" << k;
+        for (std::size_t k = 0; k < model->output_size(); ++k) net << ",out_" << k;
+        net << "\n";
+        dopt.after_step = [&net](std::size_t f, const em::runtime::AvatarDriver& d) {
+            char b[32];
+            net << f;
+            for (float v : d.network_input()) net << (std::snprintf(b, sizeof b, ",%.9g", static_cast<double>(v)), b);
+            for (float v : d.output()) net << (std::snprintf(b, sizeof b, ",%.9g", static_cast<double>(v)), b);
+            net << "\n";
+        };
+    }
     const auto r = em::runtime::drive(driver, src, path, dopt);
+    if (network_csv && !net.flush()) throw em::io_error(*network_csv + ": write failed");
     const std::string title = std::filesystem::path(input).filename().string() + " through " +
                               (scene_file ? std::filesystem::path(*scene_file).filename().string() : std::string("an empty scene")) +
                               (sensor_off ? " (sensor forced off)" : "");
@@ -115,7 +135,8 @@ const Register r_drive{{"drive", "drive the avatar from recorded upper-body inpu
                                     "--model M.emw      a model written by `envmotion train` (e.g. examples/models/default.emw)\n"
                                     "--scene S.json     the scene (envmotion scene JSON: named boxes, metres); default: empty\n"
                                     "--out DIR          output folder (created)\n"
-                                    "--sensor-off       feed the network an all-zero sensor (counterfactual)\n") +
+                                    "--sensor-off       feed the network an all-zero sensor (counterfactual)\n"
+                                    "--network-csv F    also write F: per frame the network's normalised inputs and de-normalised outputs\n") +
                             drive_input_help(),
                         {"sensor-off", "gltf", "html"}, drive_cmd}};
 

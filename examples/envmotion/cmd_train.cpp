@@ -86,6 +86,7 @@ int train(Args& a) {
     const std::string checkpoint = a.option("checkpoint").value_or(out + ".ckpt");
     const std::string curve = a.option("curve").value_or(fs::path(out).replace_extension(".loss.svg").string());
     const std::string progress = a.option("progress").value_or("auto");
+    const auto step_log = a.option("step-log");
     if (progress != "auto" && progress != "live" && progress != "plain" && progress != "none")
         throw usage_error("--progress: expected auto, live, plain or none, found '" + progress + "'");
     a.finish();
@@ -99,6 +100,24 @@ int train(Args& a) {
         trainer.on_epoch = [&](const em::train::EpochReport& e) { display.epoch(e); };
     }
     trainer.after_epoch = [&](const em::train::Trainer& t) { t.save_checkpoint(checkpoint); };
+    // --step-log: one JSON line per update with full-precision loss, gradient norm and learning
+    // rate (the Python trainer writes the same; tests/python compares the two).
+    std::ofstream slog;
+    if (step_log) {
+        slog.open(*step_log);
+        if (!slog) throw em::io_error(*step_log + ": cannot open for writing");
+        auto shown = trainer.on_step;
+        trainer.on_step = [&slog, shown](const em::train::StepReport& r) {
+            nlohmann::ordered_json j;
+            j["step"] = r.step;
+            j["epoch"] = r.epoch;
+            j["loss"] = r.loss;
+            j["grad_norm"] = r.grad_norm;
+            j["lr"] = r.lr;
+            slog << j.dump() << "\n";
+            if (shown) shown(r);
+        };
+    }
     std::cerr << "training " << data << ": " << ds.frames() << " frames (" << trainer.train_frames() << " train), in " << ds.input_dim
               << " -> LSTM " << o.hidden << " -> " << ds.target_dim << ", window " << o.window << ", batch " << o.batch << ", "
               << trainer.threads() << " threads, seed " << o.seed;
@@ -143,7 +162,7 @@ const Register r_train{{"train", "train the LSTM model on an .emds dataset (trun
                         "         [--checkpoint OUT.ckpt] [--curve OUT.loss.svg] [--lr-schedule cosine|constant|exponential]\n"
                         "         [--lr-final 0.1] [--lr-gamma 0.9] [--warmup 0] [--clip 1.0] [--patience 0] [--min-delta 0]\n"
                         "         [--root-weight 1] [--contact-weight 1] [--joint-weight NAME=W ...] [--normalised-loss] [--sequence-windows 0]\n"
-                        "         [--max-steps 0] [--keep-last] [--bf16] [--progress auto|live|plain|none]\n\n"
+                        "         [--max-steps 0] [--keep-last] [--bf16] [--progress auto|live|plain|none] [--step-log FILE.jsonl]\n\n"
                         "Trains In -> LSTM(H) -> Dense(Out) on the dataset's train takes with truncated BPTT (state carried between\n"
                         "windows of a take), --batch parallel streams, Adam with gradient-norm clipping and the learning-rate\n"
                         "schedule; loss = sum over joints of the squared error of the encoded rotations (plus --root-weight times\n"

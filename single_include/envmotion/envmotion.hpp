@@ -14407,6 +14407,7 @@ inline RecordedPoseSource load_pose_source(const std::filesystem::path& path, co
 #include <array>
 #include <chrono>
 #include <cstddef>
+#include <functional>
 #include <limits>
 #include <vector>
 
@@ -14453,6 +14454,9 @@ struct DriveOptions {
     /// Give the driver the path's own look-ahead (RootPath::at_with_lookahead) for models with
     /// locomotion inputs; false = the driver extrapolates from velocity and turn rate.
     bool lookahead = true;
+    /// Called after every frame's step with the frame index and the driver (e.g. to record
+    /// AvatarDriver::network_input() / output(): `envmotion drive --network-csv`). Offline only.
+    std::function<void(std::size_t, const AvatarDriver&)> after_step;
 };
 
 /// Drives `driver` frame by frame from `source` along `path` (t = frame / source fps) through the
@@ -14498,6 +14502,7 @@ inline DriveResult drive(AvatarDriver& driver, PoseSource& source, const RootPat
         d.clearance_drop = p.clearance_drop;
         d.step_seconds = std::chrono::duration<double>(t1 - t0).count();
         r.sensor[f] = p.sensor;
+        if (o.after_step) o.after_step(f, driver);
     }
     return r;
 }

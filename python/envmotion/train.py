@@ -1,0 +1,537 @@
+# envmotion.train: the PyTorch trainer (one process, or DistributedDataParallel under torchrun) writing .emw models.
+# SPDX-License-Identifier: MIT
+"""Trains envmotion's LSTM + Dense on an .emds dataset with PyTorch, as ``envmotion train`` does
+in C++ (include/envmotion/train/trainer.hpp), and writes an .emw model the C++ runtime drives.
+
+    /usr/bin/python3 -m envmotion.train --data D.emds --hidden 256 --epochs 20 --out M.emw
+    torchrun --standalone --nproc_per_node K -m envmotion.train --data D.emds ... --out M.emw
+
+Same algorithm, options and defaults as the C++ trainer: the same initial weights for a seed
+(SplitMix64, PyTorch's default uniform init), the same epochs (shuffle, sequences, streams, windows
+of ``--window`` frames, state carried per stream and zeroed at a sequence start), the same loss
+(per-channel weights: ``--joint-weight``, ``--root-weight``, ``--contact-weight`` Brier score on
+the contact outputs, variance-scaled unless ``--normalised-loss``), gradient-norm clipping, Adam and
+learning-rate schedule (cosine down to ``--lr-final`` x lr by default), dev loss after every epoch,
+best-dev model, early stopping, a checkpoint after every epoch (``--resume``).
+
+Under torchrun (WORLD_SIZE > 1) each of the K processes takes batch / K of the streams (a
+contiguous block) and reads only their rows of the memory-mapped dataset; the loss of each is
+scaled so DistributedDataParallel's gradient average equals the one-process gradient of the whole
+batch: K processes train the same model as one process with the same --batch. Backend gloo on
+CPU, NCCL with CUDA (``--device``). Rank 0 prints progress to stderr, writes checkpoints, the model
+and a JSON summary on stdout.
+"""
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+from . import data as emdata
+from . import emw
+from .rng import random_lstm_dense, self_test_inputs
+
+OPTION_HELP = "see docs/python.md and `envmotion train --help` (same options)"
+
+
+class Options:
+    def __init__(self, **kw):
+        self.hidden = 256
+        self.epochs = 10
+        self.window = 30
+        self.batch = 32
+        self.threads = 0            # torch threads per process (0 = cores / local processes)
+        self.seed = 1
+        self.lr = 1e-3
+        self.lr_schedule = "cosine"
+        self.lr_final = 0.1
+        self.lr_gamma = 0.9
+        self.warmup = 0
+        self.beta1, self.beta2, self.eps = 0.9, 0.999, 1e-8
+        self.clip = 1.0
+        self.patience = 0
+        self.min_delta = 0.0
+        self.keep_best = True
+        self.sequence_windows = 0
+        self.max_steps = 0
+        self.root_weight = 1.0
+        self.contact_weight = 1.0
+        self.joint_weights = []
+        self.normalised_loss = False
+        self.device = "auto"
+        for k, v in kw.items():
+            if not hasattr(self, k):
+                raise TypeError("unknown option '%s'" % k)
+            setattr(self, k, v)
+
+
+def learning_rate(o, step, epoch, progress):
+    """train::learning_rate."""
+    lr = o.lr
+    if o.lr_schedule == "cosine":
+        x = min(max(progress, 0.0), 1.0)
+        lr = o.lr * (o.lr_final + (1.0 - o.lr_final) * 0.5 * (1.0 + math.cos(3.141592653589793 * x)))
+    elif o.lr_schedule == "exponential":
+        lr = o.lr * o.lr_gamma ** epoch
+    if o.warmup > 0 and step < o.warmup:
+        lr *= (step + 1) / o.warmup
+    return lr
+
+
+def window_frames(streams, steps, window):
+    """Frames (mask 1) of every window of a plan, over all streams: a stream's sequences lie end
+    to end, so stream b fills min(window, max(0, L_b - s * window)) frames of window s."""
+    loads = [sum(n for _, n in s) for s in streams]
+    return [sum(min(window, max(0, L - s * window)) for L in loads) for s in range(steps)]
+
+
+def fmt_seconds(s):
+    s = int(max(0, round(s)))
+    return "%d:%02d:%02d" % (s // 3600, s // 60 % 60, s % 60) if s >= 3600 else "%d:%02d" % (s // 60, s % 60) if s >= 60 else "%ds" % s
+
+
+class Trainer:
+    """train::Trainer in PyTorch. rank / world: this process's place in a distributed run
+    (torch.distributed initialised by the caller when world > 1)."""
+
+    def __init__(self, ds, o, rank=0, world=1, device=None, init=None):
+        import torch
+        from .model import LstmDense, channel_weights
+        self.torch = torch
+        self.ds, self.o, self.rank, self.world = ds, o, rank, world
+        self.device = torch.device(device or "cpu")
+        self._validate()
+        self.In, self.Out = ds.input_dim, ds.target_dim
+        self.b0, self.b1 = emdata.rank_streams(o.batch, rank, world)
+        self.net = LstmDense(self.In, o.hidden, self.Out)
+        self.net.load_numpy(init if init is not None else random_lstm_dense(self.In, o.hidden, self.Out, o.seed))
+        self.net.to(self.device)
+        w = channel_weights(ds.target_joints, emdata.values_per_joint(ds.encoding), self.Out, ds.target_std,
+                            o.root_weight, o.contact_weight, o.joint_weights, o.normalised_loss, len(ds.contact_targets))
+        self.channel_weights = w
+        self.w = torch.from_numpy(w.astype(np.float32)).to(self.device)
+        self.train_takes = ds.split("train")
+        self.dev_takes = ds.split("dev")
+        if not self.train_takes:
+            raise ValueError("train::Trainer: the dataset has no takes in the train split")
+        self.train_frames = sum(t.frames for t in self.train_takes)
+        self.model = self.net
+        if world > 1:
+            from torch.nn.parallel import DistributedDataParallel
+            self.model = DistributedDataParallel(self.net, device_ids=[self.device.index] if self.device.type == "cuda" else None)
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=o.lr, betas=(o.beta1, o.beta2), eps=o.eps)
+        self.best = self.net.numpy_state()
+        self.history = []
+        self.epochs_done = self.step = self.best_epoch = self.since_best = 0
+        self.best_dev = math.inf
+        self.stopped = False
+        self.on_step = None   # f(report dict) after every update (rank 0 and others alike)
+        self.on_epoch = None  # f(epoch report dict)
+        self.after_epoch = None
+
+    def _validate(self):
+        o, ds = self.o, self.ds
+
+        def bad(what):
+            raise ValueError("train::Trainer: " + what)
+        if o.hidden <= 0:
+            bad("hidden must be positive")
+        if o.window <= 0:
+            bad("window must be positive")
+        if o.batch <= 0:
+            bad("batch must be positive")
+        if not (o.lr > 0.0) or not math.isfinite(o.lr):
+            bad("learning rate must be a positive number, found %g" % o.lr)
+        if not (o.clip >= 0.0):
+            bad("clip norm must be >= 0")
+        if o.lr_schedule not in ("constant", "cosine", "exponential"):
+            bad("lr schedule: expected constant, cosine or exponential, found '%s'" % o.lr_schedule)
+        if ds.frames == 0:
+            bad("the dataset is empty")
+        for name, v in (("input_std", ds.input_std), ("target_std", ds.target_std)):
+            k = np.flatnonzero(~(v > 0))
+            if k.size:
+                bad("%s[%d] must be positive" % (name, k[0]))
+
+    # ---- one window ----------------------------------------------------------------------------
+
+    def _tensors(self, win):
+        t = self.torch
+        dev = self.device
+        x = t.from_numpy(win.x).to(dev)
+        tg = t.from_numpy(win.t).to(dev)
+        m = t.from_numpy(win.mask).to(dev)
+        keep = t.from_numpy((1 - win.resets).astype(np.float32)).to(dev).unsqueeze(-1)
+        return x, tg, m, keep
+
+    def _loss_sum(self, y, tg, m):
+        d = y - tg
+        return (m * (self.w * d * d).sum(-1)).sum()
+
+    def _all_sum(self, values):
+        t = self.torch
+        v = t.tensor(values, dtype=t.float64, device=self.device)
+        if self.world > 1:
+            import torch.distributed as dist
+            dist.all_reduce(v)
+        return v.cpu().tolist()
+
+    # ---- epochs --------------------------------------------------------------------------------
+
+    def train(self):
+        t, o = self.torch, self.o
+        self.stopped = False
+        run_start, frames_run = time.perf_counter(), 0
+        params = list(self.net.parameters())
+        while self.epochs_done < o.epochs and not (o.max_steps and self.step >= o.max_steps):
+            epoch = self.epochs_done
+            streams, steps, plan_frames = emdata.epoch_plan(self.train_takes, o.seed, epoch, o.batch, o.window, o.sequence_windows)
+            per_window = window_frames(streams, steps, o.window)
+            wins = emdata.Windows(self.ds, streams, steps, o.window, self.b0, self.b1)
+            B = self.b1 - self.b0
+            h = t.zeros(B, o.hidden, device=self.device)
+            c = t.zeros(B, o.hidden, device=self.device)
+            t0 = time.perf_counter()
+            ep_sum = ep_w = 0.0
+            frames = n_steps = 0
+            lr = 0.0
+            self.net.train()
+            for s in range(steps):
+                if o.max_steps and self.step >= o.max_steps:
+                    break
+                win = wins.next_window()
+                W = float(per_window[s])
+                lr = learning_rate(o, self.step, epoch, (epoch + s / steps) / o.epochs)
+                for g in self.opt.param_groups:
+                    g["lr"] = lr
+                x, tg, m, keep = self._tensors(win)
+                y, h, c = self.model(x, h, c, keep)
+                h, c = h.detach(), c.detach()
+                S = self._loss_sum(y, tg, m)
+                # DDP averages the K processes' gradients: scale by K so the sum is the whole batch's.
+                loss = S * (self.world / W) if W > 0 else S * 0.0
+                self.opt.zero_grad(set_to_none=False)
+                loss.backward()
+                gn = float(t.nn.utils.clip_grad_norm_(params, o.clip if o.clip > 0 else float("inf")))
+                S_all = self._all_sum([float(S.detach())])[0] if self.world > 1 else float(S.detach())
+                ls = S_all / W if W > 0 else 0.0
+                if not math.isfinite(ls) or not math.isfinite(gn):
+                    raise ValueError("train::Trainer: the loss became %g at step %d (epoch %d); lower the learning rate (now %g) or clip norm"
+                                     % (ls, self.step + 1, epoch + 1, lr))
+                self.opt.step()
+                self.step += 1
+                n_steps += 1
+                frames += int(W)
+                frames_run += int(W)
+                ep_sum += S_all
+                ep_w += W
+                if self.on_step:
+                    el, total = time.perf_counter() - t0, time.perf_counter() - run_start
+                    left = (plan_frames - min(plan_frames, frames)) + (o.epochs - epoch - 1) * self.train_frames
+                    self.on_step({"epoch": epoch, "epochs": o.epochs, "step": self.step, "step_in_epoch": s + 1,
+                                  "steps_in_epoch": steps, "loss": ls, "epoch_loss": ep_sum / ep_w if ep_w else 0.0,
+                                  "dev_loss": self.history[-1]["dev_loss"] if self.history else None, "lr": lr,
+                                  "grad_norm": gn, "frames_per_second": frames / el if el > 0 else 0.0,
+                                  "eta_seconds": total / frames_run * left if frames_run else 0.0})
+            er = {"epoch": epoch, "train_loss": ep_sum / ep_w if ep_w else 0.0, "dev_loss": None, "lr": lr,
+                  "seconds": 0.0, "frames": frames, "steps": n_steps, "best": False}
+            if self.dev_takes:
+                er["dev_loss"] = self.dev_loss()
+                if not (self.best_dev < math.inf) or er["dev_loss"] < self.best_dev * (1.0 - o.min_delta):
+                    self.best_dev = er["dev_loss"]
+                    self.best_epoch = epoch
+                    self.since_best = 0
+                    self.best = self.net.numpy_state()
+                    er["best"] = True
+                else:
+                    self.since_best += 1
+            er["seconds"] = time.perf_counter() - t0
+            self.history.append(er)
+            self.epochs_done += 1
+            if self.on_epoch:
+                self.on_epoch(er)
+            if o.patience > 0 and self.since_best >= o.patience:
+                self.stopped = True
+            if self.after_epoch:
+                self.after_epoch(self)
+            if self.stopped:
+                break
+
+    def evaluate(self, takes):
+        """(loss sum, frames) of whole takes (stateful, forward only), over every process."""
+        t, o = self.torch, self.o
+        if not takes:
+            return float("nan"), 1.0
+        streams, steps = emdata.eval_plan(takes, o.batch, o.window)
+        mine = [s for b, s in enumerate(streams) if b % self.world == self.rank]
+        S = Wt = 0.0
+        if mine:
+            wins = emdata.Windows(self.ds, mine, steps, o.window)
+            h = t.zeros(len(mine), o.hidden, device=self.device)
+            c = t.zeros(len(mine), o.hidden, device=self.device)
+            self.net.eval()
+            with t.no_grad():
+                for _ in range(steps):
+                    win = wins.next_window()
+                    x, tg, m, keep = self._tensors(win)
+                    y, h, c = self.net(x, h, c, keep)
+                    S += float(self._loss_sum(y, tg, m))
+                    Wt += float(win.frames)
+            self.net.train()
+        S, Wt = self._all_sum([S, Wt])
+        return S, Wt
+
+    def dev_loss(self):
+        S, W = self.evaluate(self.dev_takes)
+        return S / W if W > 0 else float("nan")
+
+    def best_state(self):
+        if not self.o.keep_best or not self.dev_takes or not self.history:
+            return self.net.numpy_state()
+        return self.best
+
+    # ---- checkpoints ---------------------------------------------------------------------------
+
+    def save_checkpoint(self, path):
+        t = self.torch
+        state = {"format": "envmotion-torch-checkpoint", "version": 1, "input": self.In, "hidden": self.o.hidden,
+                 "output": self.Out, "seed": self.o.seed, "epochs_done": self.epochs_done, "steps_done": self.step,
+                 "best_dev": self.best_dev if math.isfinite(self.best_dev) else None, "best_epoch": self.best_epoch,
+                 "since_best": self.since_best, "history": self.history, "dataset_frames": self.ds.frames,
+                 "model": {k: v.detach().cpu() for k, v in self.net.state_dict().items()},
+                 "optimizer": self.opt.state_dict(), "best": {k: t.from_numpy(v) for k, v in self.best.items()}}
+        tmp = str(path) + ".tmp"
+        t.save(state, tmp)
+        os.replace(tmp, path)
+
+    def load_checkpoint(self, path):
+        t = self.torch
+        try:
+            st = t.load(path, map_location="cpu")
+        except Exception as e:  # noqa: BLE001 - any unpickling failure is a bad file
+            raise ValueError("%s: not a checkpoint of envmotion.train (%s)" % (path, e))
+        if not isinstance(st, dict) or st.get("format") != "envmotion-torch-checkpoint":
+            raise ValueError("%s: expected format 'envmotion-torch-checkpoint', found %r" % (path, st.get("format") if isinstance(st, dict) else type(st)))
+        for k, mine in (("input", self.In), ("hidden", self.o.hidden), ("output", self.Out), ("dataset_frames", self.ds.frames)):
+            if st.get(k) != mine:
+                raise ValueError("%s: checkpoint field '%s' is %s, this run has %s" % (path, k, st.get(k), mine))
+        self.net.load_state_dict(st["model"])
+        self.net.to(self.device)
+        self.opt.load_state_dict(st["optimizer"])
+        self.best = {k: v.numpy().copy() for k, v in st["best"].items()}
+        self.epochs_done, self.step = st["epochs_done"], st["steps_done"]
+        self.best_epoch, self.since_best = st["best_epoch"], st["since_best"]
+        self.best_dev = st["best_dev"] if st["best_dev"] is not None else math.inf
+        self.history = list(st["history"])
+
+    # ---- the model file ------------------------------------------------------------------------
+
+    def metadata(self):
+        """The metadata of train::Trainer::model_file: everything the C++ driver reads."""
+        ds, o = self.ds, self.o
+        input_joints = []
+        n_pose = len(ds.input_names) - len(ds.locomotion_inputs)
+        for n in ds.input_names[:n_pose]:
+            if n.startswith("cell_"):
+                continue
+            cut = n.rfind("_r")
+            joint = n if cut < 0 else n[:cut]
+            if not input_joints or input_joints[-1] != joint:
+                input_joints.append(joint)
+        root_channel = self.Out - 1 - len(ds.contact_targets)
+        f = lambda a: [float(v) for v in a]  # noqa: E731
+        m = {"format": "envmotion-model", "rotation_encoding": ds.encoding, "input_joints": input_joints,
+             "output_joints": list(ds.target_joints),
+             "normalisation": {"input_mean": f(ds.input_mean), "input_std": f(ds.input_std),
+                               "output_mean": f(ds.target_mean), "output_std": f(ds.target_std)},
+             "sensor": ds.sensor if isinstance(ds.sensor, dict) else {},
+             "producer": "envmotion.train (PyTorch)", "with_sensor": ds.with_sensor, "fps": ds.fps,
+             "input_channels": list(ds.input_names), "output_channels": list(ds.target_names),
+             "root_height_channel": root_channel}
+        if ds.locomotion_inputs:
+            m["locomotion_inputs"] = list(ds.locomotion_inputs)
+        if len(ds.contact_targets) == 2:
+            m["contact_channels"] = [root_channel + 1, root_channel + 2]
+        m["target_parents"] = list(ds.target_parents)
+        m["target_offsets"] = ds.target_offsets
+        m["standing_head_top"] = ds.standing_head_top
+        tr = {"seed": o.seed, "hidden": o.hidden, "epochs": self.epochs_done, "steps": self.step, "window": o.window,
+              "batch": o.batch, "processes": self.world, "lr": o.lr, "lr_schedule": o.lr_schedule, "clip_norm": o.clip,
+              "root_height_weight": o.root_weight}
+        if ds.contact_targets:
+            tr["contact_weight"] = o.contact_weight
+        tr.update({"loss_units": "normalised" if o.normalised_loss else "encoding", "best_epoch": self.best_epoch,
+                   "best_dev_loss": self.best_dev if math.isfinite(self.best_dev) else None, "stopped_early": self.stopped,
+                   "train_frames": self.train_frames, "history": self.history})
+        m["training"] = tr
+        return m
+
+    def write_model(self, path, dtype="f32", self_test_steps=8):
+        """The .emw: best (or last) weights, metadata, a self-test of torch's outputs on the
+        inputs of io::make_self_test (tolerance 1e-4, as `envmotion train`)."""
+        x = self_test_inputs(self.In, self_test_steps, self.o.seed)
+        return emw.write_model(path, self.best_state(), dtype, self.metadata(), x, tolerance=1e-4)
+
+
+# ---- command line ---------------------------------------------------------------------------------
+
+def parser():
+    ap = argparse.ArgumentParser(prog="python3 -m envmotion.train", description=__doc__.split("\n")[0],
+                                 epilog="Defaults and meaning as `envmotion train` (docs/training.md, docs/python.md).")
+    a = ap.add_argument
+    a("--data", required=True, help=".emds dataset (envmotion dataset build)")
+    a("--out", required=True, help="model file (.emw)")
+    a("--hidden", type=int, default=256)
+    a("--epochs", type=int, default=10)
+    a("--window", type=int, default=30)
+    a("--batch", type=int, default=32, help="streams per update over all processes (a multiple of their number)")
+    a("--seed", type=int, default=1)
+    a("--lr", type=float, default=1e-3)
+    a("--lr-schedule", choices=["cosine", "constant", "exponential"], default="cosine")
+    a("--lr-final", type=float, default=0.1)
+    a("--lr-gamma", type=float, default=0.9)
+    a("--warmup", type=int, default=0)
+    a("--clip", type=float, default=1.0)
+    a("--patience", type=int, default=0)
+    a("--min-delta", type=float, default=0.0)
+    a("--sequence-windows", type=int, default=0)
+    a("--max-steps", type=int, default=0)
+    a("--root-weight", type=float, default=1.0)
+    a("--contact-weight", type=float, default=1.0)
+    a("--joint-weight", action="append", default=[], metavar="NAME=W")
+    a("--normalised-loss", action="store_true")
+    a("--keep-last", action="store_true")
+    a("--bf16", action="store_true")
+    a("--resume", metavar="CKPT")
+    a("--checkpoint", metavar="OUT.ckpt", help="default: OUT.ckpt (a torch.save file)")
+    a("--init", metavar="M.emw", help="start from this model's weights instead of the seed's")
+    a("--threads", type=int, default=0, help="torch threads per process (default: cores / processes on this node)")
+    a("--device", default="auto", help="cpu, cuda or auto (cuda when available)")
+    a("--progress", choices=["auto", "live", "plain", "none"], default="auto")
+    a("--progress-interval", type=float, default=30.0, help="seconds between plain progress lines")
+    a("--step-log", metavar="FILE.jsonl", help="one JSON line per update: step, epoch, loss, grad_norm, lr")
+    return ap
+
+
+def _positive(ap, name, v, lo=1):
+    if v < lo:
+        ap.error("--%s: expected a whole number >= %d, found %s" % (name, lo, v))
+
+
+def main(argv=None):
+    ap = parser()
+    a = ap.parse_args(argv)
+    for name in ("hidden", "epochs", "window", "batch"):
+        _positive(ap, name, getattr(a, name))
+    for name in ("seed", "warmup", "patience", "sequence_windows", "max_steps", "threads"):
+        _positive(ap, name.replace("_", "-"), getattr(a, name), 0)
+    jw = []
+    for s in a.joint_weight:
+        name, eq, w = s.partition("=")
+        if not eq or not name:
+            ap.error("--joint-weight: expected NAME=WEIGHT, found '%s'" % s)
+        jw.append((name, float(w)))
+    import torch
+    import torch.distributed as dist
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank = int(os.environ.get("RANK", "0"))
+    local_rank = int(os.environ.get("LOCAL_RANK", "0"))
+    local_world = int(os.environ.get("LOCAL_WORLD_SIZE", str(world)))
+    dev = a.device
+    if dev == "auto":
+        dev = "cuda" if torch.cuda.is_available() else "cpu"
+    if dev == "cuda":
+        torch.cuda.set_device(local_rank)
+        device = "cuda:%d" % local_rank
+    else:
+        device = "cpu"
+    threads = a.threads or max(1, (os.cpu_count() or 1) // max(1, local_world))
+    torch.set_num_threads(threads)
+    if world > 1:
+        dist.init_process_group("nccl" if dev == "cuda" else "gloo")
+    o = Options(hidden=a.hidden, epochs=a.epochs, window=a.window, batch=a.batch, threads=threads, seed=a.seed, lr=a.lr,
+                lr_schedule=a.lr_schedule, lr_final=a.lr_final, lr_gamma=a.lr_gamma, warmup=a.warmup, clip=a.clip,
+                patience=a.patience, min_delta=a.min_delta, keep_best=not a.keep_last, sequence_windows=a.sequence_windows,
+                max_steps=a.max_steps, root_weight=a.root_weight, contact_weight=a.contact_weight, joint_weights=jw,
+                normalised_loss=a.normalised_loss, device=dev)
+    try:
+        # Every rank checks the header; only rank 0 scans the values (the C++ reader's finite check).
+        ds = emdata.read_dataset(a.data, check_finite=(rank == 0))
+        init = None
+        if a.init:
+            init, _, _, _ = emw.read_model(a.init)
+        tr = Trainer(ds, o, rank, world, device, init)
+        if a.resume:
+            tr.load_checkpoint(a.resume)
+    except (ValueError, OSError) as e:
+        print("error: %s" % e, file=sys.stderr)
+        if world > 1:
+            dist.destroy_process_group()
+        return 1
+    checkpoint = a.checkpoint or a.out + ".ckpt"
+    lead = rank == 0
+    live = a.progress == "live" or (a.progress == "auto" and sys.stderr.isatty())
+    slog = open(a.step_log, "w") if (a.step_log and lead) else None
+    last_line = [0.0]
+
+    def on_step(r):
+        if slog:
+            slog.write(json.dumps({k: r[k] for k in ("step", "epoch", "loss", "grad_norm", "lr")}) + "\n")
+        if not lead or a.progress == "none":
+            return
+        now = time.perf_counter()
+        if now - last_line[0] < (0.1 if live else a.progress_interval) and r["step_in_epoch"] != 1:
+            return
+        last_line[0] = now
+        dev_s = "%.5g" % r["dev_loss"] if r["dev_loss"] is not None else "-"
+        line = "epoch %d/%d  step %d/%d  loss %.5g  dev %s  %.0f frames/s  ETA %s" % (
+            r["epoch"] + 1, r["epochs"], r["step_in_epoch"], r["steps_in_epoch"], r["loss"], dev_s,
+            r["frames_per_second"], fmt_seconds(r["eta_seconds"]))
+        sys.stderr.write(("\r\033[K" + line) if live else line + "\n")
+        sys.stderr.flush()
+
+    def on_epoch(e):
+        if not lead or a.progress == "none":
+            return
+        dev_s = ("%.5g%s" % (e["dev_loss"], " (best)" if e["best"] else "")) if e["dev_loss"] is not None else "-"
+        sys.stderr.write(("\r\033[K" if live else "") + "epoch %d/%d  train loss %.5g  dev %s  lr %.3g  %d steps  %.0f frames/s  %s\n" % (
+            e["epoch"] + 1, o.epochs, e["train_loss"], dev_s, e["lr"], e["steps"], e["frames"] / e["seconds"] if e["seconds"] > 0 else 0,
+            fmt_seconds(e["seconds"])))
+
+    def after_epoch(t):
+        if lead:
+            t.save_checkpoint(checkpoint)
+
+    tr.on_step, tr.on_epoch, tr.after_epoch = on_step, on_epoch, after_epoch
+    if lead:
+        sys.stderr.write("training %s: %d frames (%d train), in %d -> LSTM %d -> %d, window %d, batch %d, %d process%s x %d threads, %s, seed %d%s\n"
+                         % (a.data, ds.frames, tr.train_frames, ds.input_dim, o.hidden, ds.target_dim, o.window, o.batch, world,
+                            "es" if world > 1 else "", threads, device, o.seed,
+                            ", resumed after epoch %d" % tr.epochs_done if a.resume else ""))
+    t0 = time.perf_counter()
+    tr.train()
+    seconds = time.perf_counter() - t0
+    if slog:
+        slog.close()
+    status = 0
+    if lead:
+        nbytes = tr.write_model(a.out, "bf16" if a.bf16 else "f32")
+        frames = sum(e["frames"] for e in tr.history)
+        summary = {"model": a.out, "bytes": nbytes, "dtype": "bf16" if a.bf16 else "f32", "epochs": tr.epochs_done,
+                   "steps": tr.step, "stopped_early": tr.stopped,
+                   "final_train_loss": tr.history[-1]["train_loss"] if tr.history else 0.0,
+                   "best_dev_loss": tr.best_dev if math.isfinite(tr.best_dev) else None, "seconds": seconds,
+                   "train_frames_per_second": frames / seconds if seconds > 0 else 0.0, "processes": world,
+                   "threads_per_process": threads, "device": device, "torch": torch.__version__, "checkpoint": checkpoint}
+        print(json.dumps(summary, indent=2))
+    if world > 1:
+        dist.barrier()
+        dist.destroy_process_group()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,144 @@
+# envmotion.data and envmotion.rng against the C++ side: .emds round trip and errors, the initial weights.
+# SPDX-License-Identifier: MIT
+import json
+import os
+import struct
+
+import numpy as np
+import pytest
+
+from conftest import run
+import synth
+from envmotion import data as emdata
+from envmotion import emw
+from envmotion.rng import SplitMix64, random_lstm_dense
+
+
+def test_round_trip_is_a_memory_map(tmp_path):
+    p = synth.make_dataset(str(tmp_path / "s.emds"))
+    ds = emdata.read_dataset(p)
+    assert isinstance(ds.inputs, np.memmap) and isinstance(ds.targets, np.memmap)
+    assert ds.frames == 358 and ds.input_dim == 8 and ds.target_dim == 12
+    assert ds.locomotion_inputs == ["speed_forward", "turn_rate"] and ds.contact_targets == ["contact_left", "contact_right"]
+    assert [t.frames for t in ds.takes] == [47, 61, 35, 90, 52, 73] and [t.split for t in ds.takes].count("dev") == 1
+    # The last target row is the last 12 floats of the file.
+    with open(p, "rb") as f:
+        f.seek(-48, os.SEEK_END)
+        tail = np.frombuffer(f.read(), "<f4")
+    assert np.array_equal(ds.targets[-1], tail)
+
+
+def test_cpp_reader_accepts_the_python_writer(tmp_path, cli):
+    p = synth.make_dataset(str(tmp_path / "s.emds"))
+    rep = json.loads(run([cli, "dataset", "info", p]).stdout)
+    assert rep["frames"] == 358 and rep["train_frames"] == 323 and rep["dev_frames"] == 35
+    assert rep["contact_targets"] == ["contact_left", "contact_right"]
+
+
+def _patched(tmp_path, edit_header=None, tail=b"", cut=0):
+    p = synth.make_dataset(str(tmp_path / "s.emds"))
+    b = open(p, "rb").read()
+    hsize = struct.unpack_from("<Q", b, 8)[0]
+    h = json.loads(b[16:16 + hsize])
+    body = b[16 + hsize:]
+    if edit_header:
+        edit_header(h)
+    raw = json.dumps(h).encode()
+    out = b[:4] + b[4:8] + struct.pack("<Q", len(raw)) + raw + body + tail
+    if cut:
+        out = out[:-cut]
+    q = str(tmp_path / "bad.emds")
+    open(q, "wb").write(out)
+    return q
+
+
+@pytest.mark.parametrize("case,expect", [
+    ("magic", "bytes 0-3: expected magic 'EMDS', found 'XMDS'"),
+    ("version", "bytes 4-7: expected version 1, found 7"),
+    ("short", "expected at least 16 bytes (magic, version, header size), found 3"),
+    ("truncated", "(header field 'frames' too large for the file)"),
+    ("trailing", "bytes for 358 frames of 8 + 12 floats, found 31817"),
+    ("frames", "header field 'frames': expected a non-negative integer, found -4"),
+    ("take", "take 't5': rows [300, first + 73) outside the 358 frames"),
+    ("parent", "header field 'target_parents[1]': expected -1 (root) or a joint index below 1, found 1"),
+    ("loco", "header field 'locomotion_inputs': expected the last 1 entries of 'input_names'"),
+    ("nan", "input row 5, column 'Neck_r0': expected a finite value"),
+])
+def test_header_errors_name_the_field(tmp_path, case, expect, cli):
+    if case == "magic":
+        p = synth.make_dataset(str(tmp_path / "s.emds"))
+        b = bytearray(open(p, "rb").read())
+        b[0:1] = b"X"
+        q = str(tmp_path / "bad.emds")
+        open(q, "wb").write(bytes(b))
+    elif case == "version":
+        p = synth.make_dataset(str(tmp_path / "s.emds"))
+        b = bytearray(open(p, "rb").read())
+        b[4:8] = struct.pack("<I", 7)
+        q = str(tmp_path / "bad.emds")
+        open(q, "wb").write(bytes(b))
+    elif case == "short":
+        q = str(tmp_path / "bad.emds")
+        open(q, "wb").write(b"EMD")
+    elif case == "truncated":
+        q = _patched(tmp_path, cut=4)
+    elif case == "trailing":
+        q = _patched(tmp_path, tail=b"\0\0\0\0")
+    elif case == "frames":
+        q = _patched(tmp_path, lambda h: h.update(frames=-4))
+    elif case == "take":
+        q = _patched(tmp_path, lambda h: h["takes"][5].update(first=300))
+    elif case == "parent":
+        q = _patched(tmp_path, lambda h: h.update(target_parents=[-1, 1, 1]))
+    elif case == "loco":
+        q = _patched(tmp_path, lambda h: h.update(locomotion_inputs=["speed_forward"]))
+    else:
+        p = synth.make_dataset(str(tmp_path / "s.emds"))
+        ds = emdata.read_dataset(p)
+        x = np.array(ds.inputs)
+        x[5, 3] = np.nan
+        q = str(tmp_path / "bad.emds")
+        emdata.write_dataset(q, ds.header, x, np.array(ds.targets))
+    with pytest.raises(emdata.DatasetError) as e:
+        emdata.read_dataset(q)
+    assert str(e.value).startswith(q + ": ") and expect in str(e.value)
+    # The C++ reader says the same (its message is the first line of the CLI's error).
+    r = __import__("subprocess").run([cli, "dataset", "info", q], capture_output=True, text=True)
+    assert r.returncode != 0 and expect in r.stderr, r.stderr
+
+
+def test_splitmix_matches_the_vectorised_draws():
+    a, b = SplitMix64(12345), SplitMix64(12345)
+    v = b.uniform_block(1000, -0.5, 0.5)
+    assert np.array_equal(np.array([a.uniform(-0.5, 0.5) for _ in range(1000)]), v) and a.s == b.s
+
+
+def test_initial_weights_equal_the_cpp_ones(tmp_path, cli):
+    m = str(tmp_path / "r.emw")
+    run([cli, "nn", "random", "--in", "7", "--hidden", "12", "--out", "5", "--seed", "9", "--init", "pytorch", "--model", m])
+    sd, _, _, _ = emw.read_model(m)
+    mine = random_lstm_dense(7, 12, 5, 9)
+    for k in emw.KEYS:
+        assert np.array_equal(sd[k], mine[k]), k
+
+
+def test_windows_carry_each_stream_and_flag_sequence_starts(tmp_path):
+    ds = emdata.read_dataset(synth.make_dataset(str(tmp_path / "s.emds")))
+    train = ds.split("train")
+    streams, steps, frames = emdata.epoch_plan(train, 1, 0, 4, 5)
+    assert frames == sum(t.frames for t in train) == sum(n for s in streams for _, n in s)
+    w = emdata.Windows(ds, streams, steps, 5)
+    rows = [[] for _ in range(4)]
+    for win in w:
+        for b in range(4):
+            rows[b] += [int(v) for v in win.mask[:, b]]
+    # Every stream's mask is its frames then padding, and the whole epoch is covered once.
+    for b, s in enumerate(streams):
+        n = sum(k for _, k in s)
+        assert rows[b] == [1] * n + [0] * (steps * 5 - n)
+    # A rank's block reads the same windows as the whole batch's columns.
+    w_all = emdata.Windows(ds, streams, steps, 5)
+    w_r1 = emdata.Windows(ds, streams, steps, 5, 2, 4)
+    for _ in range(steps):
+        a, r = w_all.next_window(), w_r1.next_window()
+        assert np.array_equal(a.x[:, 2:4], r.x) and np.array_equal(a.resets[:, 2:4], r.resets)

@@ -1,0 +1,106 @@
+# The PyTorch trainer against the C++ trainer, itself (resume), and the C++ driver running its model.
+# SPDX-License-Identifier: MIT
+import csv
+import json
+import os
+
+import numpy as np
+import pytest
+
+from conftest import SOURCE, python_env, run
+import synth
+from envmotion import emw
+
+# Every loss term the C++ trainer has: per-joint weight, root-height weight, contact outputs
+# (Brier score with their weight), locomotion inputs; 25 updates cross an epoch boundary (21 per epoch).
+ARGS = ["--hidden", "8", "--batch", "4", "--window", "5", "--epochs", "2", "--max-steps", "25", "--threads", "1",
+        "--root-weight", "0.5", "--contact-weight", "0.7", "--joint-weight", "Spine=2", "--progress", "none"]
+
+
+def py_train(args, env=None):
+    return run(["/usr/bin/python3", "-m", "envmotion.train"] + args, env=env or python_env())
+
+
+def steps(path):
+    return [json.loads(line) for line in open(path)]
+
+
+def test_cpp_and_python_trainers_give_the_same_losses(tmp_path, cli, torch):
+    d = synth.make_dataset(str(tmp_path / "s.emds"))
+    run([cli, "train", "--data", d, "--out", str(tmp_path / "cpp.emw"), "--step-log", str(tmp_path / "cpp.jsonl")] + ARGS)
+    py_train(["--data", d, "--out", str(tmp_path / "py.emw"), "--step-log", str(tmp_path / "py.jsonl")] + ARGS)
+    a, b = steps(tmp_path / "cpp.jsonl"), steps(tmp_path / "py.jsonl")
+    assert len(a) == len(b) == 25 and [s["epoch"] for s in b] == [0] * 21 + [1] * 4
+    worst = 0.0
+    for x, y in zip(a, b):
+        assert x["step"] == y["step"] and x["lr"] == pytest.approx(y["lr"], rel=1e-12)
+        worst = max(worst, abs(x["loss"] - y["loss"]) / abs(x["loss"]))
+        assert y["grad_norm"] == pytest.approx(x["grad_norm"], rel=1e-4)
+    assert worst < 1e-4, worst
+    print("largest relative loss difference over 25 updates: %.2e" % worst)
+    # Both model files: the same metadata (but who made them) and nearly the same weights.
+    sa, ma, _, _ = emw.read_model(tmp_path / "cpp.emw")
+    sb, mb, _, _ = emw.read_model(tmp_path / "py.emw")
+    assert {k for k in ma if ma[k] != mb.get(k)} == {"producer", "training"}
+    assert set(mb["training"]) - set(ma["training"]) == {"processes"}
+    for k in emw.KEYS:
+        assert np.abs(sa[k] - sb[k]).max() < 1e-5, k
+    assert mb["contact_channels"] == [10, 11] and mb["locomotion_inputs"] == ["speed_forward", "turn_rate"]
+    # The C++ side loads the Python model and passes its self-test.
+    assert "PASS" in run([cli, "nn", "verify", "--model", str(tmp_path / "py.emw")]).stdout
+
+
+def test_resume_equals_an_uninterrupted_run(tmp_path, torch):
+    d = synth.make_dataset(str(tmp_path / "s.emds"))
+    base = ["--data", d, "--hidden", "8", "--batch", "4", "--window", "5", "--threads", "1", "--progress", "none", "--keep-last"]
+    py_train(base + ["--epochs", "2", "--out", str(tmp_path / "full.emw")])
+    # Stopped after the first epoch's 21 updates (same --epochs, so the same cosine schedule).
+    py_train(base + ["--epochs", "2", "--max-steps", "21", "--out", str(tmp_path / "half.emw")])
+    py_train(base + ["--epochs", "2", "--resume", str(tmp_path / "half.emw.ckpt"), "--out", str(tmp_path / "resumed.emw")])
+    a, ma, _, _ = emw.read_model(tmp_path / "full.emw")
+    b, mb, _, _ = emw.read_model(tmp_path / "resumed.emw")
+    for k in emw.KEYS:
+        assert np.array_equal(a[k], b[k]), k
+    assert [e["train_loss"] for e in ma["training"]["history"]] == [e["train_loss"] for e in mb["training"]["history"]]
+
+
+def test_bad_options_and_files_fail_with_a_message(tmp_path, torch):
+    d = synth.make_dataset(str(tmp_path / "s.emds"))
+    import subprocess
+    r = subprocess.run(["/usr/bin/python3", "-m", "envmotion.train", "--data", d, "--out", str(tmp_path / "m.emw"),
+                        "--joint-weight", "Knee=2"], capture_output=True, text=True, env=python_env())
+    assert r.returncode == 1 and "joint weight for 'Knee': no such target joint (known: Hips, Spine, Head)" in r.stderr
+    open(tmp_path / "x.emds", "wb").write(b"EMDS\1\0\0\0")
+    r = subprocess.run(["/usr/bin/python3", "-m", "envmotion.train", "--data", str(tmp_path / "x.emds"), "--out", "m.emw"],
+                       capture_output=True, text=True, env=python_env())
+    assert r.returncode == 1 and "expected at least 16 bytes (magic, version, header size), found 8" in r.stderr
+
+
+def test_a_python_model_drives_in_cpp_with_torchs_outputs(tmp_path, cli, data_dir, torch):
+    """dataset build (two real clips, locomotion inputs and contacts) -> Python trainer -> envmotion
+    nn verify + envmotion drive --network-csv: the driver's de-normalised network outputs equal
+    torch's for the driver's own inputs (1e-5)."""
+    bvh = tmp_path / "bvh"
+    bvh.mkdir()
+    for n in ("07_01.bvh", "07_02.bvh"):
+        os.symlink(os.path.join(data_dir, "mocap", "cmu", n), bvh / n)
+    d = str(tmp_path / "d.emds")
+    run([cli, "dataset", "build", "--bvh", str(bvh), "--out", d, "--dev-fraction", "0.5", "--locomotion", "--contacts"])
+    m = str(tmp_path / "m.emw")
+    py_train(["--data", d, "--out", m, "--hidden", "16", "--epochs", "2", "--batch", "4", "--threads", "1", "--progress", "none"])
+    assert "PASS" in run([cli, "nn", "verify", "--model", m]).stdout
+    net = str(tmp_path / "net.csv")
+    run([cli, "drive", "--model", m, "--input", str(bvh / "07_01.bvh"), "--frames", "90", "--out", str(tmp_path / "drive"),
+         "--network-csv", net])
+    rows = list(csv.reader(open(net)))
+    head, vals = rows[0], np.array(rows[1:], dtype=np.float64)
+    xin = vals[:, [i for i, h in enumerate(head) if h.startswith("in_")]].astype(np.float32)
+    yout = vals[:, [i for i, h in enumerate(head) if h.startswith("out_")]]
+    sd, meta, _, _ = emw.read_model(m)
+    assert xin.shape[1:] == (113,) and yout.shape[1:] == (96,) and xin.shape[0] >= 60  # the clip has 79 frames at 30 fps
+    y = emw.run_torch(sd, xin).astype(np.float64)
+    n = meta["normalisation"]
+    y = y * np.array(n["output_std"], np.float32) + np.array(n["output_mean"], np.float32)
+    err = np.abs(y - yout) / np.maximum(1.0, np.abs(yout))
+    assert err.max() < 1e-5, err.max()
+    print("largest driver - torch output difference over 90 frames: %.2e" % err.max())
