@@ -114,6 +114,7 @@ int train(Args& a) {
             j["loss"] = r.loss;
             j["grad_norm"] = r.grad_norm;
             j["lr"] = r.lr;
+            j["frames_per_second"] = r.frames_per_second;  // this epoch's so far
             slog << j.dump() << "\n";
             if (shown) shown(r);
         };

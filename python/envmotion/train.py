@@ -412,7 +412,7 @@ def parser():
     a("--device", default="auto", help="cpu, cuda or auto (cuda when available)")
     a("--progress", choices=["auto", "live", "plain", "none"], default="auto")
     a("--progress-interval", type=float, default=30.0, help="seconds between plain progress lines")
-    a("--step-log", metavar="FILE.jsonl", help="one JSON line per update: step, epoch, loss, grad_norm, lr")
+    a("--step-log", metavar="FILE.jsonl", help="one JSON line per update: step, epoch, loss, grad_norm, lr, frames_per_second (this epoch's so far)")
     return ap
 
 
@@ -479,7 +479,7 @@ def main(argv=None):
 
     def on_step(r):
         if slog:
-            slog.write(json.dumps({k: r[k] for k in ("step", "epoch", "loss", "grad_norm", "lr")}) + "\n")
+            slog.write(json.dumps({k: r[k] for k in ("step", "epoch", "loss", "grad_norm", "lr", "frames_per_second")}) + "\n")
         if not lead or a.progress == "none":
             return
         now = time.perf_counter()

@@ -142,3 +142,9 @@ def test_windows_carry_each_stream_and_flag_sequence_starts(tmp_path):
     for _ in range(steps):
         a, r = w_all.next_window(), w_r1.next_window()
         assert np.array_equal(a.x[:, 2:4], r.x) and np.array_equal(a.resets[:, 2:4], r.resets)
+
+
+def test_ranks_take_contiguous_blocks_of_streams():
+    assert [emdata.rank_streams(8, r, 2) for r in range(2)] == [(0, 4), (4, 8)]
+    with pytest.raises(ValueError, match=r"--batch 3 must be a multiple of the number of processes \(2\)"):
+        emdata.rank_streams(3, 0, 2)
