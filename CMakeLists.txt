@@ -71,10 +71,30 @@ endif()
 include(cmake/envmotion_openni2.cmake)
 include(cmake/envmotion_c_api.cmake)  # envmotion_c: the C ABI shared library (docs/c_api.md)
 
-# Debian's interpreter: its python3-torch / numpy / pytest are what the Python tests use (a python3
-# earlier on PATH, e.g. pyenv's, has none of them).
+# Debian's interpreter: its python3-torch / numpy / pytest / pybind11 are what the Python tests and
+# the bindings use (a python3 earlier on PATH, e.g. pyenv's, has none of them).
 if(NOT DEFINED Python3_EXECUTABLE AND EXISTS "/usr/bin/python3")
   set(Python3_EXECUTABLE "/usr/bin/python3" CACHE FILEPATH "Python 3 for the bindings and the Python tests")
+endif()
+
+# envmotion_python: pybind11 bindings of the runtime plus the pure-Python package, in build/python
+# (docs/python.md). On at top level when Debian's pybind11-dev (CMake config) and the Python headers are found.
+find_package(Python3 COMPONENTS Interpreter Development.Module QUIET)
+if(Python3_Development.Module_FOUND)
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(pybind11 CONFIG QUIET)
+endif()
+if(ENVMOTION_IS_TOP_LEVEL AND pybind11_FOUND)
+  set(_em_python_default ON)
+else()
+  set(_em_python_default OFF)
+endif()
+option(ENVMOTION_BUILD_PYTHON "Build the pybind11 module envmotion_python into build/python (pybind11-dev, python3-dev)" ${_em_python_default})
+if(ENVMOTION_BUILD_PYTHON)
+  if(NOT pybind11_FOUND)
+    message(FATAL_ERROR "ENVMOTION_BUILD_PYTHON=ON needs pybind11's CMake package and the Python headers (Debian: pybind11-dev python3-dev)")
+  endif()
+  add_subdirectory(python)
 endif()
 
 if(ENVMOTION_INSTALL)
