@@ -43,7 +43,7 @@ class Options:
         self.epochs = 10
         self.window = 30
         self.batch = 32
-        self.threads = 0            # torch threads per process (0 = cores / local processes)
+        self.threads = 1            # torch / BLAS threads per process
         self.seed = 1
         self.lr = 1e-3
         self.lr_schedule = "cosine"
@@ -88,6 +88,26 @@ def window_frames(streams, steps, window):
     return [sum(min(window, max(0, L - s * window)) for L in loads) for s in range(steps)]
 
 
+def _with_probe_class():
+    import torch
+
+    class WithProbe(torch.nn.Module):
+        """The network plus one scalar parameter outside the optimiser whose gradient carries the loss."""
+
+        def __init__(self, net):
+            super().__init__()
+            self.net = net
+            self.probe = torch.nn.Parameter(torch.zeros(()))
+
+        def forward(self, x, h, c, keep):
+            return self.net(x, h, c, keep)
+    return WithProbe
+
+
+def _WithProbe(net):  # noqa: N802 - a class made on first use (torch is imported lazily)
+    return _with_probe_class()(net)
+
+
 def fmt_seconds(s):
     s = int(max(0, round(s)))
     return "%d:%02d:%02d" % (s // 3600, s // 60 % 60, s % 60) if s >= 3600 else "%d:%02d" % (s // 60, s % 60) if s >= 60 else "%ds" % s
@@ -119,9 +139,12 @@ class Trainer:
             raise ValueError("train::Trainer: the dataset has no takes in the train split")
         self.train_frames = sum(t.frames for t in self.train_takes)
         self.model = self.net
+        self.probe = None
         if world > 1:
             from torch.nn.parallel import DistributedDataParallel
-            self.model = DistributedDataParallel(self.net, device_ids=[self.device.index] if self.device.type == "cuda" else None)
+            self.model = DistributedDataParallel(_WithProbe(self.net).to(self.device),
+                                                 device_ids=[self.device.index] if self.device.type == "cuda" else None)
+            self.probe = self.model.module.probe
         self.opt = torch.optim.Adam(self.net.parameters(), lr=o.lr, betas=(o.beta1, o.beta2), eps=o.eps)
         self.best = self.net.numpy_state()
         self.history = []
@@ -212,12 +235,18 @@ class Trainer:
                 h, c = h.detach(), c.detach()
                 S = self._loss_sum(y, tg, m)
                 # DDP averages the K processes' gradients: scale by K so the sum is the whole batch's.
-                loss = S * (self.world / W) if W > 0 else S * 0.0
+                scale = self.world / W if W > 0 else 0.0
+                loss = S * scale
+                if self.probe is not None:
+                    # The probe (value 0) gets the gradient S * K / W; DDP's average of it over the
+                    # processes is the whole window's loss, all-reduced with the gradients (no extra sync).
+                    loss = loss + self.probe * (S.detach() * scale)
                 self.opt.zero_grad(set_to_none=False)
+                if self.probe is not None and self.probe.grad is not None:
+                    self.probe.grad.zero_()
                 loss.backward()
                 gn = float(t.nn.utils.clip_grad_norm_(params, o.clip if o.clip > 0 else float("inf")))
-                S_all = self._all_sum([float(S.detach())])[0] if self.world > 1 else float(S.detach())
-                ls = S_all / W if W > 0 else 0.0
+                ls = float(self.probe.grad) if self.probe is not None else (float(S.detach()) * scale)
                 if not math.isfinite(ls) or not math.isfinite(gn):
                     raise ValueError("train::Trainer: the loss became %g at step %d (epoch %d); lower the learning rate (now %g) or clip norm"
                                      % (ls, self.step + 1, epoch + 1, lr))
@@ -226,7 +255,7 @@ class Trainer:
                 n_steps += 1
                 frames += int(W)
                 frames_run += int(W)
-                ep_sum += S_all
+                ep_sum += ls * W
                 ep_w += W
                 if self.on_step:
                     el, total = time.perf_counter() - t0, time.perf_counter() - run_start
@@ -408,7 +437,7 @@ def parser():
     a("--resume", metavar="CKPT")
     a("--checkpoint", metavar="OUT.ckpt", help="default: OUT.ckpt (a torch.save file)")
     a("--init", metavar="M.emw", help="start from this model's weights instead of the seed's")
-    a("--threads", type=int, default=0, help="torch threads per process (default: cores / processes on this node)")
+    a("--threads", type=int, default=0, help="torch / BLAS threads per process (default 1; more cores: more processes)")
     a("--device", default="auto", help="cpu, cuda or auto (cuda when available)")
     a("--progress", choices=["auto", "live", "plain", "none"], default="auto")
     a("--progress-interval", type=float, default=30.0, help="seconds between plain progress lines")
@@ -434,12 +463,19 @@ def main(argv=None):
         if not eq or not name:
             ap.error("--joint-weight: expected NAME=WEIGHT, found '%s'" % s)
         jw.append((name, float(w)))
-    import torch
-    import torch.distributed as dist
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     local_rank = int(os.environ.get("LOCAL_RANK", "0"))
     local_world = int(os.environ.get("LOCAL_WORLD_SIZE", str(world)))
+    # Default 1: with OpenBLAS, 2 threads in one process ran at 1/17 of 1 thread's speed when the two
+    # cores were shared with other work (docs/python.md); use more processes (torchrun) for more cores.
+    threads = a.threads or 1
+    # The BLAS torch calls (OpenBLAS, or whatever libblas.so.3 is) reads its thread count when it
+    # is loaded: set it before importing torch, so K processes on K cores do not oversubscribe.
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = str(threads)
+    import torch
+    import torch.distributed as dist
     dev = a.device
     if dev == "auto":
         dev = "cuda" if torch.cuda.is_available() else "cpu"
@@ -448,7 +484,6 @@ def main(argv=None):
         device = "cuda:%d" % local_rank
     else:
         device = "cpu"
-    threads = a.threads or max(1, (os.cpu_count() or 1) // max(1, local_world))
     torch.set_num_threads(threads)
     if world > 1:
         dist.init_process_group("nccl" if dev == "cuda" else "gloo")

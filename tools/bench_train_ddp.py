@@ -1,0 +1,97 @@
+#!/usr/bin/python3
+# Training speed on this machine: the C++ trainer vs the PyTorch trainer in 1 process and in K gloo processes.
+# SPDX-License-Identifier: MIT
+"""usage: /usr/bin/python3 tools/bench_train_ddp.py --cli build/bin/envmotion --data D.emds [--hidden 256]
+           [--steps 12] [--processes 2]
+
+Runs, one after the other on the same dataset (window 30, batch 32): `envmotion train` with 1 and
+2 threads, `python3 -m envmotion.train` in one process with 1 and 2 torch threads, and K processes
+with 1 thread each under torchrun (python3 -m envmotion.run, gloo). Each run stops after --steps
+updates; the figure is training frames per second over the first epoch's updates (the step log's
+last frames_per_second; the first update, which warms up, included). Prints one JSON object with
+the CPU, the load average before each run and the ratios. Used for the table in docs/python.md.
+"""
+import argparse
+import json
+import os
+import platform
+import socket
+import subprocess
+import sys
+import tempfile
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+PY = os.path.join(HERE, "..", "python")
+
+
+def cpu_name():
+    for line in open("/proc/cpuinfo"):
+        if line.startswith("model name"):
+            return line.split(":", 1)[1].strip()
+    return platform.processor()
+
+
+def last_fps(log):
+    lines = [json.loads(x) for x in open(log)]
+    return lines[-1]["frames_per_second"], len(lines)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cli", required=True)
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--hidden", type=int, default=256)
+    ap.add_argument("--steps", type=int, default=12)
+    ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--skip", nargs="*", default=[], help="names of runs to leave out")
+    a = ap.parse_args()
+    env = dict(os.environ, PYTHONPATH=PY)
+    common = ["--data", a.data, "--hidden", str(a.hidden), "--epochs", "1", "--max-steps", str(a.steps), "--progress", "none"]
+    tmp = tempfile.mkdtemp(prefix="bench_train_ddp_")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    runs = [
+        ("cpp_1thread", [a.cli, "train", "--threads", "1"]),
+        ("cpp_2threads", [a.cli, "train", "--threads", "2"]),
+        ("torch_1process_1thread", [sys.executable, "-m", "envmotion.train", "--threads", "1"]),
+        ("torch_1process_2threads", [sys.executable, "-m", "envmotion.train", "--threads", "2"]),
+        ("torch_%dprocesses_1thread" % a.processes,
+         [sys.executable, "-m", "envmotion.run", "--nproc_per_node", str(a.processes), "--monitor_interval", "0.2",
+          "--master_addr", "127.0.0.1", "--master_port", str(port), "-m", "envmotion.train", "--threads", "1"]),
+        # The same per-process batch (32 each, global 64): how DDP is used to go faster.
+        ("torch_%dprocesses_1thread_batch%d" % (a.processes, 32 * a.processes),
+         [sys.executable, "-m", "envmotion.run", "--nproc_per_node", str(a.processes), "--monitor_interval", "0.2",
+          "--master_addr", "127.0.0.1", "--master_port", str(port + 1), "-m", "envmotion.train", "--threads", "1",
+          "--batch", str(32 * a.processes)]),
+    ]
+    out = {"cpu": cpu_name(), "cores": os.cpu_count(), "hidden": a.hidden, "window": 30, "batch": 32, "steps": a.steps,
+           "data": a.data, "runs": {}}
+    for name, cmd in runs:
+        if name in a.skip:
+            continue
+        log = os.path.join(tmp, name + ".jsonl")
+        load = os.getloadavg()[0]
+        subprocess.run(cmd + common + ["--out", os.path.join(tmp, name + ".emw"), "--step-log", log], check=True, env=env,
+                       stdout=subprocess.DEVNULL)
+        fps, n = last_fps(log)
+        out["runs"][name] = {"frames_per_second": round(fps, 1), "updates": n, "load_before": round(load, 2),
+                             "load_after": round(os.getloadavg()[0], 2)}
+        print(name, out["runs"][name], file=sys.stderr, flush=True)
+    r = out["runs"]
+    k = "torch_%dprocesses_1thread" % a.processes
+    if k in r and "torch_1process_1thread" in r:
+        out["ddp_speedup_vs_1process_1thread"] = round(r[k]["frames_per_second"] / r["torch_1process_1thread"]["frames_per_second"], 2)
+    if k in r and "torch_1process_2threads" in r:
+        out["ddp_speedup_vs_1process_2threads"] = round(r[k]["frames_per_second"] / r["torch_1process_2threads"]["frames_per_second"], 2)
+    kw = "torch_%dprocesses_1thread_batch%d" % (a.processes, 32 * a.processes)
+    if kw in r and "torch_1process_1thread" in r:
+        out["ddp_batch%d_speedup_vs_1process_1thread" % (32 * a.processes)] = round(
+            r[kw]["frames_per_second"] / r["torch_1process_1thread"]["frames_per_second"], 2)
+    if "cpp_2threads" in r and k in r:
+        out["cpp_2threads_vs_ddp"] = round(r["cpp_2threads"]["frames_per_second"] / r[k]["frames_per_second"], 1)
+    print(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
