@@ -72,17 +72,20 @@ include(cmake/envmotion_openni2.cmake)
 include(cmake/envmotion_c_api.cmake)  # envmotion_c: the C ABI shared library (docs/c_api.md)
 
 # Debian's interpreter: its python3-torch / numpy / pytest / pybind11 are what the Python tests and
-# the bindings use (a python3 earlier on PATH, e.g. pyenv's, has none of them).
-if(NOT DEFINED Python3_EXECUTABLE AND EXISTS "/usr/bin/python3")
+# the bindings use (a python3 earlier on PATH, e.g. pyenv's, has none of them). Top level only: a
+# project that adds envmotion with add_subdirectory keeps its own Python.
+if(ENVMOTION_IS_TOP_LEVEL AND NOT DEFINED Python3_EXECUTABLE AND EXISTS "/usr/bin/python3")
   set(Python3_EXECUTABLE "/usr/bin/python3" CACHE FILEPATH "Python 3 for the bindings and the Python tests")
 endif()
 
 # envmotion_python: pybind11 bindings of the runtime plus the pure-Python package, in build/python
 # (docs/python.md). On at top level when Debian's pybind11-dev (CMake config) and the Python headers are found.
-find_package(Python3 COMPONENTS Interpreter Development.Module QUIET)
-if(Python3_Development.Module_FOUND)
-  set(PYBIND11_FINDPYTHON ON)
-  find_package(pybind11 CONFIG QUIET)
+if(ENVMOTION_IS_TOP_LEVEL OR ENVMOTION_BUILD_PYTHON)
+  find_package(Python3 COMPONENTS Interpreter Development.Module QUIET)
+  if(Python3_Development.Module_FOUND)
+    set(PYBIND11_FINDPYTHON ON)
+    find_package(pybind11 CONFIG QUIET)
+  endif()
 endif()
 if(ENVMOTION_IS_TOP_LEVEL AND pybind11_FOUND)
   set(_em_python_default ON)
