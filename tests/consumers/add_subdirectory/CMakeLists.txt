@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.20)
 project(envmotion_consumer_add_subdirectory LANGUAGES CXX)
 add_subdirectory("${ENVMOTION_SOURCE_DIR}" envmotion)
-add_executable(consumer ../consumer.cpp)
+add_executable(consumer ../consumer.cpp ../consumer_umbrella.cpp)
 target_link_libraries(consumer PRIVATE envmotion::envmotion)
