@@ -58,9 +58,9 @@ TEST_CASE("dataset: build on real walks: dims, splits, crouch copies under ceili
         // The estimate (which trimmed the rows) is within a frame for nearly every take.
         within_one_frame += std::abs(t.estimated_delay_ms - t.injected_delay_ms) <= 1000.0 / 30.0 + 1e-9 ? 1 : 0;
     }
-    // The estimator recovers 94-98 % of takes on the shared set (docs/dataset.md); one miss in
-    // this dozen (a periodic walk locking one gait cycle off) is within that rate, two are not.
-    CHECK(within_one_frame * 10 >= ds.takes.size() * 9);
+    // The per-side pose-channel estimator recovers every take of the shared set within a frame
+    // (docs/dataset.md; the speed form it replaced missed periodic walks by half a gait cycle).
+    CHECK(within_one_frame == ds.takes.size());
     CHECK(crouch_takes == files.size());
     // Targets: root height in metres; under a crouch the root is lower than the same take upright.
     double upright_h = 0, crouch_h = 0;
@@ -88,6 +88,82 @@ TEST_CASE("dataset: build on real walks: dims, splits, crouch copies under ceili
     // Normalisation statistics from the train split.
     REQUIRE(ds.input_mean.size() == 101);
     for (float s : ds.input_std) CHECK(s > 0.0f);
+}
+
+namespace {
+/// Head joint heights (metres above the floor) of a take's targets, by forward kinematics of the
+/// decoded rotations from the root height (the root's yaw does not change heights).
+std::vector<double> target_head_heights(const dataset::Dataset& ds, const dataset::TakeInfo& t) {
+    const std::size_t J = ds.target_joints.size();
+    std::size_t head = J;
+    for (std::size_t j = 0; j < J; ++j)
+        if (ds.target_joints[j] == "Head") head = j;
+    REQUIRE(head < J);
+    std::vector<double> out;
+    std::vector<math::Quat<double>> rot(J);
+    std::vector<math::Vec3<double>> pos(J);
+    for (std::size_t r = t.first; r < t.first + t.frames; ++r) {
+        const float* row = ds.targets.data() + r * ds.target_dim;
+        for (std::size_t j = 0; j < J; ++j) {
+            const auto q = math::decode_rotation(std::span<const float>(row + 3 * j, 3), ds.encoding).cast<double>();
+            const int p = ds.target_parents[j];
+            const math::Vec3<double> off(ds.target_offsets[j][0], ds.target_offsets[j][1], ds.target_offsets[j][2]);
+            rot[j] = p < 0 ? q : rot[static_cast<std::size_t>(p)] * q;
+            pos[j] = p < 0 ? math::Vec3<double>(0.0, row[3 * J], 0.0) : pos[static_cast<std::size_t>(p)] + rot[static_cast<std::size_t>(p)] * off;
+        }
+        out.push_back(pos[head].y());
+    }
+    return out;
+}
+}  // namespace
+
+TEST_CASE("dataset: crouch copies clear the lowest ceiling of the range; none on uneven ground or where the path comes back under the slab") {
+    std::vector<std::filesystem::path> files;
+    for (const char* n : {"07_01", "03_01", "09_12", "07_04"}) {
+        auto p = test::data_file(std::string("mocap/cmu/") + n + ".bvh");
+        if (!p) return;
+        files.push_back(*p);
+    }
+    dataset::DatasetOptions o;
+    o.crouch_fraction = 1.0;
+    o.seed = 5;
+    const auto ds = dataset::build_dataset(files, o);
+    o.crouch_for_lowest_ceiling = false;
+    const auto exact = dataset::build_dataset(files, o);
+    std::set<std::string> crouch_sources;
+    for (const auto& t : ds.takes)
+        if (t.variant == "crouch") crouch_sources.insert(t.source);
+    CHECK(crouch_sources == std::set<std::string>{"07_01.bvh", "07_04.bvh"});
+    const auto notes = ds.build_info.at("notes").dump();
+    CAPTURE(notes);
+    CHECK(notes.find("03_01: no crouch copy (") != std::string::npos);
+    CHECK(notes.find("cannot clear the ceiling") != std::string::npos);
+    CHECK(notes.find("09_12/crouch: no crouch copy (the path comes back under the ceiling") != std::string::npos);
+    // Under the slab (the overhead cell on), the head joint is 10 cm below the lowest ceiling of
+    // the range, standing head top - 25 cm, whichever slab the take has; crouching for each
+    // take's own slab leaves it higher there.
+    const double lowest_ceiling = ds.standing_head_top - o.ceiling_below_head_max;
+    double on_sum = 0, exact_sum = 0;
+    std::size_t on_n = 0, exact_n = 0;
+    for (const auto* d : {&ds, &exact})
+        for (const auto& t : d->takes) {
+            if (t.variant != "crouch") continue;
+            const auto head = target_head_heights(*d, t);
+            for (std::size_t i = 0; i < t.frames; ++i) {
+                if (!(d->inputs[(t.first + i) * d->input_dim + 51 + overhead_cell] > 0.5f)) continue;
+                if (d == &ds) {
+                    CHECK_MESSAGE(head[i] + 0.10 <= lowest_ceiling + 1e-3, t.name << " frame " << i << " head " << head[i]);
+                    on_sum += head[i];
+                    ++on_n;
+                } else {
+                    exact_sum += head[i];
+                    ++exact_n;
+                }
+            }
+        }
+    REQUIRE(on_n > 30);
+    REQUIRE(exact_n > 30);
+    CHECK(on_sum / static_cast<double>(on_n) < exact_sum / static_cast<double>(exact_n) - 0.02);
 }
 
 TEST_CASE("dataset: deterministic for a seed; the no-sensor variant has 51 inputs") {

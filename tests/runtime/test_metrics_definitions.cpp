@@ -2,6 +2,8 @@
 // jitter, ceiling penetration, crouch timing, lower-body lag) on hand-made motions whose every
 // number is computed by hand.
 // SPDX-License-Identifier: MIT
+#include <envmotion/dataset/dataset.hpp>
+#include <envmotion/runtime/evaluation.hpp>
 #include <envmotion/runtime/metrics.hpp>
 #include <envmotion/runtime/root_path.hpp>
 #include <envmotion/skeleton/joint_map.hpp>
@@ -440,4 +442,36 @@ TEST_CASE("definitions: evaluate, evaluate_motion, combine, JSON and the tables"
     const std::vector<NamedMetrics> rec{{"model", r}};
     const auto rt = recorded_table(rec);
     CHECK(rt.find("| model | 0.00 | 0.50 | 100.0 | 0.500 | 1 | 0 | 100.0 | 0/1 | 1/1 | n/a | n/a |\n") != std::string::npos);
+}
+
+TEST_CASE("eval takes: a crouched copy only where its target clears the ceiling (head + 0.10 m below it); none on uneven ground") {
+    rt::EvalTakeOptions o;
+    std::size_t crouch_takes = 0;
+    for (const char* name : {"07_04", "03_01"}) {
+        const auto p = test::data_file(std::string("mocap/cmu/") + name + ".bvh");
+        if (!p) return;  // data_file reports a missing file (fails under CI=true)
+        const auto clip = dataset::align_path_to_z(dataset::prepare_clip<double>(*p, 0.056444, 30.0));
+        const auto takes = rt::make_eval_takes(clip, name, o);
+        REQUIRE(!takes.empty());
+        CHECK(takes[0].variant == "upright");
+        if (std::string(name) == "03_01") {
+            // Walking up uneven ground: the ceiling is a world height, the target cannot clear it.
+            CHECK(takes.size() == 1);
+            continue;
+        }
+        REQUIRE(takes.size() == 2);
+        const auto& t = takes[1];
+        CHECK(t.variant == "crouch");
+        ++crouch_takes;
+        const auto m = rt::motion_from_clip(t.target);
+        const std::size_t head = joint_index(t.target.skeleton(), "Head");
+        std::size_t under = 0;
+        for (std::size_t f = 0; f < m.frames; ++f) {
+            if (std::isnan(t.ceiling[f])) continue;
+            ++under;
+            CHECK_MESSAGE(m.positions[f * m.joints + head].y() + 0.10 <= t.ceiling[f] + 1e-6, "frame " << f);
+        }
+        CHECK(under > 30);
+    }
+    CHECK(crouch_takes == 1);
 }

@@ -228,6 +228,18 @@ struct DatasetOptions {
     /// follows (clamped to [depth_min, depth_max]); spine/neck flex until the head clears it.
     double ceiling_below_head_min = 0.08;
     double ceiling_below_head_max = 0.25;
+    /// The crouch target clears the lowest ceiling of that range (standing head top minus
+    /// ceiling_below_head_max), whatever height the slab of the take is drawn at. The sensor
+    /// cells and the ceiling-ahead inputs say that a ceiling is there, not how low it is (every
+    /// slab of the range fills the same layer-0 cells): a depth that follows the exact height is
+    /// learned as its mean, which leaves the head in the lower slabs (docs/dataset.md). false:
+    /// each target crouches just enough for its own slab.
+    bool crouch_for_lowest_ceiling = true;
+    /// A crouch copy whose path comes back near its slab outside the crouch keeps this many
+    /// seconds either side of the ceiling span (and is dropped if the path comes back even there;
+    /// up to the check's own 1.5 s guard it cannot: slow wandering takes, e.g. 01_05 at 0.4 m/s,
+    /// are still within 1.2 m of the slab 3 s after it).
+    double crouch_window_seconds = 1.5;
     double depth_min = 0.15;
     double depth_max = 0.40;
     /// Only stretches where the root moves at walking speed (m/s) become crouch segments.
@@ -571,22 +583,34 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
                 const auto first = wa + static_cast<std::size_t>((0.2 + 0.15 * uni(rng)) * static_cast<double>(run));
                 const auto end = wa + static_cast<std::size_t>((0.65 + 0.2 * uni(rng)) * static_cast<double>(run));
                 const T ceiling = head_top - (o.ceiling_below_head_min + uni(rng) * (o.ceiling_below_head_max - o.ceiling_below_head_min));
+                const T posture_ceiling = o.crouch_for_lowest_ceiling ? T(head_top - o.ceiling_below_head_max) : ceiling;
                 CrouchOptions<T> co;
-                co.depth = std::clamp(head_top - ceiling + 0.05 + 0.07 * uni(rng), o.depth_min, o.depth_max);
+                co.depth = std::clamp(head_top - posture_ceiling + 0.05 + 0.07 * uni(rng), o.depth_min, o.depth_max);
                 co.segments = {CrouchSegment{first, end}};
-                co.ceiling = ceiling;
+                co.ceiling = posture_ceiling;
                 auto cr = crouch_clip(source, co);
-                // The ceiling covers the segment and the blend-in: the avatar lowers as it enters.
-                const auto blend = static_cast<std::size_t>(std::lround(co.blend_in_seconds * o.fps));
-                const std::size_t c_first = first > blend / 2 ? first - blend / 2 : 0;
-                variants.push_back({"crouch", std::move(cr.clip), std::move(cr.weights), {CeilingSpan<T>{c_first, end, ceiling}}});
+                if (cr.report.ceiling_unmet_frames > 0) {
+                    // Uneven ground (CMU 03_01, 03_02, 03_04): the ceiling is a world height set from
+                    // the standing head top over the feet, the ground rises, and the spine cannot
+                    // flex far enough: a target with the head in the slab teaches the wrong thing.
+                    notes.push_back(take_name + ": no crouch copy (" + std::to_string(cr.report.ceiling_unmet_frames) +
+                                    " frames cannot clear the ceiling at full flexion)");
+                } else {
+                    // The ceiling covers the segment and the blend-in: the avatar lowers as it enters.
+                    const auto blend = static_cast<std::size_t>(std::lround(co.blend_in_seconds * o.fps));
+                    const std::size_t c_first = first > blend / 2 ? first - blend / 2 : 0;
+                    variants.push_back({"crouch", std::move(cr.clip), std::move(cr.weights), {CeilingSpan<T>{c_first, end, ceiling}}});
+                }
             } else {
                 notes.push_back(take_name + ": no crouch copy (walking run " + std::to_string(run) + " frames < 1.5 s)");
             }
         }
         // The noise-free, undelayed operator is the same for every variant of this source (each
-        // imitates the uncrouched source): its speed signal is the delay reference for all of them.
-        std::vector<T> ideal_speed;
+        // imitates the uncrouched source): its pose channels are the delay reference for all of
+        // them. Per-side pose channels, not a speed: on walking a speed also peaks half a gait
+        // cycle away (left and right arm swings look the same), the signed channels anti-correlate
+        // there (dataset/delay.hpp).
+        Channels<T> ideal_channels;
         if (o.correct_delay) {
             OperatorOptions ideal = o.op;
             ideal.spine = o.spine;
@@ -594,7 +618,7 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
             ideal.jitter_m = 0;
             ideal.dropout_probability = 0;
             const auto ideal_rec = simulate_operator(source, ideal);
-            ideal_speed = kinect_upper_body_speed<T>(ideal_rec.positions, ideal_rec.states);
+            ideal_channels = kinect_upper_body_channels<T>(ideal_rec.positions, ideal_rec.states);
         }
         for (auto& var : variants) {
             TakeInfo info;
@@ -614,8 +638,7 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
             const auto rec = simulate_operator(source, op);
             AlignedRange range{0, 0, F};
             if (o.correct_delay) {
-                const auto e = estimate_delay<T>(ideal_speed, kinect_upper_body_speed<T>(rec.positions, rec.states),
-                                                 static_cast<T>(o.fps));
+                const auto e = estimate_delay<T>(ideal_channels, kinect_upper_body_channels<T>(rec.positions, rec.states), static_cast<T>(o.fps));
                 info.estimated_delay_ms = e.lag_seconds * 1000.0;
                 info.delay_correlation = e.correlation;
                 range = align_by_lag(F, rec.frames, e.lag);
@@ -625,6 +648,45 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
             std::vector<math::Vec3<T>> path(F);
             for (std::size_t f = 0; f < F; ++f) path[f] = math::Vec3<T>(target.root_position(f).x(), o.scene.floor_height, target.root_position(f).z());
             auto gen = generate_scene<T>(path, headings, var.ceilings, o.scene, rng);
+            // Target frames [window_begin, window_end) become rows (all of them but for the case below).
+            std::size_t window_begin = 0, window_end = F;
+            if (var.kind == "crouch") {
+                // A path that comes back under its slab outside the crouch (wandering takes: CMU
+                // 01_05, 06_13, 09_12) would put an upright target under a ceiling: no consistent
+                // target there. Same guard as runtime::evaluation (1.5 s around the span, 1.2 m
+                // around the slab). Such a copy keeps only crouch_window_seconds either side of its
+                // ceiling span, and is not made when the path comes back within that window too.
+                const std::size_t guard = static_cast<std::size_t>(std::lround(1.5 * o.fps));
+                if (frames_revisiting_ceiling<T>(path, gen.scene, var.ceilings, guard, T(1.2)) > 0) {
+                    const auto w = static_cast<std::size_t>(std::lround(o.crouch_window_seconds * o.fps));
+                    const auto& c = var.ceilings.front();
+                    window_begin = c.first > w ? c.first - w : 0;
+                    window_end = std::min(F, c.end + w);
+                    std::vector<CeilingSpan<T>> local = var.ceilings;
+                    for (auto& l : local) {
+                        l.first -= window_begin;
+                        l.end -= window_begin;
+                    }
+                    const auto revisits = frames_revisiting_ceiling<T>(
+                        std::span<const math::Vec3<T>>(path.data() + window_begin, window_end - window_begin), gen.scene,
+                        std::span<const CeilingSpan<T>>(local), guard, T(1.2));
+                    if (revisits > 0) {
+                        notes.push_back(info.name + ": no crouch copy (the path comes back under the ceiling in " + std::to_string(revisits) +
+                                        " frames near the crouch)");
+                        continue;
+                    }
+                    notes.push_back(info.name + ": frames " + std::to_string(window_begin) + ".." + std::to_string(window_end) +
+                                    " only (the path comes back under the ceiling outside them)");
+                }
+            }
+            {
+                // Keep the aligned rows whose target frame lies in the window.
+                const std::size_t lo = std::max(range.target_begin, window_begin);
+                const std::size_t hi = std::min(range.target_begin + range.count, window_end);
+                const std::size_t shift = lo - range.target_begin;
+                range = hi > lo ? AlignedRange{lo, range.operator_begin + shift, hi - lo} : AlignedRange{lo, range.operator_begin, 0};
+                if (range.count == 0) continue;
+            }
             std::vector<math::Aabb<float>> boxes;
             for (const auto& b : gen.scene.boxes()) boxes.push_back(math::Aabb<float>::from_min_max(b.min.template cast<float>(), b.max.template cast<float>()));
             // Rows.

@@ -141,7 +141,8 @@ inline double overhead_ceiling(const sensor::Scene<double>& scene, double x, dou
 /// The takes of one clip (metres, the model's rate, path along +Z): upright in a generated scene
 /// (walls, clutter, shelves; ceilings only over real low postures) and, when it walks long
 /// enough, a crouched copy under a ceiling over its walking middle (as the dataset makes them) —
-/// unless the path comes within 1.2 m of that ceiling more than 1.5 s outside the crouch segment
+/// unless its crouched target cannot clear that ceiling (uneven ground) or the path comes within
+/// 1.2 m of that ceiling more than 1.5 s outside the crouch segment
 /// (an upright target under the ceiling would contradict the crouch one).
 /// With `given_scene`, one take in that scene whose target is the clip itself.
 inline std::vector<EvalTake> make_eval_takes(const skeleton::Clip<double>& clip, const std::string& name, const EvalTakeOptions& o,
@@ -184,6 +185,9 @@ inline std::vector<EvalTake> make_eval_takes(const skeleton::Clip<double>& clip,
             co.segments = {dataset::CrouchSegment{first, end}};
             co.ceiling = ceiling;
             auto cr = dataset::crouch_clip(clip, co);
+            // A target that cannot clear its own ceiling (uneven ground: CMU 03_01) measures
+            // nothing about the method: no take, as build_dataset makes no such copy.
+            if (cr.report.ceiling_unmet_frames > 0) return out;
             const auto blend = static_cast<std::size_t>(std::lround(co.blend_in_seconds * clip.fps()));
             const std::size_t c_first = first > blend / 2 ? first - blend / 2 : 0;
             add("crouch", cr.clip, cr.weights, {dataset::CeilingSpan<double>{c_first, end, ceiling}});
