@@ -9,6 +9,8 @@
 #include "test_biped.hpp"
 #include "test_support.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <vector>
 
@@ -233,4 +235,79 @@ TEST_CASE("driver: the foot lock on a shipped model — locked feet hold within 
     }
     CHECK(held_checks > 20);
     MESSAGE(locked_frames << " locked foot-frames of 300, " << held_checks << " held-lock checks");
+}
+
+TEST_CASE("support fallback: with the model's contacts both off, the lower foot resting on the ground is planted; off, nothing is locked") {
+    const auto s = fl_biped();
+    const float knee = 0.6f;
+    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);  // ankle 8 cm, toe 2 cm above the floor
+    for (bool fallback : {true, false}) {
+        CAPTURE(fallback);
+        FlBipedPose p(s);
+        rt::FootLock lock(s);
+        rt::FootLockOptions o;
+        o.support_fallback = fallback;
+        const std::array<float, 2> model{0.1f, 0.2f};  // the model misses both contacts
+        Vec3<float> first = Vec3<float>::Zero();
+        for (int t = 0; t < 12; ++t) {
+            // Standing still, then the pelvis drifts forward 1 cm per frame from frame 4 while the
+            // network's left foot stays 2 mm lower than its right (the pose slides with the pelvis).
+            p.set(Vec3<float>(0, h, t < 4 ? 0.0f : 0.01f * static_cast<float>(t - 3)), knee);
+            p.trans[*s.find("LeftUpLeg")].y() -= 0.002f;
+            em::skeleton::forward_kinematics(s, std::span<const Quat<float>>(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world));
+            const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f,
+                                      std::span<const float>(model), 30.0f, o);
+            if (!fallback) {
+                CHECK(r.locked == 0u);
+                CHECK(r.contact[0] == doctest::Approx(0.1f));
+                continue;
+            }
+            // The left foot (the lower one) is planted from the first frame (the kinematic estimate
+            // needs no history for a foot 2 cm above the ground reference), the right never.
+            CHECK(r.contact[0] == 1.0f);
+            CHECK(r.contact[1] == doctest::Approx(0.2f));
+            CHECK((r.locked & 2u) == 0u);
+            if (t == 0) first = p.pos("LeftFoot");
+            if (t >= 2) CHECK((p.pos("LeftFoot") - first).norm() < 1e-3f);
+        }
+    }
+}
+
+TEST_CASE("swing clearance: a foot less planted than the other is kept swing_clearance above the planted one's lowest point") {
+    const auto s = fl_biped();
+    const float knee = 0.6f;
+    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);
+    for (float clearance : {0.01f, 0.0f}) {
+        CAPTURE(clearance);
+        FlBipedPose p(s);
+        rt::FootLock lock(s);
+        rt::FootLockOptions o;
+        o.swing_clearance = clearance;
+        o.support_fallback = false;
+        const std::array<float, 2> model{1.0f, 0.0f};  // left planted, right swinging
+        for (int t = 0; t < 6; ++t) {
+            // The network puts the swing foot 1.5 cm lower than the planted one (its right hip lower).
+            p.set(Vec3<float>(0, h, 0.005f * static_cast<float>(t)), knee);
+            p.trans[*s.find("RightUpLeg")].y() -= 0.015f;
+            em::skeleton::forward_kinematics(s, std::span<const Quat<float>>(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world));
+            const float pred_low = std::min(p.pos("RightFoot").y(), p.pos("RightToeBase").y());
+            const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f,
+                                      std::span<const float>(model), 30.0f, o);
+            const float planted_low = std::min(p.pos("LeftFoot").y(), p.pos("LeftToeBase").y());
+            const float swing_low = std::min(p.pos("RightFoot").y(), p.pos("RightToeBase").y());
+            if (clearance == 0.0f) {
+                CHECK(swing_low == doctest::Approx(pred_low).epsilon(1e-6));  // the network's foot, untouched
+                CHECK(r.lifted == 0u);
+                continue;
+            }
+            // lift = (planted_low + clearance - swing_low) x the planted foot's lock weight.
+            const float expected = pred_low + std::max(0.0f, planted_low + clearance - pred_low) * r.weight[0];
+            CHECK(swing_low == doctest::Approx(expected).epsilon(1e-4));
+            if (t >= 2) CHECK(swing_low == doctest::Approx(planted_low + clearance).epsilon(1e-4));  // fully locked
+            CHECK(r.lifted == 2u);
+            // The swing leg keeps its length and the foot its orientation.
+            CHECK((p.pos("RightLeg") - p.pos("RightUpLeg")).norm() == doctest::Approx(0.42f).epsilon(1e-4));
+            CHECK((p.pos("RightFoot") - p.pos("RightLeg")).norm() == doctest::Approx(0.42f).epsilon(1e-4));
+        }
+    }
 }

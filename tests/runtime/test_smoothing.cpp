@@ -17,7 +17,8 @@ using em::math::Vec3;
 
 namespace {
 constexpr float sm_fps = 30.0f;
-rt::OneEuroOptions sm_plain(float min_cutoff, float beta = 0.0f) { return {min_cutoff, beta, 1.0f, 0.0f}; }
+/// The plain first-order One-Euro filter: no lag compensation, no two-tap average.
+rt::OneEuroOptions sm_plain(float min_cutoff, float beta = 0.0f) { return {min_cutoff, beta, 1.0f, 0.0f, false}; }
 Quat<float> sm_about_x(double angle) { return Quat<float>(Eigen::AngleAxis<float>(static_cast<float>(angle), Vec3<float>::UnitX())); }
 }  // namespace
 
@@ -83,8 +84,64 @@ TEST_CASE("white noise: output variance sigma^2 alpha / (2 - alpha) (first-order
     CHECK(a / (2.0 - a) < 0.2);  // i.e. a real reduction of the noise power
 }
 
+TEST_CASE("two-tap: the mean of the last two filtered samples; ramp lag still 0 with compensation; white-noise power sigma^2 alpha / 2") {
+    // Step: (y_n + y_{n-1}) / 2 of the plain filter's y_n = 1 - (1 - alpha)^n; the step frame moves.
+    rt::OneEuroOptions o = sm_plain(2.0f);
+    o.two_tap = true;
+    const double a = rt::one_euro_alpha(2.0f, sm_fps);
+    rt::OneEuroScalar f;
+    CHECK(f.filter(0.0f, sm_fps, o) == 0.0f);
+    for (int n = 1; n <= 30; ++n) {
+        const double y = 1.0 - std::pow(1.0 - a, n), y_prev = 1.0 - std::pow(1.0 - a, n - 1);
+        CHECK(f.filter(1.0f, sm_fps, o) == doctest::Approx(0.5 * (y + y_prev)).epsilon(1e-5));
+    }
+    // Ramp: compensated, no steady-state lag (the half frame included); uncompensated, half a
+    // frame more than the plain filter's fps / (2 pi fc).
+    const double v = 0.9;
+    for (float lag : {0.0f, 1.0f}) {
+        rt::OneEuroOptions r = sm_plain(1.0f, 0.5f);
+        r.two_tap = true;
+        r.lag_compensation = lag;
+        rt::OneEuroScalar g;
+        double x = 0, y = 0;
+        for (int n = 0; n < 600; ++n) y = g.filter(static_cast<float>(x = v * n / sm_fps), sm_fps, r);
+        const double plain_lag = sm_fps / (2.0 * 3.14159265358979 * (1.0 + 0.5 * v));
+        CHECK((x - y) * sm_fps / v == doctest::Approx(lag == 0.0f ? plain_lag + 0.5 : 0.0).epsilon(2e-3).scale(1.0));
+    }
+    // White noise (sigma 1): var((y_n + y_{n-1}) / 2) = var(y) (2 - alpha) / 2 = alpha / 2, against
+    // the plain filter's alpha / (2 - alpha). The frame-to-frame difference, where flicker shows:
+    // plain d_n = alpha (x_n - y_{n-1}), var = 2 alpha^2 / (2 - alpha); two-tap (d_n + d_{n-1}) / 2
+    // with cov(d_n, d_{n-1}) = -alpha^3 / (2 - alpha), var = alpha^2 / 2, i.e. (2 - alpha) / 4 of it.
+    std::mt19937 rng(11);
+    std::normal_distribution<float> nd(0.0f, 1.0f);
+    rt::OneEuroScalar h, p;
+    const auto plain = sm_plain(2.0f);
+    double s2 = 0, d2 = 0, d2_plain = 0, prev = 0, prev_plain = 0;
+    const int N = 40000;
+    h.filter(0.0f, sm_fps, o);
+    p.filter(0.0f, sm_fps, plain);
+    for (int i = 0; i < 200; ++i) {
+        const float x = nd(rng);
+        prev = h.filter(x, sm_fps, o);
+        prev_plain = p.filter(x, sm_fps, plain);
+    }
+    for (int i = 0; i < N; ++i) {
+        const float x = nd(rng);
+        const double y = h.filter(x, sm_fps, o), yp = p.filter(x, sm_fps, plain);
+        s2 += y * y;
+        d2 += (y - prev) * (y - prev);
+        d2_plain += (yp - prev_plain) * (yp - prev_plain);
+        prev = y;
+        prev_plain = yp;
+    }
+    CHECK(s2 / N == doctest::Approx(a / 2.0).epsilon(0.05));
+    CHECK(d2_plain / N == doctest::Approx(2.0 * a * a / (2.0 - a)).epsilon(0.05));
+    CHECK(d2 / N == doctest::Approx(a * a / 2.0).epsilon(0.05));
+}
+
 TEST_CASE("rotation filter about a fixed axis equals the scalar filter on the angle; q and -q are one input") {
-    for (const auto& o : {rt::OneEuroOptions{1.5f, 0.5f, 1.0f, 1.0f}, rt::OneEuroOptions{1.0f, 0.0f, 1.0f, 0.0f}}) {
+    for (const auto& o : {rt::OneEuroOptions{1.5f, 0.5f, 1.0f, 1.0f}, rt::OneEuroOptions{1.0f, 0.0f, 1.0f, 0.0f},
+                          rt::OneEuroOptions{1.5f, 0.5f, 1.0f, 1.0f, false}, rt::OneEuroOptions{1.0f, 0.0f, 1.0f, 0.0f, false}}) {
         rt::OneEuroRotation r;
         rt::OneEuroScalar s;
         double worst = 0;

@@ -142,6 +142,16 @@ struct FootLockOptions {
     float max_stretch = 1.0f;
     float max_root_distance = 0.6f;
     float step_height = 0.06f;
+    /// With the model's contact values: when neither foot is in contact by them, the lower foot
+    /// counts as planted if the kinematic estimate above finds it so (on the ground reference,
+    /// slower than speed_on). A walking body is always supported; a model that misses a contact
+    /// (both values low while a foot rests on the ground) would let that foot slide.
+    bool support_fallback = true;
+    /// A foot that is not planted is kept at least swing_clearance above the lowest point (ankle
+    /// or toe) of a planted one, in proportion to the planted foot's lock weight: the ground is
+    /// where the stance foot stands, and the network's swing foot, whose height it does not
+    /// know exactly, would otherwise sweep below it. 0 = off (negative disables it too).
+    float swing_clearance = 0.01f;
     skeleton::TwoBoneIkOptions<float> ik{};
 };
 
@@ -151,6 +161,7 @@ struct FootLockFrame {
     std::array<float, 2> weight{};   ///< lock weight applied (0 = the network's foot, 1 = fully locked)
     std::uint32_t locked = 0;        ///< bit s: foot s was locked (weight > 0) this frame
     std::uint32_t released = 0;      ///< bit s: foot s's lock was released by over-stretch / distance this frame
+    std::uint32_t lifted = 0;        ///< bit s: foot s was raised above the planted foot (swing_clearance)
 };
 
 /// Locks planted feet. Per foot: a contact state (hysteresis on the model's contact value, or
@@ -192,6 +203,40 @@ public:
         }
         ground_ref_ = have_ground_ ? std::min(ground_ref_ + o.ground_rise / fps, lowest) : lowest;
         have_ground_ = true;
+        // 1. Contact: the model's (hysteresis) or the kinematic estimate, per foot.
+        for (std::size_t side = 0; side < 2; ++side) {
+            const LegChain& c = legs_[side];
+            Leg& st = state_[side];
+            const math::Vec3<float> ankle = world[c.foot].translation;
+            const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
+            const math::Vec3<float> low = toe.y() < ankle.y() ? toe : ankle;
+            float speed = 0.0f;
+            if (st.have_prev) speed = std::hypot(low.x() - st.prev_low.x(), low.z() - st.prev_low.z()) * fps;
+            st.prev_low = low;
+            st.have_prev = true;
+            const float h = low.y() - floor - ground_ref_;
+            st.kinematic = st.kinematic ? !(h > o.height_off || speed > o.speed_off) : (h < o.height_on && speed < o.speed_on);
+            st.low_height = low.y();
+            bool contact;
+            if (model_contact.size() >= 2) {
+                const float v = model_contact[side];
+                contact = st.contact_model ? !(v < o.contact_off) : v > o.contact_on;
+                st.contact_model = contact;
+                out.contact[side] = v;
+            } else {
+                contact = st.kinematic;
+                out.contact[side] = contact ? 1.0f : 0.0f;
+            }
+            st.contact = contact;
+        }
+        if (model_contact.size() >= 2 && o.support_fallback && !state_[0].contact && !state_[1].contact) {
+            // No support by the model's values: the lower foot, if it rests on the ground.
+            const std::size_t lower = state_[0].low_height <= state_[1].low_height ? 0 : 1;
+            if (state_[lower].kinematic) {
+                state_[lower].contact = true;
+                out.contact[lower] = 1.0f;
+            }
+        }
         for (std::size_t side = 0; side < 2; ++side) {
             const LegChain& c = legs_[side];
             Leg& st = state_[side];
@@ -199,23 +244,7 @@ public:
             const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
             const math::Quat<float> foot_rot = world[c.foot].rotation;
             const math::Quat<float> toe_rot = c.toe != LegChain::npos ? world[c.toe].rotation : foot_rot;
-            // 1. Contact.
-            const math::Vec3<float> low = toe.y() < ankle.y() ? toe : ankle;
-            float speed = 0.0f;
-            if (st.have_prev) speed = std::hypot(low.x() - st.prev_low.x(), low.z() - st.prev_low.z()) * fps;
-            st.prev_low = low;
-            st.have_prev = true;
-            bool contact;
-            if (model_contact.size() >= 2) {
-                const float v = model_contact[side];
-                contact = st.contact ? !(v < o.contact_off) : v > o.contact_on;
-                out.contact[side] = v;
-            } else {
-                const float h = low.y() - floor - ground_ref_;
-                contact = st.contact ? !(h > o.height_off || speed > o.speed_off) : (h < o.height_on && speed < o.speed_on);
-                out.contact[side] = contact ? 1.0f : 0.0f;
-            }
-            st.contact = contact;
+            const bool contact = st.contact;
             if (st.stepping && st.phase <= 0.0f) st.stepping = false;  // the step after a forced release is done
             // 2. Lock state: start, hold, release.
             if (contact && !st.locked && !st.stepping) {
@@ -254,6 +283,30 @@ public:
             detail::solve_leg(s, c, rotations, translations, world, target, foot_w, toe_w, pole, o.ik);
             out.locked |= 1u << side;
         }
+        // 5. Swing clearance: a foot less planted than the other stays above the planted one.
+        if (o.swing_clearance > 0.0f) {
+            auto low_y = [&](const LegChain& c) {
+                const float a = world[c.foot].translation.y();
+                return c.toe != LegChain::npos ? std::min(a, world[c.toe].translation.y()) : a;
+            };
+            for (std::size_t side = 0; side < 2; ++side) {
+                const std::size_t other = 1 - side;
+                const float w_other = state_[other].w, w_this = state_[side].w;
+                if (w_other <= w_this || w_other <= 0.0f) continue;
+                const LegChain& c = legs_[side];
+                const float lift = (low_y(legs_[other]) + o.swing_clearance - low_y(c)) * (w_other - w_this);
+                if (!(lift > 1e-5f)) continue;
+                const math::Vec3<float> ankle = world[c.foot].translation;
+                const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
+                const math::Quat<float> foot_rot = world[c.foot].rotation;
+                const math::Quat<float> toe_rot = c.toe != LegChain::npos ? world[c.toe].rotation : foot_rot;
+                const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
+                                                                 s.offset(c.lower).norm());
+                detail::solve_leg(s, c, rotations, translations, world, ankle + math::Vec3<float>(0.0f, lift, 0.0f), foot_rot, toe_rot,
+                                  pole, o.ik);
+                out.lifted |= 1u << side;
+            }
+        }
         return out;
     }
 
@@ -263,7 +316,8 @@ public:
 
 private:
     struct Leg {
-        bool contact = false, locked = false, stepping = false, have_prev = false;
+        bool contact = false, contact_model = false, kinematic = false, locked = false, stepping = false, have_prev = false;
+        float low_height = 0.0f;  ///< world height of the lower of ankle and toe this frame (before the lock)
         float phase = 0.0f;  ///< blend phase in [0, 1]
         float w = 0.0f;      ///< lock weight = smoothstep(phase)
         math::Vec3<float> lock_pos = math::Vec3<float>::Zero(), prev_low = math::Vec3<float>::Zero();

@@ -35,11 +35,20 @@ namespace envmotion::runtime {
 /// `lag_compensation` = 1 the filter adds the low-passed speed times that lag back,
 /// y'_n = y_n + lag_compensation * (1 - alpha) / alpha * speed / fps, which makes the steady-state
 /// lag on a constant-speed input exactly 0 (at the price of an overshoot after a step).
+///
+/// `two_tap`: the output is the mean of the last two filtered samples, (y_n + y_{n-1}) / 2
+/// (for rotations the slerp half-way), before the lag compensation. Its response is
+/// cos(pi f / fps): a zero at the frame rate's Nyquist frequency, where the frame-to-frame flicker
+/// of a network's output lies, which a first-order filter only halves. Its half-frame delay is
+/// compensated like the filter's own: y'_n = mean + lag_compensation * ((1 - alpha) / alpha + 1/2)
+/// * speed / fps, so the steady-state ramp lag stays 0 and nothing is buffered beyond the previous
+/// sample (still 0 frames of pipeline latency; the first sample passes unchanged).
 struct OneEuroOptions {
     float min_cutoff = 1.0f;        ///< Hz, > 0: cutoff at rest
     float beta = 0.3f;              ///< Hz per (unit/s), >= 0: how fast the cutoff rises with speed
     float d_cutoff = 1.0f;          ///< Hz, > 0: cutoff of the speed estimate
     float lag_compensation = 1.0f;  ///< in [0, 1]: 0 = plain One-Euro, 1 = no steady-state ramp lag
+    bool two_tap = true;            ///< average the last two filtered samples (see above)
 };
 
 namespace detail {
@@ -92,9 +101,11 @@ public:
         }
         const float a = one_euro_alpha(o.min_cutoff + o.beta * std::abs(dy_), fps);
         const float step = a * (x - y_);
+        const float previous = y_;
         y_ += step;
         dy_ += one_euro_alpha(o.d_cutoff, fps) * (step * fps - dy_);
-        return y_ + o.lag_compensation * (1.0f - a) / a * dy_ / fps;
+        if (!o.two_tap) return y_ + o.lag_compensation * (1.0f - a) / a * dy_ / fps;
+        return 0.5f * (y_ + previous) + o.lag_compensation * ((1.0f - a) / a + 0.5f) * dy_ / fps;
     }
     void reset() noexcept { init_ = false; }
     float speed() const noexcept { return dy_; }  ///< low-passed speed, units per second
@@ -121,10 +132,14 @@ public:
         // The shortest rotation towards the input (to_expmap takes the canonical hemisphere).
         const math::Vec3<float> delta = detail::log_rotation((y_.conjugate() * x).normalized());
         const float a = one_euro_alpha(o.min_cutoff + o.beta * dy_.norm(), fps);
-        y_ = (y_ * detail::exp_rotation(a * delta)).normalized();
+        const math::Vec3<float> step = a * delta;
+        y_ = (y_ * detail::exp_rotation(step)).normalized();
         dy_ += one_euro_alpha(o.d_cutoff, fps) * (delta * (a * fps) - dy_);
-        if (o.lag_compensation == 0.0f) return y_;
-        return (y_ * detail::exp_rotation(dy_ * (o.lag_compensation * (1.0f - a) / a / fps))).normalized();
+        // two_tap: the half-way rotation between y_{n-1} and y_n is y_n turned back by half the step.
+        const math::Quat<float> base = o.two_tap ? (y_ * detail::exp_rotation(-0.5f * step)).normalized() : y_;
+        const float lag = (1.0f - a) / a + (o.two_tap ? 0.5f : 0.0f);
+        if (o.lag_compensation == 0.0f) return base;
+        return (base * detail::exp_rotation(dy_ * (o.lag_compensation * lag / fps))).normalized();
     }
     void reset() noexcept { init_ = false; }
     const math::Vec3<float>& angular_velocity() const noexcept { return dy_; }  ///< rad/s, rotation frame
