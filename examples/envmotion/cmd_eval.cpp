@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -58,7 +59,14 @@ std::vector<std::string> split_list(const std::string& s, char sep = ',') {
 /// runtime::DriverOptions (avatar_driver.hpp) plus the row's own switches.
 const char* known_options() {
     return "foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing, no-smoothing, network-only (all three off), "
-           "ground=clamp|none (no-ground = none), min-confidence=X, crouch-below=M, sensor-off, no-counterfactual, no-recorded";
+           "ground=clamp|none (no-ground = none), min-confidence=X, crouch-below=M, smooth-cutoff=HZ, smooth-beta=B, smooth-lag=X, no-two-tap, "
+           "lock-blend-in=N, lock-blend-out=N, swing-clearance=M, no-support-fallback, sensor-off, no-counterfactual, no-recorded";
+}
+
+std::string fmt_number(double x) {
+    std::ostringstream os;
+    os << x;
+    return os.str();
 }
 
 void apply_option(Method& m, const std::string& token, const std::string& where) {
@@ -68,6 +76,14 @@ void apply_option(Method& m, const std::string& token, const std::string& where)
     const auto number = [&]() {
         if (!value) throw usage_error(where + ": driver option '" + key + "': expected " + key + "=NUMBER");
         return Args::to_number(*value, where + ": driver option '" + key + "'");
+    };
+    // A number in [lo, hi] (integral when asked): bad values are usage errors, not NaN poses.
+    const auto bounded = [&](double lo, double hi, bool integral = false) {
+        const double x = number();
+        if (!(x >= lo && x <= hi) || (integral && x != std::floor(x)))
+            throw usage_error(where + ": driver option '" + key + "': expected " + (integral ? "an integer" : "a number") + " in [" +
+                              fmt_number(lo) + ", " + fmt_number(hi) + "], found '" + *value + "'");
+        return x;
     };
     const auto no_value = [&]() {
         if (value) throw usage_error(where + ": driver option '" + key + "' takes no value, found '" + token + "'");
@@ -98,6 +114,24 @@ void apply_option(Method& m, const std::string& token, const std::string& where)
         m.driver.min_confidence = static_cast<float>(number());
     } else if (key == "crouch-below") {
         m.driver.crouch_below = static_cast<float>(number());
+    } else if (key == "smooth-cutoff") {  // SmoothingOptions::rotations (runtime/smoothing.hpp)
+        m.driver.smoothing.rotations.min_cutoff = static_cast<float>(bounded(1e-3, 1e3));
+    } else if (key == "smooth-beta") {
+        m.driver.smoothing.rotations.beta = static_cast<float>(bounded(0.0, 1e3));
+    } else if (key == "smooth-lag") {
+        m.driver.smoothing.rotations.lag_compensation = static_cast<float>(bounded(0.0, 1.0));
+    } else if (key == "no-two-tap") {
+        no_value();
+        m.driver.smoothing.rotations.two_tap = m.driver.smoothing.root_height.two_tap = false;
+    } else if (key == "lock-blend-in") {  // FootLockOptions (runtime/foot_lock.hpp)
+        m.driver.foot_lock.blend_in_frames = static_cast<int>(bounded(0.0, 60.0, true));
+    } else if (key == "lock-blend-out") {
+        m.driver.foot_lock.blend_out_frames = static_cast<int>(bounded(0.0, 60.0, true));
+    } else if (key == "swing-clearance") {
+        m.driver.foot_lock.swing_clearance = static_cast<float>(bounded(0.0, 0.5));
+    } else if (key == "no-support-fallback") {
+        no_value();
+        m.driver.foot_lock.support_fallback = false;
     } else if (key == "sensor-off") {
         no_value();
         m.sensor_off = true;
@@ -674,7 +708,9 @@ const Register r_eval{
      "Rows: each --model is a model file with driver options (NAME defaults to the file's stem; options after the\n"
      "last ':', comma-separated: foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing,\n"
      "no-smoothing, network-only (the three post-network stages off; each is on by default), ground=clamp|none,\n"
-     "no-ground, min-confidence=X, crouch-below=M, sensor-off (every sensor cell 0), no-counterfactual, no-recorded);\n"
+     "no-ground, min-confidence=X, crouch-below=M, smooth-cutoff=HZ / smooth-beta=B / smooth-lag=X / no-two-tap (the One-Euro filter of the\n"
+     "rotations), lock-blend-in=N / lock-blend-out=N / swing-clearance=M / no-support-fallback (the foot lock), sensor-off (every\n"
+     "sensor cell 0), no-counterfactual, no-recorded);\n"
      "each --baseline M2.emw is a row without options (the driver's defaults). Or a config\n"
      "(examples/eval/ablation.json): {\"bvh\": DIR, \"rows\": [{\"name\", \"model\", \"options\": [...], \"optional\": bool}],\n"
      "\"recorded\": [{\"name\", \"input\", \"scene\", \"path\"}], \"nearest_neighbour\": ROW | false, \"mean_lower_body\": bool};\n"
