@@ -9749,6 +9749,18 @@ struct DatasetOptions {
     /// follows (clamped to [depth_min, depth_max]); spine/neck flex until the head clears it.
     double ceiling_below_head_min = 0.08;
     double ceiling_below_head_max = 0.25;
+    /// The crouch target clears the lowest ceiling of that range (standing head top minus
+    /// ceiling_below_head_max), whatever height the slab of the take is drawn at. The sensor
+    /// cells and the ceiling-ahead inputs say that a ceiling is there, not how low it is (every
+    /// slab of the range fills the same layer-0 cells): a depth that follows the exact height is
+    /// learned as its mean, which leaves the head in the lower slabs (docs/dataset.md). false:
+    /// each target crouches just enough for its own slab.
+    bool crouch_for_lowest_ceiling = true;
+    /// A crouch copy whose path comes back near its slab outside the crouch keeps this many
+    /// seconds either side of the ceiling span (and is dropped if the path comes back even there;
+    /// up to the check's own 1.5 s guard it cannot: slow wandering takes, e.g. 01_05 at 0.4 m/s,
+    /// are still within 1.2 m of the slab 3 s after it).
+    double crouch_window_seconds = 1.5;
     double depth_min = 0.15;
     double depth_max = 0.40;
     /// Only stretches where the root moves at walking speed (m/s) become crouch segments.
@@ -10092,22 +10104,34 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
                 const auto first = wa + static_cast<std::size_t>((0.2 + 0.15 * uni(rng)) * static_cast<double>(run));
                 const auto end = wa + static_cast<std::size_t>((0.65 + 0.2 * uni(rng)) * static_cast<double>(run));
                 const T ceiling = head_top - (o.ceiling_below_head_min + uni(rng) * (o.ceiling_below_head_max - o.ceiling_below_head_min));
+                const T posture_ceiling = o.crouch_for_lowest_ceiling ? T(head_top - o.ceiling_below_head_max) : ceiling;
                 CrouchOptions<T> co;
-                co.depth = std::clamp(head_top - ceiling + 0.05 + 0.07 * uni(rng), o.depth_min, o.depth_max);
+                co.depth = std::clamp(head_top - posture_ceiling + 0.05 + 0.07 * uni(rng), o.depth_min, o.depth_max);
                 co.segments = {CrouchSegment{first, end}};
-                co.ceiling = ceiling;
+                co.ceiling = posture_ceiling;
                 auto cr = crouch_clip(source, co);
-                // The ceiling covers the segment and the blend-in: the avatar lowers as it enters.
-                const auto blend = static_cast<std::size_t>(std::lround(co.blend_in_seconds * o.fps));
-                const std::size_t c_first = first > blend / 2 ? first - blend / 2 : 0;
-                variants.push_back({"crouch", std::move(cr.clip), std::move(cr.weights), {CeilingSpan<T>{c_first, end, ceiling}}});
+                if (cr.report.ceiling_unmet_frames > 0) {
+                    // Uneven ground (CMU 03_01, 03_02, 03_04): the ceiling is a world height set from
+                    // the standing head top over the feet, the ground rises, and the spine cannot
+                    // flex far enough: a target with the head in the slab teaches the wrong thing.
+                    notes.push_back(take_name + ": no crouch copy (" + std::to_string(cr.report.ceiling_unmet_frames) +
+                                    " frames cannot clear the ceiling at full flexion)");
+                } else {
+                    // The ceiling covers the segment and the blend-in: the avatar lowers as it enters.
+                    const auto blend = static_cast<std::size_t>(std::lround(co.blend_in_seconds * o.fps));
+                    const std::size_t c_first = first > blend / 2 ? first - blend / 2 : 0;
+                    variants.push_back({"crouch", std::move(cr.clip), std::move(cr.weights), {CeilingSpan<T>{c_first, end, ceiling}}});
+                }
             } else {
                 notes.push_back(take_name + ": no crouch copy (walking run " + std::to_string(run) + " frames < 1.5 s)");
             }
         }
         // The noise-free, undelayed operator is the same for every variant of this source (each
-        // imitates the uncrouched source): its speed signal is the delay reference for all of them.
-        std::vector<T> ideal_speed;
+        // imitates the uncrouched source): its pose channels are the delay reference for all of
+        // them. Per-side pose channels, not a speed: on walking a speed also peaks half a gait
+        // cycle away (left and right arm swings look the same), the signed channels anti-correlate
+        // there (dataset/delay.hpp).
+        Channels<T> ideal_channels;
         if (o.correct_delay) {
             OperatorOptions ideal = o.op;
             ideal.spine = o.spine;
@@ -10115,7 +10139,7 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
             ideal.jitter_m = 0;
             ideal.dropout_probability = 0;
             const auto ideal_rec = simulate_operator(source, ideal);
-            ideal_speed = kinect_upper_body_speed<T>(ideal_rec.positions, ideal_rec.states);
+            ideal_channels = kinect_upper_body_channels<T>(ideal_rec.positions, ideal_rec.states);
         }
         for (auto& var : variants) {
             TakeInfo info;
@@ -10135,8 +10159,7 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
             const auto rec = simulate_operator(source, op);
             AlignedRange range{0, 0, F};
             if (o.correct_delay) {
-                const auto e = estimate_delay<T>(ideal_speed, kinect_upper_body_speed<T>(rec.positions, rec.states),
-                                                 static_cast<T>(o.fps));
+                const auto e = estimate_delay<T>(ideal_channels, kinect_upper_body_channels<T>(rec.positions, rec.states), static_cast<T>(o.fps));
                 info.estimated_delay_ms = e.lag_seconds * 1000.0;
                 info.delay_correlation = e.correlation;
                 range = align_by_lag(F, rec.frames, e.lag);
@@ -10146,6 +10169,45 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
             std::vector<math::Vec3<T>> path(F);
             for (std::size_t f = 0; f < F; ++f) path[f] = math::Vec3<T>(target.root_position(f).x(), o.scene.floor_height, target.root_position(f).z());
             auto gen = generate_scene<T>(path, headings, var.ceilings, o.scene, rng);
+            // Target frames [window_begin, window_end) become rows (all of them but for the case below).
+            std::size_t window_begin = 0, window_end = F;
+            if (var.kind == "crouch") {
+                // A path that comes back under its slab outside the crouch (wandering takes: CMU
+                // 01_05, 06_13, 09_12) would put an upright target under a ceiling: no consistent
+                // target there. Same guard as runtime::evaluation (1.5 s around the span, 1.2 m
+                // around the slab). Such a copy keeps only crouch_window_seconds either side of its
+                // ceiling span, and is not made when the path comes back within that window too.
+                const std::size_t guard = static_cast<std::size_t>(std::lround(1.5 * o.fps));
+                if (frames_revisiting_ceiling<T>(path, gen.scene, var.ceilings, guard, T(1.2)) > 0) {
+                    const auto w = static_cast<std::size_t>(std::lround(o.crouch_window_seconds * o.fps));
+                    const auto& c = var.ceilings.front();
+                    window_begin = c.first > w ? c.first - w : 0;
+                    window_end = std::min(F, c.end + w);
+                    std::vector<CeilingSpan<T>> local = var.ceilings;
+                    for (auto& l : local) {
+                        l.first -= window_begin;
+                        l.end -= window_begin;
+                    }
+                    const auto revisits = frames_revisiting_ceiling<T>(
+                        std::span<const math::Vec3<T>>(path.data() + window_begin, window_end - window_begin), gen.scene,
+                        std::span<const CeilingSpan<T>>(local), guard, T(1.2));
+                    if (revisits > 0) {
+                        notes.push_back(info.name + ": no crouch copy (the path comes back under the ceiling in " + std::to_string(revisits) +
+                                        " frames near the crouch)");
+                        continue;
+                    }
+                    notes.push_back(info.name + ": frames " + std::to_string(window_begin) + ".." + std::to_string(window_end) +
+                                    " only (the path comes back under the ceiling outside them)");
+                }
+            }
+            {
+                // Keep the aligned rows whose target frame lies in the window.
+                const std::size_t lo = std::max(range.target_begin, window_begin);
+                const std::size_t hi = std::min(range.target_begin + range.count, window_end);
+                const std::size_t shift = lo - range.target_begin;
+                range = hi > lo ? AlignedRange{lo, range.operator_begin + shift, hi - lo} : AlignedRange{lo, range.operator_begin, 0};
+                if (range.count == 0) continue;
+            }
             std::vector<math::Aabb<float>> boxes;
             for (const auto& b : gen.scene.boxes()) boxes.push_back(math::Aabb<float>::from_min_max(b.min.template cast<float>(), b.max.template cast<float>()));
             // Rows.
@@ -12356,11 +12418,20 @@ namespace envmotion::runtime {
 /// `lag_compensation` = 1 the filter adds the low-passed speed times that lag back,
 /// y'_n = y_n + lag_compensation * (1 - alpha) / alpha * speed / fps, which makes the steady-state
 /// lag on a constant-speed input exactly 0 (at the price of an overshoot after a step).
+///
+/// `two_tap`: the output is the mean of the last two filtered samples, (y_n + y_{n-1}) / 2
+/// (for rotations the slerp half-way), before the lag compensation. Its response is
+/// cos(pi f / fps): a zero at the frame rate's Nyquist frequency, where the frame-to-frame flicker
+/// of a network's output lies, which a first-order filter only halves. Its half-frame delay is
+/// compensated like the filter's own: y'_n = mean + lag_compensation * ((1 - alpha) / alpha + 1/2)
+/// * speed / fps, so the steady-state ramp lag stays 0 and nothing is buffered beyond the previous
+/// sample (still 0 frames of pipeline latency; the first sample passes unchanged).
 struct OneEuroOptions {
     float min_cutoff = 1.0f;        ///< Hz, > 0: cutoff at rest
     float beta = 0.3f;              ///< Hz per (unit/s), >= 0: how fast the cutoff rises with speed
     float d_cutoff = 1.0f;          ///< Hz, > 0: cutoff of the speed estimate
     float lag_compensation = 1.0f;  ///< in [0, 1]: 0 = plain One-Euro, 1 = no steady-state ramp lag
+    bool two_tap = true;            ///< average the last two filtered samples (see above)
 };
 
 namespace detail {
@@ -12413,9 +12484,11 @@ public:
         }
         const float a = one_euro_alpha(o.min_cutoff + o.beta * std::abs(dy_), fps);
         const float step = a * (x - y_);
+        const float previous = y_;
         y_ += step;
         dy_ += one_euro_alpha(o.d_cutoff, fps) * (step * fps - dy_);
-        return y_ + o.lag_compensation * (1.0f - a) / a * dy_ / fps;
+        if (!o.two_tap) return y_ + o.lag_compensation * (1.0f - a) / a * dy_ / fps;
+        return 0.5f * (y_ + previous) + o.lag_compensation * ((1.0f - a) / a + 0.5f) * dy_ / fps;
     }
     void reset() noexcept { init_ = false; }
     float speed() const noexcept { return dy_; }  ///< low-passed speed, units per second
@@ -12442,10 +12515,14 @@ public:
         // The shortest rotation towards the input (to_expmap takes the canonical hemisphere).
         const math::Vec3<float> delta = detail::log_rotation((y_.conjugate() * x).normalized());
         const float a = one_euro_alpha(o.min_cutoff + o.beta * dy_.norm(), fps);
-        y_ = (y_ * detail::exp_rotation(a * delta)).normalized();
+        const math::Vec3<float> step = a * delta;
+        y_ = (y_ * detail::exp_rotation(step)).normalized();
         dy_ += one_euro_alpha(o.d_cutoff, fps) * (delta * (a * fps) - dy_);
-        if (o.lag_compensation == 0.0f) return y_;
-        return (y_ * detail::exp_rotation(dy_ * (o.lag_compensation * (1.0f - a) / a / fps))).normalized();
+        // two_tap: the half-way rotation between y_{n-1} and y_n is y_n turned back by half the step.
+        const math::Quat<float> base = o.two_tap ? (y_ * detail::exp_rotation(-0.5f * step)).normalized() : y_;
+        const float lag = (1.0f - a) / a + (o.two_tap ? 0.5f : 0.0f);
+        if (o.lag_compensation == 0.0f) return base;
+        return (base * detail::exp_rotation(dy_ * (o.lag_compensation * lag / fps))).normalized();
     }
     void reset() noexcept { init_ = false; }
     const math::Vec3<float>& angular_velocity() const noexcept { return dy_; }  ///< rad/s, rotation frame
@@ -12632,6 +12709,16 @@ struct FootLockOptions {
     float max_stretch = 1.0f;
     float max_root_distance = 0.6f;
     float step_height = 0.06f;
+    /// With the model's contact values: when neither foot is in contact by them, the lower foot
+    /// counts as planted if the kinematic estimate above finds it so (on the ground reference,
+    /// slower than speed_on). A walking body is always supported; a model that misses a contact
+    /// (both values low while a foot rests on the ground) would let that foot slide.
+    bool support_fallback = true;
+    /// A foot that is not planted is kept at least swing_clearance above the lowest point (ankle
+    /// or toe) of a planted one, in proportion to the planted foot's lock weight: the ground is
+    /// where the stance foot stands, and the network's swing foot, whose height it does not
+    /// know exactly, would otherwise sweep below it. 0 = off (negative disables it too).
+    float swing_clearance = 0.01f;
     skeleton::TwoBoneIkOptions<float> ik{};
 };
 
@@ -12641,6 +12728,7 @@ struct FootLockFrame {
     std::array<float, 2> weight{};   ///< lock weight applied (0 = the network's foot, 1 = fully locked)
     std::uint32_t locked = 0;        ///< bit s: foot s was locked (weight > 0) this frame
     std::uint32_t released = 0;      ///< bit s: foot s's lock was released by over-stretch / distance this frame
+    std::uint32_t lifted = 0;        ///< bit s: foot s was raised above the planted foot (swing_clearance)
 };
 
 /// Locks planted feet. Per foot: a contact state (hysteresis on the model's contact value, or
@@ -12682,6 +12770,40 @@ public:
         }
         ground_ref_ = have_ground_ ? std::min(ground_ref_ + o.ground_rise / fps, lowest) : lowest;
         have_ground_ = true;
+        // 1. Contact: the model's (hysteresis) or the kinematic estimate, per foot.
+        for (std::size_t side = 0; side < 2; ++side) {
+            const LegChain& c = legs_[side];
+            Leg& st = state_[side];
+            const math::Vec3<float> ankle = world[c.foot].translation;
+            const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
+            const math::Vec3<float> low = toe.y() < ankle.y() ? toe : ankle;
+            float speed = 0.0f;
+            if (st.have_prev) speed = std::hypot(low.x() - st.prev_low.x(), low.z() - st.prev_low.z()) * fps;
+            st.prev_low = low;
+            st.have_prev = true;
+            const float h = low.y() - floor - ground_ref_;
+            st.kinematic = st.kinematic ? !(h > o.height_off || speed > o.speed_off) : (h < o.height_on && speed < o.speed_on);
+            st.low_height = low.y();
+            bool contact;
+            if (model_contact.size() >= 2) {
+                const float v = model_contact[side];
+                contact = st.contact_model ? !(v < o.contact_off) : v > o.contact_on;
+                st.contact_model = contact;
+                out.contact[side] = v;
+            } else {
+                contact = st.kinematic;
+                out.contact[side] = contact ? 1.0f : 0.0f;
+            }
+            st.contact = contact;
+        }
+        if (model_contact.size() >= 2 && o.support_fallback && !state_[0].contact && !state_[1].contact) {
+            // No support by the model's values: the lower foot, if it rests on the ground.
+            const std::size_t lower = state_[0].low_height <= state_[1].low_height ? 0 : 1;
+            if (state_[lower].kinematic) {
+                state_[lower].contact = true;
+                out.contact[lower] = 1.0f;
+            }
+        }
         for (std::size_t side = 0; side < 2; ++side) {
             const LegChain& c = legs_[side];
             Leg& st = state_[side];
@@ -12689,23 +12811,7 @@ public:
             const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
             const math::Quat<float> foot_rot = world[c.foot].rotation;
             const math::Quat<float> toe_rot = c.toe != LegChain::npos ? world[c.toe].rotation : foot_rot;
-            // 1. Contact.
-            const math::Vec3<float> low = toe.y() < ankle.y() ? toe : ankle;
-            float speed = 0.0f;
-            if (st.have_prev) speed = std::hypot(low.x() - st.prev_low.x(), low.z() - st.prev_low.z()) * fps;
-            st.prev_low = low;
-            st.have_prev = true;
-            bool contact;
-            if (model_contact.size() >= 2) {
-                const float v = model_contact[side];
-                contact = st.contact ? !(v < o.contact_off) : v > o.contact_on;
-                out.contact[side] = v;
-            } else {
-                const float h = low.y() - floor - ground_ref_;
-                contact = st.contact ? !(h > o.height_off || speed > o.speed_off) : (h < o.height_on && speed < o.speed_on);
-                out.contact[side] = contact ? 1.0f : 0.0f;
-            }
-            st.contact = contact;
+            const bool contact = st.contact;
             if (st.stepping && st.phase <= 0.0f) st.stepping = false;  // the step after a forced release is done
             // 2. Lock state: start, hold, release.
             if (contact && !st.locked && !st.stepping) {
@@ -12744,6 +12850,30 @@ public:
             detail::solve_leg(s, c, rotations, translations, world, target, foot_w, toe_w, pole, o.ik);
             out.locked |= 1u << side;
         }
+        // 5. Swing clearance: a foot less planted than the other stays above the planted one.
+        if (o.swing_clearance > 0.0f) {
+            auto low_y = [&](const LegChain& c) {
+                const float a = world[c.foot].translation.y();
+                return c.toe != LegChain::npos ? std::min(a, world[c.toe].translation.y()) : a;
+            };
+            for (std::size_t side = 0; side < 2; ++side) {
+                const std::size_t other = 1 - side;
+                const float w_other = state_[other].w, w_this = state_[side].w;
+                if (w_other <= w_this || w_other <= 0.0f) continue;
+                const LegChain& c = legs_[side];
+                const float lift = (low_y(legs_[other]) + o.swing_clearance - low_y(c)) * (w_other - w_this);
+                if (!(lift > 1e-5f)) continue;
+                const math::Vec3<float> ankle = world[c.foot].translation;
+                const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
+                const math::Quat<float> foot_rot = world[c.foot].rotation;
+                const math::Quat<float> toe_rot = c.toe != LegChain::npos ? world[c.toe].rotation : foot_rot;
+                const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
+                                                                 s.offset(c.lower).norm());
+                detail::solve_leg(s, c, rotations, translations, world, ankle + math::Vec3<float>(0.0f, lift, 0.0f), foot_rot, toe_rot,
+                                  pole, o.ik);
+                out.lifted |= 1u << side;
+            }
+        }
         return out;
     }
 
@@ -12753,7 +12883,8 @@ public:
 
 private:
     struct Leg {
-        bool contact = false, locked = false, stepping = false, have_prev = false;
+        bool contact = false, contact_model = false, kinematic = false, locked = false, stepping = false, have_prev = false;
+        float low_height = 0.0f;  ///< world height of the lower of ankle and toe this frame (before the lock)
         float phase = 0.0f;  ///< blend phase in [0, 1]
         float w = 0.0f;      ///< lock weight = smoothstep(phase)
         math::Vec3<float> lock_pos = math::Vec3<float>::Zero(), prev_low = math::Vec3<float>::Zero();
@@ -16594,7 +16725,8 @@ inline double overhead_ceiling(const sensor::Scene<double>& scene, double x, dou
 /// The takes of one clip (metres, the model's rate, path along +Z): upright in a generated scene
 /// (walls, clutter, shelves; ceilings only over real low postures) and, when it walks long
 /// enough, a crouched copy under a ceiling over its walking middle (as the dataset makes them) —
-/// unless the path comes within 1.2 m of that ceiling more than 1.5 s outside the crouch segment
+/// unless its crouched target cannot clear that ceiling (uneven ground) or the path comes within
+/// 1.2 m of that ceiling more than 1.5 s outside the crouch segment
 /// (an upright target under the ceiling would contradict the crouch one).
 /// With `given_scene`, one take in that scene whose target is the clip itself.
 inline std::vector<EvalTake> make_eval_takes(const skeleton::Clip<double>& clip, const std::string& name, const EvalTakeOptions& o,
@@ -16637,6 +16769,9 @@ inline std::vector<EvalTake> make_eval_takes(const skeleton::Clip<double>& clip,
             co.segments = {dataset::CrouchSegment{first, end}};
             co.ceiling = ceiling;
             auto cr = dataset::crouch_clip(clip, co);
+            // A target that cannot clear its own ceiling (uneven ground: CMU 03_01) measures
+            // nothing about the method: no take, as build_dataset makes no such copy.
+            if (cr.report.ceiling_unmet_frames > 0) return out;
             const auto blend = static_cast<std::size_t>(std::lround(co.blend_in_seconds * clip.fps()));
             const std::size_t c_first = first > blend / 2 ? first - blend / 2 : 0;
             add("crouch", cr.clip, cr.weights, {dataset::CeilingSpan<double>{c_first, end, ceiling}});
