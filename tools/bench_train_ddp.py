@@ -2,13 +2,13 @@
 # Training speed on this machine: the C++ trainer vs the PyTorch trainer in 1 process and in K gloo processes.
 # SPDX-License-Identifier: MIT
 """usage: /usr/bin/python3 tools/bench_train_ddp.py --cli build/bin/envmotion --data D.emds [--hidden 256]
-           [--steps 12] [--processes 2]
+           [--processes 2] [--skip RUN ...]
 
 Runs, one after the other on the same dataset (window 30, batch 32): `envmotion train` with 1 and
 2 threads, `python3 -m envmotion.train` in one process with 1 and 2 torch threads, and K processes
-with 1 thread each under torchrun (python3 -m envmotion.run, gloo). Each run stops after --steps
-updates; the figure is training frames per second over the first epoch's updates (the step log's
-last frames_per_second; the first update, which warms up, included). Prints one JSON object with
+with 1 thread each under torchrun (python3 -m envmotion.run, gloo). Each run trains 2 epochs; the figure
+is training frames per second over the second epoch's updates (the step log's last
+frames_per_second: no warm-up, no dev evaluation). Prints one JSON object with
 the CPU, the load average before each run and the ratios. Used for the table in docs/python.md.
 """
 import argparse
@@ -41,12 +41,12 @@ def main():
     ap.add_argument("--cli", required=True)
     ap.add_argument("--data", required=True)
     ap.add_argument("--hidden", type=int, default=256)
-    ap.add_argument("--steps", type=int, default=12)
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--skip", nargs="*", default=[], help="names of runs to leave out")
     a = ap.parse_args()
     env = dict(os.environ, PYTHONPATH=PY)
-    common = ["--data", a.data, "--hidden", str(a.hidden), "--epochs", "1", "--max-steps", str(a.steps), "--progress", "none"]
+    # Two epochs; the figure is the second epoch's (its last update's running frames/s): no warm-up.
+    common = ["--data", a.data, "--hidden", str(a.hidden), "--epochs", "2", "--progress", "none"]
     tmp = tempfile.mkdtemp(prefix="bench_train_ddp_")
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -65,7 +65,7 @@ def main():
           "--master_addr", "127.0.0.1", "--master_port", str(port + 1), "-m", "envmotion.train", "--threads", "1",
           "--batch", str(32 * a.processes)]),
     ]
-    out = {"cpu": cpu_name(), "cores": os.cpu_count(), "hidden": a.hidden, "window": 30, "batch": 32, "steps": a.steps,
+    out = {"cpu": cpu_name(), "cores": os.cpu_count(), "hidden": a.hidden, "window": 30, "batch": 32, "epochs": 2,
            "data": a.data, "runs": {}}
     for name, cmd in runs:
         if name in a.skip:

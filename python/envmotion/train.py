@@ -142,10 +142,10 @@ class Trainer:
         self.probe = None
         if world > 1:
             from torch.nn.parallel import DistributedDataParallel
-            self.model = DistributedDataParallel(_WithProbe(self.net).to(self.device),
+            self.model = DistributedDataParallel(_WithProbe(self.net).to(self.device), gradient_as_bucket_view=True,
                                                  device_ids=[self.device.index] if self.device.type == "cuda" else None)
             self.probe = self.model.module.probe
-        self.opt = torch.optim.Adam(self.net.parameters(), lr=o.lr, betas=(o.beta1, o.beta2), eps=o.eps)
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=o.lr, betas=(o.beta1, o.beta2), eps=o.eps, foreach=True)
         self.best = self.net.numpy_state()
         self.history = []
         self.epochs_done = self.step = self.best_epoch = self.since_best = 0
