@@ -47,6 +47,7 @@
 #include <envmotion/nn/dynamic_lstm_dense.hpp>
 #include <envmotion/nn/lstm.hpp>
 #include <envmotion/nn/lstm_dense.hpp>
+#include <envmotion/nn/parallel_lstm_dense.hpp>
 #include <envmotion/nn/params.hpp>
 #include <envmotion/nn/sequential.hpp>
 #include <envmotion/nn/weight_storage.hpp>
@@ -72,6 +73,7 @@
 #include <envmotion/runtime/foot_lock.hpp>
 #include <envmotion/runtime/clearance.hpp>
 #include <envmotion/runtime/avatar_driver.hpp>
+#include <envmotion/runtime/crowd.hpp>
 #include <envmotion/runtime/root_path.hpp>
 #include <envmotion/runtime/pose_source.hpp>
 #include <envmotion/runtime/drive.hpp>

@@ -7499,6 +7499,307 @@ io::SvgWriter scene_view_svg(const Scene<T>& scene, const CubeGrid<C, R, L, T>& 
 #endif
 // ---- end include/envmotion/sensor/scene_view.hpp ----
 
+// ---- begin include/envmotion/nn/parallel_lstm_dense.hpp ----
+// nn::ParallelLstmDense: one avatar's LSTM -> Dense step split over several threads by hidden units.
+#ifndef ENVMOTION_NN_PARALLEL_LSTM_DENSE_HPP
+#define ENVMOTION_NN_PARALLEL_LSTM_DENSE_HPP
+
+// ---- begin include/envmotion/detail/worker_pool.hpp ----
+// A fixed set of threads that run one job together, with a reusable barrier (the trainer's parallel
+// regions, nn::ParallelLstmDense's split step, runtime::Crowd's threads over avatars).
+#ifndef ENVMOTION_DETAIL_WORKER_POOL_HPP
+#define ENVMOTION_DETAIL_WORKER_POOL_HPP
+
+
+#include <atomic>
+#include <cstddef>
+#include <functional>
+#include <thread>
+#include <utility>
+#include <vector>
+
+namespace envmotion::detail {
+
+/// Barrier for a fixed number of threads, reusable. Spins briefly, then blocks on the
+/// generation counter (C++20 atomic wait), so it costs little when the other cores are busy.
+class SpinBarrier {
+public:
+    explicit SpinBarrier(std::size_t n) noexcept : n_(n) {}
+
+    void arrive_and_wait() noexcept {
+        if (n_ <= 1) return;
+        const unsigned gen = gen_.load(std::memory_order_acquire);
+        if (count_.fetch_add(1, std::memory_order_acq_rel) + 1 == n_) {
+            count_.store(0, std::memory_order_relaxed);
+            gen_.fetch_add(1, std::memory_order_acq_rel);
+            gen_.notify_all();
+            return;
+        }
+        for (int i = 0; i < 4000; ++i)
+            if (gen_.load(std::memory_order_acquire) != gen) return;
+        while (gen_.load(std::memory_order_acquire) == gen) gen_.wait(gen, std::memory_order_acquire);
+    }
+
+private:
+    std::size_t n_;
+    std::atomic<std::size_t> count_{0};
+    std::atomic<unsigned> gen_{0};
+};
+
+/// `threads` threads in all: the caller of run() is thread 0, the pool owns threads - 1 more.
+/// run(f) calls f(tid) once on every thread and returns when all have finished; inside f the
+/// threads may meet at barrier(). Jobs must not throw (the trainer's kernels are noexcept).
+/// run() allocates nothing: a caller on a hot path keeps its std::function alive and passes it
+/// again each time (nn::ParallelLstmDense, runtime::Crowd).
+class WorkerPool {
+public:
+    explicit WorkerPool(std::size_t threads) : n_(threads == 0 ? 1 : threads), barrier_(n_) {
+        for (std::size_t t = 1; t < n_; ++t) workers_.emplace_back([this, t] { loop(t); });
+    }
+    WorkerPool(const WorkerPool&) = delete;
+    WorkerPool& operator=(const WorkerPool&) = delete;
+    ~WorkerPool() {
+        stop_.store(true, std::memory_order_release);
+        epoch_.fetch_add(1, std::memory_order_acq_rel);
+        epoch_.notify_all();
+        for (auto& w : workers_) w.join();
+    }
+
+    std::size_t size() const noexcept { return n_; }
+
+    /// Runs f(tid) for tid in [0, size()) concurrently.
+    void run(const std::function<void(std::size_t)>& f) {
+        if (n_ == 1) {
+            f(0);
+            return;
+        }
+        job_ = &f;
+        done_.store(0, std::memory_order_relaxed);
+        epoch_.fetch_add(1, std::memory_order_acq_rel);
+        epoch_.notify_all();
+        f(0);
+        std::size_t d = done_.load(std::memory_order_acquire);
+        for (int i = 0; i < 4000 && d != n_ - 1; ++i) d = done_.load(std::memory_order_acquire);
+        while (d != n_ - 1) {
+            done_.wait(d, std::memory_order_acquire);
+            d = done_.load(std::memory_order_acquire);
+        }
+        job_ = nullptr;
+    }
+
+    /// All threads of the running job meet here.
+    void barrier() noexcept { barrier_.arrive_and_wait(); }
+
+private:
+    void loop(std::size_t tid) {
+        unsigned seen = 0;
+        for (;;) {
+            unsigned e = epoch_.load(std::memory_order_acquire);
+            for (int i = 0; i < 4000 && e == seen; ++i) e = epoch_.load(std::memory_order_acquire);
+            while (e == seen) {
+                epoch_.wait(seen, std::memory_order_acquire);
+                e = epoch_.load(std::memory_order_acquire);
+            }
+            seen = e;
+            if (stop_.load(std::memory_order_acquire)) return;
+            (*job_)(tid);
+            done_.fetch_add(1, std::memory_order_acq_rel);
+            done_.notify_all();
+        }
+    }
+
+    std::size_t n_;
+    SpinBarrier barrier_;
+    std::vector<std::thread> workers_;
+    const std::function<void(std::size_t)>* job_ = nullptr;
+    std::atomic<unsigned> epoch_{0};
+    std::atomic<std::size_t> done_{0};
+    std::atomic<bool> stop_{false};
+};
+
+/// [begin, end) of part `p` of `n` items split into `parts` contiguous ranges whose boundaries
+/// are multiples of `align` where possible (so SIMD blocks start aligned).
+inline std::pair<std::size_t, std::size_t> split_range(std::size_t n, std::size_t parts, std::size_t p,
+                                                       std::size_t align = 1) noexcept {
+    auto edge = [&](std::size_t q) {
+        if (q >= parts) return n;
+        std::size_t e = n * q / parts;
+        if (align > 1 && n >= parts * align) e = (e + align / 2) / align * align;
+        return e < n ? e : n;
+    };
+    return {edge(p), edge(p + 1)};
+}
+
+}  // namespace envmotion::detail
+
+#endif
+// ---- end include/envmotion/detail/worker_pool.hpp ----
+
+#include <cstddef>
+#include <functional>
+#include <memory>
+#include <span>
+#include <string>
+#include <type_traits>
+#include <utility>
+#include <vector>
+
+// GCC 12 false positives inside its AVX-512 intrinsics, as in gemv.hpp (GCC bug 105593).
+#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
+namespace envmotion::nn {
+
+namespace detail::simd {
+/// Rows [r0, r1) (multiples of the SIMD width) of y = (accumulate ? y : bias) + W x for one
+/// avatar, through the same per-panel kernel as gemv(): every row gets the same summation order,
+/// so the values equal a whole-matrix gemv bit for bit.
+template <WeightType W>
+inline void gemv_rows(const PackedMatrix<W, Layout::panels>& m, std::size_t r0, std::size_t r1, const float* x, const float* bias,
+                      float* y, bool accumulate) noexcept {
+    const float* xs[1] = {x};
+    float* ys[1] = {y};
+    for (std::size_t r = r0; r < r1;) {
+        const std::size_t p = r / panel_rows, v0 = (r % panel_rows) / lanes;
+        const std::size_t left = m.panel_batches(p) - v0, want = (r1 - r) / lanes;
+        const std::size_t v = left < want ? left : want;
+        switch (v) {
+            case 4: run_panel<W, 4, 1>(m, p, v0, xs, bias, ys, accumulate); break;
+            case 3: run_panel<W, 3, 1>(m, p, v0, xs, bias, ys, accumulate); break;
+            case 2: run_panel<W, 2, 1>(m, p, v0, xs, bias, ys, accumulate); break;
+            default: run_panel<W, 1, 1>(m, p, v0, xs, bias, ys, accumulate); break;
+        }
+        r += (v == 0 ? 1 : v) * lanes;
+    }
+}
+
+/// lstm_cell() for hidden units [k0, k1) (multiples of the width): c in place, h into h_out.
+inline void lstm_cell_range(const float* gates, std::size_t stride, std::size_t k0, std::size_t k1, float* c, float* h_out) noexcept {
+    for (std::size_t k = k0; k < k1; k += lanes) {
+        const vfloat i = vsigmoid(vload(gates + k));
+        const vfloat f = vsigmoid(vload(gates + stride + k));
+        const vfloat g = vtanh(vload(gates + 2 * stride + k));
+        const vfloat o = vsigmoid(vload(gates + 3 * stride + k));
+        const vfloat cn = vfma(f, vload(c + k), i * g);
+        vstore(c + k, cn);
+        vstore(h_out + k, o * vtanh(cn));
+    }
+}
+}  // namespace detail::simd
+
+/// One avatar of an LstmDense model (Simd backend, any weight type) whose step runs on
+/// `threads` threads: the caller's and threads - 1 owned ones. The hidden units are split into
+/// contiguous ranges (multiples of the SIMD width), as the trainer splits them; thread p computes
+/// the four gate rows of its units from the input and the previous h (kept in two buffers, so no
+/// thread overwrites what another still reads), then their cell update; after the threads meet,
+/// the caller runs the dense layer (2 % of the paper model's weights). The values equal the
+/// one-thread model's bit for bit (the same kernels, the same summation order per row).
+///
+/// The threads are started in the constructor and live as long as the object; step() is
+/// noexcept and allocates nothing. Between steps the owned threads spin briefly, then block (no
+/// core is burnt between frames). Not copyable; one object per avatar.
+template <LstmDenseModel Model>
+class ParallelLstmDense {
+    using Tr = lstm_dense_traits<Model>;
+    static_assert(std::is_same_v<typename Tr::backend_type, backend::Simd>, "ParallelLstmDense runs the Simd backend");
+    using LstmLayer = typename Model::template layer_type<0>;
+    using DenseLayer = typename Model::template layer_type<1>;
+    using LW = typename LstmLayer::Weights;
+    using DW = typename DenseLayer::Weights;
+    using Act = typename Tr::activation_type;
+
+public:
+    static constexpr std::size_t in_size = Tr::input, hidden_size = Tr::hidden, out_size = Tr::output;
+    static constexpr std::size_t gate_stride = LW::gate_stride;
+
+    /// The model's shared weights (Model::weights()) on `threads` threads (at least 1; more than
+    /// hidden / SIMD width is capped there). Starts the threads.
+    explicit ParallelLstmDense(const typename Model::Weights& w, std::size_t threads = 2)
+        : lstm_(std::get<0>(w)), dense_(std::get<1>(w)), c_(gate_stride), gates_(4 * gate_stride), out_(DW::out_stride) {
+        if (!lstm_ || !dense_) ENVMOTION_THROW(invalid_argument, "ParallelLstmDense: the model's weights are missing");
+        if (threads == 0) ENVMOTION_THROW(invalid_argument, "ParallelLstmDense: threads must be at least 1");
+        const std::size_t max_parts = gate_stride / detail::lanes;
+        const std::size_t parts = threads < max_parts ? threads : max_parts;
+        for (std::size_t p = 0; p < parts; ++p) {
+            auto r = envmotion::detail::split_range(hidden_size, parts, p, detail::lanes);
+            if (p + 1 == parts) r.second = gate_stride;  // the padding units too, as Lstm::step
+            ranges_.push_back(r);
+        }
+        h_[0] = detail::AlignedBuffer<float>(gate_stride);
+        h_[1] = detail::AlignedBuffer<float>(gate_stride);
+        reset();
+        job_ = [this](std::size_t p) { part(p); };
+        pool_ = std::make_unique<envmotion::detail::WorkerPool>(parts);
+    }
+    /// The same weights as a one-thread model (`model.weights()`).
+    explicit ParallelLstmDense(const Model& model, std::size_t threads = 2) : ParallelLstmDense(model.weights(), threads) {}
+    ParallelLstmDense(const ParallelLstmDense&) = delete;
+    ParallelLstmDense& operator=(const ParallelLstmDense&) = delete;
+
+    std::size_t threads() const noexcept { return pool_->size(); }
+    /// Hidden units [first, second) of thread p.
+    std::pair<std::size_t, std::size_t> units(std::size_t p) const noexcept { return ranges_[p]; }
+
+    /// h = c = 0 (start of a new sequence). Not while step() runs.
+    void reset() noexcept {
+        h_[0].fill_zero();
+        h_[1].fill_zero();
+        c_.fill_zero();
+        cur_ = 0;
+    }
+
+    /// One frame; the returned span stays valid until the next step. noexcept, no allocation.
+    std::span<const float, out_size> step(std::span<const float, in_size> x) noexcept {
+        x_ = x.data();
+        pool_->run(job_);  // allocation-free: job_ is built once
+        cur_ ^= 1u;
+        detail::simd::gemv(
+            dense_->weights(), 1, [this](std::size_t) -> const float* { return h_[cur_].data(); },
+            [this](std::size_t) -> float* { return out_.data(); }, dense_->bias(), false);
+        if constexpr (!std::is_same_v<Act, activation::Identity>) detail::simd::apply_activation<Act>(out_.data(), DW::out_stride);
+        return output();
+    }
+
+    std::span<const float, out_size> output() const noexcept { return std::span<const float, out_size>(out_.data(), out_size); }
+    /// The LSTM's hidden and cell state after the last step.
+    std::span<const float, hidden_size> hidden() const noexcept { return std::span<const float, hidden_size>(h_[cur_].data(), hidden_size); }
+    std::span<const float, hidden_size> cell() const noexcept { return std::span<const float, hidden_size>(c_.data(), hidden_size); }
+
+private:
+    void part(std::size_t p) noexcept {
+        const auto [k0, k1] = ranges_[p];
+        const float* h_prev = h_[cur_].data();
+        float* h_next = h_[cur_ ^ 1u].data();
+        float* g = gates_.data();
+        for (std::size_t q = 0; q < 4; ++q) {
+            const std::size_t r0 = q * gate_stride + k0, r1 = q * gate_stride + k1;
+            detail::simd::gemv_rows(lstm_->input_weights(), r0, r1, x_, lstm_->bias(), g, false);
+            detail::simd::gemv_rows(lstm_->recurrent_weights(), r0, r1, h_prev, nullptr, g, true);
+        }
+        detail::simd::lstm_cell_range(g, gate_stride, k0, k1, c_.data(), h_next);
+    }
+
+    std::shared_ptr<const LW> lstm_;
+    std::shared_ptr<const DW> dense_;
+    detail::AlignedBuffer<float> h_[2], c_, gates_, out_;
+    unsigned cur_ = 0;
+    const float* x_ = nullptr;
+    std::vector<std::pair<std::size_t, std::size_t>> ranges_;
+    std::function<void(std::size_t)> job_;
+    std::unique_ptr<envmotion::detail::WorkerPool> pool_;  // last: its threads stop before the buffers go
+};
+
+}  // namespace envmotion::nn
+
+#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
+#pragma GCC diagnostic pop
+#endif
+
+#endif
+// ---- end include/envmotion/nn/parallel_lstm_dense.hpp ----
 
 // ---- begin include/envmotion/input/camera_to_avatar.hpp ----
 // Rigid transform from Kinect v2 camera space to avatar space (axes, handedness, sensor pose).
@@ -10543,127 +10844,15 @@ inline Dataset read_dataset(const std::filesystem::path& path) {
 #define ENVMOTION_TRAIN_ADAM_HPP
 
 // ---- begin include/envmotion/train/detail/worker_pool.hpp ----
-// A fixed set of threads that run one job together, with a reusable barrier (the trainer's parallel regions).
+// The trainer's worker pool: envmotion::detail::WorkerPool (shared with the runtime's threaded steps).
 #ifndef ENVMOTION_TRAIN_DETAIL_WORKER_POOL_HPP
 #define ENVMOTION_TRAIN_DETAIL_WORKER_POOL_HPP
 
 
-#include <atomic>
-#include <cstddef>
-#include <functional>
-#include <thread>
-#include <vector>
-
 namespace envmotion::train::detail {
-
-/// Barrier for a fixed number of threads, reusable. Spins briefly, then blocks on the
-/// generation counter (C++20 atomic wait), so it costs little when the other cores are busy.
-class SpinBarrier {
-public:
-    explicit SpinBarrier(std::size_t n) noexcept : n_(n) {}
-
-    void arrive_and_wait() noexcept {
-        if (n_ <= 1) return;
-        const unsigned gen = gen_.load(std::memory_order_acquire);
-        if (count_.fetch_add(1, std::memory_order_acq_rel) + 1 == n_) {
-            count_.store(0, std::memory_order_relaxed);
-            gen_.fetch_add(1, std::memory_order_acq_rel);
-            gen_.notify_all();
-            return;
-        }
-        for (int i = 0; i < 4000; ++i)
-            if (gen_.load(std::memory_order_acquire) != gen) return;
-        while (gen_.load(std::memory_order_acquire) == gen) gen_.wait(gen, std::memory_order_acquire);
-    }
-
-private:
-    std::size_t n_;
-    std::atomic<std::size_t> count_{0};
-    std::atomic<unsigned> gen_{0};
-};
-
-/// `threads` threads in all: the caller of run() is thread 0, the pool owns threads - 1 more.
-/// run(f) calls f(tid) once on every thread and returns when all have finished; inside f the
-/// threads may meet at barrier(). Jobs must not throw (the trainer's kernels are noexcept).
-class WorkerPool {
-public:
-    explicit WorkerPool(std::size_t threads) : n_(threads == 0 ? 1 : threads), barrier_(n_) {
-        for (std::size_t t = 1; t < n_; ++t) workers_.emplace_back([this, t] { loop(t); });
-    }
-    WorkerPool(const WorkerPool&) = delete;
-    WorkerPool& operator=(const WorkerPool&) = delete;
-    ~WorkerPool() {
-        stop_.store(true, std::memory_order_release);
-        epoch_.fetch_add(1, std::memory_order_acq_rel);
-        epoch_.notify_all();
-        for (auto& w : workers_) w.join();
-    }
-
-    std::size_t size() const noexcept { return n_; }
-
-    /// Runs f(tid) for tid in [0, size()) concurrently.
-    void run(const std::function<void(std::size_t)>& f) {
-        if (n_ == 1) {
-            f(0);
-            return;
-        }
-        job_ = &f;
-        done_.store(0, std::memory_order_relaxed);
-        epoch_.fetch_add(1, std::memory_order_acq_rel);
-        epoch_.notify_all();
-        f(0);
-        std::size_t d = done_.load(std::memory_order_acquire);
-        for (int i = 0; i < 4000 && d != n_ - 1; ++i) d = done_.load(std::memory_order_acquire);
-        while (d != n_ - 1) {
-            done_.wait(d, std::memory_order_acquire);
-            d = done_.load(std::memory_order_acquire);
-        }
-        job_ = nullptr;
-    }
-
-    /// All threads of the running job meet here.
-    void barrier() noexcept { barrier_.arrive_and_wait(); }
-
-private:
-    void loop(std::size_t tid) {
-        unsigned seen = 0;
-        for (;;) {
-            unsigned e = epoch_.load(std::memory_order_acquire);
-            for (int i = 0; i < 4000 && e == seen; ++i) e = epoch_.load(std::memory_order_acquire);
-            while (e == seen) {
-                epoch_.wait(seen, std::memory_order_acquire);
-                e = epoch_.load(std::memory_order_acquire);
-            }
-            seen = e;
-            if (stop_.load(std::memory_order_acquire)) return;
-            (*job_)(tid);
-            done_.fetch_add(1, std::memory_order_acq_rel);
-            done_.notify_all();
-        }
-    }
-
-    std::size_t n_;
-    SpinBarrier barrier_;
-    std::vector<std::thread> workers_;
-    const std::function<void(std::size_t)>* job_ = nullptr;
-    std::atomic<unsigned> epoch_{0};
-    std::atomic<std::size_t> done_{0};
-    std::atomic<bool> stop_{false};
-};
-
-/// [begin, end) of part `p` of `n` items split into `parts` contiguous ranges whose boundaries
-/// are multiples of `align` where possible (so SIMD blocks start aligned).
-inline std::pair<std::size_t, std::size_t> split_range(std::size_t n, std::size_t parts, std::size_t p,
-                                                       std::size_t align = 1) noexcept {
-    auto edge = [&](std::size_t q) {
-        if (q >= parts) return n;
-        std::size_t e = n * q / parts;
-        if (align > 1 && n >= parts * align) e = (e + align / 2) / align * align;
-        return e < n ? e : n;
-    };
-    return {edge(p), edge(p + 1)};
-}
-
+using envmotion::detail::SpinBarrier;
+using envmotion::detail::split_range;
+using envmotion::detail::WorkerPool;
 }  // namespace envmotion::train::detail
 
 #endif
@@ -12242,6 +12431,7 @@ private:
 #include <string>
 #include <tuple>
 #include <type_traits>
+#include <vector>
 
 namespace envmotion::runtime {
 
@@ -12253,6 +12443,24 @@ public:
     virtual void reset() noexcept = 0;
     /// One frame: x holds input() values (normalised); returns output() values, valid until the next step.
     virtual std::span<const float> step(std::span<const float> x) noexcept = 0;
+    /// Threads one step runs on (Network::make_threaded_state).
+    virtual std::size_t threads() const noexcept { return 1; }
+};
+
+/// N avatars' recurrent states on shared weights, stepped together: one pass over the weights
+/// for all of them (the batched kernels, nn::Sequential::step_batch), each avatar's values equal
+/// to its own NetworkState's bit for bit. Disjoint avatar ranges may be stepped by different
+/// threads at once. step() is noexcept and allocation-free.
+class NetworkBatch {
+public:
+    virtual ~NetworkBatch() = default;
+    virtual std::size_t size() const noexcept = 0;
+    /// Clears avatar b's LSTM state.
+    virtual void reset(std::size_t b) noexcept = 0;
+    /// One frame of avatars [first, first + count): x[i] holds avatar first + i's input() values.
+    virtual void step(std::size_t first, std::size_t count, const float* const* x) noexcept = 0;
+    /// Avatar b's output() values of its last step.
+    virtual std::span<const float> output(std::size_t b) const noexcept = 0;
 };
 
 /// Immutable weights, shared (std::shared_ptr<const Network>) by every avatar that runs them.
@@ -12266,7 +12474,47 @@ public:
     virtual std::string kernel() const = 0;
     /// A new avatar state (offline: allocates).
     virtual std::unique_ptr<NetworkState> make_state() const = 0;
+    /// An avatar state whose step is split over `threads` threads (nn::ParallelLstmDense: the
+    /// hidden units split, values equal to make_state()'s bit for bit). Implementations without a
+    /// threaded path (the dynamic network) return make_state(); threads <= 1 does too.
+    virtual std::unique_ptr<NetworkState> make_threaded_state(std::size_t threads) const {
+        (void)threads;
+        return make_state();
+    }
+    /// States for n avatars stepped together (offline: allocates). This default steps n
+    /// make_state() states one after another; compiled shapes run the batched kernels.
+    virtual std::unique_ptr<NetworkBatch> make_batch(std::size_t n) const;
 };
+
+namespace detail {
+/// NetworkBatch over n independent NetworkStates (for networks without batched kernels).
+class SerialBatch final : public NetworkBatch {
+public:
+    SerialBatch(const Network& net, std::size_t n) {
+        for (std::size_t b = 0; b < n; ++b) states_.push_back(net.make_state());
+        out_.resize(n);
+    }
+    std::size_t size() const noexcept override { return states_.size(); }
+    void reset(std::size_t b) noexcept override { states_[b]->reset(); }
+    void step(std::size_t first, std::size_t count, const float* const* x) noexcept override {
+        const std::size_t in = in_size_;
+        for (std::size_t i = 0; i < count; ++i) out_[first + i] = states_[first + i]->step(std::span<const float>(x[i], in));
+    }
+    std::span<const float> output(std::size_t b) const noexcept override { return out_[b]; }
+    void set_input_size(std::size_t n) noexcept { in_size_ = n; }
+
+private:
+    std::vector<std::unique_ptr<NetworkState>> states_;
+    std::vector<std::span<const float>> out_;
+    std::size_t in_size_ = 0;
+};
+}  // namespace detail
+
+inline std::unique_ptr<NetworkBatch> Network::make_batch(std::size_t n) const {
+    auto b = std::make_unique<detail::SerialBatch>(*this, n);
+    b->set_input_size(input());
+    return b;
+}
 
 /// A compile-time sized nn::LstmDense model type behind the Network interface.
 template <nn::LstmDenseModel Model>
@@ -12285,8 +12533,49 @@ public:
                nn::weight_type_name<typename Tr::weight_type>();
     }
     std::unique_ptr<NetworkState> make_state() const override { return std::make_unique<State>(prototype_.weights()); }
+    std::unique_ptr<NetworkState> make_threaded_state(std::size_t threads) const override {
+        if constexpr (std::is_same_v<typename Tr::backend_type, nn::backend::Simd>) {
+            if (threads > 1) return std::make_unique<ThreadedState>(prototype_.weights(), threads);
+        }
+        (void)threads;
+        return make_state();
+    }
+    std::unique_ptr<NetworkBatch> make_batch(std::size_t n) const override { return std::make_unique<Batch>(prototype_, n); }
 
 private:
+    class ThreadedState final : public NetworkState {
+    public:
+        ThreadedState(const typename Model::Weights& w, std::size_t threads) : net_(w, threads) {}
+        void reset() noexcept override { net_.reset(); }
+        std::span<const float> step(std::span<const float> x) noexcept override {
+            ENVMOTION_ASSERT(x.size() == Tr::input, "runtime::Network::step: wrong input size");
+            return net_.step(std::span<const float, Tr::input>(x.data(), Tr::input));
+        }
+        std::size_t threads() const noexcept override { return net_.threads(); }
+
+    private:
+        std::conditional_t<std::is_same_v<typename Tr::backend_type, nn::backend::Simd>, nn::ParallelLstmDense<Model>, Model> net_;
+    };
+
+    class Batch final : public NetworkBatch {
+    public:
+        Batch(const Model& prototype, std::size_t n) {
+            models_.reserve(n);
+            for (std::size_t b = 0; b < n; ++b) models_.emplace_back(prototype.weights());
+        }
+        std::size_t size() const noexcept override { return models_.size(); }
+        void reset(std::size_t b) noexcept override { models_[b].reset(); }
+        void step(std::size_t first, std::size_t count, const float* const* x) noexcept override {
+            Model* m = models_.data() + first;
+            Model::step_batch(
+                count, [m](std::size_t b) -> Model& { return m[b]; }, [x](std::size_t b) -> const float* { return x[b]; });
+        }
+        std::span<const float> output(std::size_t b) const noexcept override { return models_[b].output(); }
+
+    private:
+        std::vector<Model> models_;
+    };
+
     class State final : public NetworkState {
     public:
         explicit State(const typename Model::Weights& w) : model_(w) {}
@@ -13331,8 +13620,10 @@ private:
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <atomic>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <span>
 #include <string>
@@ -13505,6 +13796,13 @@ struct DriverOptions {
     SmoothingOptions smoothing{};
     FootLockOptions foot_lock{};
     ClearanceOptions clearance{};
+    /// Threads the network step runs on (opt-in; 1 = the caller's thread only). 2 splits the
+    /// LSTM's hidden units over the caller and one owned thread (nn::ParallelLstmDense; the
+    /// values are the same bit for bit): worth it for the paper-size LSTM (1000 units), not for the
+    /// shipped 256-unit models. Compiled shapes only (others run on one thread). Read when the
+    /// driver is constructed (AvatarDriver::set_network_threads changes it later); set_options
+    /// ignores it. A Crowd ignores it (its threads are CrowdOptions::threads).
+    std::size_t network_threads = 1;
 };
 
 /// Status bits of a frame (FullBodyPose::flags).
@@ -13558,7 +13856,51 @@ struct FullBodyPose {
     math::Vec3<float> position(std::size_t j) const noexcept { return world[j].translation; }
 };
 
+class Crowd;
+
 namespace detail {
+/// The scene a driver's sensor sees, replaceable from any thread while another steps: set()
+/// stores the new scene as pending under a mutex; the stepping thread adopts it at the start of
+/// its next step (current() is then stable for the whole step: no torn reads). The scene a step
+/// replaces is released by the next set() (or with the slot), never inside a step.
+class SceneSlot {
+public:
+    explicit SceneSlot(std::shared_ptr<const SceneIndex> s) : current_(std::move(s)) {}
+    SceneSlot(const SceneSlot&) = delete;
+    SceneSlot& operator=(const SceneSlot&) = delete;
+
+    /// Any thread. noexcept (the mutex never throws on a correct program).
+    void set(std::shared_ptr<const SceneIndex> s) noexcept {
+        {
+            std::lock_guard<std::mutex> lock(m_);
+            std::swap(next_, s);
+            dirty_.store(true, std::memory_order_release);
+        }
+        // s (the previous pending scene, or the one the last step replaced) is released here.
+    }
+    /// The stepping thread, at the start of a step.
+    void adopt() noexcept {
+        if (!dirty_.load(std::memory_order_acquire)) return;
+        std::lock_guard<std::mutex> lock(m_);
+        if (dirty_.load(std::memory_order_relaxed)) {
+            std::swap(current_, next_);
+            dirty_.store(false, std::memory_order_relaxed);
+        }
+    }
+    /// The stepping thread: the scene of this step.
+    const SceneIndex& current() const noexcept { return *current_; }
+    /// Any thread: the newest scene (pending, else current).
+    std::shared_ptr<const SceneIndex> latest() const {
+        std::lock_guard<std::mutex> lock(m_);
+        return dirty_.load(std::memory_order_relaxed) ? next_ : current_;
+    }
+
+private:
+    mutable std::mutex m_;
+    std::shared_ptr<const SceneIndex> current_, next_;
+    std::atomic<bool> dirty_{false};
+};
+
 /// The model's contact outputs (left, right foot, in [0, 1]) when it has them
 /// (DriverModel::has_contacts, filled into FullBodyPose::contact by the decoding); false otherwise.
 template <class Model, class Pose>
@@ -13578,15 +13920,21 @@ bool model_contacts(const Model& m, const Pose& p, std::array<float, 2>& out) no
 
 /// Drives one avatar. Construct from a shared DriverModel (allocates every buffer); then per
 /// frame step() is noexcept and allocates nothing. Many drivers may share one model and one
-/// scene; a driver itself is not thread-safe (one per avatar / thread).
+/// scene; a driver is stepped by one thread at a time, and set_scene() may be called from any
+/// thread meanwhile (the other members: the stepping thread only).
 class AvatarDriver {
 public:
-    explicit AvatarDriver(std::shared_ptr<const DriverModel> model, DriverOptions options = {})
-        : model_(std::move(model)), options_(options) {
+    explicit AvatarDriver(std::shared_ptr<const DriverModel> model, DriverOptions options = {}) : AvatarDriver(std::move(model), options, true) {}
+
+private:
+    friend class Crowd;
+    /// own_network = false: a Crowd's avatar, whose network state lives in the crowd's batch.
+    AvatarDriver(std::shared_ptr<const DriverModel> model, DriverOptions options, bool own_network)
+        : model_(std::move(model)), options_(options), scene_(empty_scene()) {
         if (!model_ || !model_->network || !model_->skeleton) ENVMOTION_THROW(invalid_argument, "AvatarDriver: model is incomplete");
-        state_ = model_->network->make_state();
+        if (own_network)
+            state_ = options_.network_threads > 1 ? model_->network->make_threaded_state(options_.network_threads) : model_->network->make_state();
         sensor_.emplace(model_->sensor_layout);
-        scene_ = std::make_shared<const SceneIndex>();
         const std::size_t J = model_->joints();
         x_.assign(model_->input_size(), 0.0f);
         out_.assign(model_->output_size(), 0.0f);
@@ -13602,30 +13950,47 @@ public:
         reset();
     }
 
+public:
     const DriverModel& model() const noexcept { return *model_; }
     const std::shared_ptr<const DriverModel>& model_ptr() const noexcept { return model_; }
     const DriverOptions& options() const noexcept { return options_; }
     /// New options; a stage switched off forgets its state (locks, drop, filter history).
+    /// network_threads is kept (see set_network_threads).
     void set_options(const DriverOptions& o) noexcept {
         if (!o.smoothing.enabled) smoother_.reset();
         if (!o.foot_lock.enabled) foot_lock_.reset();
         if (!o.clearance.enabled) clearance_.reset();
+        const std::size_t threads = options_.network_threads;
         options_ = o;
+        options_.network_threads = threads;
     }
+    /// The network step on `threads` threads from now on (DriverOptions::network_threads).
+    /// Offline: allocates, starts or stops threads, and starts a new sequence (reset()).
+    void set_network_threads(std::size_t threads) {
+        if (!state_) ENVMOTION_THROW(invalid_argument, "AvatarDriver::set_network_threads: a Crowd's avatar steps on the crowd's threads");
+        if (threads == 0) ENVMOTION_THROW(invalid_argument, "AvatarDriver::set_network_threads: expected at least 1 thread, found 0");
+        state_ = threads > 1 ? model_->network->make_threaded_state(threads) : model_->network->make_state();
+        options_.network_threads = threads;
+        reset();
+    }
+    /// Threads the network step runs on (1 when the shape has no threaded path).
+    std::size_t network_threads() const noexcept { return state_ ? state_->threads() : 1; }
     const FullBodyPose& pose() const noexcept { return pose_; }
-    const std::shared_ptr<const SceneIndex>& scene() const noexcept { return scene_; }
+    /// The newest scene given to set_scene() (the one the next step uses). Any thread.
+    std::shared_ptr<const SceneIndex> scene() const { return scene_.latest(); }
 
-    /// The scene the sensor sees (shared; may change between frames). Null = empty scene.
-    void set_scene(std::shared_ptr<const SceneIndex> scene) noexcept {
-        scene_ = scene ? std::move(scene) : empty_scene();
-    }
+    /// The scene the sensor sees (shared; may change between frames). Null = empty scene. Any
+    /// thread, also while another thread steps this driver: the next step starts with it (a step
+    /// sees one scene throughout; the replaced one is released by a later set_scene, never inside
+    /// a step). noexcept, no allocation.
+    void set_scene(std::shared_ptr<const SceneIndex> scene) noexcept { scene_.set(scene ? std::move(scene) : empty_scene()); }
     /// Forces every sensor cell to a value (counterfactuals: 0 = "nothing around"), or back to
     /// the scene with nullopt.
     void force_sensor(std::optional<float> value) noexcept { forced_sensor_ = value; }
 
     /// Start of a new sequence: network state, held values and the frame counter.
     void reset() noexcept {
-        state_->reset();
+        if (state_) state_->reset();
         held_.fill(math::Quat<float>::Identity());
         last_root_ = RootMotion{};
         have_output_ = false;
@@ -13638,6 +14003,17 @@ public:
 
     /// One frame. noexcept, no allocation.
     const FullBodyPose& step(const UpperBodyFrame& in, const RootMotion& root_in) noexcept {
+        ENVMOTION_ASSERT(state_ != nullptr, "AvatarDriver::step: a Crowd's avatar is stepped by its crowd");
+        prepare(in, root_in);
+        if (finish(state_->step(x_))) state_->reset();
+        return pose_;
+    }
+
+private:
+    /// Steps 1-3 of a frame: held inputs and root, the network input x_ (normalised).
+    void prepare(const UpperBodyFrame& in, const RootMotion& root_in) noexcept {
+        scene_.adopt();
+        const SceneIndex& scene = scene_.current();
         const DriverModel& m = *model_;
         pose_.flags = 0;
         pose_.held_inputs = 0;
@@ -13663,7 +14039,7 @@ public:
             pose_.flags |= root_held;
         }
         last_root_ = root;
-        const float floor = scene_->floor_height();
+        const float floor = scene.floor_height();
         // 3. Network input: encoded rotations, then the sensor cells.
         const std::size_t pose_dim = upper_joint_count * m.values_per_joint;
         input::encode_upper_body<float>(std::span<const math::Quat<float>, 17>(rot), std::span<float>(x_.data(), pose_dim), m.encoding);
@@ -13672,7 +14048,7 @@ public:
                 pose_.sensor.fill(*forced_sensor_);
             } else {
                 sensor_->place(sensor::Placement<float>::from_heading(math::Vec3<float>(root.position.x(), floor, root.position.z()), root.heading));
-                sensor_->update(scene_->bvh(), std::span<float, Sensor::cell_count>(pose_.sensor), m.sensor_mode);
+                sensor_->update(scene.bvh(), std::span<float, Sensor::cell_count>(pose_.sensor), m.sensor_mode);
             }
             std::copy(pose_.sensor.begin(), pose_.sensor.end(), x_.begin() + static_cast<std::ptrdiff_t>(pose_dim));
         } else {
@@ -13691,8 +14067,16 @@ public:
                 x_[m.locomotion_offset + i] = pose_.locomotion[static_cast<std::size_t>(m.locomotion_features[i])];
         }
         for (std::size_t k = 0; k < x_.size(); ++k) x_[k] = (x_[k] - m.input_mean[k]) * m.input_inv_std[k];
+    }
+
+    /// Steps 4-6 from the network's output y: de-normalised, decoded, post-network stages.
+    /// Returns true when the output was not finite (the caller then resets the network state).
+    bool finish(std::span<const float> y) noexcept {
+        const SceneIndex& scene = scene_.current();
+        const DriverModel& m = *model_;
+        const RootMotion& root = last_root_;
+        const float floor = scene.floor_height();
         // 4. Network, de-normalised; a non-finite output holds the last good one.
-        const auto y = state_->step(x_);
         bool finite = true;
         for (std::size_t k = 0; k < y.size(); ++k) {
             out_[k] = y[k] * m.output_std[k] + m.output_mean[k];
@@ -13700,7 +14084,6 @@ public:
         }
         if (!finite) {
             std::copy(last_good_out_.begin(), last_good_out_.end(), out_.begin());
-            state_->reset();
             pose_.flags |= output_held;
         } else {
             std::copy(out_.begin(), out_.end(), last_good_out_.begin());
@@ -13765,7 +14148,7 @@ public:
         if (options_.clearance.enabled) {
             const ClearanceFrame c = clearance_.apply(*m.skeleton, std::span<math::Quat<float>>(pose_.local_rotations),
                                                       std::span<math::Vec3<float>>(pose_.local_translations),
-                                                      std::span<math::Transform<float>>(pose_.world), scene_->bvh(), root.position, fps,
+                                                      std::span<math::Transform<float>>(pose_.world), scene.bvh(), root.position, fps,
                                                       options_.clearance);
             pose_.clearance_need = c.need;
             pose_.clearance_drop = c.drop;
@@ -13777,8 +14160,10 @@ public:
         pose_.head_height = pose_.world[m.head_joint].translation.y() - floor;
         pose_.crouched = pose_.head_height < m.standing_head_height - options_.crouch_below;
         ++pose_.frame;
-        return pose_;
+        return !finite;
     }
+
+public:
 
     /// Live Kinect v2 input: 25 joint positions in avatar space (metres; see input::CameraToAvatar)
     /// and tracking states, solved by the driver's own KinectAdapter, then step(). noexcept, no allocation.
@@ -13824,7 +14209,7 @@ private:
             L[static_cast<std::size_t>(LocomotionFeature::ahead_0_x) + 2 * i] = local[0];
             L[static_cast<std::size_t>(LocomotionFeature::ahead_0_z) + 2 * i] = local[1];
             L[static_cast<std::size_t>(LocomotionFeature::ceiling_0) + i] =
-                ceiling_ahead(scene_->bvh(), world[0], world[1], floor, model_->standing_head_top);
+                ceiling_ahead(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top);
         }
     }
 
@@ -13837,7 +14222,7 @@ private:
     DriverOptions options_;
     std::unique_ptr<NetworkState> state_;
     std::optional<Sensor> sensor_;
-    std::shared_ptr<const SceneIndex> scene_;
+    detail::SceneSlot scene_;
     std::optional<float> forced_sensor_;
     std::vector<float> x_, out_, last_good_out_;
     std::array<math::Quat<float>, upper_joint_count> held_{};
@@ -14037,6 +14422,129 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
 
 #endif
 // ---- end include/envmotion/runtime/avatar_driver.hpp ----
+// ---- begin include/envmotion/runtime/crowd.hpp ----
+// runtime::Crowd: N avatars on one model stepped together through the batched network kernels.
+#ifndef ENVMOTION_RUNTIME_CROWD_HPP
+#define ENVMOTION_RUNTIME_CROWD_HPP
+
+
+#include <cstddef>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace envmotion::runtime {
+
+struct CrowdOptions {
+    /// Every avatar's options to start with (Crowd::set_options changes one avatar's);
+    /// network_threads is ignored (the crowd's threads are `threads`).
+    DriverOptions driver{};
+    /// Threads one step runs on: the caller's and threads - 1 owned ones, each stepping a
+    /// contiguous range of avatars (its pre-network stages, one batched network pass over its
+    /// avatars, its post-network stages). 1 = the caller's thread only.
+    std::size_t threads = 1;
+};
+
+/// N avatars driven by one shared model, stepped together: per frame, every avatar's sensor,
+/// inputs and normalisation, then ONE batched network pass (nn::Sequential::step_batch: the
+/// weights are read once for all avatars instead of once per avatar), then every avatar's
+/// decoding and post-network stages (smoothing, forward kinematics, ground contact, foot lock,
+/// clearance). Each avatar has its own input, root motion, scene, options and state, and its
+/// pose equals that of its own AvatarDriver with the same options and inputs bit for bit.
+///
+/// Construction allocates (and starts the threads); step() is noexcept and allocates nothing.
+/// set_scene() may be called from any thread, also while another thread steps the crowd; every
+/// other member is for the stepping thread (or between steps).
+class Crowd {
+public:
+    Crowd(std::shared_ptr<const DriverModel> model, std::size_t avatars, CrowdOptions options = {}) : model_(std::move(model)) {
+        if (!model_ || !model_->network || !model_->skeleton) ENVMOTION_THROW(invalid_argument, "Crowd: model is incomplete");
+        if (avatars == 0) ENVMOTION_THROW(invalid_argument, "Crowd: expected at least 1 avatar, found 0");
+        if (options.threads == 0) ENVMOTION_THROW(invalid_argument, "Crowd: threads must be at least 1, found 0");
+        DriverOptions d = options.driver;
+        d.network_threads = 1;
+        avatars_.reserve(avatars);
+        for (std::size_t i = 0; i < avatars; ++i) avatars_.push_back(std::unique_ptr<AvatarDriver>(new AvatarDriver(model_, d, false)));
+        batch_ = model_->network->make_batch(avatars);
+        x_.resize(avatars, nullptr);
+        for (std::size_t i = 0; i < avatars; ++i) x_[i] = avatars_[i]->x_.data();  // x_ is never resized after construction
+        const std::size_t parts = options.threads < avatars ? options.threads : avatars;
+        for (std::size_t p = 0; p < parts; ++p) ranges_.push_back(envmotion::detail::split_range(avatars, parts, p));
+        job_ = [this](std::size_t p) { part(p); };
+        pool_ = std::make_unique<envmotion::detail::WorkerPool>(parts);
+    }
+    Crowd(const Crowd&) = delete;
+    Crowd& operator=(const Crowd&) = delete;
+
+    std::size_t size() const noexcept { return avatars_.size(); }
+    /// Threads a step runs on (at most one per avatar).
+    std::size_t threads() const noexcept { return pool_->size(); }
+    const DriverModel& model() const noexcept { return *model_; }
+    const std::shared_ptr<const DriverModel>& model_ptr() const noexcept { return model_; }
+
+    /// One frame of every avatar: in[i] and root[i] are avatar i's upper body and root motion
+    /// (both spans hold size() entries). noexcept, no allocation.
+    void step(std::span<const UpperBodyFrame> in, std::span<const RootMotion> root) noexcept {
+        ENVMOTION_ASSERT(in.size() == size() && root.size() == size(), "Crowd::step: expected one input and one root per avatar");
+        in_ = in.data();
+        root_ = root.data();
+        pool_->run(job_);  // allocation-free: job_ is built once
+    }
+
+    /// Avatar i (pose, output, network input, options, scene, Kinect adapter), read-only.
+    const AvatarDriver& avatar(std::size_t i) const noexcept { return *avatars_[i]; }
+    /// Avatar i's pose of the last step (valid until the next step).
+    const FullBodyPose& pose(std::size_t i) const noexcept { return avatars_[i]->pose(); }
+
+    /// Avatar i's scene (null = empty). Any thread, also during step(): avatar i's next step
+    /// starts with it. noexcept, no allocation.
+    void set_scene(std::size_t i, std::shared_ptr<const SceneIndex> scene) noexcept { avatars_[i]->set_scene(std::move(scene)); }
+    /// One scene for every avatar (shared). Any thread, as set_scene(i, ...).
+    void set_scene(const std::shared_ptr<const SceneIndex>& scene) noexcept {
+        for (auto& a : avatars_) a->set_scene(scene);
+    }
+    /// Avatar i's options (as AvatarDriver::set_options). Between steps.
+    void set_options(std::size_t i, const DriverOptions& o) noexcept { avatars_[i]->set_options(o); }
+    /// Forces avatar i's sensor cells (as AvatarDriver::force_sensor). Between steps.
+    void force_sensor(std::size_t i, std::optional<float> value) noexcept { avatars_[i]->force_sensor(value); }
+    /// Starts a new sequence for avatar i (network state, held values, frame counter). Between steps.
+    void reset(std::size_t i) noexcept {
+        avatars_[i]->reset();
+        batch_->reset(i);
+    }
+    /// reset(i) for every avatar.
+    void reset() noexcept {
+        for (std::size_t i = 0; i < size(); ++i) reset(i);
+    }
+
+private:
+    void part(std::size_t p) noexcept {
+        const auto [b0, b1] = ranges_[p];
+        for (std::size_t i = b0; i < b1; ++i) avatars_[i]->prepare(in_[i], root_[i]);
+        batch_->step(b0, b1 - b0, x_.data() + b0);
+        for (std::size_t i = b0; i < b1; ++i)
+            if (avatars_[i]->finish(batch_->output(i))) batch_->reset(i);
+    }
+
+    std::shared_ptr<const DriverModel> model_;
+    std::vector<std::unique_ptr<AvatarDriver>> avatars_;
+    std::unique_ptr<NetworkBatch> batch_;
+    std::vector<const float*> x_;
+    std::vector<std::pair<std::size_t, std::size_t>> ranges_;
+    const UpperBodyFrame* in_ = nullptr;
+    const RootMotion* root_ = nullptr;
+    std::function<void(std::size_t)> job_;
+    std::unique_ptr<envmotion::detail::WorkerPool> pool_;  // last: its threads stop first
+};
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/crowd.hpp ----
 // ---- begin include/envmotion/runtime/root_path.hpp ----
 // runtime::RootPath: where the avatar walks — a straight line, a polyline of waypoints at a
 // speed, or the recorded root trajectory of a clip — sampled as RootMotion per time.

@@ -1,7 +1,9 @@
 // Real-time guarantee: 10,000 frames through runtime::AvatarDriver allocate nothing after warm-up
+// (also with the network on two threads), nor do runtime::Crowd steps on two threads
 // (every heap allocation of this binary is counted by the replaced global operator new).
 // SPDX-License-Identifier: MIT
 #include <envmotion/runtime/avatar_driver.hpp>
+#include <envmotion/runtime/crowd.hpp>
 
 #include "alloc_counter.hpp"
 #include "test_support.hpp"
@@ -99,4 +101,38 @@ TEST_CASE("the no-sensor model too") {
     const std::size_t before = g_allocations.load();
     for (int t = 0; t < 1000; ++t) d.step(in, {});
     CHECK(g_allocations.load() - before == 0);
+}
+
+TEST_CASE("two network threads, and a crowd on two threads: zero heap allocations per step after warm-up") {
+    const auto scene = std::make_shared<const rt::SceneIndex>(corridor());
+    rt::DriverOptions o;
+    o.network_threads = 2;
+    rt::AvatarDriver d(rt::DriverModel::load(model_path("default.emw")), o);
+    REQUIRE(d.network_threads() == 2);
+    d.set_scene(scene);
+    drive_10000(d, false);
+    rt::CrowdOptions co;
+    co.threads = 2;
+    constexpr std::size_t n = 5;
+    rt::Crowd crowd(d.model_ptr(), n, co);
+    crowd.set_scene(scene);
+    std::vector<rt::UpperBodyFrame> in(n);
+    std::vector<rt::RootMotion> root(n);
+    auto step = [&](int t) {
+        for (std::size_t a = 0; a < n; ++a) {
+            in[a].rotations[5] = Quat<float>(Eigen::AngleAxis<float>(0.5f * std::sin(0.2f * static_cast<float>(t + static_cast<int>(a))), Vec3<float>::UnitX()));
+            root[a].position = Vec3<float>(0.0f, 0.0f, 0.04f * static_cast<float>((t + 37 * static_cast<int>(a)) % 800));
+        }
+        crowd.step(in, root);
+    };
+    for (int t = 0; t < 10; ++t) step(t);
+    const std::size_t before = g_allocations.load();
+    std::size_t sensed = 0;
+    for (int t = 10; t < 2010; ++t) {
+        step(t);
+        sensed += (crowd.pose(n - 1).flags & rt::sensor_on) != 0;
+        if (t == 1000) crowd.set_scene(2, scene);  // a scene swap between steps
+    }
+    CHECK(g_allocations.load() - before == 0);
+    CHECK(sensed > 100);
 }

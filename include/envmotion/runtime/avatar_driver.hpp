@@ -28,8 +28,10 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <atomic>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <span>
 #include <string>
@@ -202,6 +204,13 @@ struct DriverOptions {
     SmoothingOptions smoothing{};
     FootLockOptions foot_lock{};
     ClearanceOptions clearance{};
+    /// Threads the network step runs on (opt-in; 1 = the caller's thread only). 2 splits the
+    /// LSTM's hidden units over the caller and one owned thread (nn::ParallelLstmDense; the
+    /// values are the same bit for bit): worth it for the paper-size LSTM (1000 units), not for the
+    /// shipped 256-unit models. Compiled shapes only (others run on one thread). Read when the
+    /// driver is constructed (AvatarDriver::set_network_threads changes it later); set_options
+    /// ignores it. A Crowd ignores it (its threads are CrowdOptions::threads).
+    std::size_t network_threads = 1;
 };
 
 /// Status bits of a frame (FullBodyPose::flags).
@@ -255,7 +264,51 @@ struct FullBodyPose {
     math::Vec3<float> position(std::size_t j) const noexcept { return world[j].translation; }
 };
 
+class Crowd;
+
 namespace detail {
+/// The scene a driver's sensor sees, replaceable from any thread while another steps: set()
+/// stores the new scene as pending under a mutex; the stepping thread adopts it at the start of
+/// its next step (current() is then stable for the whole step: no torn reads). The scene a step
+/// replaces is released by the next set() (or with the slot), never inside a step.
+class SceneSlot {
+public:
+    explicit SceneSlot(std::shared_ptr<const SceneIndex> s) : current_(std::move(s)) {}
+    SceneSlot(const SceneSlot&) = delete;
+    SceneSlot& operator=(const SceneSlot&) = delete;
+
+    /// Any thread. noexcept (the mutex never throws on a correct program).
+    void set(std::shared_ptr<const SceneIndex> s) noexcept {
+        {
+            std::lock_guard<std::mutex> lock(m_);
+            std::swap(next_, s);
+            dirty_.store(true, std::memory_order_release);
+        }
+        // s (the previous pending scene, or the one the last step replaced) is released here.
+    }
+    /// The stepping thread, at the start of a step.
+    void adopt() noexcept {
+        if (!dirty_.load(std::memory_order_acquire)) return;
+        std::lock_guard<std::mutex> lock(m_);
+        if (dirty_.load(std::memory_order_relaxed)) {
+            std::swap(current_, next_);
+            dirty_.store(false, std::memory_order_relaxed);
+        }
+    }
+    /// The stepping thread: the scene of this step.
+    const SceneIndex& current() const noexcept { return *current_; }
+    /// Any thread: the newest scene (pending, else current).
+    std::shared_ptr<const SceneIndex> latest() const {
+        std::lock_guard<std::mutex> lock(m_);
+        return dirty_.load(std::memory_order_relaxed) ? next_ : current_;
+    }
+
+private:
+    mutable std::mutex m_;
+    std::shared_ptr<const SceneIndex> current_, next_;
+    std::atomic<bool> dirty_{false};
+};
+
 /// The model's contact outputs (left, right foot, in [0, 1]) when it has them
 /// (DriverModel::has_contacts, filled into FullBodyPose::contact by the decoding); false otherwise.
 template <class Model, class Pose>
@@ -275,15 +328,21 @@ bool model_contacts(const Model& m, const Pose& p, std::array<float, 2>& out) no
 
 /// Drives one avatar. Construct from a shared DriverModel (allocates every buffer); then per
 /// frame step() is noexcept and allocates nothing. Many drivers may share one model and one
-/// scene; a driver itself is not thread-safe (one per avatar / thread).
+/// scene; a driver is stepped by one thread at a time, and set_scene() may be called from any
+/// thread meanwhile (the other members: the stepping thread only).
 class AvatarDriver {
 public:
-    explicit AvatarDriver(std::shared_ptr<const DriverModel> model, DriverOptions options = {})
-        : model_(std::move(model)), options_(options) {
+    explicit AvatarDriver(std::shared_ptr<const DriverModel> model, DriverOptions options = {}) : AvatarDriver(std::move(model), options, true) {}
+
+private:
+    friend class Crowd;
+    /// own_network = false: a Crowd's avatar, whose network state lives in the crowd's batch.
+    AvatarDriver(std::shared_ptr<const DriverModel> model, DriverOptions options, bool own_network)
+        : model_(std::move(model)), options_(options), scene_(empty_scene()) {
         if (!model_ || !model_->network || !model_->skeleton) ENVMOTION_THROW(invalid_argument, "AvatarDriver: model is incomplete");
-        state_ = model_->network->make_state();
+        if (own_network)
+            state_ = options_.network_threads > 1 ? model_->network->make_threaded_state(options_.network_threads) : model_->network->make_state();
         sensor_.emplace(model_->sensor_layout);
-        scene_ = std::make_shared<const SceneIndex>();
         const std::size_t J = model_->joints();
         x_.assign(model_->input_size(), 0.0f);
         out_.assign(model_->output_size(), 0.0f);
@@ -299,30 +358,47 @@ public:
         reset();
     }
 
+public:
     const DriverModel& model() const noexcept { return *model_; }
     const std::shared_ptr<const DriverModel>& model_ptr() const noexcept { return model_; }
     const DriverOptions& options() const noexcept { return options_; }
     /// New options; a stage switched off forgets its state (locks, drop, filter history).
+    /// network_threads is kept (see set_network_threads).
     void set_options(const DriverOptions& o) noexcept {
         if (!o.smoothing.enabled) smoother_.reset();
         if (!o.foot_lock.enabled) foot_lock_.reset();
         if (!o.clearance.enabled) clearance_.reset();
+        const std::size_t threads = options_.network_threads;
         options_ = o;
+        options_.network_threads = threads;
     }
+    /// The network step on `threads` threads from now on (DriverOptions::network_threads).
+    /// Offline: allocates, starts or stops threads, and starts a new sequence (reset()).
+    void set_network_threads(std::size_t threads) {
+        if (!state_) ENVMOTION_THROW(invalid_argument, "AvatarDriver::set_network_threads: a Crowd's avatar steps on the crowd's threads");
+        if (threads == 0) ENVMOTION_THROW(invalid_argument, "AvatarDriver::set_network_threads: expected at least 1 thread, found 0");
+        state_ = threads > 1 ? model_->network->make_threaded_state(threads) : model_->network->make_state();
+        options_.network_threads = threads;
+        reset();
+    }
+    /// Threads the network step runs on (1 when the shape has no threaded path).
+    std::size_t network_threads() const noexcept { return state_ ? state_->threads() : 1; }
     const FullBodyPose& pose() const noexcept { return pose_; }
-    const std::shared_ptr<const SceneIndex>& scene() const noexcept { return scene_; }
+    /// The newest scene given to set_scene() (the one the next step uses). Any thread.
+    std::shared_ptr<const SceneIndex> scene() const { return scene_.latest(); }
 
-    /// The scene the sensor sees (shared; may change between frames). Null = empty scene.
-    void set_scene(std::shared_ptr<const SceneIndex> scene) noexcept {
-        scene_ = scene ? std::move(scene) : empty_scene();
-    }
+    /// The scene the sensor sees (shared; may change between frames). Null = empty scene. Any
+    /// thread, also while another thread steps this driver: the next step starts with it (a step
+    /// sees one scene throughout; the replaced one is released by a later set_scene, never inside
+    /// a step). noexcept, no allocation.
+    void set_scene(std::shared_ptr<const SceneIndex> scene) noexcept { scene_.set(scene ? std::move(scene) : empty_scene()); }
     /// Forces every sensor cell to a value (counterfactuals: 0 = "nothing around"), or back to
     /// the scene with nullopt.
     void force_sensor(std::optional<float> value) noexcept { forced_sensor_ = value; }
 
     /// Start of a new sequence: network state, held values and the frame counter.
     void reset() noexcept {
-        state_->reset();
+        if (state_) state_->reset();
         held_.fill(math::Quat<float>::Identity());
         last_root_ = RootMotion{};
         have_output_ = false;
@@ -335,6 +411,17 @@ public:
 
     /// One frame. noexcept, no allocation.
     const FullBodyPose& step(const UpperBodyFrame& in, const RootMotion& root_in) noexcept {
+        ENVMOTION_ASSERT(state_ != nullptr, "AvatarDriver::step: a Crowd's avatar is stepped by its crowd");
+        prepare(in, root_in);
+        if (finish(state_->step(x_))) state_->reset();
+        return pose_;
+    }
+
+private:
+    /// Steps 1-3 of a frame: held inputs and root, the network input x_ (normalised).
+    void prepare(const UpperBodyFrame& in, const RootMotion& root_in) noexcept {
+        scene_.adopt();
+        const SceneIndex& scene = scene_.current();
         const DriverModel& m = *model_;
         pose_.flags = 0;
         pose_.held_inputs = 0;
@@ -360,7 +447,7 @@ public:
             pose_.flags |= root_held;
         }
         last_root_ = root;
-        const float floor = scene_->floor_height();
+        const float floor = scene.floor_height();
         // 3. Network input: encoded rotations, then the sensor cells.
         const std::size_t pose_dim = upper_joint_count * m.values_per_joint;
         input::encode_upper_body<float>(std::span<const math::Quat<float>, 17>(rot), std::span<float>(x_.data(), pose_dim), m.encoding);
@@ -369,7 +456,7 @@ public:
                 pose_.sensor.fill(*forced_sensor_);
             } else {
                 sensor_->place(sensor::Placement<float>::from_heading(math::Vec3<float>(root.position.x(), floor, root.position.z()), root.heading));
-                sensor_->update(scene_->bvh(), std::span<float, Sensor::cell_count>(pose_.sensor), m.sensor_mode);
+                sensor_->update(scene.bvh(), std::span<float, Sensor::cell_count>(pose_.sensor), m.sensor_mode);
             }
             std::copy(pose_.sensor.begin(), pose_.sensor.end(), x_.begin() + static_cast<std::ptrdiff_t>(pose_dim));
         } else {
@@ -388,8 +475,16 @@ public:
                 x_[m.locomotion_offset + i] = pose_.locomotion[static_cast<std::size_t>(m.locomotion_features[i])];
         }
         for (std::size_t k = 0; k < x_.size(); ++k) x_[k] = (x_[k] - m.input_mean[k]) * m.input_inv_std[k];
+    }
+
+    /// Steps 4-6 from the network's output y: de-normalised, decoded, post-network stages.
+    /// Returns true when the output was not finite (the caller then resets the network state).
+    bool finish(std::span<const float> y) noexcept {
+        const SceneIndex& scene = scene_.current();
+        const DriverModel& m = *model_;
+        const RootMotion& root = last_root_;
+        const float floor = scene.floor_height();
         // 4. Network, de-normalised; a non-finite output holds the last good one.
-        const auto y = state_->step(x_);
         bool finite = true;
         for (std::size_t k = 0; k < y.size(); ++k) {
             out_[k] = y[k] * m.output_std[k] + m.output_mean[k];
@@ -397,7 +492,6 @@ public:
         }
         if (!finite) {
             std::copy(last_good_out_.begin(), last_good_out_.end(), out_.begin());
-            state_->reset();
             pose_.flags |= output_held;
         } else {
             std::copy(out_.begin(), out_.end(), last_good_out_.begin());
@@ -462,7 +556,7 @@ public:
         if (options_.clearance.enabled) {
             const ClearanceFrame c = clearance_.apply(*m.skeleton, std::span<math::Quat<float>>(pose_.local_rotations),
                                                       std::span<math::Vec3<float>>(pose_.local_translations),
-                                                      std::span<math::Transform<float>>(pose_.world), scene_->bvh(), root.position, fps,
+                                                      std::span<math::Transform<float>>(pose_.world), scene.bvh(), root.position, fps,
                                                       options_.clearance);
             pose_.clearance_need = c.need;
             pose_.clearance_drop = c.drop;
@@ -474,8 +568,10 @@ public:
         pose_.head_height = pose_.world[m.head_joint].translation.y() - floor;
         pose_.crouched = pose_.head_height < m.standing_head_height - options_.crouch_below;
         ++pose_.frame;
-        return pose_;
+        return !finite;
     }
+
+public:
 
     /// Live Kinect v2 input: 25 joint positions in avatar space (metres; see input::CameraToAvatar)
     /// and tracking states, solved by the driver's own KinectAdapter, then step(). noexcept, no allocation.
@@ -521,7 +617,7 @@ private:
             L[static_cast<std::size_t>(LocomotionFeature::ahead_0_x) + 2 * i] = local[0];
             L[static_cast<std::size_t>(LocomotionFeature::ahead_0_z) + 2 * i] = local[1];
             L[static_cast<std::size_t>(LocomotionFeature::ceiling_0) + i] =
-                ceiling_ahead(scene_->bvh(), world[0], world[1], floor, model_->standing_head_top);
+                ceiling_ahead(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top);
         }
     }
 
@@ -534,7 +630,7 @@ private:
     DriverOptions options_;
     std::unique_ptr<NetworkState> state_;
     std::optional<Sensor> sensor_;
-    std::shared_ptr<const SceneIndex> scene_;
+    detail::SceneSlot scene_;
     std::optional<float> forced_sensor_;
     std::vector<float> x_, out_, last_good_out_;
     std::array<math::Quat<float>, upper_joint_count> held_{};

@@ -8,6 +8,7 @@
 #include <envmotion/io/weights.hpp>
 #include <envmotion/nn/dynamic_lstm_dense.hpp>
 #include <envmotion/nn/lstm_dense.hpp>
+#include <envmotion/nn/parallel_lstm_dense.hpp>
 
 #include <cstddef>
 #include <memory>
@@ -15,6 +16,7 @@
 #include <string>
 #include <tuple>
 #include <type_traits>
+#include <vector>
 
 namespace envmotion::runtime {
 
@@ -26,6 +28,24 @@ public:
     virtual void reset() noexcept = 0;
     /// One frame: x holds input() values (normalised); returns output() values, valid until the next step.
     virtual std::span<const float> step(std::span<const float> x) noexcept = 0;
+    /// Threads one step runs on (Network::make_threaded_state).
+    virtual std::size_t threads() const noexcept { return 1; }
+};
+
+/// N avatars' recurrent states on shared weights, stepped together: one pass over the weights
+/// for all of them (the batched kernels, nn::Sequential::step_batch), each avatar's values equal
+/// to its own NetworkState's bit for bit. Disjoint avatar ranges may be stepped by different
+/// threads at once. step() is noexcept and allocation-free.
+class NetworkBatch {
+public:
+    virtual ~NetworkBatch() = default;
+    virtual std::size_t size() const noexcept = 0;
+    /// Clears avatar b's LSTM state.
+    virtual void reset(std::size_t b) noexcept = 0;
+    /// One frame of avatars [first, first + count): x[i] holds avatar first + i's input() values.
+    virtual void step(std::size_t first, std::size_t count, const float* const* x) noexcept = 0;
+    /// Avatar b's output() values of its last step.
+    virtual std::span<const float> output(std::size_t b) const noexcept = 0;
 };
 
 /// Immutable weights, shared (std::shared_ptr<const Network>) by every avatar that runs them.
@@ -39,7 +59,47 @@ public:
     virtual std::string kernel() const = 0;
     /// A new avatar state (offline: allocates).
     virtual std::unique_ptr<NetworkState> make_state() const = 0;
+    /// An avatar state whose step is split over `threads` threads (nn::ParallelLstmDense: the
+    /// hidden units split, values equal to make_state()'s bit for bit). Implementations without a
+    /// threaded path (the dynamic network) return make_state(); threads <= 1 does too.
+    virtual std::unique_ptr<NetworkState> make_threaded_state(std::size_t threads) const {
+        (void)threads;
+        return make_state();
+    }
+    /// States for n avatars stepped together (offline: allocates). This default steps n
+    /// make_state() states one after another; compiled shapes run the batched kernels.
+    virtual std::unique_ptr<NetworkBatch> make_batch(std::size_t n) const;
 };
+
+namespace detail {
+/// NetworkBatch over n independent NetworkStates (for networks without batched kernels).
+class SerialBatch final : public NetworkBatch {
+public:
+    SerialBatch(const Network& net, std::size_t n) {
+        for (std::size_t b = 0; b < n; ++b) states_.push_back(net.make_state());
+        out_.resize(n);
+    }
+    std::size_t size() const noexcept override { return states_.size(); }
+    void reset(std::size_t b) noexcept override { states_[b]->reset(); }
+    void step(std::size_t first, std::size_t count, const float* const* x) noexcept override {
+        const std::size_t in = in_size_;
+        for (std::size_t i = 0; i < count; ++i) out_[first + i] = states_[first + i]->step(std::span<const float>(x[i], in));
+    }
+    std::span<const float> output(std::size_t b) const noexcept override { return out_[b]; }
+    void set_input_size(std::size_t n) noexcept { in_size_ = n; }
+
+private:
+    std::vector<std::unique_ptr<NetworkState>> states_;
+    std::vector<std::span<const float>> out_;
+    std::size_t in_size_ = 0;
+};
+}  // namespace detail
+
+inline std::unique_ptr<NetworkBatch> Network::make_batch(std::size_t n) const {
+    auto b = std::make_unique<detail::SerialBatch>(*this, n);
+    b->set_input_size(input());
+    return b;
+}
 
 /// A compile-time sized nn::LstmDense model type behind the Network interface.
 template <nn::LstmDenseModel Model>
@@ -58,8 +118,49 @@ public:
                nn::weight_type_name<typename Tr::weight_type>();
     }
     std::unique_ptr<NetworkState> make_state() const override { return std::make_unique<State>(prototype_.weights()); }
+    std::unique_ptr<NetworkState> make_threaded_state(std::size_t threads) const override {
+        if constexpr (std::is_same_v<typename Tr::backend_type, nn::backend::Simd>) {
+            if (threads > 1) return std::make_unique<ThreadedState>(prototype_.weights(), threads);
+        }
+        (void)threads;
+        return make_state();
+    }
+    std::unique_ptr<NetworkBatch> make_batch(std::size_t n) const override { return std::make_unique<Batch>(prototype_, n); }
 
 private:
+    class ThreadedState final : public NetworkState {
+    public:
+        ThreadedState(const typename Model::Weights& w, std::size_t threads) : net_(w, threads) {}
+        void reset() noexcept override { net_.reset(); }
+        std::span<const float> step(std::span<const float> x) noexcept override {
+            ENVMOTION_ASSERT(x.size() == Tr::input, "runtime::Network::step: wrong input size");
+            return net_.step(std::span<const float, Tr::input>(x.data(), Tr::input));
+        }
+        std::size_t threads() const noexcept override { return net_.threads(); }
+
+    private:
+        std::conditional_t<std::is_same_v<typename Tr::backend_type, nn::backend::Simd>, nn::ParallelLstmDense<Model>, Model> net_;
+    };
+
+    class Batch final : public NetworkBatch {
+    public:
+        Batch(const Model& prototype, std::size_t n) {
+            models_.reserve(n);
+            for (std::size_t b = 0; b < n; ++b) models_.emplace_back(prototype.weights());
+        }
+        std::size_t size() const noexcept override { return models_.size(); }
+        void reset(std::size_t b) noexcept override { models_[b].reset(); }
+        void step(std::size_t first, std::size_t count, const float* const* x) noexcept override {
+            Model* m = models_.data() + first;
+            Model::step_batch(
+                count, [m](std::size_t b) -> Model& { return m[b]; }, [x](std::size_t b) -> const float* { return x[b]; });
+        }
+        std::span<const float> output(std::size_t b) const noexcept override { return models_[b].output(); }
+
+    private:
+        std::vector<Model> models_;
+    };
+
     class State final : public NetworkState {
     public:
         explicit State(const typename Model::Weights& w) : model_(w) {}
