@@ -213,6 +213,57 @@ EM_API em_status em_driver_force_sensor(em_driver* driver, int enable, float val
  *  state (locks, drop, filter history). An unknown feature is EM_ERROR_INVALID_ARGUMENT. */
 EM_API em_status em_driver_set_feature(em_driver* driver, int feature, int enable) EM_NOEXCEPT;
 
+/** Runs the driver's network step on `threads` threads from now on (1 = the caller's thread
+ *  only, the default; 2 splits the LSTM's hidden units over the caller and one thread the driver
+ *  owns, with the same results bit for bit: worth it for the paper-size LSTM, not for the shipped
+ *  256-unit models; shapes without a compiled kernel stay on one thread). Allocates, starts or
+ *  stops threads and starts a new sequence (as em_driver_reset): call between frames, not every
+ *  frame. threads 0 is EM_ERROR_INVALID_ARGUMENT. */
+EM_API em_status em_driver_set_network_threads(em_driver* driver, size_t threads) EM_NOEXCEPT;
+/** Threads the driver's network step runs on (1 unless set above); 0 on error. */
+EM_API size_t em_driver_network_threads(const em_driver* driver) EM_NOEXCEPT;
+
+/* ---- Crowds -------------------------------------------------------------------------------- */
+
+/** N avatars on one model stepped together (runtime::Crowd): one batched pass over the network's
+ *  weights per frame for all of them, each avatar with its own input, root, scene, features and
+ *  state; avatar i's results equal those of its own em_driver bit for bit. */
+typedef struct em_crowd em_crowd;
+
+/** Selects every avatar of a crowd in em_crowd_set_scene_boxes / em_crowd_reset / em_crowd_set_feature. */
+#define EM_CROWD_ALL ((size_t)-1)
+
+/** A crowd of `avatars` (>= 1) on a loaded model, stepped on `threads` threads (>= 1; the
+ *  caller's and threads - 1 the crowd owns, each taking a contiguous range of avatars). NULL on
+ *  error. Destroy with em_crowd_destroy; the crowd keeps its own reference to the model. */
+EM_API em_crowd* em_crowd_create(const em_model* model, size_t avatars, size_t threads) EM_NOEXCEPT;
+/** Stops the crowd's threads and releases it. NULL is a no-op. */
+EM_API void em_crowd_destroy(em_crowd* crowd) EM_NOEXCEPT;
+/** Number of avatars; 0 on error. */
+EM_API size_t em_crowd_size(const em_crowd* crowd) EM_NOEXCEPT;
+/** Number of output joints J per avatar; 0 on error. */
+EM_API size_t em_crowd_joint_count(const em_crowd* crowd) EM_NOEXCEPT;
+
+/** Avatar `avatar`'s scene (or every avatar's, one shared index, with EM_CROWD_ALL), as
+ *  em_driver_set_scene_boxes. May be called from any thread, also while another thread is inside
+ *  em_crowd_step: each avatar's step sees one whole scene, the old or the new (the new from the
+ *  avatar's next step on at the latest). Allocates (builds the index). */
+EM_API em_status em_crowd_set_scene_boxes(em_crowd* crowd, size_t avatar, const float* min_xyz, const float* max_xyz, size_t count,
+                                          float floor_height) EM_NOEXCEPT;
+
+/** One frame of every avatar (N = em_crowd_size). upper_quats: N x 17 x (w, x, y, z), avatar-major,
+ *  each avatar's 17 as in em_driver_step; upper_confidence: N x 17 or NULL = all 1; roots: N
+ *  em_root_motion (as em_driver_step_ex). Outputs (each may be NULL): out_local_quats N x J x 4,
+ *  out_world_positions N x J x 3, infos N. Allocation-free. Not concurrently with another
+ *  em_crowd_step / reset / set_feature on the same crowd. */
+EM_API em_status em_crowd_step(em_crowd* crowd, const float* upper_quats, const float* upper_confidence, const em_root_motion* roots,
+                               float* out_local_quats, float* out_world_positions, em_frame_info* infos) EM_NOEXCEPT;
+
+/** New sequence for one avatar (or all, EM_CROWD_ALL), as em_driver_reset. */
+EM_API em_status em_crowd_reset(em_crowd* crowd, size_t avatar) EM_NOEXCEPT;
+/** em_driver_set_feature for one avatar (or all, EM_CROWD_ALL). */
+EM_API em_status em_crowd_set_feature(em_crowd* crowd, size_t avatar, int feature, int enable) EM_NOEXCEPT;
+
 #if defined(__cplusplus)
 } /* extern "C" */
 #endif

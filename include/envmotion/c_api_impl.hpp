@@ -8,6 +8,7 @@
 #include <envmotion/c_api.h>
 #include <envmotion/error.hpp>
 #include <envmotion/runtime/avatar_driver.hpp>
+#include <envmotion/runtime/crowd.hpp>
 #include <envmotion/version.hpp>
 
 #include <array>
@@ -58,6 +59,22 @@ struct em_driver {
     std::array<envmotion::math::Vec3<float>, 25> kinect_positions{};
     std::array<envmotion::skeleton::TrackingState, 25> kinect_states{};
     explicit em_driver(std::shared_ptr<const envmotion::runtime::DriverModel> m) : driver(std::move(m)) {}
+};
+
+/// The crowd handle: the C++ crowd plus its per-avatar input buffers (filled by em_crowd_step).
+struct em_crowd {
+    static constexpr std::uint32_t tag = 0x4d435244u;  // "MCRD"
+    std::uint32_t magic = tag;
+    envmotion::runtime::Crowd crowd;
+    std::vector<envmotion::runtime::UpperBodyFrame> frames;
+    std::vector<envmotion::runtime::RootMotion> roots;
+    em_crowd(std::shared_ptr<const envmotion::runtime::DriverModel> m, std::size_t n, std::size_t threads)
+        : crowd(std::move(m), n, options(threads)), frames(n), roots(n) {}
+    static envmotion::runtime::CrowdOptions options(std::size_t threads) {
+        envmotion::runtime::CrowdOptions o;
+        o.threads = threads;
+        return o;
+    }
 };
 
 namespace envmotion::capi::detail {
@@ -165,6 +182,64 @@ inline bool check_driver(const em_driver* d, const char* function) noexcept {
         return false;
     }
     return true;
+}
+inline bool check_crowd(const em_crowd* c, const char* function) noexcept {
+    if (!c) {
+        set_argument_error(function, "crowd is NULL");
+        return false;
+    }
+    if (handle_tag(c) != em_crowd::tag) {
+        set_argument_error(function, "not a live em_crowd handle (destroyed, or another handle type)");
+        return false;
+    }
+    return true;
+}
+/// avatar < size or EM_CROWD_ALL (when `all` is allowed).
+inline bool check_avatar(const em_crowd* c, std::size_t avatar, const char* function) noexcept {
+    if (avatar == EM_CROWD_ALL || avatar < c->crowd.size()) return true;
+    set_argument_error(function, "avatar index out of range (expected < em_crowd_size, or EM_CROWD_ALL)");
+    return false;
+}
+/// The scene index of count boxes (min_xyz, max_xyz: count x 3 floats); throws invalid_argument
+/// naming the bad box (SceneIndex validates).
+inline std::shared_ptr<const runtime::SceneIndex> scene_from_boxes(const float* min_xyz, const float* max_xyz, std::size_t count,
+                                                                   float floor_height) {
+    std::vector<math::Aabb<float>> boxes;
+    boxes.reserve(count);
+    for (std::size_t i = 0; i < count; ++i) {
+        const math::Vec3<float> lo(min_xyz[3 * i], min_xyz[3 * i + 1], min_xyz[3 * i + 2]);
+        const math::Vec3<float> hi(max_xyz[3 * i], max_xyz[3 * i + 1], max_xyz[3 * i + 2]);
+        boxes.push_back(math::Aabb<float>::from_min_max(lo, hi));
+    }
+    return std::make_shared<const runtime::SceneIndex>(std::move(boxes), static_cast<double>(floor_height));
+}
+/// em_root_motion into the driver's RootMotion; false (and the thread's error) on unknown field bits.
+inline bool root_from_c(const em_root_motion& root, runtime::RootMotion& r, const char* function) noexcept {
+    using V = math::Vec3<float>;
+    if (root.fields & ~(EM_ROOT_VELOCITY | EM_ROOT_TURN_RATE | EM_ROOT_AHEAD)) {
+        set_argument_error(function, "root->fields: expected a combination of EM_ROOT_VELOCITY (1), EM_ROOT_TURN_RATE (2), EM_ROOT_AHEAD (4)");
+        return false;
+    }
+    r = runtime::RootMotion{};
+    r.position = V(root.x, 0.0f, root.z);
+    r.heading = root.heading;
+    if (root.fields & EM_ROOT_VELOCITY) r.velocity = V(root.velocity_x, 0.0f, root.velocity_z);
+    if (root.fields & EM_ROOT_TURN_RATE) r.turn_rate = root.turn_rate;
+    if (root.fields & EM_ROOT_AHEAD)
+        r.ahead = std::array<V, 3>{V(root.ahead_xz[0], 0.0f, root.ahead_xz[1]), V(root.ahead_xz[2], 0.0f, root.ahead_xz[3]),
+                                   V(root.ahead_xz[4], 0.0f, root.ahead_xz[5])};
+    return true;
+}
+/// The feature switch of em_driver_set_feature / em_crowd_set_feature; false on an unknown feature.
+inline bool set_feature(runtime::DriverOptions& o, int feature, int enable, const char* function) noexcept {
+    switch (feature) {
+        case EM_FEATURE_SMOOTHING: o.smoothing.enabled = enable != 0; return true;
+        case EM_FEATURE_FOOT_LOCK: o.foot_lock.enabled = enable != 0; return true;
+        case EM_FEATURE_CLEARANCE: o.clearance.enabled = enable != 0; return true;
+        default:
+            set_argument_error(function, "feature: expected EM_FEATURE_SMOOTHING (1), EM_FEATURE_FOOT_LOCK (2) or EM_FEATURE_CLEARANCE (3)");
+            return false;
+    }
 }
 inline bool check_model(const em_model* m, const char* function) noexcept {
     if (!m) {
@@ -374,16 +449,8 @@ EM_API em_status em_driver_set_scene_boxes(em_driver* driver, const float* min_x
             d::set_argument_error(fn, "min_xyz / max_xyz is NULL with count > 0");
             return EM_ERROR_INVALID_ARGUMENT;
         }
-        std::vector<envmotion::math::Aabb<float>> boxes;
-        boxes.reserve(count);
-        for (std::size_t i = 0; i < count; ++i) {
-            const envmotion::math::Vec3<float> lo(min_xyz[3 * i], min_xyz[3 * i + 1], min_xyz[3 * i + 2]);
-            const envmotion::math::Vec3<float> hi(max_xyz[3 * i], max_xyz[3 * i + 1], max_xyz[3 * i + 2]);
-            boxes.push_back(envmotion::math::Aabb<float>::from_min_max(lo, hi));
-        }
         // SceneIndex validates (finite min < max per axis, finite floor) and names the bad box.
-        auto scene = std::make_shared<const envmotion::runtime::SceneIndex>(std::move(boxes), static_cast<double>(floor_height));
-        driver->driver.set_scene(std::move(scene));
+        driver->driver.set_scene(d::scene_from_boxes(min_xyz, max_xyz, count, floor_height));
         return EM_OK;
     });
 }
@@ -435,7 +502,6 @@ EM_API em_status em_driver_step_kinect(em_driver* driver, const float* positions
 EM_API em_status em_driver_step_ex(em_driver* driver, const float* upper_quats, const float* upper_confidence, const em_root_motion* root,
                                    float* out_local_quats, float* out_world_positions, em_frame_info* info) noexcept {
     namespace d = envmotion::capi::detail;
-    using V = envmotion::math::Vec3<float>;
     d::clear_error();
     constexpr const char* fn = "em_driver_step_ex";
     if (!d::check_driver(driver, fn)) return EM_ERROR_INVALID_ARGUMENT;
@@ -447,18 +513,10 @@ EM_API em_status em_driver_step_ex(em_driver* driver, const float* upper_quats, 
         d::set_argument_error(fn, "root is NULL (expected an em_root_motion)");
         return EM_ERROR_INVALID_ARGUMENT;
     }
-    if (root->fields & ~(EM_ROOT_VELOCITY | EM_ROOT_TURN_RATE | EM_ROOT_AHEAD)) {
-        d::set_argument_error(fn, "root->fields: expected a combination of EM_ROOT_VELOCITY (1), EM_ROOT_TURN_RATE (2), EM_ROOT_AHEAD (4)");
-        return EM_ERROR_INVALID_ARGUMENT;
-    }
+    envmotion::runtime::RootMotion r;
+    if (!d::root_from_c(*root, r, fn)) return EM_ERROR_INVALID_ARGUMENT;
     auto& f = driver->frame;
     d::fill_upper_frame(f, upper_quats, upper_confidence);
-    auto r = d::root_motion(root->x, root->z, root->heading);
-    if (root->fields & EM_ROOT_VELOCITY) r.velocity = V(root->velocity_x, 0.0f, root->velocity_z);
-    if (root->fields & EM_ROOT_TURN_RATE) r.turn_rate = root->turn_rate;
-    if (root->fields & EM_ROOT_AHEAD)
-        r.ahead = std::array<V, 3>{V(root->ahead_xz[0], 0.0f, root->ahead_xz[1]), V(root->ahead_xz[2], 0.0f, root->ahead_xz[3]),
-                                   V(root->ahead_xz[4], 0.0f, root->ahead_xz[5])};
     const auto& p = driver->driver.step(f, r);
     d::write_outputs(p, out_local_quats, out_world_positions, info);
     return EM_OK;
@@ -516,14 +574,7 @@ EM_API em_status em_driver_set_feature(em_driver* driver, int feature, int enabl
     d::clear_error();
     if (!d::check_driver(driver, "em_driver_set_feature")) return EM_ERROR_INVALID_ARGUMENT;
     envmotion::runtime::DriverOptions o = driver->driver.options();
-    switch (feature) {
-        case EM_FEATURE_SMOOTHING: o.smoothing.enabled = enable != 0; break;
-        case EM_FEATURE_FOOT_LOCK: o.foot_lock.enabled = enable != 0; break;
-        case EM_FEATURE_CLEARANCE: o.clearance.enabled = enable != 0; break;
-        default:
-            d::set_argument_error("em_driver_set_feature", "feature: expected EM_FEATURE_SMOOTHING (1), EM_FEATURE_FOOT_LOCK (2) or EM_FEATURE_CLEARANCE (3)");
-            return EM_ERROR_INVALID_ARGUMENT;
-    }
+    if (!d::set_feature(o, feature, enable, "em_driver_set_feature")) return EM_ERROR_INVALID_ARGUMENT;
     driver->driver.set_options(o);
     return EM_OK;
 }
@@ -541,6 +592,129 @@ EM_API em_status em_driver_force_sensor(em_driver* driver, int enable, float val
         return EM_ERROR_INVALID_ARGUMENT;
     }
     driver->driver.force_sensor(value);
+    return EM_OK;
+}
+
+EM_API em_status em_driver_set_network_threads(em_driver* driver, size_t threads) noexcept {
+    namespace d = envmotion::capi::detail;
+    return d::guarded("em_driver_set_network_threads", EM_ERROR_INTERNAL, [&]() -> em_status {
+        if (!d::check_driver(driver, "em_driver_set_network_threads")) return EM_ERROR_INVALID_ARGUMENT;
+        if (threads == 0) {
+            d::set_argument_error("em_driver_set_network_threads", "threads: expected at least 1, found 0");
+            return EM_ERROR_INVALID_ARGUMENT;
+        }
+        driver->driver.set_network_threads(threads);
+        return EM_OK;
+    });
+}
+
+EM_API size_t em_driver_network_threads(const em_driver* driver) noexcept {
+    namespace d = envmotion::capi::detail;
+    d::clear_error();
+    if (!d::check_driver(driver, "em_driver_network_threads")) return 0;
+    return driver->driver.network_threads();
+}
+
+EM_API em_crowd* em_crowd_create(const em_model* model, size_t avatars, size_t threads) noexcept {
+    namespace d = envmotion::capi::detail;
+    return d::guarded("em_crowd_create", static_cast<em_crowd*>(nullptr), [&]() -> em_crowd* {
+        if (!d::check_model(model, "em_crowd_create")) return nullptr;
+        if (avatars == 0 || threads == 0) {
+            d::set_argument_error("em_crowd_create", avatars == 0 ? "avatars: expected at least 1, found 0" : "threads: expected at least 1, found 0");
+            return nullptr;
+        }
+        return std::make_unique<em_crowd>(model->model, avatars, threads).release();
+    });
+}
+
+EM_API void em_crowd_destroy(em_crowd* crowd) noexcept {
+    namespace d = envmotion::capi::detail;
+    d::clear_error();
+    if (!crowd) return;
+    if (!d::check_crowd(crowd, "em_crowd_destroy")) return;
+    crowd->magic = 0;
+    delete crowd;
+}
+
+EM_API size_t em_crowd_size(const em_crowd* crowd) noexcept {
+    namespace d = envmotion::capi::detail;
+    d::clear_error();
+    if (!d::check_crowd(crowd, "em_crowd_size")) return 0;
+    return crowd->crowd.size();
+}
+
+EM_API size_t em_crowd_joint_count(const em_crowd* crowd) noexcept {
+    namespace d = envmotion::capi::detail;
+    d::clear_error();
+    if (!d::check_crowd(crowd, "em_crowd_joint_count")) return 0;
+    return crowd->crowd.model().joints();
+}
+
+EM_API em_status em_crowd_set_scene_boxes(em_crowd* crowd, size_t avatar, const float* min_xyz, const float* max_xyz, size_t count,
+                                          float floor_height) noexcept {
+    namespace d = envmotion::capi::detail;
+    return d::guarded("em_crowd_set_scene_boxes", EM_ERROR_INTERNAL, [&]() -> em_status {
+        constexpr const char* fn = "em_crowd_set_scene_boxes";
+        if (!d::check_crowd(crowd, fn) || !d::check_avatar(crowd, avatar, fn)) return EM_ERROR_INVALID_ARGUMENT;
+        if (count > 0 && (!min_xyz || !max_xyz)) {
+            d::set_argument_error(fn, "min_xyz / max_xyz is NULL with count > 0");
+            return EM_ERROR_INVALID_ARGUMENT;
+        }
+        auto scene = d::scene_from_boxes(min_xyz, max_xyz, count, floor_height);
+        if (avatar == EM_CROWD_ALL) crowd->crowd.set_scene(scene);
+        else crowd->crowd.set_scene(avatar, std::move(scene));
+        return EM_OK;
+    });
+}
+
+EM_API em_status em_crowd_step(em_crowd* crowd, const float* upper_quats, const float* upper_confidence, const em_root_motion* roots,
+                               float* out_local_quats, float* out_world_positions, em_frame_info* infos) noexcept {
+    namespace d = envmotion::capi::detail;
+    d::clear_error();
+    constexpr const char* fn = "em_crowd_step";
+    if (!d::check_crowd(crowd, fn)) return EM_ERROR_INVALID_ARGUMENT;
+    if (!upper_quats) {
+        d::set_argument_error(fn, "upper_quats is NULL (expected N x 17 x (w, x, y, z))");
+        return EM_ERROR_INVALID_ARGUMENT;
+    }
+    if (!roots) {
+        d::set_argument_error(fn, "roots is NULL (expected N em_root_motion)");
+        return EM_ERROR_INVALID_ARGUMENT;
+    }
+    const std::size_t n = crowd->crowd.size();
+    for (std::size_t i = 0; i < n; ++i)
+        if (!d::root_from_c(roots[i], crowd->roots[i], fn)) return EM_ERROR_INVALID_ARGUMENT;
+    for (std::size_t i = 0; i < n; ++i)
+        d::fill_upper_frame(crowd->frames[i], upper_quats + i * 4 * EM_UPPER_JOINT_COUNT,
+                            upper_confidence ? upper_confidence + i * EM_UPPER_JOINT_COUNT : nullptr);
+    crowd->crowd.step(crowd->frames, crowd->roots);
+    const std::size_t J = crowd->crowd.model().joints();
+    for (std::size_t i = 0; i < n; ++i)
+        d::write_outputs(crowd->crowd.pose(i), out_local_quats ? out_local_quats + i * 4 * J : nullptr,
+                         out_world_positions ? out_world_positions + i * 3 * J : nullptr, infos ? infos + i : nullptr);
+    return EM_OK;
+}
+
+EM_API em_status em_crowd_reset(em_crowd* crowd, size_t avatar) noexcept {
+    namespace d = envmotion::capi::detail;
+    d::clear_error();
+    if (!d::check_crowd(crowd, "em_crowd_reset") || !d::check_avatar(crowd, avatar, "em_crowd_reset")) return EM_ERROR_INVALID_ARGUMENT;
+    if (avatar == EM_CROWD_ALL) crowd->crowd.reset();
+    else crowd->crowd.reset(avatar);
+    return EM_OK;
+}
+
+EM_API em_status em_crowd_set_feature(em_crowd* crowd, size_t avatar, int feature, int enable) noexcept {
+    namespace d = envmotion::capi::detail;
+    d::clear_error();
+    constexpr const char* fn = "em_crowd_set_feature";
+    if (!d::check_crowd(crowd, fn) || !d::check_avatar(crowd, avatar, fn)) return EM_ERROR_INVALID_ARGUMENT;
+    const std::size_t first = avatar == EM_CROWD_ALL ? 0 : avatar, last = avatar == EM_CROWD_ALL ? crowd->crowd.size() : avatar + 1;
+    for (std::size_t i = first; i < last; ++i) {
+        envmotion::runtime::DriverOptions o = crowd->crowd.avatar(i).options();
+        if (!d::set_feature(o, feature, enable, fn)) return EM_ERROR_INVALID_ARGUMENT;
+        crowd->crowd.set_options(i, o);
+    }
     return EM_OK;
 }
 

@@ -2,6 +2,8 @@
 #   c_api_reference      the C++ driver's output on the shared input pattern -> reference.txt (fixture)
 #   c_api_no_alloc       5000 frames through the C API allocate nothing after warm-up
 #   c_api_threads        4 drivers on one model on 4 threads = sequential runs; last error per thread
+#   c_api_crowd          em_crowd on 2 threads = em_drivers bit for bit, no allocation per step, scenes
+#                        replaced from another thread while it steps
 #   c_api_c99            tests/c_api/test_c_api.c, strict C99, against reference.txt
 #   c_api_exports        the library exports the em_* functions and nothing else
 #   c_api_csharp         P/Invoke from C# (mcs + mono); SKIP (77) without Mono unless CI=true
@@ -30,6 +32,8 @@ find_package(Threads REQUIRED)
 target_link_libraries(c_api_reference PRIVATE Threads::Threads)
 add_test(NAME c_api_threads COMMAND c_api_reference --threads "${_em_model}")
 set_tests_properties(c_api_threads PROPERTIES LABELS "unit;c_api")
+add_test(NAME c_api_crowd COMMAND c_api_reference --crowd "${_em_model}")
+set_tests_properties(c_api_crowd PROPERTIES LABELS "unit;c_api")
 
 add_executable(test_c_api_c99 test_c_api.c)
 target_link_libraries(test_c_api_c99 PRIVATE envmotion_c)

@@ -188,12 +188,127 @@ int check_threads(const char* model_path) {
     return failures ? 1 : 0;
 }
 
+/// em_crowd: 5 avatars on 2 threads equal 5 em_drivers (one of them with its network on 2
+/// threads) bit for bit; no allocation per crowd step; scenes replaced from another thread while
+/// the crowd steps (every step succeeds; ThreadSanitizer checks the rest), after which a reset
+/// crowd reproduces the first run.
+int check_crowd(const char* model_path) {
+    constexpr std::size_t n = 5;
+    em_model* m = em_model_load(model_path);
+    if (!m) {
+        std::fprintf(stderr, "c_api_reference: %s\n", em_last_error());
+        return 1;
+    }
+    int failures = 0;
+    auto fail = [&](const char* what) {
+        std::fprintf(stderr, "c_api_reference: crowd: %s (last error: %s)\n", what, em_last_error());
+        ++failures;
+    };
+    em_crowd* c = em_crowd_create(m, n, 2);
+    if (!c) return fail("em_crowd_create failed"), 1;
+    if (em_crowd_create(m, 0, 1) || em_last_status() != EM_ERROR_INVALID_ARGUMENT) fail("0 avatars was accepted");
+    if (em_crowd_size(c) != n) fail("em_crowd_size");
+    if (em_crowd_size(reinterpret_cast<em_crowd*>(m)) != 0 || std::strstr(em_last_error(), "not a live em_crowd") == nullptr)
+        fail("a model handle was taken for a crowd");
+    if (em_crowd_set_scene_boxes(c, EM_CROWD_ALL, emt_box_min, emt_box_max, EMT_BOXES, 0.0f) != EM_OK) fail("set_scene_boxes(all)");
+    if (em_crowd_set_feature(c, n, EM_FEATURE_CLEARANCE, 0) != EM_ERROR_INVALID_ARGUMENT) fail("avatar index out of range was accepted");
+    if (em_crowd_set_feature(c, 3, EM_FEATURE_FOOT_LOCK, 0) != EM_OK) fail("set_feature");
+    em_driver* d[n];
+    for (std::size_t k = 0; k < n; ++k) {
+        d[k] = em_driver_create_shared(m);
+        em_driver_set_scene_boxes(d[k], emt_box_min, emt_box_max, EMT_BOXES, 0.0f);
+    }
+    em_driver_set_feature(d[3], EM_FEATURE_FOOT_LOCK, 0);
+    if (em_driver_set_network_threads(d[1], 2) != EM_OK || em_driver_network_threads(d[1]) != 2) fail("em_driver_set_network_threads(2)");
+    if (em_driver_set_network_threads(d[1], 0) != EM_ERROR_INVALID_ARGUMENT) fail("0 network threads was accepted");
+    em_model_destroy(m);
+    const std::size_t J = em_crowd_joint_count(c);
+    std::vector<float> q(n * 17 * 4), lq(n * J * 4), wp(n * J * 3), solo_lq(J * 4), solo_wp(J * 3);
+    std::vector<em_root_motion> roots(n);
+    std::vector<em_frame_info> infos(n);
+    auto inputs = [&](int t) {
+        for (std::size_t k = 0; k < n; ++k) {
+            float rx, rz, h;
+            emt_frame((t + 7 * static_cast<int>(k)) % EMT_FRAMES, q.data() + k * 17 * 4, &rx, &rz, &h);
+            roots[k] = em_root_motion{};
+            roots[k].x = rx;
+            roots[k].z = rz;
+            roots[k].heading = h;
+        }
+    };
+    auto run = [&](std::vector<float>& all, bool with_drivers, std::size_t& mismatches) {
+        all.clear();
+        for (int t = 0; t < EMT_FRAMES; ++t) {
+            inputs(t);
+            if (em_crowd_step(c, q.data(), nullptr, roots.data(), lq.data(), wp.data(), infos.data()) != EM_OK) fail("em_crowd_step");
+            all.insert(all.end(), wp.begin(), wp.end());
+            all.insert(all.end(), lq.begin(), lq.end());
+            if (!with_drivers) continue;
+            for (std::size_t k = 0; k < n; ++k) {
+                em_frame_info info;
+                em_driver_step_ex(d[k], q.data() + k * 17 * 4, nullptr, &roots[k], solo_lq.data(), solo_wp.data(), &info);
+                mismatches += std::memcmp(solo_wp.data(), wp.data() + k * J * 3, J * 3 * sizeof(float)) != 0;
+                mismatches += std::memcmp(solo_lq.data(), lq.data() + k * J * 4, J * 4 * sizeof(float)) != 0;
+                mismatches += info.flags != infos[k].flags || info.frame != infos[k].frame;
+            }
+        }
+    };
+    std::vector<float> first, again;
+    std::size_t mismatches = 0;
+    run(first, true, mismatches);
+    if (mismatches) fail("the crowd differs from separate drivers");
+    // Allocation-free steps.
+    const std::size_t before = g_allocations.load();
+    for (int t = 0; t < 300; ++t) {
+        inputs(t);
+        em_crowd_step(c, q.data(), nullptr, roots.data(), lq.data(), wp.data(), infos.data());
+    }
+    const std::size_t allocated = g_allocations.load() - before;
+    if (allocated) fail("em_crowd_step allocated");
+    // Scenes replaced from another thread meanwhile (one avatar, then all; some bad boxes).
+    std::atomic<bool> stop{false};
+    std::atomic<int> swaps{0}, swap_errors{0};
+    std::thread swapper([&] {
+        const float bad_min[3] = {1, 1, 1}, bad_max[3] = {0, 2, 2};
+        for (int k = 0; !stop.load() || k < 20; ++k) {
+            const std::size_t who = k % 3 == 0 ? EM_CROWD_ALL : static_cast<std::size_t>(k) % n;
+            const em_status s = k % 7 == 6 ? em_crowd_set_scene_boxes(c, who, bad_min, bad_max, 1, 0.0f)
+                                : k % 2 ? em_crowd_set_scene_boxes(c, who, nullptr, nullptr, 0, 0.0f)
+                                        : em_crowd_set_scene_boxes(c, who, emt_box_min, emt_box_max, EMT_BOXES, 0.0f);
+            if ((k % 7 == 6) != (s != EM_OK)) swap_errors.fetch_add(1);
+            swaps.fetch_add(1);
+        }
+    });
+    int step_errors = 0;
+    for (int t = 0; t < EMT_FRAMES; ++t) {
+        inputs(t);
+        step_errors += em_crowd_step(c, q.data(), nullptr, roots.data(), lq.data(), wp.data(), infos.data()) != EM_OK;
+        if (em_last_status() != EM_OK) ++step_errors;  // the swapper's errors stay on its own thread
+    }
+    stop = true;
+    swapper.join();
+    if (step_errors || swap_errors.load()) fail("steps or scene swaps failed during the swaps");
+    // Back to the first run's scene and state: the same results bit for bit.
+    em_crowd_set_scene_boxes(c, EM_CROWD_ALL, emt_box_min, emt_box_max, EMT_BOXES, 0.0f);
+    em_crowd_reset(c, EM_CROWD_ALL);
+    std::size_t unused = 0;
+    run(again, false, unused);
+    if (again != first) fail("after the swaps and a reset the crowd does not repeat its first run");
+    for (auto* x : d) em_driver_destroy(x);
+    em_crowd_destroy(c);
+    std::printf("c_api_reference: em_crowd of %zu avatars on 2 threads, %d frames: %zu mismatches against em_drivers, %zu allocations in 300 steps, "
+                "%d scene swaps from another thread meanwhile: %s\n",
+                n, EMT_FRAMES, mismatches, allocated, swaps.load(), failures ? "FAILED" : "ok");
+    return failures ? 1 : 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
     if (argc == 4 && std::strcmp(argv[1], "--write") == 0) return write_reference(argv[2], argv[3]);
     if (argc == 3 && std::strcmp(argv[1], "--check-allocations") == 0) return check_allocations(argv[2]);
     if (argc == 3 && std::strcmp(argv[1], "--threads") == 0) return check_threads(argv[2]);
-    std::fprintf(stderr, "usage: c_api_reference --write MODEL OUT.txt | --check-allocations MODEL | --threads MODEL\n");
+    if (argc == 3 && std::strcmp(argv[1], "--crowd") == 0) return check_crowd(argv[2]);
+    std::fprintf(stderr, "usage: c_api_reference --write MODEL OUT.txt | --check-allocations MODEL | --threads MODEL | --crowd MODEL\n");
     return 2;
 }
