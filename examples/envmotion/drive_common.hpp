@@ -71,6 +71,10 @@ struct DriveInputOptions {
             if (!(n >= 1.0)) throw usage_error("--frames: expected a positive count, found " + *f);
             o.max_frames = static_cast<std::size_t>(n);
         }
+        const double threads = a.positive("network-threads", 1.0);
+        if (threads != std::floor(threads) || threads > 64.0)
+            throw usage_error("--network-threads: expected a whole number of threads in 1..64, found " + std::to_string(threads));
+        o.driver.network_threads = static_cast<std::size_t>(threads);
         const double k = a.positive("every", 10.0);
         o.every = static_cast<std::size_t>(k);
         return o;
@@ -93,6 +97,8 @@ inline const char* drive_input_help() {
            "--foot-lock S      on (default: planted feet locked where they landed, two-bone IK) or off\n"
            "--clearance S      on (default: ceiling safety net lowers pelvis / flexes spine just enough) or off\n"
            "--frames N         drive at most N frames\n"
+           "--network-threads N the network step on N threads (default 1; 2 pays off for the paper-size LSTM 1000,\n"
+           "                   same results bit for bit; docs/inference.md)\n"
            "--every K          filmstrip: a figure every K frames (default 10)\n"
            "--gltf             also write DIR/motion.gltf (glTF 2.0: skinned bone mesh + animation, docs/gltf.md)\n"
            "--html             also write DIR/view.html: interactive 3D page, offline (three.js inlined, docs/viewer.md)\n";

@@ -139,6 +139,26 @@ TEST_CASE("drive: a recorded upper-body CSV written by `kinect convert` from a r
     CHECK(g["skins"][0]["joints"].size() == 31);
 }
 
+TEST_CASE("drive --network-threads 2: the paper-size model on two threads writes the same motion as on one") {
+    ENVMOTION_REQUIRE_DATA(bvh, "mocap/cmu/05_01.bvh");
+    const auto dir = envmotion::test::temp_dir("cli_drive_threads");
+    const std::string base = "drive --model " + envmotion::test::repo_path("examples/models/paper.emw") + " --input " + bvh.string() + " --scene " +
+                             envmotion::test::repo_path("examples/scenes/corridor.json") + " --frames 40 --out ";
+    const auto one = run_cli(base + (dir / "one").string());
+    const auto two = run_cli(base + (dir / "two").string() + " --network-threads 2");
+    INFO(one.err << two.err);
+    REQUIRE(one.exit_code == 0);
+    REQUIRE(two.exit_code == 0);
+    const auto a = envmotion::test::read_text(dir / "one" / "motion.csv"), b = envmotion::test::read_text(dir / "two" / "motion.csv");
+    CHECK(a.size() > 1000);
+    CHECK(a == b);
+    for (const char* bad : {"0", "1.5", "x"}) {
+        const auto r = run_cli(base + (dir / "bad").string() + " --network-threads " + bad);
+        CHECK(r.exit_code == 2);
+        CHECK(r.err.find("--network-threads") != std::string::npos);
+    }
+}
+
 TEST_CASE("drive: usage and input errors") {
     const auto m = envmotion::test::repo_path("examples/models/default.emw");
     auto r = run_cli("drive --input x.bvh --out /tmp/x");
