@@ -16,8 +16,12 @@
 #              benchmarks, test_no_exceptions, the header checks, the single-header tests, the
 #              consumer projects, the outside-reader checks, the small examples and the Python side
 #              (an instrumented module cannot load into an uninstrumented python3).
+#   tsan       clang 14 with ThreadSanitizer at -O1: builds ONLY the threading tests (test_crowd: the
+#              crowd on two threads, scenes replaced while it steps, the network step on two threads;
+#              c_api_reference: C ABI drivers on four threads, em_crowd with scene swaps) and runs
+#              crowd, c_api_threads and c_api_crowd; any report fails it. No CLI, no other test.
 #   openni2    g++ 12 with ENVMOTION_WITH_OPENNI2=ON: builds and runs only the OpenNI2 adapter's tests
-# Usage: tools/ci_tests.sh [gcc|clang-asan|openni2 ...]   (default: all three; `clang` is an alias of
+# Usage: tools/ci_tests.sh [gcc|clang-asan|tsan|openni2 ...]   (default: all four; `clang` is an alias of
 # clang-asan). Build trees go to build-ci/<name>. Ninja when it is installed (tools/install_deps.sh
 # installs it), unity builds and precompiled headers (cmake/envmotion_build_speed.cmake).
 # Each configuration's wall time is printed, and a table of all of them at the end: the whole of
@@ -30,7 +34,7 @@ generator=()
 if command -v ninja >/dev/null 2>&1; then generator=(-G Ninja); fi
 summary=()
 configs=("$@")
-[ ${#configs[@]} -eq 0 ] && configs=(gcc clang-asan openni2)
+[ ${#configs[@]} -eq 0 ] && configs=(gcc clang-asan tsan openni2)
 
 # Sanitizer runtime options for every instrumented process (test binaries and the CLI they start).
 # Reports go to files under the build tree, not to stderr: tests capture the CLI's stderr and some
@@ -40,6 +44,7 @@ sanitizer_env() {
   export ASAN_OPTIONS="halt_on_error=1:detect_leaks=1:print_stacktrace=1:check_initialization_order=1:strict_init_order=1:detect_stack_use_after_return=1:log_path=$logs/asan"
   export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:log_path=$logs/ubsan"
   export LSAN_OPTIONS="print_suppressions=0"
+  export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:log_path=$logs/tsan"
 }
 
 run_config() {
@@ -57,8 +62,12 @@ run_config() {
   logs="$(pwd)/$dir/sanitizer-logs"
   if [ -n "${sanitize:-}" ]; then
     rm -rf "$logs" && mkdir -p "$logs"
+    # ThreadSanitizer (clang 14) needs the address layout it knows: without ASLR it also runs on
+    # kernels with vm.mmap_rnd_bits > 28 (setarch -R; when setarch is missing, run as is).
+    local launch=()
+    if [ "$sanitize" = tsan ] && setarch "$(uname -m)" -R true 2>/dev/null; then launch=(setarch "$(uname -m)" -R); fi
     ( sanitizer_env "$logs"
-      ctest --test-dir "$dir" --output-on-failure -j"$jobs" --timeout 900 ${tests:+-R "$tests"} ) || status=$?
+      "${launch[@]}" ctest --test-dir "$dir" --output-on-failure -j"$jobs" --timeout 900 ${tests:+-R "$tests"} ) || status=$?
     if [ -n "$(ls -A "$logs")" ]; then
       echo "=== [$name] sanitizer reports:" >&2
       for f in "$logs"/*; do echo "--- $f" >&2; cat "$f" >&2; done
@@ -87,10 +96,16 @@ for c in "${configs[@]}"; do
              -DENVMOTION_BUILD_BENCHMARKS=OFF -DENVMOTION_SINGLE_HEADER_TESTS=OFF -DENVMOTION_CONSUMER_TESTS=OFF \
              -DENVMOTION_OUTSIDE_TESTS=OFF -DENVMOTION_BUILD_SMALL_EXAMPLES=OFF \
              -DENVMOTION_BUILD_PYTHON=OFF -DENVMOTION_PYTHON_TESTS=OFF ;;
+    tsan)  targets="test_crowd c_api_reference" tests="^(crowd|c_api_threads|c_api_crowd)$" sanitize=tsan run_config tsan \
+             -DCMAKE_CXX_COMPILER=clang++-14 "-DCMAKE_CXX_FLAGS=-fsanitize=thread -fno-omit-frame-pointer -gline-tables-only" \
+             "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG -DENVMOTION_ENABLE_ASSERTS" -DENVMOTION_BUILD_EXAMPLES=OFF \
+             -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BUILD_BENCHMARKS=OFF -DENVMOTION_NO_EXCEPTIONS_TESTS=OFF \
+             -DENVMOTION_SINGLE_HEADER_TESTS=OFF -DENVMOTION_CONSUMER_TESTS=OFF -DENVMOTION_OUTSIDE_TESTS=OFF \
+             -DENVMOTION_BUILD_PYTHON=OFF -DENVMOTION_PYTHON_TESTS=OFF ;;
     openni2) targets="test_openni2" tests="^openni2$" sanitize="" run_config openni2 -DCMAKE_CXX_COMPILER=g++-12 \
                -DENVMOTION_WITH_OPENNI2=ON -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BUILD_BENCHMARKS=OFF \
                -DENVMOTION_BUILD_EXAMPLES=OFF ;;
-    *) echo "tools/ci_tests.sh: unknown configuration '$c' (expected gcc, clang-asan or openni2)" >&2; exit 2 ;;
+    *) echo "tools/ci_tests.sh: unknown configuration '$c' (expected gcc, clang-asan, tsan or openni2)" >&2; exit 2 ;;
   esac
 done
 echo "=== wall time per configuration ($(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | sed 's/.*: //')):"
