@@ -296,6 +296,7 @@ int check_crowd(const char* model_path) {
     if (again != first) fail("after the swaps and a reset the crowd does not repeat its first run");
     for (auto* x : d) em_driver_destroy(x);
     em_crowd_destroy(c);
+    if (!ENVMOTION_TEST_ALLOCATIONS_COUNTED) std::printf("c_api_reference: allocations not counted in this build (ThreadSanitizer)\n");
     std::printf("c_api_reference: em_crowd of %zu avatars on 2 threads, %d frames: %zu mismatches against em_drivers, %zu allocations in 300 steps, "
                 "%d scene swaps from another thread meanwhile: %s\n",
                 n, EMT_FRAMES, mismatches, allocated, swaps.load(), failures ? "FAILED" : "ok");
