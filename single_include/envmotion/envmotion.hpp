@@ -10484,6 +10484,29 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
                     const auto& c = var.ceilings.front();
                     window_begin = c.first > w ? c.first - w : 0;
                     window_end = std::min(F, c.end + w);
+                    // Nor a frame not fully crouched with the root within 0.3 m of a slab's footprint
+                    // (the overhead sensor cells reach 0.2-0.28 m from the root): the window ends
+                    // before the first such frame either side of the span.
+                    auto near_slab = [&](std::size_t fr) {
+                        for (std::size_t b = 0; b < gen.scene.size(); ++b) {
+                            if (gen.scene.name(b).rfind("ceiling", 0) != 0) continue;
+                            const auto& box = gen.scene.box(b);
+                            const T dx = std::max({box.min.x() - path[fr].x(), T(0), path[fr].x() - box.max.x()});
+                            const T dz = std::max({box.min.z() - path[fr].z(), T(0), path[fr].z() - box.max.z()});
+                            if (dx * dx + dz * dz < T(0.09)) return true;
+                        }
+                        return false;
+                    };
+                    for (std::size_t fr = c.first; fr-- > window_begin;)
+                        if (var.weights[fr] < T(1) && near_slab(fr)) {
+                            window_begin = fr + 1;
+                            break;
+                        }
+                    for (std::size_t fr = c.end; fr < window_end; ++fr)
+                        if (var.weights[fr] < T(1) && near_slab(fr)) {
+                            window_end = fr;
+                            break;
+                        }
                     std::vector<CeilingSpan<T>> local = var.ceilings;
                     for (auto& l : local) {
                         l.first -= window_begin;

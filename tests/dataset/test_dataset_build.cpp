@@ -4,6 +4,7 @@
 
 #include "cli_runner.hpp"
 
+#include <algorithm>
 #include <set>
 
 using namespace envmotion;
@@ -117,7 +118,7 @@ std::vector<double> target_head_heights(const dataset::Dataset& ds, const datase
 }
 }  // namespace
 
-TEST_CASE("dataset: crouch copies clear the lowest ceiling of the range; none on uneven ground or where the path comes back under the slab") {
+TEST_CASE("dataset: crouch copies clear the lowest ceiling of the range; none on uneven ground; a window where the path comes back near the slab") {
     std::vector<std::filesystem::path> files;
     for (const char* n : {"07_01", "03_01", "09_12", "07_04"}) {
         auto p = test::data_file(std::string("mocap/cmu/") + n + ".bvh");
@@ -133,12 +134,19 @@ TEST_CASE("dataset: crouch copies clear the lowest ceiling of the range; none on
     std::set<std::string> crouch_sources;
     for (const auto& t : ds.takes)
         if (t.variant == "crouch") crouch_sources.insert(t.source);
-    CHECK(crouch_sources == std::set<std::string>{"07_01.bvh", "07_04.bvh"});
+    // 03_01 walks on uneven ground: no copy; 09_12 wanders back near its slab: a window around it.
+    CHECK(crouch_sources == std::set<std::string>{"07_01.bvh", "07_04.bvh", "09_12.bvh"});
     const auto notes = ds.build_info.at("notes").dump();
     CAPTURE(notes);
     CHECK(notes.find("03_01: no crouch copy (") != std::string::npos);
     CHECK(notes.find("cannot clear the ceiling") != std::string::npos);
-    CHECK(notes.find("09_12/crouch: no crouch copy (the path comes back under the ceiling") != std::string::npos);
+    CHECK(notes.find("09_12/crouch: frames ") != std::string::npos);
+    for (const auto& t : ds.takes)
+        if (t.name == "09_12/crouch") {
+            const auto upright = std::find_if(ds.takes.begin(), ds.takes.end(), [](const auto& u) { return u.name == "09_12"; });
+            REQUIRE(upright != ds.takes.end());
+            CHECK(t.frames < upright->frames);
+        }
     // Under the slab (the overhead cell on), the head joint is 10 cm below the lowest ceiling of
     // the range, standing head top - 25 cm, whichever slab the take has; crouching for each
     // take's own slab leaves it higher there.

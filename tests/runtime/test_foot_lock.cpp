@@ -179,7 +179,10 @@ TEST_CASE("model contact values: hysteresis between contact_off and contact_on")
     FlBipedPose p(s);
     rt::FootLock lock(s);
     rt::FootLockOptions o;
-    const float h = 1.0f;  // feet in the air: the kinematic estimate would say no contact
+    // The hysteresis alone: the support fallback would plant the lower foot whenever both values
+    // are off, since the kinematic estimate's ground reference is this static pose's own feet.
+    o.support_fallback = false;
+    const float h = 1.0f;
     const float seq[] = {0.5f, 0.7f, 0.5f, 0.45f, 0.35f, 0.5f, 0.65f};
     const bool want[] = {false, true, true, true, false, false, true};
     for (int t = 0; t < 7; ++t) {
