@@ -9635,6 +9635,20 @@ GeneratedScene<T> generate_scene(std::span<const math::Vec3<T>> path, std::span<
     return out;
 }
 
+/// Whether `p` (plan view, y ignored) is within `clearance` metres of the footprint of a ceiling
+/// slab (a box named "ceiling*") of `scene`.
+template <class T>
+bool near_ceiling_footprint(const sensor::Scene<T>& scene, const math::Vec3<T>& p, T clearance) {
+    for (std::size_t b = 0; b < scene.size(); ++b) {
+        if (scene.name(b).rfind("ceiling", 0) != 0) continue;
+        const auto& box = scene.box(b);
+        const T dx = std::max({box.min.x() - p.x(), T(0), p.x() - box.max.x()});
+        const T dz = std::max({box.min.z() - p.z(), T(0), p.z() - box.max.z()});
+        if (dx * dx + dz * dz < clearance * clearance) return true;
+    }
+    return false;
+}
+
 /// Frames whose root (path point, plan view) comes within `clearance` metres of the footprint of
 /// a ceiling slab (a box named "ceiling*" in `scene`) although the frame is more than
 /// `guard_frames` away from every span in `spans`: a path that wanders back under its ceiling
@@ -9650,16 +9664,7 @@ std::size_t frames_revisiting_ceiling(std::span<const math::Vec3<T>> path, const
         bool near_span = false;
         for (const auto& c : spans) near_span = near_span || (f + guard_frames >= c.first && f < c.end + guard_frames);
         if (near_span) continue;
-        for (std::size_t b = 0; b < scene.size(); ++b) {
-            if (scene.name(b).rfind("ceiling", 0) != 0) continue;
-            const auto& box = scene.box(b);
-            const T dx = std::max({box.min.x() - path[f].x(), T(0), path[f].x() - box.max.x()});
-            const T dz = std::max({box.min.z() - path[f].z(), T(0), path[f].z() - box.max.z()});
-            if (dx * dx + dz * dz < clearance * clearance) {
-                ++n;
-                break;
-            }
-        }
+        n += near_ceiling_footprint(scene, path[f], clearance) ? 1 : 0;
     }
     return n;
 }
@@ -10487,16 +10492,7 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
                     // Nor a frame not fully crouched with the root within 0.3 m of a slab's footprint
                     // (the overhead sensor cells reach 0.2-0.28 m from the root): the window ends
                     // before the first such frame either side of the span.
-                    auto near_slab = [&](std::size_t fr) {
-                        for (std::size_t b = 0; b < gen.scene.size(); ++b) {
-                            if (gen.scene.name(b).rfind("ceiling", 0) != 0) continue;
-                            const auto& box = gen.scene.box(b);
-                            const T dx = std::max({box.min.x() - path[fr].x(), T(0), path[fr].x() - box.max.x()});
-                            const T dz = std::max({box.min.z() - path[fr].z(), T(0), path[fr].z() - box.max.z()});
-                            if (dx * dx + dz * dz < T(0.09)) return true;
-                        }
-                        return false;
-                    };
+                    auto near_slab = [&](std::size_t fr) { return near_ceiling_footprint<T>(gen.scene, path[fr], T(0.3)); };
                     for (std::size_t fr = c.first; fr-- > window_begin;)
                         if (var.weights[fr] < T(1) && near_slab(fr)) {
                             window_begin = fr + 1;
@@ -12983,6 +12979,20 @@ inline skeleton::IkClamp solve_leg(const skeleton::Skeleton<float>& s, const Leg
     return r.clamp;
 }
 
+/// A leg's foot as forward kinematics left it: ankle and toe positions, foot and toe world
+/// rotations (the toe's are the ankle's when the leg has no toe joint), and its lowest point.
+struct FootWorld {
+    math::Vec3<float> ankle, toe;
+    math::Quat<float> foot_rot, toe_rot;
+    const math::Vec3<float>& low() const noexcept { return toe.y() < ankle.y() ? toe : ankle; }
+};
+inline FootWorld foot_world(const LegChain& c, std::span<const math::Transform<float>> world) noexcept {
+    const bool has_toe = c.toe != LegChain::npos;
+    const math::Vec3<float> ankle = world[c.foot].translation;
+    const math::Quat<float> foot_rot = world[c.foot].rotation;
+    return {ankle, has_toe ? world[c.toe].translation : ankle, foot_rot, has_toe ? world[c.toe].rotation : foot_rot};
+}
+
 inline float smoothstep01(float x) noexcept {
     x = std::clamp(x, 0.0f, 1.0f);
     return x * x * (3.0f - 2.0f * x);
@@ -13086,9 +13096,7 @@ public:
         for (std::size_t side = 0; side < 2; ++side) {
             const LegChain& c = legs_[side];
             Leg& st = state_[side];
-            const math::Vec3<float> ankle = world[c.foot].translation;
-            const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
-            const math::Vec3<float> low = toe.y() < ankle.y() ? toe : ankle;
+            const math::Vec3<float> low = detail::foot_world(c, world).low();
             float speed = 0.0f;
             if (st.have_prev) speed = std::hypot(low.x() - st.prev_low.x(), low.z() - st.prev_low.z()) * fps;
             st.prev_low = low;
@@ -13119,10 +13127,7 @@ public:
         for (std::size_t side = 0; side < 2; ++side) {
             const LegChain& c = legs_[side];
             Leg& st = state_[side];
-            const math::Vec3<float> ankle = world[c.foot].translation;
-            const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
-            const math::Quat<float> foot_rot = world[c.foot].rotation;
-            const math::Quat<float> toe_rot = c.toe != LegChain::npos ? world[c.toe].rotation : foot_rot;
+            const auto [ankle, toe, foot_rot, toe_rot] = detail::foot_world(c, world);
             const bool contact = st.contact;
             if (st.stepping && st.phase <= 0.0f) st.stepping = false;  // the step after a forced release is done
             // 2. Lock state: start, hold, release.
@@ -13164,21 +13169,15 @@ public:
         }
         // 5. Swing clearance: a foot less planted than the other stays above the planted one.
         if (o.swing_clearance > 0.0f) {
-            auto low_y = [&](const LegChain& c) {
-                const float a = world[c.foot].translation.y();
-                return c.toe != LegChain::npos ? std::min(a, world[c.toe].translation.y()) : a;
-            };
             for (std::size_t side = 0; side < 2; ++side) {
                 const std::size_t other = 1 - side;
                 const float w_other = state_[other].w, w_this = state_[side].w;
                 if (w_other <= w_this || w_other <= 0.0f) continue;
                 const LegChain& c = legs_[side];
-                const float lift = (low_y(legs_[other]) + o.swing_clearance - low_y(c)) * (w_other - w_this);
+                const auto [ankle, toe, foot_rot, toe_rot] = detail::foot_world(c, world);
+                const float planted_low = detail::foot_world(legs_[other], world).low().y();
+                const float lift = (planted_low + o.swing_clearance - std::min(ankle.y(), toe.y())) * (w_other - w_this);
                 if (!(lift > 1e-5f)) continue;
-                const math::Vec3<float> ankle = world[c.foot].translation;
-                const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
-                const math::Quat<float> foot_rot = world[c.foot].rotation;
-                const math::Quat<float> toe_rot = c.toe != LegChain::npos ? world[c.toe].rotation : foot_rot;
                 const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
                                                                  s.offset(c.lower).norm());
                 detail::solve_leg(s, c, rotations, translations, world, ankle + math::Vec3<float>(0.0f, lift, 0.0f), foot_rot, toe_rot,

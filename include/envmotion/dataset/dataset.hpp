@@ -665,16 +665,7 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
                     // Nor a frame not fully crouched with the root within 0.3 m of a slab's footprint
                     // (the overhead sensor cells reach 0.2-0.28 m from the root): the window ends
                     // before the first such frame either side of the span.
-                    auto near_slab = [&](std::size_t fr) {
-                        for (std::size_t b = 0; b < gen.scene.size(); ++b) {
-                            if (gen.scene.name(b).rfind("ceiling", 0) != 0) continue;
-                            const auto& box = gen.scene.box(b);
-                            const T dx = std::max({box.min.x() - path[fr].x(), T(0), path[fr].x() - box.max.x()});
-                            const T dz = std::max({box.min.z() - path[fr].z(), T(0), path[fr].z() - box.max.z()});
-                            if (dx * dx + dz * dz < T(0.09)) return true;
-                        }
-                        return false;
-                    };
+                    auto near_slab = [&](std::size_t fr) { return near_ceiling_footprint<T>(gen.scene, path[fr], T(0.3)); };
                     for (std::size_t fr = c.first; fr-- > window_begin;)
                         if (var.weights[fr] < T(1) && near_slab(fr)) {
                             window_begin = fr + 1;

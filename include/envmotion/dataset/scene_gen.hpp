@@ -212,6 +212,20 @@ GeneratedScene<T> generate_scene(std::span<const math::Vec3<T>> path, std::span<
     return out;
 }
 
+/// Whether `p` (plan view, y ignored) is within `clearance` metres of the footprint of a ceiling
+/// slab (a box named "ceiling*") of `scene`.
+template <class T>
+bool near_ceiling_footprint(const sensor::Scene<T>& scene, const math::Vec3<T>& p, T clearance) {
+    for (std::size_t b = 0; b < scene.size(); ++b) {
+        if (scene.name(b).rfind("ceiling", 0) != 0) continue;
+        const auto& box = scene.box(b);
+        const T dx = std::max({box.min.x() - p.x(), T(0), p.x() - box.max.x()});
+        const T dz = std::max({box.min.z() - p.z(), T(0), p.z() - box.max.z()});
+        if (dx * dx + dz * dz < clearance * clearance) return true;
+    }
+    return false;
+}
+
 /// Frames whose root (path point, plan view) comes within `clearance` metres of the footprint of
 /// a ceiling slab (a box named "ceiling*" in `scene`) although the frame is more than
 /// `guard_frames` away from every span in `spans`: a path that wanders back under its ceiling
@@ -227,16 +241,7 @@ std::size_t frames_revisiting_ceiling(std::span<const math::Vec3<T>> path, const
         bool near_span = false;
         for (const auto& c : spans) near_span = near_span || (f + guard_frames >= c.first && f < c.end + guard_frames);
         if (near_span) continue;
-        for (std::size_t b = 0; b < scene.size(); ++b) {
-            if (scene.name(b).rfind("ceiling", 0) != 0) continue;
-            const auto& box = scene.box(b);
-            const T dx = std::max({box.min.x() - path[f].x(), T(0), path[f].x() - box.max.x()});
-            const T dz = std::max({box.min.z() - path[f].z(), T(0), path[f].z() - box.max.z()});
-            if (dx * dx + dz * dz < clearance * clearance) {
-                ++n;
-                break;
-            }
-        }
+        n += near_ceiling_footprint(scene, path[f], clearance) ? 1 : 0;
     }
     return n;
 }

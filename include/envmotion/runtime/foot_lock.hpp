@@ -104,6 +104,20 @@ inline skeleton::IkClamp solve_leg(const skeleton::Skeleton<float>& s, const Leg
     return r.clamp;
 }
 
+/// A leg's foot as forward kinematics left it: ankle and toe positions, foot and toe world
+/// rotations (the toe's are the ankle's when the leg has no toe joint), and its lowest point.
+struct FootWorld {
+    math::Vec3<float> ankle, toe;
+    math::Quat<float> foot_rot, toe_rot;
+    const math::Vec3<float>& low() const noexcept { return toe.y() < ankle.y() ? toe : ankle; }
+};
+inline FootWorld foot_world(const LegChain& c, std::span<const math::Transform<float>> world) noexcept {
+    const bool has_toe = c.toe != LegChain::npos;
+    const math::Vec3<float> ankle = world[c.foot].translation;
+    const math::Quat<float> foot_rot = world[c.foot].rotation;
+    return {ankle, has_toe ? world[c.toe].translation : ankle, foot_rot, has_toe ? world[c.toe].rotation : foot_rot};
+}
+
 inline float smoothstep01(float x) noexcept {
     x = std::clamp(x, 0.0f, 1.0f);
     return x * x * (3.0f - 2.0f * x);
@@ -207,9 +221,7 @@ public:
         for (std::size_t side = 0; side < 2; ++side) {
             const LegChain& c = legs_[side];
             Leg& st = state_[side];
-            const math::Vec3<float> ankle = world[c.foot].translation;
-            const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
-            const math::Vec3<float> low = toe.y() < ankle.y() ? toe : ankle;
+            const math::Vec3<float> low = detail::foot_world(c, world).low();
             float speed = 0.0f;
             if (st.have_prev) speed = std::hypot(low.x() - st.prev_low.x(), low.z() - st.prev_low.z()) * fps;
             st.prev_low = low;
@@ -240,10 +252,7 @@ public:
         for (std::size_t side = 0; side < 2; ++side) {
             const LegChain& c = legs_[side];
             Leg& st = state_[side];
-            const math::Vec3<float> ankle = world[c.foot].translation;
-            const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
-            const math::Quat<float> foot_rot = world[c.foot].rotation;
-            const math::Quat<float> toe_rot = c.toe != LegChain::npos ? world[c.toe].rotation : foot_rot;
+            const auto [ankle, toe, foot_rot, toe_rot] = detail::foot_world(c, world);
             const bool contact = st.contact;
             if (st.stepping && st.phase <= 0.0f) st.stepping = false;  // the step after a forced release is done
             // 2. Lock state: start, hold, release.
@@ -285,21 +294,15 @@ public:
         }
         // 5. Swing clearance: a foot less planted than the other stays above the planted one.
         if (o.swing_clearance > 0.0f) {
-            auto low_y = [&](const LegChain& c) {
-                const float a = world[c.foot].translation.y();
-                return c.toe != LegChain::npos ? std::min(a, world[c.toe].translation.y()) : a;
-            };
             for (std::size_t side = 0; side < 2; ++side) {
                 const std::size_t other = 1 - side;
                 const float w_other = state_[other].w, w_this = state_[side].w;
                 if (w_other <= w_this || w_other <= 0.0f) continue;
                 const LegChain& c = legs_[side];
-                const float lift = (low_y(legs_[other]) + o.swing_clearance - low_y(c)) * (w_other - w_this);
+                const auto [ankle, toe, foot_rot, toe_rot] = detail::foot_world(c, world);
+                const float planted_low = detail::foot_world(legs_[other], world).low().y();
+                const float lift = (planted_low + o.swing_clearance - std::min(ankle.y(), toe.y())) * (w_other - w_this);
                 if (!(lift > 1e-5f)) continue;
-                const math::Vec3<float> ankle = world[c.foot].translation;
-                const math::Vec3<float> toe = c.toe != LegChain::npos ? world[c.toe].translation : ankle;
-                const math::Quat<float> foot_rot = world[c.foot].rotation;
-                const math::Quat<float> toe_rot = c.toe != LegChain::npos ? world[c.toe].rotation : foot_rot;
                 const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
                                                                  s.offset(c.lower).norm());
                 detail::solve_leg(s, c, rotations, translations, world, ankle + math::Vec3<float>(0.0f, lift, 0.0f), foot_rot, toe_rot,
