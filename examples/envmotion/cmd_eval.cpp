@@ -175,11 +175,74 @@ std::string config_path(const std::string& p, const std::filesystem::path& confi
 
 struct Config {
     std::optional<std::string> bvh;
+    std::optional<std::string> manifest;
     std::vector<RowSpec> rows;
     std::vector<RecordedSpec> recorded;
     std::optional<std::string> nearest_neighbour;  ///< row name whose model the baselines use
     bool nn = true, mean_lower_body = true;
 };
+
+/// The fields of one CSV line: commas separate, double quotes enclose a field that may hold commas,
+/// "" inside quotes is a quote. parse_error naming file:line for an unterminated quote.
+std::vector<std::string> csv_fields(const std::string& line, const std::string& where) {
+    std::vector<std::string> out(1);
+    bool quoted = false;
+    for (std::size_t i = 0; i < line.size(); ++i) {
+        const char ch = line[i];
+        if (quoted) {
+            if (ch == '"' && i + 1 < line.size() && line[i + 1] == '"') {
+                out.back() += '"';
+                ++i;
+            } else if (ch == '"') {
+                quoted = false;
+            } else {
+                out.back() += ch;
+            }
+        } else if (ch == '"') {
+            quoted = true;
+        } else if (ch == ',') {
+            out.emplace_back();
+        } else if (ch != '\r') {
+            out.back() += ch;
+        }
+    }
+    if (quoted) throw em::parse_error(where + ": expected a closing '\"', found the end of the line");
+    return out;
+}
+
+/// Clip name (file stem) -> category from a mocap manifest CSV with a header naming the columns
+/// `file` and `category` (../shared/data/mocap/manifest.csv: "cmu/07_04.bvh", "upright-walk").
+std::map<std::string, std::string> read_manifest(const std::string& file) {
+    std::ifstream in(file);
+    if (!in) throw em::io_error(file + ": cannot open for reading");
+    std::string line;
+    std::size_t n = 0, file_col = 0, cat_col = 0, width = 0;
+    std::map<std::string, std::string> out;
+    while (std::getline(in, line)) {
+        ++n;
+        if (line.empty() || line == "\r") continue;
+        const auto f = csv_fields(line, file + ":" + std::to_string(n));
+        if (width == 0) {
+            const auto col = [&](const char* name) {
+                const auto it = std::find(f.begin(), f.end(), name);
+                if (it == f.end())
+                    throw em::parse_error(file + ":" + std::to_string(n) + ": expected a header with the columns 'file' and 'category', found no '" +
+                                          name + "'");
+                return static_cast<std::size_t>(it - f.begin());
+            };
+            file_col = col("file");
+            cat_col = col("category");
+            width = f.size();
+            continue;
+        }
+        if (f.size() != width)
+            throw em::parse_error(file + ":" + std::to_string(n) + ": expected " + std::to_string(width) + " fields (as in the header), found " +
+                                  std::to_string(f.size()));
+        out[std::filesystem::path(f[file_col]).stem().string()] = f[cat_col];
+    }
+    if (width == 0) throw em::parse_error(file + ": expected a header line, found an empty file");
+    return out;
+}
 
 Config read_config(const std::string& file, const std::string& data) {
     std::ifstream in(file);
@@ -201,10 +264,13 @@ Config read_config(const std::string& file, const std::string& data) {
     };
     if (!j.is_object()) throw em::parse_error(file + ": expected an object {\"rows\": [...], ...}, found " + std::string(j.type_name()));
     for (const auto& [key, v] : j.items())
-        if (key != "bvh" && key != "rows" && key != "recorded" && key != "nearest_neighbour" && key != "mean_lower_body" && key != "comment")
-            throw em::parse_error(file + ": unknown field '" + key + "' (expected bvh, rows, recorded, nearest_neighbour, mean_lower_body, comment)");
+        if (key != "bvh" && key != "manifest" && key != "rows" && key != "recorded" && key != "nearest_neighbour" && key != "mean_lower_body" &&
+            key != "comment")
+            throw em::parse_error(file + ": unknown field '" + key +
+                                  "' (expected bvh, manifest, rows, recorded, nearest_neighbour, mean_lower_body, comment)");
     Config c;
     if (auto b = str(j, "bvh", "top level", false)) c.bvh = config_path(*b, dir, data);
+    if (auto m = str(j, "manifest", "top level", false)) c.manifest = config_path(*m, dir, data);
     if (j.contains("rows")) {
         if (!j["rows"].is_array()) throw em::parse_error(file + ": rows: expected an array, found " + j["rows"].dump());
         for (std::size_t i = 0; i < j["rows"].size(); ++i) {
@@ -287,6 +353,7 @@ int eval_cmd(Args& a) {
     const auto baselines = a.options("baseline");
     const auto recorded_args = a.options("recorded");
     auto bvh_opt = a.option("bvh");
+    auto manifest_opt = a.option("manifest");
     const std::string out = a.required("out");
     const double scale = a.positive("scale", 0.056444);
     const std::string split = a.option("split").value_or("dev");
@@ -323,6 +390,12 @@ int eval_cmd(Args& a) {
     }
     if (specs.empty()) throw usage_error("no rows: give --model M.emw (repeatable) or --config FILE.json with \"rows\"");
     if (!bvh_opt) bvh_opt = cfg.bvh;
+    if (!manifest_opt) manifest_opt = cfg.manifest;
+    if (!manifest_opt && bvh_opt) {  // the shared data's layout: mocap/manifest.csv beside mocap/cmu/
+        const auto beside = std::filesystem::path(*bvh_opt).parent_path() / "manifest.csv";
+        if (std::filesystem::exists(beside)) manifest_opt = beside.string();
+    }
+    const auto categories = manifest_opt ? read_manifest(*manifest_opt) : std::map<std::string, std::string>{};
     if (!bvh_opt && !no_dev) throw usage_error("missing --bvh DIR (or \"bvh\" in the config)");
     std::vector<RecordedSpec> recorded_specs = no_recorded ? std::vector<RecordedSpec>{} : cfg.recorded;
     for (const auto& r : recorded_args) recorded_specs.push_back(parse_recorded_arg(r));
@@ -446,7 +519,9 @@ int eval_cmd(Args& a) {
         m.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - ts).count();
         return r;
     };
-    std::map<std::string, std::vector<rt::EvalMetrics>> per_method, per_method_upright, per_method_crouch, per_method_recorded;
+    std::map<std::string, std::vector<rt::EvalMetrics>> per_method, per_method_upright, per_method_crouch, per_method_recorded,
+        per_method_walk;
+    std::vector<std::string> walk_clips;
     nlohmann::ordered_json takes_json = nlohmann::ordered_json::array();
     std::size_t total_frames = 0;
     for (std::size_t ci = 0; ci < chosen.size(); ++ci) {
@@ -460,6 +535,9 @@ int eval_cmd(Args& a) {
         auto tko = to;
         tko.seed = seed * 1000003 + ci;
         const auto takes = rt::make_eval_takes(clip, file.stem().string(), tko, given ? &*given : nullptr);
+        const auto cat = categories.find(file.stem().string());
+        const bool walk = cat != categories.end() && cat->second == "upright-walk";
+        if (walk) walk_clips.push_back(file.stem().string());
         for (const auto& take : takes) {
             const auto gt = rt::motion_from_clip(take.target);
             const auto& s = take.target.skeleton();
@@ -486,6 +564,7 @@ int eval_cmd(Args& a) {
                 mj[m.name] = rt::to_json(metrics);
                 per_method[m.name].push_back(metrics);
                 (take.variant == "crouch" ? per_method_crouch : per_method_upright)[m.name].push_back(metrics);
+                if (walk && take.variant != "crouch") per_method_walk[m.name].push_back(metrics);
             }
             tj["methods"] = mj;
             takes_json.push_back(tj);
@@ -557,7 +636,7 @@ int eval_cmd(Args& a) {
         return named;
     };
     const auto all = table(per_method), upright = table(per_method_upright), crouch = table(per_method_crouch),
-               recorded = table(per_method_recorded);
+               recorded = table(per_method_recorded), walks = table(per_method_walk);
     std::vector<rt::AblationRow> ablation;
     for (const auto& m : methods) {
         const auto find = [&](const std::vector<rt::NamedMetrics>& v) {
@@ -565,7 +644,7 @@ int eval_cmd(Args& a) {
                 if (x.name == m.name) return x.metrics;
             return rt::EvalMetrics{};
         };
-        if (per_method.count(m.name)) ablation.push_back({m.name, find(all), find(upright), find(crouch)});
+        if (per_method.count(m.name)) ablation.push_back({m.name, find(all), find(upright), find(crouch), find(walks)});
     }
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
@@ -591,6 +670,9 @@ int eval_cmd(Args& a) {
     report["standing_head_top_m"] = to.standing_head_top;
     report["all"] = rt::to_json(std::span<const rt::NamedMetrics>(all));
     report["upright_takes"] = rt::to_json(std::span<const rt::NamedMetrics>(upright));
+    report["manifest"] = manifest_opt ? nlohmann::ordered_json(*manifest_opt) : nlohmann::ordered_json(nullptr);
+    report["walk_clips"] = walk_clips;
+    report["upright_walk_takes"] = rt::to_json(std::span<const rt::NamedMetrics>(walks));
     report["crouch_takes"] = rt::to_json(std::span<const rt::NamedMetrics>(crouch));
     report["recorded_takes"] = rt::to_json(std::span<const rt::NamedMetrics>(recorded));
     report["takes"] = takes_json;
@@ -620,6 +702,9 @@ int eval_cmd(Args& a) {
         md << "- clips: " << chosen.size() << " from `" << *bvh_opt << "` (" << (clips_opt ? std::string("--clips") : "split " + split) << ", seed "
            << seed << ", dev fraction " << dev_fraction << "): ";
         for (std::size_t i = 0; i < chosen.size(); ++i) md << (i ? ", " : "") << chosen[i].stem().string();
+        md << "\n- upright walks (category 'upright-walk' in " << (manifest_opt ? "`" + *manifest_opt + "`" : std::string("no manifest")) << "): ";
+        for (std::size_t i = 0; i < walk_clips.size(); ++i) md << (i ? ", " : "") << walk_clips[i];
+        if (walk_clips.empty()) md << "none";
         md << "\n- takes: " << takes_json.size() << " (" << total_frames << " frames at " << ref_model->fps
            << " fps); each clip upright in a generated scene"
            << (no_crouch ? "" : " and, when it walks >= 1.5 s, a crouched copy under a ceiling " + rt::detail::cell(to.ceiling_below_head) + " m below the standing head top")
@@ -703,7 +788,7 @@ const Register r_eval{
      "usage: envmotion eval --out REPORT_DIR [--config FILE.json] [--model [NAME=]M.emw[:OPTION,...] ...]\n"
      "                      [--baseline M2.emw ...] [--bvh DIR] [--recorded 'INPUT[|SCENE[|PATH]]' ...]\n"
      "                      [--scale S] [--split dev|train|all] [--seed N] [--dev-fraction F] [--clips A,B,...]\n"
-     "                      [--scenes DIR] [--data-dir DIR] [--nearest-neighbour-of NAME] [--no-crouch]\n"
+     "                      [--scenes DIR] [--manifest FILE.csv] [--data-dir DIR] [--nearest-neighbour-of NAME] [--no-crouch]\n"
      "                      [--no-nearest-neighbour] [--no-mean-lower-body] [--no-recorded] [--no-dev]\n\n"
      "Rows: each --model is a model file with driver options (NAME defaults to the file's stem; options after the\n"
      "last ':', comma-separated: foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing,\n"
@@ -712,7 +797,7 @@ const Register r_eval{
      "rotations), lock-blend-in=N / lock-blend-out=N / swing-clearance=M / no-support-fallback (the foot lock), sensor-off (every\n"
      "sensor cell 0), no-counterfactual, no-recorded);\n"
      "each --baseline M2.emw is a row without options (the driver's defaults). Or a config\n"
-     "(examples/eval/ablation.json): {\"bvh\": DIR, \"rows\": [{\"name\", \"model\", \"options\": [...], \"optional\": bool}],\n"
+     "(examples/eval/ablation.json): {\"bvh\": DIR, \"manifest\": CSV, \"rows\": [{\"name\", \"model\", \"options\": [...], \"optional\": bool}],\n"
      "\"recorded\": [{\"name\", \"input\", \"scene\", \"path\"}], \"nearest_neighbour\": ROW | false, \"mean_lower_body\": bool};\n"
      "its paths are relative to the config's folder, \"$DATA/...\" under --data-dir (default ENVMOTION_DATA_DIR or\n"
      "../shared/data); an optional row whose model file is missing is skipped (and listed). --model rows replace the\n"
@@ -723,6 +808,8 @@ const Register r_eval{
      "take in a generated scene and a crouched copy under a ceiling over its walking middle (or one take in\n"
      "DIR_SCENES/<clip>.json when --scenes has it). Recorded takes: INPUT (Kinect v2 recording, upper-body CSV) along\n"
      "PATH (straight:SPEED[:HEADING_DEG] or polyline:SPEED:X,Z;X,Z;...) through SCENE (none: no boxes).\n\n"
+     "Upright walks: the upright takes of clips whose category is 'upright-walk' in --manifest (a CSV with the columns\n"
+     "'file' and 'category'; default: manifest.csv beside the BVH folder, config \"manifest\") get their own MPJPE column.\n\n"
      "Measures: the issue-13 definitions (hips-relative lower-body MPJPE, lowest-toe skating and speed, toe speed from\n"
      "1 s after the path stops, jitter, ceiling penetration of the head joint + 0.10 m, crouch onset/exit lag, the\n"
      "lower body's cross-correlation lag, takes crouched under the ceiling / upright in the open) in the ablation table\n"

@@ -59,6 +59,7 @@ class Options:
         self.max_steps = 0
         self.root_weight = 1.0
         self.contact_weight = 1.0
+        self.velocity_weight = 0.0
         self.joint_weights = []
         self.normalised_loss = False
         self.device = "auto"
@@ -133,6 +134,13 @@ class Trainer:
                             o.root_weight, o.contact_weight, o.joint_weights, o.normalised_loss, len(ds.contact_targets))
         self.channel_weights = w
         self.w = torch.from_numpy(w.astype(np.float32)).to(self.device)
+        # train::velocity_channel_weights: the rotation and root-height channels, not the contacts.
+        if not (o.velocity_weight >= 0.0) or not np.isfinite(o.velocity_weight):
+            raise ValueError("train::channel_weights: velocity_weight must be a finite number >= 0, found %g" % o.velocity_weight)
+        u = o.velocity_weight * w
+        if len(ds.contact_targets):
+            u[len(u) - len(ds.contact_targets):] = 0.0
+        self.u = torch.from_numpy(u.astype(np.float32)).to(self.device) if o.velocity_weight > 0 else None
         self.train_takes = ds.split("train")
         self.dev_takes = ds.split("dev")
         if not self.train_takes:
@@ -190,9 +198,16 @@ class Trainer:
         keep = t.from_numpy((1 - win.resets).astype(np.float32)).to(dev).unsqueeze(-1)
         return x, tg, m, keep
 
-    def _loss_sum(self, y, tg, m):
+    def _loss_sum(self, y, tg, m, keep):
         d = y - tg
-        return (m * (self.w * d * d).sum(-1)).sum()
+        S = (m * (self.w * d * d).sum(-1)).sum()
+        if self.u is not None:
+            # TbpttEngine's velocity term: the residual's change between a stream's consecutive
+            # frames in the window, where neither is padding and no sequence starts at the second.
+            v = d[1:] - d[:-1]
+            pair = m[1:] * m[:-1] * keep[1:, :, 0]
+            S = S + (pair * (self.u * v * v).sum(-1)).sum()
+        return S
 
     def _all_sum(self, values):
         t = self.torch
@@ -233,7 +248,7 @@ class Trainer:
                 x, tg, m, keep = self._tensors(win)
                 y, h, c = self.model(x, h, c, keep)
                 h, c = h.detach(), c.detach()
-                S = self._loss_sum(y, tg, m)
+                S = self._loss_sum(y, tg, m, keep)
                 # DDP averages the K processes' gradients: scale by K so the sum is the whole batch's.
                 scale = self.world / W if W > 0 else 0.0
                 loss = S * scale
@@ -307,7 +322,7 @@ class Trainer:
                     win = wins.next_window()
                     x, tg, m, keep = self._tensors(win)
                     y, h, c = self.net(x, h, c, keep)
-                    S += float(self._loss_sum(y, tg, m))
+                    S += float(self._loss_sum(y, tg, m, keep))
                     Wt += float(win.frames)
             self.net.train()
         S, Wt = self._all_sum([S, Wt])
@@ -392,6 +407,8 @@ class Trainer:
               "root_height_weight": o.root_weight}
         if ds.contact_targets:
             tr["contact_weight"] = o.contact_weight
+        if o.velocity_weight > 0:
+            tr["velocity_weight"] = o.velocity_weight
         tr.update({"loss_units": "normalised" if o.normalised_loss else "encoding", "best_epoch": self.best_epoch,
                    "best_dev_loss": self.best_dev if math.isfinite(self.best_dev) else None, "stopped_early": self.stopped,
                    "train_frames": self.train_frames, "history": self.history})
@@ -430,6 +447,7 @@ def parser():
     a("--max-steps", type=int, default=0)
     a("--root-weight", type=float, default=1.0)
     a("--contact-weight", type=float, default=1.0)
+    a("--velocity-weight", type=float, default=0.0)
     a("--joint-weight", action="append", default=[], metavar="NAME=W")
     a("--normalised-loss", action="store_true")
     a("--keep-last", action="store_true")
@@ -490,7 +508,7 @@ def main(argv=None):
     o = Options(hidden=a.hidden, epochs=a.epochs, window=a.window, batch=a.batch, threads=threads, seed=a.seed, lr=a.lr,
                 lr_schedule=a.lr_schedule, lr_final=a.lr_final, lr_gamma=a.lr_gamma, warmup=a.warmup, clip=a.clip,
                 patience=a.patience, min_delta=a.min_delta, keep_best=not a.keep_last, sequence_windows=a.sequence_windows,
-                max_steps=a.max_steps, root_weight=a.root_weight, contact_weight=a.contact_weight, joint_weights=jw,
+                max_steps=a.max_steps, root_weight=a.root_weight, contact_weight=a.contact_weight, velocity_weight=a.velocity_weight, joint_weights=jw,
                 normalised_loss=a.normalised_loss, device=dev)
     try:
         # Every rank checks the header; only rank 0 scans the values (the C++ reader's finite check).

@@ -11050,6 +11050,13 @@ struct LossOptions {
     /// Binary cross-entropy would need a sigmoid in the exported network. At 1, a fully wrong
     /// contact costs 1, about one dev epoch's whole rotation loss, so contacts are not ignored.
     double contact_weight = 1.0;
+    /// Weight of the velocity term: per frame (after the first of its window and of its
+    /// sequence), velocity_weight * sum_k w_k ((y_k - y'_k) - (t_k - t'_k))^2 over the rotation
+    /// and root-height channels, where ' is the stream's previous frame and w_k the channel's
+    /// weight above. It matches the prediction's frame-to-frame change to the target's, so a
+    /// network trained with it does not flicker where the mocap is smooth, without the lag an
+    /// output filter adds (docs/training.md). 0 (the default, the paper's loss) = off.
+    double velocity_weight = 0.0;
     /// Joint name -> weight (joints not named weigh 1).
     std::vector<std::pair<std::string, double>> joint_weights;
     bool normalised_units = false;
@@ -11078,6 +11085,9 @@ inline std::vector<double> channel_weights(const std::vector<std::string>& targe
     if (!(o.root_height_weight >= 0.0) || !std::isfinite(o.root_height_weight))
         ENVMOTION_THROW(invalid_argument, "train::channel_weights: root_height_weight must be a finite number >= 0, found " +
                                               std::to_string(o.root_height_weight));
+    if (!(o.velocity_weight >= 0.0) || !std::isfinite(o.velocity_weight))
+        ENVMOTION_THROW(invalid_argument, "train::channel_weights: velocity_weight must be a finite number >= 0, found " +
+                                              std::to_string(o.velocity_weight));
     std::vector<double> joint_w(J, 1.0);
     for (const auto& [name, w] : o.joint_weights) {
         std::size_t j = 0;
@@ -11102,6 +11112,17 @@ inline std::vector<double> channel_weights(const std::vector<std::string>& targe
         w[k] = o.normalised_units ? base : base * s * s;
     }
     return w;
+}
+
+/// Weights of the velocity term (LossOptions::velocity_weight) from the channel weights w of
+/// channel_weights(): velocity_weight * w_k on the rotation and root-height channels, 0 on the
+/// `contact_channels` contact channels at the end (a contact label is a step; its frame-to-frame
+/// change is not to be matched).
+inline std::vector<double> velocity_channel_weights(std::span<const double> w, const LossOptions& o, std::size_t contact_channels = 0) {
+    std::vector<double> u(w.size(), 0.0);
+    const std::size_t n = w.size() >= contact_channels ? w.size() - contact_channels : 0;
+    for (std::size_t k = 0; k < n; ++k) u[k] = o.velocity_weight * w[k];
+    return u;
 }
 
 }  // namespace envmotion::train
@@ -11373,7 +11394,8 @@ struct LossSum {
 ///
 /// Per frame (PyTorch nn.LSTM semantics, gates i, f, g, o): gates = Wx x + b_ih + Wh h + b_hh,
 /// c' = f c + i g, h' = o tanh(c'), y = Wd h' + bd; loss = sum_frames mask * sum_k w_k
-/// (y_k - target_k)^2 / sum_frames mask. Work is split over the pool's threads by hidden units
+/// (y_k - target_k)^2 / sum_frames mask, plus the optional velocity term (set_velocity_weights).
+/// Work is split over the pool's threads by hidden units
 /// (LSTM) and by frames / output rows (dense layer); large products are Eigen GEMMs over the
 /// whole window, the recurrent ones over the batch per step.
 template <class T>
@@ -11419,6 +11441,7 @@ public:
             for (auto* m : {&scratch_[p].dh, &scratch_[p].dc, &scratch_[p].tc}) m->setZero(n, Bi);
         }
         weights_.setOnes(static_cast<Eigen::Index>(L_.output));
+        velocity_weights_.setZero(static_cast<Eigen::Index>(L_.output));
     }
 
     std::size_t batch() const noexcept { return B_; }
@@ -11431,6 +11454,19 @@ public:
     std::vector<unsigned char>& resets() noexcept { return resets_; }
     /// Per-output-channel loss weights w_k (default 1).
     Vector& channel_weights() noexcept { return weights_; }
+    /// Per-output-channel weights u_k of the velocity term (LossOptions::velocity_weight): the
+    /// loss adds, for every frame whose predecessor in its stream is in the same window,
+    /// mask_j mask_{j-1} sum_k u_k ((y_jk - y_{j-1,k}) - (t_jk - t_{j-1,k}))^2 (same normalisation).
+    /// All zero (the default) = no velocity term. Allocates the residual buffer on first use.
+    void set_velocity_weights(const Vector& u) {
+        if (u.size() != static_cast<Eigen::Index>(L_.output))
+            ENVMOTION_THROW(dimension_error, "train::TbpttEngine: expected " + std::to_string(L_.output) +
+                                                 " velocity weights, found " + std::to_string(u.size()));
+        velocity_weights_ = u;
+        velocity_on_ = (u.array() != T(0)).any();
+        if (velocity_on_) R_.setZero(static_cast<Eigen::Index>(L_.output), static_cast<Eigen::Index>(B_ * T_));
+    }
+    const Vector& velocity_weights() const noexcept { return velocity_weights_; }
     /// Network outputs of the last run [Out x steps*batch].
     const Matrix& outputs() const noexcept { return Y_; }
     /// Carried state [H x batch] (column b = stream b).
@@ -11529,6 +11565,7 @@ private:
             loss += static_cast<double>(m * (weights_.array() * d * d).sum());
             dY_.col(j).array() = (T(2) * m * inv_n) * weights_.array() * d;
         }
+        if (velocity_on_) loss += velocity_term(f0, nf, inv_n);
         partial_[p] = loss;
         if (grads == nullptr) return;
         pool_.barrier();
@@ -11580,11 +11617,46 @@ private:
         dbhh.segment(r0, nr) = dbih.segment(r0, nr);
     }
 
+    /// Frame j's predecessor in its stream is j - B, inside this window, when neither is padding
+    /// and the stream did not start a new sequence at j.
+    bool has_predecessor(Eigen::Index j) const noexcept {
+        const auto B = static_cast<Eigen::Index>(B_);
+        return j >= B && mask_[j] != T(0) && mask_[j - B] != T(0) && resets_[static_cast<std::size_t>(j)] == 0;
+    }
+
+    /// The velocity term of frames [f0, f0 + nf): v_j = (y_j - y_{j-B}) - (t_j - t_{j-B}), the
+    /// residual's frame-to-frame change, loss m_j m_{j-B} sum_k u_k v_jk^2. Its gradient reaches
+    /// frame j from v_j and v_{j+B}, so every thread first turns its frames' dY (2 m w d / n, from
+    /// the position term) back into residuals in R_, and after a barrier adds both contributions.
+    double velocity_term(Eigen::Index f0, Eigen::Index nf, T inv_n) noexcept {
+        using Eigen::Index;
+        const Index B = static_cast<Index>(B_), N = static_cast<Index>(B_ * T_);
+        for (Index j = f0; j < f0 + nf; ++j) R_.col(j) = Y_.col(j) - Tg_.col(j);
+        pool_.barrier();
+        double loss = 0.0;
+        const auto u = velocity_weights_.array();
+        for (Index j = f0; j < f0 + nf; ++j) {
+            if (has_predecessor(j)) {
+                const T mm = mask_[j] * mask_[j - B];
+                const auto v = (R_.col(j) - R_.col(j - B)).array();
+                loss += static_cast<double>(mm * (u * v * v).sum());
+                dY_.col(j).array() += (T(2) * mm * inv_n) * u * v;
+            }
+            if (j + B < N && has_predecessor(j + B)) {
+                const T mm = mask_[j + B] * mask_[j];
+                dY_.col(j).array() -= (T(2) * mm * inv_n) * u * (R_.col(j + B) - R_.col(j)).array();
+            }
+        }
+        return loss;
+    }
+
     ParamLayout L_;
     std::size_t B_, T_;
     detail::WorkerPool& pool_;
     Matrix X_, Y_, Tg_, dY_, Gt_, dG_, C_, Cprev_, Hout_, Hprev_, dHo_, h_, c_, dhn_, dcn_;
-    Vector mask_, weights_;
+    Matrix R_;                      // residuals y - t (velocity term only)
+    Vector mask_, weights_, velocity_weights_;
+    bool velocity_on_ = false;
     std::vector<unsigned char> resets_;
     std::vector<double> partial_;
     std::vector<Scratch> scratch_;
@@ -11686,6 +11758,8 @@ public:
                                        ds_.contact_targets.size());
         for (std::size_t k = 0; k < Out_; ++k) engine_->channel_weights()[static_cast<Eigen::Index>(k)] = static_cast<float>(w[k]);
         weights_ = w;
+        const auto u = velocity_channel_weights(w, o_.loss, ds_.contact_targets.size());
+        engine_->set_velocity_weights(Eigen::Map<const Eigen::VectorXd>(u.data(), static_cast<Eigen::Index>(u.size())).cast<float>());
         // Normalised copies of the data (network units).
         xn_.resize(ds_.inputs.size());
         tn_.resize(ds_.targets.size());
@@ -12020,6 +12094,7 @@ public:
         t["clip_norm"] = o_.clip_norm;
         t["root_height_weight"] = o_.loss.root_height_weight;
         if (!ds_.contact_targets.empty()) t["contact_weight"] = o_.loss.contact_weight;
+        if (o_.loss.velocity_weight > 0.0) t["velocity_weight"] = o_.loss.velocity_weight;
         t["loss_units"] = o_.loss.normalised_units ? "normalised" : "encoding";
         t["best_epoch"] = best_epoch_;
         t["best_dev_loss"] = std::isfinite(best_dev_) ? nlohmann::json(best_dev_) : nlohmann::json(nullptr);
@@ -12154,6 +12229,7 @@ private:
         if (!eval_ || eval_->batch() != B)
             eval_ = std::make_unique<TbpttEngine<float>>(net_->layout(), B, o_.window, *pool_);
         eval_->channel_weights() = engine_->channel_weights();
+        eval_->set_velocity_weights(engine_->velocity_weights());
         std::vector<std::size_t> order = takes;
         std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return ds_.takes[a].frames > ds_.takes[b].frames; });
         std::vector<std::vector<Sequence>> streams(B);
@@ -16681,6 +16757,9 @@ inline std::string markdown_table(std::span<const NamedMetrics> methods) {
 struct AblationRow {
     std::string name;
     EvalMetrics all, upright, crouch;
+    /// The upright takes of clips whose manifest category is a walk (issue 13's MPJPE goal is on
+    /// upright walks); empty (n/a in the table) without a manifest.
+    EvalMetrics walks{};
 };
 
 namespace detail {
@@ -16708,12 +16787,14 @@ inline std::string md_row(std::initializer_list<std::string> cells) {
 inline std::string ablation_table(std::span<const AblationRow> rows) {
     using detail::cell;
     std::string out =
-        "| method | lower MPJPE upright (cm) | lower MPJPE crouch (cm) | skating (%) | toe speed (m/s) | jitter (m/s³) | "
-        "ceiling penetration (%) | posture crouch takes (%) | crouched under ceiling | upright in open | crouch onset lag (fr) | "
-        "crouch exit lag (fr) | lower-body lag (fr) |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        "| method | lower MPJPE upright (cm) | lower MPJPE upright walks (cm) | lower MPJPE crouch (cm) | skating (%) | toe speed (m/s) | "
+        "jitter (m/s³) | ceiling penetration (%) | posture crouch takes (%) | crouched under ceiling | upright in open | "
+        "crouch onset lag (fr) | crouch exit lag (fr) | lower-body lag (fr) |\n"
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     for (const auto& r : rows) {
         const auto& q = r.all.quality;
-        out += detail::md_row({detail::md_escape(r.name), cell(r.upright.quality.lower_mpjpe_hips_cm), cell(r.crouch.quality.lower_mpjpe_hips_cm),
+        out += detail::md_row({detail::md_escape(r.name), cell(r.upright.quality.lower_mpjpe_hips_cm), cell(r.walks.quality.lower_mpjpe_hips_cm),
+                               cell(r.crouch.quality.lower_mpjpe_hips_cm),
                                cell(100 * q.skating.share(), 1, 1), cell(q.toe_speed.median), cell(r.all.jitter.mean, 1, 0),
                                cell(100 * q.penetration.share(), 1, 1), cell(100 * r.crouch.posture.accuracy(), 1, 1),
                                detail::count_of(q.crouched_takes, q.ceiling_takes), detail::count_of(q.upright_takes, q.open_takes),
@@ -16722,7 +16803,8 @@ inline std::string ablation_table(std::span<const AblationRow> rows) {
     if (!rows.empty()) {
         const auto& a = rows.front();
         const auto& q = a.all.quality;
-        out += detail::md_row({"mocap (ground truth)", "0.00", "0.00", cell(100 * q.skating_gt.share(), 1, 1), cell(q.toe_speed_gt.median),
+        out += detail::md_row({"mocap (ground truth)", "0.00", std::isfinite(a.walks.quality.lower_mpjpe_hips_cm) ? "0.00" : "n/a", "0.00",
+                               cell(100 * q.skating_gt.share(), 1, 1), cell(q.toe_speed_gt.median),
                                cell(a.all.jitter_gt.mean, 1, 0), cell(100 * q.penetration_gt.share(), 1, 1),
                                cell(100 * a.crouch.posture_gt.accuracy(), 1, 1), detail::count_of(q.crouched_takes_gt, q.ceiling_takes),
                                detail::count_of(q.upright_takes_gt, q.open_takes), cell(q.onset_lag_gt.mean(), 1, 1),

@@ -181,12 +181,25 @@ TEST_CASE("dataset --locomotion --contacts: dims, names, features from the targe
     to.batch = 4;
     to.threads = 1;
     to.loss.contact_weight = 0.5;
+    to.loss.velocity_weight = 0.25;
     train::Trainer tr(ds, to);
     const auto& w = tr.channel_loss_weights();
     CHECK(w[94] == doctest::Approx(0.5 * ds.target_std[94] * ds.target_std[94]));
     CHECK(w[93] == doctest::Approx(ds.target_std[93] * ds.target_std[93]));
+    // The velocity term: 0.25 x the channel weight on rotations and root height, none on contacts.
+    const auto u = train::velocity_channel_weights(w, to.loss, 2);
+    CHECK(u[0] == doctest::Approx(0.25 * w[0]));
+    CHECK(u[93] == doctest::Approx(0.25 * w[93]));
+    CHECK(u[94] == 0.0);
+    CHECK(u[95] == 0.0);
+    {
+        train::TrainOptions bad = to;
+        bad.loss.velocity_weight = -1.0;
+        ENVMOTION_CHECK_THROWS_WITH_SUBSTR(train::Trainer(ds, bad), "velocity_weight must be a finite number >= 0, found -1");
+    }
     tr.train();
     const auto mf = tr.model_file();
+    CHECK(mf.metadata.extra["training"]["velocity_weight"] == 0.25);
     CHECK(mf.metadata.extra["locomotion_inputs"].size() == 12);
     CHECK(mf.metadata.extra["locomotion_inputs"][0] == "speed_forward");
     CHECK(mf.metadata.extra["contact_channels"] == nlohmann::json::array({94, 95}));

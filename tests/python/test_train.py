@@ -12,9 +12,11 @@ import synth
 from envmotion import emw
 
 # Every loss term the C++ trainer has: per-joint weight, root-height weight, contact outputs
-# (Brier score with their weight), locomotion inputs; 25 updates cross an epoch boundary (21 per epoch).
+# (Brier score with their weight), the velocity term, locomotion inputs; 25 updates cross an epoch
+# boundary (21 per epoch).
 ARGS = ["--hidden", "8", "--batch", "4", "--window", "5", "--epochs", "2", "--max-steps", "25", "--threads", "1",
-        "--root-weight", "0.5", "--contact-weight", "0.7", "--joint-weight", "Spine=2", "--progress", "none"]
+        "--root-weight", "0.5", "--contact-weight", "0.7", "--velocity-weight", "0.3", "--joint-weight", "Spine=2",
+        "--progress", "none"]
 
 
 def py_train(args, env=None):

@@ -435,10 +435,16 @@ TEST_CASE("definitions: evaluate, evaluate_motion, combine, JSON and the tables"
     // 0.3, 0.6, 0.3 per step, x 27000 / (27 samples x 31 joints) = 77.4 m/s^3; the combined
     // prediction has it in its second take only: 38.7. Posture on the crouch take (m): 20 of 30
     // frames right (the 10 under the slab upright), ground truth 28 of 30 (down 2 frames early).
-    std::snprintf(line, sizeof line, "| model | 0.00 | %.2f | 50.0 | 0.25 | 39 | 50.0 | 66.7 | 1/2 | 2/2 | -2.0 | 0.0 | n/a |\n",
+    std::snprintf(line, sizeof line, "| model | 0.00 | n/a | %.2f | 50.0 | 0.25 | 39 | 50.0 | 66.7 | 1/2 | 2/2 | -2.0 | 0.0 | n/a |\n",
                   q.lower_mpjpe_hips_cm);
     CHECK(md.find(line) != std::string::npos);
-    CHECK(md.find("| mocap (ground truth) | 0.00 | 0.00 | 0.0 | 0.00 | 77 | 0.0 | 93.3 | 2/2 | 2/2 | -2.0 | 0.0 | 0.0 |\n") != std::string::npos);
+    CHECK(md.find("| mocap (ground truth) | 0.00 | n/a | 0.00 | 0.0 | 0.00 | 77 | 0.0 | 93.3 | 2/2 | 2/2 | -2.0 | 0.0 | 0.0 |\n") !=
+          std::string::npos);
+    // With walk takes (here: the crouch take's metrics standing in) their MPJPE gets its column.
+    const std::vector<AblationRow> walk_rows{{"model", c, m2, m, m}};
+    std::snprintf(line, sizeof line, "| model | 0.00 | %.2f | %.2f | 50.0 |", q.lower_mpjpe_hips_cm, q.lower_mpjpe_hips_cm);
+    CHECK(ablation_table(walk_rows).find(line) != std::string::npos);
+    CHECK(ablation_table(walk_rows).find("| mocap (ground truth) | 0.00 | 0.00 | 0.00 | 0.0 |") != std::string::npos);
     const std::vector<NamedMetrics> rec{{"model", r}};
     const auto rt = recorded_table(rec);
     CHECK(rt.find("| model | 0.00 | 0.50 | 100.0 | 0.500 | 1 | 0 | 100.0 | 0/1 | 1/1 | n/a | n/a |\n") != std::string::npos);

@@ -52,8 +52,9 @@ std::vector<TensorRange> tensors(const train::ParamLayout& L) {
 
 TEST_CASE("tbptt: finite-difference gradient check in double, every parameter tensor") {
     const std::size_t In = 4, H = 6, Out = 5, B = 3, S = 7;
-    for (std::size_t threads : {1u, 2u}) {
+    for (const auto& [threads, velocity] : {std::pair{1u, false}, std::pair{2u, false}, std::pair{1u, true}, std::pair{2u, true}}) {
         CAPTURE(threads);
+        CAPTURE(velocity);
         train::detail::WorkerPool pool(threads);
         // Perturbed in double so that no value is a float (catches float truncation anywhere).
         train::LstmDenseNet<double> net(nn::random_lstm_dense(In, H, Out, 11), threads);
@@ -61,6 +62,11 @@ TEST_CASE("tbptt: finite-difference gradient check in double, every parameter te
         for (auto& v : net.values()) v = 1.7 * v + rng.uniform(-1e-3, 1e-3);
         train::TbpttEngine<double> e(net.layout(), B, S, pool);
         fill_problem(e, 3);
+        if (velocity) {  // the velocity term, one channel without it (as contacts are)
+            Eigen::VectorXd u(static_cast<Eigen::Index>(Out));
+            for (Eigen::Index k = 0; k < u.size(); ++k) u[k] = k == 2 ? 0.0 : rng.uniform(0.5, 3.0);
+            e.set_velocity_weights(u);
+        }
         const Eigen::MatrixXd h0 = e.hidden_state(), c0 = e.cell_state();
         std::vector<double> g(net.size());
         const double loss = e.run(net.data(), g.data()).value();
@@ -96,6 +102,46 @@ TEST_CASE("tbptt: finite-difference gradient check in double, every parameter te
         // Both biases get the same gradient (they are summed in the forward pass).
         for (std::size_t i = 0; i < 4 * H; ++i) CHECK(g[net.layout().off_bih() + i] == g[net.layout().off_bhh() + i]);
     }
+}
+
+TEST_CASE("tbptt: the velocity term's value is the weighted change of the residual between a stream's frames") {
+    // Known answer from the outputs: loss(with u) - loss(without) = sum over frames j whose
+    // predecessor j - B is in the window, both unpadded and no reset at j, of
+    // sum_k u_k ((y - t)_j - (y - t)_{j-B})_k^2, over the mask sum. Padding, a reset and the
+    // window's first frame each remove pairs here.
+    const std::size_t In = 4, H = 8, Out = 3, B = 2, S = 5;
+    train::detail::WorkerPool pool(2);
+    train::LstmDenseNet<double> net(nn::random_lstm_dense(In, H, Out, 4), 2);
+    train::TbpttEngine<double> e(net.layout(), B, S, pool);
+    fill_problem(e, 9);
+    const Eigen::MatrixXd h0 = e.hidden_state(), c0 = e.cell_state();
+    const double plain = e.run(net.data(), nullptr).value();
+    const Eigen::MatrixXd r = e.outputs() - e.targets();
+    Eigen::VectorXd u(3);
+    u << 0.5, 2.0, 0.0;
+    double expect = 0.0, mask_sum = 0.0;
+    int pairs = 0;
+    for (std::size_t j = 0; j < B * S; ++j) {
+        const auto jj = static_cast<Eigen::Index>(j);
+        mask_sum += e.mask()[jj];
+        if (j < B || e.mask()[jj] == 0.0 || e.mask()[jj - static_cast<Eigen::Index>(B)] == 0.0 || e.resets()[j]) continue;
+        const Eigen::VectorXd v = r.col(jj) - r.col(jj - static_cast<Eigen::Index>(B));
+        expect += (u.array() * v.array() * v.array()).sum();
+        ++pairs;
+    }
+    CHECK(pairs == static_cast<int>(B * (S - 1)) - 2);  // the padded frame and the reset take one pair each
+    e.set_velocity_weights(u);
+    e.hidden_state() = h0;
+    e.cell_state() = c0;
+    const double with = e.run(net.data(), nullptr).value();
+    CHECK(with - plain == doctest::Approx(expect / mask_sum).epsilon(1e-12));
+    CHECK(expect > 0.0);
+    e.set_velocity_weights(Eigen::VectorXd::Zero(3));  // all zero = off again
+    e.hidden_state() = h0;
+    e.cell_state() = c0;
+    CHECK(e.run(net.data(), nullptr).value() == doctest::Approx(plain).epsilon(1e-15));
+    CHECK_THROWS_WITH_AS(e.set_velocity_weights(Eigen::VectorXd::Zero(2)), doctest::Contains("expected 3 velocity weights, found 2"),
+                         dimension_error);
 }
 
 TEST_CASE("tbptt: one and two threads give the same loss, gradient and carried state") {

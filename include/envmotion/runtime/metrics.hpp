@@ -1476,6 +1476,9 @@ inline std::string markdown_table(std::span<const NamedMetrics> methods) {
 struct AblationRow {
     std::string name;
     EvalMetrics all, upright, crouch;
+    /// The upright takes of clips whose manifest category is a walk (issue 13's MPJPE goal is on
+    /// upright walks); empty (n/a in the table) without a manifest.
+    EvalMetrics walks{};
 };
 
 namespace detail {
@@ -1503,12 +1506,14 @@ inline std::string md_row(std::initializer_list<std::string> cells) {
 inline std::string ablation_table(std::span<const AblationRow> rows) {
     using detail::cell;
     std::string out =
-        "| method | lower MPJPE upright (cm) | lower MPJPE crouch (cm) | skating (%) | toe speed (m/s) | jitter (m/s³) | "
-        "ceiling penetration (%) | posture crouch takes (%) | crouched under ceiling | upright in open | crouch onset lag (fr) | "
-        "crouch exit lag (fr) | lower-body lag (fr) |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        "| method | lower MPJPE upright (cm) | lower MPJPE upright walks (cm) | lower MPJPE crouch (cm) | skating (%) | toe speed (m/s) | "
+        "jitter (m/s³) | ceiling penetration (%) | posture crouch takes (%) | crouched under ceiling | upright in open | "
+        "crouch onset lag (fr) | crouch exit lag (fr) | lower-body lag (fr) |\n"
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     for (const auto& r : rows) {
         const auto& q = r.all.quality;
-        out += detail::md_row({detail::md_escape(r.name), cell(r.upright.quality.lower_mpjpe_hips_cm), cell(r.crouch.quality.lower_mpjpe_hips_cm),
+        out += detail::md_row({detail::md_escape(r.name), cell(r.upright.quality.lower_mpjpe_hips_cm), cell(r.walks.quality.lower_mpjpe_hips_cm),
+                               cell(r.crouch.quality.lower_mpjpe_hips_cm),
                                cell(100 * q.skating.share(), 1, 1), cell(q.toe_speed.median), cell(r.all.jitter.mean, 1, 0),
                                cell(100 * q.penetration.share(), 1, 1), cell(100 * r.crouch.posture.accuracy(), 1, 1),
                                detail::count_of(q.crouched_takes, q.ceiling_takes), detail::count_of(q.upright_takes, q.open_takes),
@@ -1517,7 +1522,8 @@ inline std::string ablation_table(std::span<const AblationRow> rows) {
     if (!rows.empty()) {
         const auto& a = rows.front();
         const auto& q = a.all.quality;
-        out += detail::md_row({"mocap (ground truth)", "0.00", "0.00", cell(100 * q.skating_gt.share(), 1, 1), cell(q.toe_speed_gt.median),
+        out += detail::md_row({"mocap (ground truth)", "0.00", std::isfinite(a.walks.quality.lower_mpjpe_hips_cm) ? "0.00" : "n/a", "0.00",
+                               cell(100 * q.skating_gt.share(), 1, 1), cell(q.toe_speed_gt.median),
                                cell(a.all.jitter_gt.mean, 1, 0), cell(100 * q.penetration_gt.share(), 1, 1),
                                cell(100 * a.crouch.posture_gt.accuracy(), 1, 1), detail::count_of(q.crouched_takes_gt, q.ceiling_takes),
                                detail::count_of(q.upright_takes_gt, q.open_takes), cell(q.onset_lag_gt.mean(), 1, 1),

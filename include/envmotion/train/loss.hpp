@@ -28,6 +28,13 @@ struct LossOptions {
     /// Binary cross-entropy would need a sigmoid in the exported network. At 1, a fully wrong
     /// contact costs 1, about one dev epoch's whole rotation loss, so contacts are not ignored.
     double contact_weight = 1.0;
+    /// Weight of the velocity term: per frame (after the first of its window and of its
+    /// sequence), velocity_weight * sum_k w_k ((y_k - y'_k) - (t_k - t'_k))^2 over the rotation
+    /// and root-height channels, where ' is the stream's previous frame and w_k the channel's
+    /// weight above. It matches the prediction's frame-to-frame change to the target's, so a
+    /// network trained with it does not flicker where the mocap is smooth, without the lag an
+    /// output filter adds (docs/training.md). 0 (the default, the paper's loss) = off.
+    double velocity_weight = 0.0;
     /// Joint name -> weight (joints not named weigh 1).
     std::vector<std::pair<std::string, double>> joint_weights;
     bool normalised_units = false;
@@ -56,6 +63,9 @@ inline std::vector<double> channel_weights(const std::vector<std::string>& targe
     if (!(o.root_height_weight >= 0.0) || !std::isfinite(o.root_height_weight))
         ENVMOTION_THROW(invalid_argument, "train::channel_weights: root_height_weight must be a finite number >= 0, found " +
                                               std::to_string(o.root_height_weight));
+    if (!(o.velocity_weight >= 0.0) || !std::isfinite(o.velocity_weight))
+        ENVMOTION_THROW(invalid_argument, "train::channel_weights: velocity_weight must be a finite number >= 0, found " +
+                                              std::to_string(o.velocity_weight));
     std::vector<double> joint_w(J, 1.0);
     for (const auto& [name, w] : o.joint_weights) {
         std::size_t j = 0;
@@ -80,6 +90,17 @@ inline std::vector<double> channel_weights(const std::vector<std::string>& targe
         w[k] = o.normalised_units ? base : base * s * s;
     }
     return w;
+}
+
+/// Weights of the velocity term (LossOptions::velocity_weight) from the channel weights w of
+/// channel_weights(): velocity_weight * w_k on the rotation and root-height channels, 0 on the
+/// `contact_channels` contact channels at the end (a contact label is a step; its frame-to-frame
+/// change is not to be matched).
+inline std::vector<double> velocity_channel_weights(std::span<const double> w, const LossOptions& o, std::size_t contact_channels = 0) {
+    std::vector<double> u(w.size(), 0.0);
+    const std::size_t n = w.size() >= contact_channels ? w.size() - contact_channels : 0;
+    for (std::size_t k = 0; k < n; ++k) u[k] = o.velocity_weight * w[k];
+    return u;
 }
 
 }  // namespace envmotion::train

@@ -35,7 +35,8 @@ struct LossSum {
 ///
 /// Per frame (PyTorch nn.LSTM semantics, gates i, f, g, o): gates = Wx x + b_ih + Wh h + b_hh,
 /// c' = f c + i g, h' = o tanh(c'), y = Wd h' + bd; loss = sum_frames mask * sum_k w_k
-/// (y_k - target_k)^2 / sum_frames mask. Work is split over the pool's threads by hidden units
+/// (y_k - target_k)^2 / sum_frames mask, plus the optional velocity term (set_velocity_weights).
+/// Work is split over the pool's threads by hidden units
 /// (LSTM) and by frames / output rows (dense layer); large products are Eigen GEMMs over the
 /// whole window, the recurrent ones over the batch per step.
 template <class T>
@@ -81,6 +82,7 @@ public:
             for (auto* m : {&scratch_[p].dh, &scratch_[p].dc, &scratch_[p].tc}) m->setZero(n, Bi);
         }
         weights_.setOnes(static_cast<Eigen::Index>(L_.output));
+        velocity_weights_.setZero(static_cast<Eigen::Index>(L_.output));
     }
 
     std::size_t batch() const noexcept { return B_; }
@@ -93,6 +95,19 @@ public:
     std::vector<unsigned char>& resets() noexcept { return resets_; }
     /// Per-output-channel loss weights w_k (default 1).
     Vector& channel_weights() noexcept { return weights_; }
+    /// Per-output-channel weights u_k of the velocity term (LossOptions::velocity_weight): the
+    /// loss adds, for every frame whose predecessor in its stream is in the same window,
+    /// mask_j mask_{j-1} sum_k u_k ((y_jk - y_{j-1,k}) - (t_jk - t_{j-1,k}))^2 (same normalisation).
+    /// All zero (the default) = no velocity term. Allocates the residual buffer on first use.
+    void set_velocity_weights(const Vector& u) {
+        if (u.size() != static_cast<Eigen::Index>(L_.output))
+            ENVMOTION_THROW(dimension_error, "train::TbpttEngine: expected " + std::to_string(L_.output) +
+                                                 " velocity weights, found " + std::to_string(u.size()));
+        velocity_weights_ = u;
+        velocity_on_ = (u.array() != T(0)).any();
+        if (velocity_on_) R_.setZero(static_cast<Eigen::Index>(L_.output), static_cast<Eigen::Index>(B_ * T_));
+    }
+    const Vector& velocity_weights() const noexcept { return velocity_weights_; }
     /// Network outputs of the last run [Out x steps*batch].
     const Matrix& outputs() const noexcept { return Y_; }
     /// Carried state [H x batch] (column b = stream b).
@@ -191,6 +206,7 @@ private:
             loss += static_cast<double>(m * (weights_.array() * d * d).sum());
             dY_.col(j).array() = (T(2) * m * inv_n) * weights_.array() * d;
         }
+        if (velocity_on_) loss += velocity_term(f0, nf, inv_n);
         partial_[p] = loss;
         if (grads == nullptr) return;
         pool_.barrier();
@@ -242,11 +258,46 @@ private:
         dbhh.segment(r0, nr) = dbih.segment(r0, nr);
     }
 
+    /// Frame j's predecessor in its stream is j - B, inside this window, when neither is padding
+    /// and the stream did not start a new sequence at j.
+    bool has_predecessor(Eigen::Index j) const noexcept {
+        const auto B = static_cast<Eigen::Index>(B_);
+        return j >= B && mask_[j] != T(0) && mask_[j - B] != T(0) && resets_[static_cast<std::size_t>(j)] == 0;
+    }
+
+    /// The velocity term of frames [f0, f0 + nf): v_j = (y_j - y_{j-B}) - (t_j - t_{j-B}), the
+    /// residual's frame-to-frame change, loss m_j m_{j-B} sum_k u_k v_jk^2. Its gradient reaches
+    /// frame j from v_j and v_{j+B}, so every thread first turns its frames' dY (2 m w d / n, from
+    /// the position term) back into residuals in R_, and after a barrier adds both contributions.
+    double velocity_term(Eigen::Index f0, Eigen::Index nf, T inv_n) noexcept {
+        using Eigen::Index;
+        const Index B = static_cast<Index>(B_), N = static_cast<Index>(B_ * T_);
+        for (Index j = f0; j < f0 + nf; ++j) R_.col(j) = Y_.col(j) - Tg_.col(j);
+        pool_.barrier();
+        double loss = 0.0;
+        const auto u = velocity_weights_.array();
+        for (Index j = f0; j < f0 + nf; ++j) {
+            if (has_predecessor(j)) {
+                const T mm = mask_[j] * mask_[j - B];
+                const auto v = (R_.col(j) - R_.col(j - B)).array();
+                loss += static_cast<double>(mm * (u * v * v).sum());
+                dY_.col(j).array() += (T(2) * mm * inv_n) * u * v;
+            }
+            if (j + B < N && has_predecessor(j + B)) {
+                const T mm = mask_[j + B] * mask_[j];
+                dY_.col(j).array() -= (T(2) * mm * inv_n) * u * (R_.col(j + B) - R_.col(j)).array();
+            }
+        }
+        return loss;
+    }
+
     ParamLayout L_;
     std::size_t B_, T_;
     detail::WorkerPool& pool_;
     Matrix X_, Y_, Tg_, dY_, Gt_, dG_, C_, Cprev_, Hout_, Hprev_, dHo_, h_, c_, dhn_, dcn_;
-    Vector mask_, weights_;
+    Matrix R_;                      // residuals y - t (velocity term only)
+    Vector mask_, weights_, velocity_weights_;
+    bool velocity_on_ = false;
     std::vector<unsigned char> resets_;
     std::vector<double> partial_;
     std::vector<Scratch> scratch_;

@@ -106,6 +106,8 @@ public:
                                        ds_.contact_targets.size());
         for (std::size_t k = 0; k < Out_; ++k) engine_->channel_weights()[static_cast<Eigen::Index>(k)] = static_cast<float>(w[k]);
         weights_ = w;
+        const auto u = velocity_channel_weights(w, o_.loss, ds_.contact_targets.size());
+        engine_->set_velocity_weights(Eigen::Map<const Eigen::VectorXd>(u.data(), static_cast<Eigen::Index>(u.size())).cast<float>());
         // Normalised copies of the data (network units).
         xn_.resize(ds_.inputs.size());
         tn_.resize(ds_.targets.size());
@@ -440,6 +442,7 @@ public:
         t["clip_norm"] = o_.clip_norm;
         t["root_height_weight"] = o_.loss.root_height_weight;
         if (!ds_.contact_targets.empty()) t["contact_weight"] = o_.loss.contact_weight;
+        if (o_.loss.velocity_weight > 0.0) t["velocity_weight"] = o_.loss.velocity_weight;
         t["loss_units"] = o_.loss.normalised_units ? "normalised" : "encoding";
         t["best_epoch"] = best_epoch_;
         t["best_dev_loss"] = std::isfinite(best_dev_) ? nlohmann::json(best_dev_) : nlohmann::json(nullptr);
@@ -574,6 +577,7 @@ private:
         if (!eval_ || eval_->batch() != B)
             eval_ = std::make_unique<TbpttEngine<float>>(net_->layout(), B, o_.window, *pool_);
         eval_->channel_weights() = engine_->channel_weights();
+        eval_->set_velocity_weights(engine_->velocity_weights());
         std::vector<std::size_t> order = takes;
         std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return ds_.takes[a].frames > ds_.takes[b].frames; });
         std::vector<std::vector<Sequence>> streams(B);
