@@ -60,7 +60,7 @@ std::vector<std::string> split_list(const std::string& s, char sep = ',') {
 const char* known_options() {
     return "foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing, no-smoothing, network-only (all three off), "
            "ground=clamp|none (no-ground = none), min-confidence=X, crouch-below=M, smooth-cutoff=HZ, smooth-beta=B, smooth-lag=X, no-two-tap, "
-           "lock-blend-in=N, lock-blend-out=N, swing-clearance=M, no-support-fallback, sensor-off, no-counterfactual, no-recorded";
+           "lock-blend-in=N, lock-blend-out=N, swing-clearance=M, no-support-fallback, no-heel-off, sensor-off, no-counterfactual, no-recorded";
 }
 
 std::string fmt_number(double x) {
@@ -132,6 +132,9 @@ void apply_option(Method& m, const std::string& token, const std::string& where)
     } else if (key == "no-support-fallback") {
         no_value();
         m.driver.foot_lock.support_fallback = false;
+    } else if (key == "no-heel-off") {
+        no_value();
+        m.driver.foot_lock.heel_off = false;
     } else if (key == "sensor-off") {
         no_value();
         m.sensor_off = true;
@@ -794,7 +797,7 @@ const Register r_eval{
      "last ':', comma-separated: foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing,\n"
      "no-smoothing, network-only (the three post-network stages off; each is on by default), ground=clamp|none,\n"
      "no-ground, min-confidence=X, crouch-below=M, smooth-cutoff=HZ / smooth-beta=B / smooth-lag=X / no-two-tap (the One-Euro filter of the\n"
-     "rotations), lock-blend-in=N / lock-blend-out=N / swing-clearance=M / no-support-fallback (the foot lock), sensor-off (every\n"
+     "rotations), lock-blend-in=N / lock-blend-out=N / swing-clearance=M / no-support-fallback / no-heel-off (the foot lock), sensor-off (every\n"
      "sensor cell 0), no-counterfactual, no-recorded);\n"
      "each --baseline M2.emw is a row without options (the driver's defaults). Or a config\n"
      "(examples/eval/ablation.json): {\"bvh\": DIR, \"manifest\": CSV, \"rows\": [{\"name\", \"model\", \"options\": [...], \"optional\": bool}],\n"

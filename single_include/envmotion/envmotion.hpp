@@ -12920,7 +12920,11 @@ private:
 /// Options of the driver's output smoothing (DriverOptions::smoothing).
 struct SmoothingOptions {
     bool enabled = true;
-    OneEuroOptions rotations{};                         ///< every joint's local rotation (root: in the heading frame)
+    /// Every joint's local rotation (root: in the heading frame). 4 Hz at rest: the shipped
+    /// default.emw is trained with the velocity term (docs/training.md) and needs little
+    /// filtering; a model trained without it flickers more (paper.emw: network alone 7.5x the
+    /// mocap's jitter) and may want 1-2 Hz (docs/runtime.md).
+    OneEuroOptions rotations{4.0f, 0.3f, 1.0f, 1.0f, true};
     OneEuroOptions root_height{1.0f, 2.0f, 1.0f, 1.0f};  ///< the network's root-height channel, metres
 };
 
@@ -13106,6 +13110,15 @@ struct FootLockOptions {
     /// rather than sliding).
     float max_stretch = 1.0f;
     float max_root_distance = 0.6f;
+    /// Heel-off: a locked foot whose leg would be stretched beyond heel_off_stretch x (thigh +
+    /// shin) pivots about its locked toe joint (the heel rises, the ball of the foot stays where
+    /// it landed, as at the end of a real stance), by the smallest angle up to heel_off_max_angle
+    /// (radians) that brings the hip within reach; only when that is not enough does max_stretch
+    /// release the lock. Legs without a toe joint skip it. false = off (the foot stays flat
+    /// until a forced release).
+    bool heel_off = true;
+    float heel_off_stretch = 0.97f;
+    float heel_off_max_angle = 1.0f;
     float step_height = 0.06f;
     /// With the model's contact values: when neither foot is in contact by them, the lower foot
     /// counts as planted if the kinematic estimate above finds it so (on the ground reference,
@@ -13127,6 +13140,7 @@ struct FootLockFrame {
     std::uint32_t locked = 0;        ///< bit s: foot s was locked (weight > 0) this frame
     std::uint32_t released = 0;      ///< bit s: foot s's lock was released by over-stretch / distance this frame
     std::uint32_t lifted = 0;        ///< bit s: foot s was raised above the planted foot (swing_clearance)
+    std::uint32_t heel_off = 0;      ///< bit s: foot s's locked heel was raised about its toe (FootLockOptions::heel_off)
 };
 
 /// Locks planted feet. Per foot: a contact state (hysteresis on the model's contact value, or
@@ -13209,16 +13223,23 @@ public:
             // 2. Lock state: start, hold, release.
             if (contact && !st.locked && !st.stepping) {
                 // Where it landed: the output this frame would have had (the blend of an old lock, if any).
-                st.lock_pos = ankle + (st.lock_pos - ankle) * st.w;
-                st.lock_foot = foot_rot.slerp(st.w, st.lock_foot);
+                st.lock_pos = ankle + (st.eff_pos - ankle) * st.w;
+                st.lock_foot = foot_rot.slerp(st.w, st.eff_foot);
                 st.lock_toe = toe_rot.slerp(st.w, st.lock_toe);
+                st.eff_pos = st.lock_pos;
+                st.eff_foot = st.lock_foot;
+                st.heel_angle = 0.0f;
                 st.locked = true;
             } else if (!contact && st.locked) {
                 st.locked = false;
             }
             if (st.locked) {
-                const float reach = (world[c.upper].translation - st.lock_pos).norm();
-                const float root_dist = std::hypot(world[0].translation.x() - st.lock_pos.x(), world[0].translation.z() - st.lock_pos.z());
+                st.heel_angle = 0.0f;
+                st.eff_pos = st.lock_pos;
+                st.eff_foot = st.lock_foot;
+                if (o.heel_off && c.toe != LegChain::npos) heel_off(c, st, world[c.upper].translation, translations[c.toe], o);
+                const float reach = (world[c.upper].translation - st.eff_pos).norm();
+                const float root_dist = std::hypot(world[0].translation.x() - st.eff_pos.x(), world[0].translation.z() - st.eff_pos.z());
                 if (reach > o.max_stretch * c.length || root_dist > o.max_root_distance) {
                     st.locked = false;
                     st.stepping = true;
@@ -13234,14 +13255,15 @@ public:
             out.weight[side] = st.w;
             if (st.w <= 0.0f) continue;
             // 4. Solve the leg towards the (blended) lock; a forced release steps on an arc.
-            math::Vec3<float> target = ankle + (st.lock_pos - ankle) * st.w;
+            math::Vec3<float> target = ankle + (st.eff_pos - ankle) * st.w;
             if (st.stepping) target.y() += 4.0f * st.w * (1.0f - st.w) * o.step_height;
-            const math::Quat<float> foot_w = foot_rot.slerp(st.w, st.lock_foot).normalized();
+            const math::Quat<float> foot_w = foot_rot.slerp(st.w, st.eff_foot).normalized();
             const math::Quat<float> toe_w = toe_rot.slerp(st.w, st.lock_toe).normalized();
             const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
                                                              s.offset(c.lower).norm());
             detail::solve_leg(s, c, rotations, translations, world, target, foot_w, toe_w, pole, o.ik);
             out.locked |= 1u << side;
+            if (st.heel_angle > 0.0f) out.heel_off |= 1u << side;
         }
         // 5. Swing clearance: a foot less planted than the other stays above the planted one.
         if (o.swing_clearance > 0.0f) {
@@ -13266,16 +13288,60 @@ public:
 
     /// Lock state of foot `side` (0 left, 1 right): whether a lock is held, and where (world, metres).
     bool locked(std::size_t side) const noexcept { return state_[side].locked; }
-    const math::Vec3<float>& lock_position(std::size_t side) const noexcept { return state_[side].lock_pos; }
+    /// Where the locked ankle is held this frame (the landing position, or raised about the toe
+    /// by heel-off), world metres; heel_off_angle: the pivot angle, radians (0 = flat as landed).
+    const math::Vec3<float>& lock_position(std::size_t side) const noexcept { return state_[side].eff_pos; }
+    float heel_off_angle(std::size_t side) const noexcept { return state_[side].heel_angle; }
 
 private:
+    struct Leg;
+
+    /// Heel-off of a locked leg: when the hip is farther than heel_off_stretch x length from the
+    /// landed ankle, turn the landed foot about the lateral axis through its locked toe joint
+    /// (the foot's horizontal forward x up), ankle upwards, by the smallest angle in
+    /// [0, heel_off_max_angle] that brings the ankle within that reach (bisection; the largest
+    /// angle when none does). The toe joint's world position is unchanged by construction; the
+    /// toe's world rotation stays the landed one (the toes stay on the ground). noexcept.
+    static void heel_off(const LegChain& c, Leg& st, const math::Vec3<float>& hip, const math::Vec3<float>& toe_local,
+                         const FootLockOptions& o) noexcept {
+        const float limit = o.heel_off_stretch * c.length;
+        if (!((hip - st.lock_pos).norm() > limit) || !(o.heel_off_max_angle > 0.0f)) return;
+        const math::Vec3<float> toe = st.lock_pos + st.lock_foot * toe_local;
+        math::Vec3<float> fwd = toe - st.lock_pos;
+        fwd.y() = 0.0f;
+        const float fn = fwd.norm();
+        if (!(fn > 1e-4f)) return;  // a vertical foot has no pivot direction
+        // Axis so that a positive angle lifts the ankle (behind the toe) upwards.
+        const math::Vec3<float> axis = math::Vec3<float>(fwd.z(), 0.0f, -fwd.x()) / fn;
+        const auto pivot = [&](float angle) { return math::Quat<float>(Eigen::AngleAxis<float>(angle, axis)); };
+        const auto reach = [&](float angle) { return (hip - (toe + pivot(angle) * (st.lock_pos - toe))).norm(); };
+        float lo = 0.0f, hi = o.heel_off_max_angle;
+        if (reach(hi) > limit) {
+            lo = hi;
+        } else {
+            for (int i = 0; i < 12; ++i) {
+                const float mid = 0.5f * (lo + hi);
+                (reach(mid) > limit ? lo : hi) = mid;
+            }
+            lo = hi;
+        }
+        const math::Quat<float> r = pivot(lo);
+        st.heel_angle = lo;
+        st.eff_pos = toe + r * (st.lock_pos - toe);
+        st.eff_foot = (r * st.lock_foot).normalized();
+    }
+
     struct Leg {
         bool contact = false, contact_model = false, kinematic = false, locked = false, stepping = false, have_prev = false;
         float low_height = 0.0f;  ///< world height of the lower of ankle and toe this frame (before the lock)
         float phase = 0.0f;  ///< blend phase in [0, 1]
         float w = 0.0f;      ///< lock weight = smoothstep(phase)
-        math::Vec3<float> lock_pos = math::Vec3<float>::Zero(), prev_low = math::Vec3<float>::Zero();
-        math::Quat<float> lock_foot = math::Quat<float>::Identity(), lock_toe = math::Quat<float>::Identity();
+        float heel_angle = 0.0f;  ///< heel-off pivot of this frame, radians
+        /// Where the foot landed (lock_*) and where it is held this frame (eff_*: raised by
+        /// heel-off; kept through a blend-out).
+        math::Vec3<float> lock_pos = math::Vec3<float>::Zero(), prev_low = math::Vec3<float>::Zero(), eff_pos = math::Vec3<float>::Zero();
+        math::Quat<float> lock_foot = math::Quat<float>::Identity(), lock_toe = math::Quat<float>::Identity(),
+                          eff_foot = math::Quat<float>::Identity();
     };
     std::array<LegChain, 2> legs_{};
     std::array<Leg, 2> state_{};

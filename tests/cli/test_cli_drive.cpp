@@ -194,6 +194,12 @@ TEST_CASE("eval: every method on a dev clip; the oracle upper body of 'mean lowe
     CHECK(methods[0]["metrics"]["mpjre_deg"]["all"].get<double>() > 0.5);
     CHECK(j["takes"].size() == 2);  // upright + crouch copy
     CHECK(j["takes"][1]["variant"] == "crouch");
+    // The shared data's manifest beside the BVH folder says 07_09 is an upright walk: its upright
+    // take is the "upright walks" set.
+    CHECK(j["walk_clips"] == nlohmann::json::array({"07_09"}));
+    CHECK(j["manifest"].get<std::string>().find("manifest.csv") != std::string::npos);
+    CHECK(j["upright_walk_takes"]["methods"][0]["metrics"]["definitions"]["lower_mpjpe_hips_cm"] ==
+          j["upright_takes"]["methods"][0]["metrics"]["definitions"]["lower_mpjpe_hips_cm"]);
     CHECK(methods[0]["metrics"].contains("counterfactual"));
     const auto md = envmotion::test::read_text(dir / "report.md");
     CHECK(md.find("| metric | default | nosensor | nearest neighbour | mean lower body | ground truth |") != std::string::npos);

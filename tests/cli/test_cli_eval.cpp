@@ -103,4 +103,13 @@ TEST_CASE("eval: errors name the row, the option and the field") {
     r = run_cli("eval --no-dev --config " + (dir / "bad2.json").string() + " --out /tmp/unused");
     CHECK(r.exit_code != 0);
     CHECK(r.err.find("bad2.json: unknown field 'recorde'") != std::string::npos);
+    // Manifests: a quoted field left open, a header without the category column.
+    std::ofstream(dir / "open.csv") << "file,description,category\ncmu/07_04.bvh,\"slow, walk,upright-walk\n";
+    r = run_cli("eval --no-dev --model " + m + " --manifest " + (dir / "open.csv").string() + " --out /tmp/unused");
+    CHECK(r.exit_code != 0);
+    CHECK(r.err.find("open.csv:2: expected a closing '\"', found the end of the line") != std::string::npos);
+    std::ofstream(dir / "nocat.csv") << "file,kind\ncmu/07_04.bvh,walk\n";
+    r = run_cli("eval --no-dev --model " + m + " --manifest " + (dir / "nocat.csv").string() + " --out /tmp/unused");
+    CHECK(r.exit_code != 0);
+    CHECK(r.err.find("nocat.csv:1: expected a header with the columns 'file' and 'category', found no 'category'") != std::string::npos);
 }

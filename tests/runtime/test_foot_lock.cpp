@@ -81,8 +81,9 @@ TEST_CASE("a planted foot stays put (< 1 mm) while the pelvis moves; the knee ke
     const float knee = 0.6f;
     const float h = 0.08f + 0.84f * std::cos(0.5f * knee) + 0.05f;
     std::vector<float> wl;
-    Vec3<float> first_lock = Vec3<float>::Zero();
+    Vec3<float> first_lock = Vec3<float>::Zero(), first_toe = Vec3<float>::Zero();
     Vec3<float> prev_ankle = Vec3<float>::Zero(), prev_pred = Vec3<float>::Zero();
+    int heel_frames = 0;
     for (int t = 0; t < 25; ++t) {
         p.set(Vec3<float>(0, h, 0.01f * static_cast<float>(t)), knee);
         const Vec3<float> pred_ankle = p.pos("LeftFoot"), pred_knee = p.pos("LeftLeg"), pred_hip = p.pos("LeftUpLeg");
@@ -91,10 +92,15 @@ TEST_CASE("a planted foot stays put (< 1 mm) while the pelvis moves; the knee ke
         const Vec3<float> ankle = p.pos("LeftFoot");
         if (t == 0) {
             first_lock = pred_ankle;  // where it landed
+            first_toe = p.pos("LeftToeBase");
             CHECK(r.contact[0] == 1.0f);
             CHECK((ankle - pred_ankle).norm() < 1e-6f);
         }
-        if (t >= 2) CHECK((ankle - first_lock).norm() < 1e-3f);  // fully locked from the 3rd frame
+        // Fully locked from the 3rd frame: the toe joint stays; so does the ankle until the hip has
+        // moved 0.14 m and heel-off raises it about the toe (next tests).
+        if (t >= 2) CHECK((p.pos("LeftToeBase") - first_toe).norm() < 1e-3f);
+        if (t >= 2 && lock.heel_off_angle(0) == 0.0f) CHECK((ankle - first_lock).norm() < 1e-3f);
+        heel_frames += lock.heel_off_angle(0) > 0.0f ? 1 : 0;
         if (t >= 1) {
             // Continuity: the output never moves faster than the prediction did.
             CHECK((ankle - prev_ankle).norm() <= (pred_ankle - prev_pred).norm() + 1e-5f);
@@ -115,6 +121,7 @@ TEST_CASE("a planted foot stays put (< 1 mm) while the pelvis moves; the knee ke
     CHECK(wl[0] == doctest::Approx(7.0 / 27.0));   // smoothstep(1/3)
     CHECK(wl[1] == doctest::Approx(20.0 / 27.0));  // smoothstep(2/3)
     CHECK(wl[2] == doctest::Approx(1.0));
+    CHECK(heel_frames == 10);  // the hip passes 0.141 m from the landed ankle after frame 14 (1 cm per frame)
     CHECK(lock.locked(0));
     // Lift the prediction (swing: knees bent to 1.2 rad, the toe 10.9 cm above where it stood): the
     // lock blends out over 5 frames, smoothstep(1 - k / 5).
@@ -140,6 +147,7 @@ TEST_CASE("an unreachable lock is released (over-stretch); the foot steps on an 
     rt::FootLockOptions o;
     o.max_root_distance = 10.0f;  // only the stretch test
     o.speed_on = o.speed_off = 100.0f;
+    o.heel_off = false;  // the flat foot's release (heel-off: the next test)
     const float knee = 0.3f;
     const float h = 0.08f + 0.84f * std::cos(0.5f * knee) + 0.05f;
     std::vector<int> releases;
@@ -172,6 +180,64 @@ TEST_CASE("an unreachable lock is released (over-stretch); the foot steps on an 
     CHECK(releases[0] == 7);
     CHECK(max_lift > 0.5f * o.step_height);
     MESSAGE("released at frames " << releases[0] << ", " << releases[1] << "; step lift " << max_lift << " m");
+}
+
+TEST_CASE("heel-off: an over-stretched locked foot pivots about its locked toe (toe within 1 mm, hip at 0.97 x leg length) before any release") {
+    const auto s = fl_biped();
+    const float knee = 0.6f, L = 0.84f;
+    const float h = 0.08f + L * std::cos(0.5f * knee) + 0.05f;  // hip-ankle 0.8025 m: the flat foot reaches 0.97 L at 0.141 m
+    // The same hip path with heel-off on and off: 2 cm per frame away from the landed foot.
+    int release_flat = -1, release_heel = -1, first_heel = -1;
+    float last_angle = 0.0f, max_rise = 0.0f;
+    for (bool heel : {false, true}) {
+        FlBipedPose p(s);
+        rt::FootLock lock(s);
+        rt::FootLockOptions o;
+        o.max_root_distance = 10.0f;
+        o.speed_on = o.speed_off = 100.0f;
+        o.heel_off = heel;
+        Vec3<float> landed_toe = Vec3<float>::Zero(), landed_ankle = Vec3<float>::Zero();
+        for (int t = 0; t < 40; ++t) {
+            p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);
+            const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f, {}, 30.0f, o);
+            if (t == 0) {
+                landed_toe = p.pos("LeftToeBase");
+                landed_ankle = p.pos("LeftFoot");
+            }
+            if (t < o.blend_in_frames) continue;  // blending in
+            if (r.released & 1u) {
+                (heel ? release_heel : release_flat) = t;
+                break;
+            }
+            if (!heel) {
+                CHECK(r.heel_off == 0u);
+                continue;
+            }
+            CHECK((p.pos("LeftToeBase") - landed_toe).norm() < 1e-3f);  // the ball of the foot stays where it landed
+            const float angle = lock.heel_off_angle(0);
+            CHECK(angle >= last_angle - 1e-6f);  // the heel rises as the hip moves away
+            last_angle = angle;
+            if (angle > 0.0f) {
+                if (first_heel < 0) first_heel = t;
+                CHECK((r.heel_off & 1u) != 0u);
+                CHECK(p.pos("LeftFoot").y() > landed_ankle.y());
+                max_rise = std::max(max_rise, p.pos("LeftFoot").y() - landed_ankle.y());
+                if (angle < o.heel_off_max_angle)  // the smallest pivot that brings the hip to 0.97 L (bisection to 2.4e-4 rad)
+                    CHECK((p.pos("LeftUpLeg") - p.pos("LeftFoot")).norm() == doctest::Approx(0.97f * L).epsilon(2e-4));
+            } else {
+                CHECK((p.pos("LeftFoot") - landed_ankle).norm() < 1e-3f);  // flat as landed while within reach
+            }
+        }
+    }
+    // Flat: released when the hip is farther than L from the ankle, sqrt(0.84^2 - 0.8025^2) = 0.248 m: frame 13.
+    CHECK(release_flat == 13);
+    // Heel-off starts past 0.97 L, at sqrt(0.8148^2 - 0.8025^2) = 0.141 m: frame 8; the release comes only when
+    // the largest pivot (1 rad about the toe) no longer reaches.
+    CHECK(first_heel == 8);
+    CHECK(release_heel > release_flat);
+    CHECK(max_rise > 0.05f);
+    MESSAGE("flat foot released at frame " << release_flat << "; heel off from frame " << first_heel << ", released at " << release_heel
+                                           << ", heel up to " << max_rise << " m");
 }
 
 TEST_CASE("model contact values: hysteresis between contact_off and contact_on") {
@@ -223,7 +289,8 @@ TEST_CASE("driver: the foot lock on a shipped model — locked feet hold within 
         for (std::size_t side = 0; side < 2; ++side) {
             const auto bit = side == 0 ? rt::foot_locked_left : rt::foot_locked_right;
             CHECK(((p.flags & bit) != 0) == (p.foot_lock_weight[side] > 0.0f));
-            const Vec3<float> ankle = p.world[legs[side].foot].translation;
+            // The locked foot's toe joint (the ball of the foot) holds; its heel may rise (heel-off).
+            const Vec3<float> ankle = p.world[legs[side].toe].translation;
             if (p.foot_lock_weight[side] == 1.0f && prev_w[side] == 1.0f) {
                 CHECK((ankle - prev[side]).norm() < 1e-3f);
                 ++held_checks;

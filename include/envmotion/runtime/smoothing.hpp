@@ -153,7 +153,11 @@ private:
 /// Options of the driver's output smoothing (DriverOptions::smoothing).
 struct SmoothingOptions {
     bool enabled = true;
-    OneEuroOptions rotations{};                         ///< every joint's local rotation (root: in the heading frame)
+    /// Every joint's local rotation (root: in the heading frame). 4 Hz at rest: the shipped
+    /// default.emw is trained with the velocity term (docs/training.md) and needs little
+    /// filtering; a model trained without it flickers more (paper.emw: network alone 7.5x the
+    /// mocap's jitter) and may want 1-2 Hz (docs/runtime.md).
+    OneEuroOptions rotations{4.0f, 0.3f, 1.0f, 1.0f, true};
     OneEuroOptions root_height{1.0f, 2.0f, 1.0f, 1.0f};  ///< the network's root-height channel, metres
 };
 
