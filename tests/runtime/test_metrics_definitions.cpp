@@ -17,6 +17,7 @@
 
 using namespace envmotion;
 using namespace envmotion::runtime;
+namespace rt = envmotion::runtime;
 using envmotion::test::joint_index;
 using V = math::Vec3<double>;
 using Q = math::Quat<double>;
