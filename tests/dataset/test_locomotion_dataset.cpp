@@ -1,7 +1,7 @@
 // Dataset locomotion inputs and contact targets: names and dims, features recomputed from the clip's root path,
 // contact labels (known answers), .emds round trip, and the trainer's exported metadata.
 // SPDX-License-Identifier: MIT
-#include <envmotion/train/trainer.hpp>  // first: Eigen include guard (see train/detail/eigen_include.hpp)
+#include <envmotion/train/trainer.hpp>  // first: Eigen include guard (see detail/gcc12_avx512_guard.hpp)
 #include <envmotion/dataset/dataset.hpp>
 #include <envmotion/runtime/avatar_driver.hpp>
 

@@ -4,14 +4,49 @@
 #define ENVMOTION_DETAIL_XSIMD_COMPAT_HPP
 
 #include <envmotion/config.hpp>
+#include <envmotion/detail/gcc12_avx512_guard.hpp>
 
 #include <cstddef>
 
 #if ENVMOTION_HAS_XSIMD
+ENVMOTION_GCC12_AVX512_GUARD_BEGIN
 #include <xsimd/xsimd.hpp>
+ENVMOTION_GCC12_AVX512_GUARD_END
 #endif
 
+/// The instruction set this translation unit's SIMD code is compiled for, from the compiler's
+/// predefined macros (the flags): the name of the inline namespace that holds every function whose
+/// code depends on it (here and in nn/detail/simd/), so translation units compiled with different
+/// flags (the run-time dispatched kernels of the compiled parts, src/dispatch/) never share an
+/// inline function by name (one definition rule), and the level a kernel runs is visible in its
+/// symbol. ENVMOTION_SIMD_ISA_NAME is the same as a string.
+#if !ENVMOTION_HAS_XSIMD
+#define ENVMOTION_SIMD_ISA scalar
+#elif defined(__AVX512F__) && defined(__AVX512BW__) && defined(__AVX512DQ__) && defined(__AVX512VL__)
+#define ENVMOTION_SIMD_ISA avx512
+#elif defined(__AVX512F__)
+#define ENVMOTION_SIMD_ISA avx512f
+#elif defined(__AVX2__) && defined(__FMA__)
+#define ENVMOTION_SIMD_ISA avx2
+#elif defined(__AVX2__)
+#define ENVMOTION_SIMD_ISA avx2_nofma
+#elif defined(__AVX__)
+#define ENVMOTION_SIMD_ISA avx
+#elif defined(__SSE4_1__)
+#define ENVMOTION_SIMD_ISA sse4_1
+#elif defined(__SSE2__) || defined(_M_X64)
+#define ENVMOTION_SIMD_ISA sse2
+#elif defined(__ARM_NEON) || defined(__ARM_NEON__)
+#define ENVMOTION_SIMD_ISA neon
+#else
+#define ENVMOTION_SIMD_ISA generic
+#endif
+#define ENVMOTION_SIMD_ISA_STR2(x) #x
+#define ENVMOTION_SIMD_ISA_STR(x) ENVMOTION_SIMD_ISA_STR2(x)
+#define ENVMOTION_SIMD_ISA_NAME ENVMOTION_SIMD_ISA_STR(ENVMOTION_SIMD_ISA)
+
 namespace envmotion::detail::simd {
+inline namespace ENVMOTION_SIMD_ISA {
 
 #if ENVMOTION_HAS_XSIMD
 /// Batch of T at the widest architecture the compiler flags enable (xsimd::default_arch):
@@ -57,16 +92,20 @@ inline constexpr std::size_t pad_to_width(std::size_t n, std::size_t w) noexcept
     return (n + w - 1) / w * w;
 }
 
+}  // namespace ENVMOTION_SIMD_ISA
 }  // namespace envmotion::detail::simd
 
 // ---- Additions for the nn kernels (reduced-precision weight loads, maths, stores). ----
 #include <cstdint>
 #include <cstring>
 #if ENVMOTION_HAS_XSIMD && (defined(__SSE4_1__) || defined(__AVX2__) || defined(__AVX512F__))
+ENVMOTION_GCC12_AVX512_GUARD_BEGIN
 #include <immintrin.h>
+ENVMOTION_GCC12_AVX512_GUARD_END
 #endif
 
 namespace envmotion::detail::simd {
+inline namespace ENVMOTION_SIMD_ISA {
 
 #if ENVMOTION_HAS_XSIMD
 template <class T>
@@ -150,6 +189,7 @@ template <class T, class A>
 inline bool any(const xsimd::batch_bool<T, A>& mask) noexcept { return xsimd::any(mask); }
 #endif
 
+}  // namespace ENVMOTION_SIMD_ISA
 }  // namespace envmotion::detail::simd
 
 #endif

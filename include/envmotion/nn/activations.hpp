@@ -3,7 +3,7 @@
 #ifndef ENVMOTION_NN_ACTIVATIONS_HPP
 #define ENVMOTION_NN_ACTIVATIONS_HPP
 
-#include <envmotion/nn/detail/simd_include.hpp>
+#include <envmotion/detail/xsimd_compat.hpp>
 
 #include <cmath>
 #include <cstddef>

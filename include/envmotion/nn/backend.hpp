@@ -3,7 +3,7 @@
 #ifndef ENVMOTION_NN_BACKEND_HPP
 #define ENVMOTION_NN_BACKEND_HPP
 
-#include <envmotion/nn/detail/simd_include.hpp>
+#include <envmotion/detail/xsimd_compat.hpp>
 
 #include <cstddef>
 #include <type_traits>

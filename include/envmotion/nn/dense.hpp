@@ -104,7 +104,7 @@ public:
                     for (std::size_t r = 0; r < Out; ++r) l.out_[r] = Act::apply(l.out_[r]);
             }
         } else {
-            detail::simd::gemv(w.weights(), n, input,
+            detail::simd::gemv<W>(w.weights().ref(), n, input,
                                [&layer](std::size_t b) -> float* { return layer(b).out_.data(); }, w.bias(), false);
             if constexpr (!std::is_same_v<Act, activation::Identity>)
                 for (std::size_t b = 0; b < n; ++b)

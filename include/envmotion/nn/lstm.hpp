@@ -140,9 +140,9 @@ public:
             }
         } else {
             auto gates = [&layer](std::size_t b) -> float* { return layer(b).gates_.data(); };
-            detail::simd::gemv(w.input_weights(), n, input, gates, w.bias(), false);
-            detail::simd::gemv(
-                w.recurrent_weights(), n, [&layer](std::size_t b) -> const float* { return layer(b).h_.data(); },
+            detail::simd::gemv<W>(w.input_weights().ref(), n, input, gates, w.bias(), false);
+            detail::simd::gemv<W>(
+                w.recurrent_weights().ref(), n, [&layer](std::size_t b) -> const float* { return layer(b).h_.data(); },
                 gates, nullptr, true);
             for (std::size_t b = 0; b < n; ++b) {
                 Lstm& l = layer(b);

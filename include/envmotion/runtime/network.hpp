@@ -7,8 +7,12 @@
 #include <envmotion/error.hpp>
 #include <envmotion/io/weights.hpp>
 #include <envmotion/nn/dynamic_lstm_dense.hpp>
+#include <envmotion/nn/dynamic_simd_lstm_dense.hpp>
 #include <envmotion/nn/lstm_dense.hpp>
 #include <envmotion/nn/parallel_lstm_dense.hpp>
+#if ENVMOTION_RUNTIME_DISPATCH
+#include <envmotion/nn/dispatch.hpp>
+#endif
 
 #include <cstddef>
 #include <memory>
@@ -207,23 +211,99 @@ private:
     std::shared_ptr<const nn::LstmDenseParams> params_;
 };
 
+/// Any shape on the Simd kernels (nn::DynamicSimdLstmDense, padded at load): the kernels of this
+/// translation unit's flags, or the run-time dispatched ones (nn::dispatch) in the compiled parts.
+template <nn::WeightType W = float>
+class SimdNetwork final : public Network {
+public:
+    explicit SimdNetwork(const nn::LstmDenseParams& p,
+                         const nn::detail::KernelTable& kernels = nn::detail::simd::kernel_table())
+        : weights_(std::make_shared<const nn::DynamicSimdWeights<W>>(p, kernels)) {}
+    std::size_t input() const noexcept override { return weights_->input(); }
+    std::size_t hidden() const noexcept override { return weights_->hidden(); }
+    std::size_t output() const noexcept override { return weights_->output(); }
+    std::string kernel() const override {
+        return "dynamic " + std::to_string(input()) + "x" + std::to_string(hidden()) + "x" + std::to_string(output()) +
+               " simd " + weights_->kernels().isa + " " + nn::weight_type_name<W>();
+    }
+    std::unique_ptr<NetworkState> make_state() const override { return std::make_unique<State>(weights_); }
+    /// n avatars through the batched kernels (one pass over the weights per layer for all of
+    /// them), each bit-identical to its own make_state() (the kernels' summation order does not
+    /// depend on the batch). Two-thread states (make_threaded_state) are not on this path yet.
+    std::unique_ptr<NetworkBatch> make_batch(std::size_t n) const override { return std::make_unique<Batch>(weights_, n); }
+    const nn::DynamicSimdWeights<W>& weights() const noexcept { return *weights_; }
+
+private:
+    class Batch final : public NetworkBatch {
+    public:
+        Batch(std::shared_ptr<const nn::DynamicSimdWeights<W>> w, std::size_t n) : w_(std::move(w)) {
+            for (std::size_t b = 0; b < n; ++b) {
+                h_.emplace_back(w_->gate_stride());
+                c_.emplace_back(w_->gate_stride());
+                g_.emplace_back(4 * w_->gate_stride());
+                y_.emplace_back(w_->out_stride());
+            }
+            for (std::size_t b = 0; b < n; ++b) {
+                hp_.push_back(h_[b].data());
+                gp_.push_back(g_[b].data());
+                yp_.push_back(y_[b].data());
+            }
+        }
+        std::size_t size() const noexcept override { return h_.size(); }
+        void reset(std::size_t b) noexcept override {
+            h_[b].fill_zero();
+            c_[b].fill_zero();
+        }
+        void step(std::size_t first, std::size_t count, const float* const* x) noexcept override {
+            const auto& w = *w_;
+            const auto& k = w.kernels();
+            const nn::detail::GemvFn gemv = k.template gemv<W>();
+            gemv(w.input_weights().ref(), count, x, w.gate_bias(), gp_.data() + first, false);
+            gemv(w.recurrent_weights().ref(), count, hp_.data() + first, nullptr, gp_.data() + first, true);
+            for (std::size_t b = first; b < first + count; ++b) k.lstm_cell(g_[b].data(), w.gate_stride(), c_[b].data(), h_[b].data());
+            gemv(w.dense_weights().ref(), count, hp_.data() + first, w.dense_bias(), yp_.data() + first, false);
+        }
+        std::span<const float> output(std::size_t b) const noexcept override { return {y_[b].data(), w_->output()}; }
+
+    private:
+        std::shared_ptr<const nn::DynamicSimdWeights<W>> w_;
+        std::vector<nn::detail::AlignedBuffer<float>> h_, c_, g_, y_;
+        std::vector<const float*> hp_;
+        std::vector<float*> gp_, yp_;
+    };
+
+    class State final : public NetworkState {
+    public:
+        explicit State(std::shared_ptr<const nn::DynamicSimdWeights<W>> w) : net_(std::move(w)) {}
+        void reset() noexcept override { net_.reset(); }
+        std::span<const float> step(std::span<const float> x) noexcept override { return net_.step(x); }
+
+    private:
+        nn::DynamicSimdLstmDense<W> net_;
+    };
+
+    std::shared_ptr<const nn::DynamicSimdWeights<W>> weights_;
+};
+
 /// A shape compiled into make_network: In -> Hidden -> Out.
 template <std::size_t In, std::size_t Hidden, std::size_t Out>
 struct Shape {
     static constexpr std::size_t input = In, hidden = Hidden, output = Out;
 };
 
-/// The shapes make_network runs with compile-time sized SIMD kernels: the shipped models
-/// (51 pose values + 50 sensor cells, or 51 without the sensor, LSTM 256 -> 31 CMU joints x 3
-/// + root height), the paper's LSTM width 1000 on the same outputs, and the locomotion models
-/// (+ 12 locomotion inputs = 113, with or without the 2 contact outputs = 96 / 94). Other shapes
-/// run on DynamicNetwork (correct, several times slower); compile yours in with make_network<YourShapes>.
+/// The shapes make_network runs with compile-time sized SIMD kernels in header-only code: the
+/// shipped models (51 pose values + 50 sensor cells, or 51 without the sensor, LSTM 256 -> 31 CMU
+/// joints x 3 + root height), the paper's LSTM width 1000 on the same outputs, and the locomotion
+/// models (+ 12 locomotion inputs = 113, with or without the 2 contact outputs = 96 / 94). Other
+/// shapes run on SimdNetwork (the same kernels, sizes padded at load); compile yours in with
+/// make_network<YourShapes>. The compiled parts (ENVMOTION_RUNTIME_DISPATCH) run every shape on
+/// SimdNetwork with the kernels chosen from CPUID.
 using DefaultShapes = std::tuple<Shape<101, 256, 94>, Shape<51, 256, 94>, Shape<101, 1000, 94>, Shape<51, 1000, 94>, Shape<113, 256, 96>,
                                  Shape<113, 256, 94>>;
 
 /// How make_network chooses.
 enum class NetworkKernel {
-    automatic,  ///< a compiled SIMD shape when the file's shape is in the list, else dynamic
+    automatic,  ///< the Simd kernels: a compiled shape from the list, else SimdNetwork (dispatched in the compiled parts)
     reference,  ///< always the run-time sized reference loops (for checks)
 };
 
@@ -246,12 +326,26 @@ std::shared_ptr<const Network> compiled_network(const io::ModelFile& mf) {
 }  // namespace detail
 
 /// The network of a model file (offline: allocates, validates).
+/// SimdNetwork for a model file on the given kernels (bf16 files on bf16 storage).
+inline std::shared_ptr<const Network> make_simd_network(const io::ModelFile& mf, const nn::detail::KernelTable& kernels) {
+    if (mf.dtype == io::WeightDtype::bf16) return std::make_shared<const SimdNetwork<nn::bf16>>(mf.params, kernels);
+    return std::make_shared<const SimdNetwork<float>>(mf.params, kernels);
+}
+
+/// The network of a model file (offline: allocates, validates). automatic: in the compiled parts
+/// (ENVMOTION_RUNTIME_DISPATCH=1, linked with envmotion::dispatch) SimdNetwork on nn::dispatch::active()
+/// for every shape; in header-only code a compiled shape of Shapes, else SimdNetwork on this
+/// translation unit's kernels.
 template <class Shapes = DefaultShapes>
 std::shared_ptr<const Network> make_network(const io::ModelFile& mf, NetworkKernel kernel = NetworkKernel::automatic) {
     mf.params.validate("make_network");
-    if (kernel == NetworkKernel::automatic)
-        if (auto n = detail::compiled_network<Shapes>(mf)) return n;
-    return std::make_shared<const DynamicNetwork>(mf.params);
+    if (kernel == NetworkKernel::reference) return std::make_shared<const DynamicNetwork>(mf.params);
+#if ENVMOTION_RUNTIME_DISPATCH
+    return make_simd_network(mf, nn::dispatch::active());
+#else
+    if (auto n = detail::compiled_network<Shapes>(mf)) return n;
+    return make_simd_network(mf, nn::detail::simd::kernel_table());
+#endif
 }
 
 }  // namespace envmotion::runtime

@@ -3,8 +3,9 @@
 #ifndef ENVMOTION_NN_DETAIL_PACKED_MATRIX_HPP
 #define ENVMOTION_NN_DETAIL_PACKED_MATRIX_HPP
 
-#include <envmotion/nn/detail/simd_include.hpp>
+#include <envmotion/detail/xsimd_compat.hpp>
 #include <envmotion/nn/detail/aligned_buffer.hpp>
+#include <envmotion/nn/detail/kernel_table.hpp>
 #include <envmotion/nn/weight_storage.hpp>
 
 #include <algorithm>
@@ -14,25 +15,20 @@
 
 namespace envmotion::nn::detail {
 
-enum class Layout { row_major, panels };
-
-/// Rows per full panel = panel_vectors SIMD batches.
-inline constexpr std::size_t panel_vectors = 4;
+/// The float width of this translation unit's Simd kernels (its compiler flags) and its panel height.
 inline constexpr std::size_t lanes = envmotion::detail::simd::width<float>;
 inline constexpr std::size_t panel_rows = panel_vectors * lanes;
 
-inline constexpr std::size_t pad_rows(std::size_t n) noexcept {
-    return envmotion::detail::simd::pad_to_width(n, lanes);
+/// n rounded up to a multiple of the SIMD width (w lanes; this translation unit's by default).
+inline constexpr std::size_t pad_rows(std::size_t n, std::size_t w = lanes) noexcept {
+    return envmotion::detail::simd::pad_to_width(n, w);
 }
 
-/// What one stored element is: float; int8; bf16 as uint16 (row-major) or as a uint32 holding
-/// the bf16 of two adjacent columns (panels, low half = even column).
-template <WeightType W, Layout L>
-using stored_element_t =
-    std::conditional_t<std::is_same_v<W, bf16>,
-                       std::conditional_t<L == Layout::panels, std::uint32_t, std::uint16_t>, W>;
-
 /// A rows x cols matrix in one of two layouts, 64-byte aligned on the heap.
+///
+/// The panel width (lanes) is a run-time value, the compile-time width of this translation unit
+/// by default: the run-time dispatched kernels (nn/dispatch.hpp) pack for the width of the
+/// instruction set chosen at start-up.
 ///
 /// row_major: element (r, c) at r * cols + c (exactly PyTorch's layout).
 ///
@@ -54,8 +50,11 @@ public:
     PackedMatrix() = default;
 
     /// Packs the row-major fp32 matrix src (rows x cols).
-    PackedMatrix(const float* src, std::size_t rows, std::size_t cols)
-        : rows_(rows), cols_(cols), rows_padded_(L == Layout::panels ? pad_rows(rows) : rows) {
+    PackedMatrix(const float* src, std::size_t rows, std::size_t cols, std::size_t panel_lanes = detail::lanes)
+        : rows_(rows),
+          cols_(cols),
+          rows_padded_(L == Layout::panels ? pad_rows(rows, panel_lanes) : rows),
+          lanes_(panel_lanes) {
         if constexpr (has_scales) {
             scales_ = AlignedBuffer<float>(rows_padded_);
             for (std::size_t r = 0; r < rows_padded_; ++r)
@@ -80,14 +79,16 @@ public:
     const element_type* data() const noexcept { return data_.data(); }
     const float* scales() const noexcept { return scales_.data(); }
 
-    std::size_t panel_count() const noexcept { return (rows_padded_ + panel_rows - 1) / panel_rows; }
+    /// Floats per SIMD batch the panels are packed for.
+    std::size_t lanes() const noexcept { return lanes_; }
+    std::size_t panel_count() const noexcept { return (rows_padded_ + prows() - 1) / prows(); }
     /// SIMD batches (1..panel_vectors) in panel p.
     std::size_t panel_batches(std::size_t p) const noexcept {
-        return std::min(panel_rows, rows_padded_ - p * panel_rows) / lanes;
+        return std::min(prows(), rows_padded_ - p * prows()) / lanes_;
     }
-    const element_type* panel(std::size_t p) const noexcept {
-        return data_.data() + p * panel_rows * col_units();
-    }
+    const element_type* panel(std::size_t p) const noexcept { return data_.data() + p * prows() * col_units(); }
+    /// The view the kernels take (Layout::panels).
+    PanelsRef ref() const noexcept { return PanelsRef{data_.data(), scales_.data(), rows_padded_, cols_, lanes_}; }
 
     /// The weight value (r, c) as the model uses it (dequantised; 0 in padding rows).
     float at(std::size_t r, std::size_t c) const noexcept {
@@ -108,10 +109,10 @@ private:
         if constexpr (L == Layout::row_major) {
             return r * cols_ + c;
         } else {
-            const std::size_t p = r / panel_rows;
-            const std::size_t rp = panel_batches(p) * lanes;
+            const std::size_t p = r / prows();
+            const std::size_t rp = panel_batches(p) * lanes_;
             const std::size_t unit = std::is_same_v<element_type, std::uint32_t> ? c / 2 : c;
-            return p * panel_rows * col_units() + unit * rp + (r - p * panel_rows);
+            return p * prows() * col_units() + unit * rp + (r - p * prows());
         }
     }
     void set(std::size_t r, std::size_t c, float v) noexcept {
@@ -128,7 +129,9 @@ private:
         }
     }
 
-    std::size_t rows_ = 0, cols_ = 0, rows_padded_ = 0;
+    std::size_t prows() const noexcept { return panel_vectors * lanes_; }
+
+    std::size_t rows_ = 0, cols_ = 0, rows_padded_ = 0, lanes_ = detail::lanes;
     AlignedBuffer<element_type> data_;
     AlignedBuffer<float> scales_;
 };

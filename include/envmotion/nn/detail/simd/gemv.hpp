@@ -3,20 +3,16 @@
 #ifndef ENVMOTION_NN_DETAIL_SIMD_GEMV_HPP
 #define ENVMOTION_NN_DETAIL_SIMD_GEMV_HPP
 
-#include <envmotion/nn/detail/packed_matrix.hpp>
+#include <envmotion/detail/gcc12_avx512_guard.hpp>
+#include <envmotion/nn/detail/kernel_table.hpp>
 #include <envmotion/nn/detail/simd/vec.hpp>
 
 #include <cstddef>
 #include <cstdint>
 #include <type_traits>
 
-// GCC 12 flags its own _mm512_undefined_* self-initialisation as -W(maybe-)uninitialized when
-// these kernels inline AVX-512 intrinsics (GCC bug 105593, fixed in 13): silenced here only.
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#endif
+// (GCC 12's false -W(maybe-)uninitialized in its AVX-512 intrinsics, inlined here: see the guard.)
+ENVMOTION_GCC12_AVX512_GUARD_BEGIN
 
 /// Bytes ahead of the current column that a single-avatar mat-vec prefetches in software.
 /// 0 (the default) leaves streaming to the hardware prefetcher: on Zen 5, 4096 was measured
@@ -26,6 +22,26 @@
 #endif
 
 namespace envmotion::nn::detail::simd {
+inline namespace ENVMOTION_SIMD_ISA {
+
+/// Rows of a full panel at this translation unit's width.
+inline constexpr std::size_t panel_rows = panel_vectors * lanes;
+
+/// Stored units per row: cols, or (cols + 1) / 2 bf16 pairs (see PackedMatrix).
+template <WeightType W>
+inline std::size_t col_units(const PanelsRef& m) noexcept {
+    return std::is_same_v<W, bf16> ? (m.cols + 1) / 2 : m.cols;
+}
+inline std::size_t panel_count(const PanelsRef& m) noexcept { return (m.rows_padded + panel_rows - 1) / panel_rows; }
+/// SIMD batches (1..panel_vectors) in panel p.
+inline std::size_t panel_batches(const PanelsRef& m, std::size_t p) noexcept {
+    const std::size_t left = m.rows_padded - p * panel_rows;
+    return (left < panel_rows ? left : panel_rows) / lanes;
+}
+template <WeightType W>
+inline const stored_element_t<W, Layout::panels>* panel(const PanelsRef& m, std::size_t p) noexcept {
+    return static_cast<const stored_element_t<W, Layout::panels>*>(m.data) + p * panel_rows * col_units<W>(m);
+}
 
 /// Avatars per register tile (NB) and SIMD batches of a panel per tile: 2 x NB x batches
 /// accumulators must fit the register file (32 vector registers with AVX-512; 16 with SSE / AVX2,
@@ -43,9 +59,11 @@ inline constexpr std::size_t batch_tile = lanes >= 16 ? ENVMOTION_NN_BATCH_TILE 
 inline constexpr std::size_t batch_panel_batches = ENVMOTION_NN_BATCH_PANEL_BATCHES;
 
 /// acc[b][v] += sum over columns c of W(panel rows v, c) * x[b][c].
-/// Summation order, identical for every tile size (so a batched step equals single steps bit
-/// for bit): even columns into one accumulator, odd columns into a second, in column order;
-/// the two are added at the end. Two sets also keep 2 * V independent FMA chains per avatar.
+/// Summation order, identical for every tile size and SIMD width (so a batched step equals single
+/// steps bit for bit, and the dispatch levels agree up to FMA rounding): f32 / int8: the first
+/// half of the columns (rounded up) into one accumulator, the second half into a second, each in
+/// column order; bf16 (column pairs): even columns into one, odd columns into the other. The two
+/// are added at the end; two sets also keep 2 * V independent FMA chains per avatar.
 template <WeightType W, std::size_t V, std::size_t NB>
 inline void accumulate_panel(const stored_element_t<W, Layout::panels>* panel, std::size_t rp, std::size_t cols,
                              const float* const* x, vfloat (&acc)[NB][V]) noexcept {
@@ -95,22 +113,29 @@ inline void accumulate_panel(const stored_element_t<W, Layout::panels>* panel, s
             if constexpr (std::is_same_v<W, float>) return vload(p);
             else return vload_i8(p);
         };
-        for (std::size_t jp = 0; jp < pairs; ++jp) {
-            const auto* wp = panel + 2 * jp * rp;
-            prefetch(wp);
+        // Two streams through the panel: columns [0, h) into acc, [h, cols) into odd, each in
+        // column order. Two concurrent sequential streams keep more cache-line requests in flight
+        // than one (the L2 streamer restarts at every 4 KiB page): measured on a Sapphire Rapids
+        // class Xeon, paper fp32 step 730 -> 652 us (median of 8), at Eigen's GEMV speed.
+        const std::size_t h = (cols + 1) / 2, rest = cols - h;
+        for (std::size_t j = 0; j < rest; ++j) {
+            const auto* wa = panel + j * rp;
+            const auto* wb = panel + (h + j) * rp;
+            prefetch(wa);
+            prefetch(wb);
             for (std::size_t v = 0; v < V; ++v) {
-                const vfloat w0 = load(wp + v * w), w1 = load(wp + rp + v * w);
+                const vfloat w0 = load(wa + v * w), w1 = load(wb + v * w);
                 for (std::size_t b = 0; b < NB; ++b) {
-                    acc[b][v] = vfma(w0, vbroadcast(x[b][2 * jp]), acc[b][v]);
-                    odd[b][v] = vfma(w1, vbroadcast(x[b][2 * jp + 1]), odd[b][v]);
+                    acc[b][v] = vfma(w0, vbroadcast(x[b][j]), acc[b][v]);
+                    odd[b][v] = vfma(w1, vbroadcast(x[b][h + j]), odd[b][v]);
                 }
             }
         }
-        if (cols & 1u) {
-            const auto* wp = panel + (cols - 1) * rp;
+        if (h > rest) {
+            const auto* wp = panel + (h - 1) * rp;
             for (std::size_t v = 0; v < V; ++v) {
                 const vfloat w0 = load(wp + v * w);
-                for (std::size_t b = 0; b < NB; ++b) acc[b][v] = vfma(w0, vbroadcast(x[b][cols - 1]), acc[b][v]);
+                for (std::size_t b = 0; b < NB; ++b) acc[b][v] = vfma(w0, vbroadcast(x[b][h - 1]), acc[b][v]);
             }
         }
     }
@@ -121,30 +146,30 @@ inline void accumulate_panel(const stored_element_t<W, Layout::panels>* panel, s
 /// One panel for NB avatars: y[b][rows] = (accumulate ? y[b] : bias) + scale * (W x[b]).
 /// Batches v0 .. v0 + V - 1 of panel p.
 template <WeightType W, std::size_t V, std::size_t NB>
-inline void run_panel(const PackedMatrix<W, Layout::panels>& m, std::size_t p, std::size_t v0,
+inline void run_panel(const PanelsRef& m, std::size_t p, std::size_t v0,
                       const float* const* x, const float* bias, float* const* y, bool accumulate) noexcept {
+    constexpr bool has_scales = std::is_same_v<W, std::int8_t>;
     vfloat acc[NB][V];
     for (std::size_t b = 0; b < NB; ++b)
         for (std::size_t v = 0; v < V; ++v) acc[b][v] = vzero();
-    accumulate_panel<W, V, NB>(m.panel(p) + v0 * lanes, m.panel_batches(p) * lanes, m.cols(), x, acc);
+    accumulate_panel<W, V, NB>(panel<W>(m, p) + v0 * lanes, panel_batches(m, p) * lanes, m.cols, x, acc);
     const std::size_t row0 = p * panel_rows + v0 * lanes;
     for (std::size_t v = 0; v < V; ++v) {
         const std::size_t r = row0 + v * lanes;
         vfloat scale = vbroadcast(1.0f);
-        if constexpr (PackedMatrix<W, Layout::panels>::has_scales) scale = vload(m.scales() + r);
+        if constexpr (has_scales) scale = vload(m.scales + r);
         const vfloat base = accumulate ? vzero() : (bias ? vload(bias + r) : vzero());
         for (std::size_t b = 0; b < NB; ++b) {
             const vfloat add = accumulate ? vload(y[b] + r) : base;
-            vstore(y[b] + r, PackedMatrix<W, Layout::panels>::has_scales ? vfma(acc[b][v], scale, add)
-                                                                          : acc[b][v] + add);
+            vstore(y[b] + r, has_scales ? vfma(acc[b][v], scale, add) : acc[b][v] + add);
         }
     }
 }
 
 template <WeightType W, std::size_t NB>
-inline void run_panel_any(const PackedMatrix<W, Layout::panels>& m, std::size_t p, const float* const* x,
+inline void run_panel_any(const PanelsRef& m, std::size_t p, const float* const* x,
                           const float* bias, float* const* y, bool accumulate) noexcept {
-    const std::size_t vp = m.panel_batches(p);
+    const std::size_t vp = panel_batches(m, p);
     if constexpr (NB == 1) {
         switch (vp) {
             case 4: run_panel<W, 4, 1>(m, p, 0, x, bias, y, accumulate); break;
@@ -170,7 +195,7 @@ inline void run_panel_any(const PackedMatrix<W, Layout::panels>& m, std::size_t 
 }
 
 template <WeightType W, std::size_t NB = batch_tile>
-inline void run_tile(const PackedMatrix<W, Layout::panels>& m, std::size_t p, std::size_t nb,
+inline void run_tile(const PanelsRef& m, std::size_t p, std::size_t nb,
                      const float* const* x, const float* bias, float* const* y, bool accumulate) noexcept {
     if constexpr (NB == 1) {
         run_panel_any<W, 1>(m, p, x, bias, y, accumulate);
@@ -181,13 +206,15 @@ inline void run_tile(const PackedMatrix<W, Layout::panels>& m, std::size_t p, st
 }
 
 /// For avatars b in [0, n): y(b)[0, rows_padded) = (accumulate ? y(b) : bias) + W * x(b).
-/// x(b) must hold m.cols() floats (any alignment); y(b) rows_padded floats, 64-byte aligned.
-/// Loops panels outermost, so each panel is read from memory once for all n avatars.
+/// x(b) must hold m.cols floats (any alignment); y(b) rows_padded floats, 64-byte aligned.
+/// Loops panels outermost, so each panel is read from memory once for all n avatars. m must be
+/// packed for this translation unit's width (m.lanes == lanes).
 template <WeightType W, class GetX, class GetY>
-inline void gemv(const PackedMatrix<W, Layout::panels>& m, std::size_t n, GetX&& get_x, GetY&& get_y,
-                 const float* bias, bool accumulate) noexcept {
+inline void gemv(const PanelsRef& m, std::size_t n, GetX&& get_x, GetY&& get_y, const float* bias,
+                 bool accumulate) noexcept {
     static_assert(panel_vectors == 4, "run_panel_any dispatches 1..4 batches per panel");
-    const std::size_t panels = m.panel_count();
+    ENVMOTION_ASSERT(m.lanes == lanes, "gemv: matrix packed for another SIMD width");
+    const std::size_t panels = panel_count(m);
     for (std::size_t p = 0; p < panels; ++p) {
         for (std::size_t b0 = 0; b0 < n; b0 += batch_tile) {
             const std::size_t nb = n - b0 < batch_tile ? n - b0 : batch_tile;
@@ -228,10 +255,9 @@ inline void apply_activation(float* y, std::size_t n) noexcept {
     }
 }
 
+}  // namespace ENVMOTION_SIMD_ISA
 }  // namespace envmotion::nn::detail::simd
 
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
-#pragma GCC diagnostic pop
-#endif
+ENVMOTION_GCC12_AVX512_GUARD_END
 
 #endif

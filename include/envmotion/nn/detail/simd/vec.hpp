@@ -3,7 +3,7 @@
 #ifndef ENVMOTION_NN_DETAIL_SIMD_VEC_HPP
 #define ENVMOTION_NN_DETAIL_SIMD_VEC_HPP
 
-#include <envmotion/nn/detail/simd_include.hpp>
+#include <envmotion/detail/xsimd_compat.hpp>
 #include <envmotion/nn/weight_storage.hpp>
 
 #include <cmath>
@@ -11,8 +11,13 @@
 #include <cstdint>
 
 namespace envmotion::nn::detail::simd {
+/// Everything here depends on the instruction set the flags select (see detail/xsimd_compat.hpp).
+inline namespace ENVMOTION_SIMD_ISA {
 
 namespace cs = envmotion::detail::simd;
+
+/// Floats per vfloat in this translation unit.
+inline constexpr std::size_t lanes = cs::width<float>;
 
 #if ENVMOTION_HAS_XSIMD
 using vfloat = cs::batch<float>;
@@ -60,6 +65,7 @@ inline vfloat vsigmoid(const vfloat& a) noexcept {
     return one / (one + vexp(-a));
 }
 
+}  // namespace ENVMOTION_SIMD_ISA
 }  // namespace envmotion::nn::detail::simd
 
 #endif
