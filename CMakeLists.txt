@@ -29,6 +29,8 @@ option(ENVMOTION_WERROR "Treat warnings as errors in the project's own targets" 
 set(ENVMOTION_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Folder holding mocap/ and kinect/ (real data used by tests and examples; never copied into the repo)")
 
+# Before any install-interface path is formed (CMAKE_INSTALL_INCLUDEDIR below).
+include(GNUInstallDirs)
 include(cmake/envmotion_dependencies.cmake)
 include(cmake/envmotion_build_speed.cmake)  # unity builds + precompiled headers for our own binaries
 
@@ -69,6 +71,7 @@ endif()
 
 # envmotion::openni2, only with ENVMOTION_WITH_OPENNI2=ON (the core never depends on it).
 include(cmake/envmotion_openni2.cmake)
+include(cmake/envmotion_dispatch.cmake)  # envmotion_dispatch: run-time chosen Simd kernels (nn/dispatch.hpp)
 include(cmake/envmotion_c_api.cmake)  # envmotion_c: the C ABI shared library (docs/c_api.md)
 
 # Debian's interpreter: its python3-torch / numpy / pytest / pybind11 are what the Python tests and

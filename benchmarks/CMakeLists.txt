@@ -4,6 +4,9 @@ file(GLOB _em_bench_srcs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/bench_*.
 add_executable(envmotion_benchmarks ${_em_bench_srcs})
 target_link_libraries(envmotion_benchmarks PRIVATE envmotion::envmotion benchmark::benchmark_main envmotion_project_options)
 envmotion_build_speed(envmotion_benchmarks UNITY BATCH 4 PCH <benchmark/benchmark.h>)
+if(TARGET envmotion_dispatch)
+  envmotion_use_dispatch(envmotion_benchmarks)
+endif()
 target_compile_definitions(envmotion_benchmarks PRIVATE ENVMOTION_BENCH_DATA_DIR="${ENVMOTION_DATA_DIR}"
   ENVMOTION_BENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

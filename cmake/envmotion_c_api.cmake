@@ -12,6 +12,9 @@ target_include_directories(envmotion_c PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_compile_definitions(envmotion_c PRIVATE ENVMOTION_C_BUILDING=1)
+if(TARGET envmotion_dispatch)
+  envmotion_use_dispatch(envmotion_c)  # the kernels chosen from CPUID at start-up (nn/dispatch.hpp)
+endif()
 set_target_properties(envmotion_c PROPERTIES
   CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON
@@ -29,7 +32,6 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND NOT APPLE AND NOT WIN32)
 endif()
 
 if(ENVMOTION_INSTALL)
-  include(GNUInstallDirs)
   # The header is installed with the rest of include/ (cmake/envmotion_install.cmake).
   install(TARGETS envmotion_c EXPORT envmotion_cTargets
     LIBRARY DESTINATION "${CMAKE_INSTALL_LIBDIR}"

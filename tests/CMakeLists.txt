@@ -40,6 +40,55 @@ foreach(_dir IN LISTS _em_test_dirs)
   set_tests_properties(${_dir} PROPERTIES LABELS "unit;${_dir}")
 endforeach()
 
+# The run-time dispatched kernels (tests/dispatch): linked with envmotion::dispatch, plus a check of
+# the per-level objects' symbols and instructions (nm / objdump, well under a second).
+if(TARGET test_dispatch)
+  if(TARGET envmotion_dispatch)
+    target_link_libraries(test_dispatch PRIVATE envmotion_dispatch)
+  else()
+    message(FATAL_ERROR "tests/dispatch needs ENVMOTION_DISPATCH=ON")
+  endif()
+  find_program(ENVMOTION_OBJDUMP NAMES objdump)
+  if(CMAKE_NM AND ENVMOTION_OBJDUMP)
+    set(_em_objs "")
+    foreach(_lvl IN LISTS ENVMOTION_DISPATCH_LEVELS)
+      list(APPEND _em_objs "${_lvl}=$<TARGET_OBJECTS:envmotion_kernels_${_lvl}>")
+    endforeach()
+    add_test(NAME dispatch_symbols COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DOBJDUMP=${ENVMOTION_OBJDUMP}
+      "-DOBJECTS=${_em_objs}" -P "${CMAKE_CURRENT_SOURCE_DIR}/dispatch/check_symbols.cmake")
+    set_tests_properties(dispatch_symbols PROPERTIES LABELS "unit;dispatch")
+  endif()
+endif()
+
+# arm64 NEON, build only (tests/dispatch/check_arm64.cmake): about 30 CPU s with the cross compiler.
+find_program(ENVMOTION_AARCH64_CXX NAMES aarch64-linux-gnu-g++-12)
+find_program(ENVMOTION_AARCH64_NM NAMES aarch64-linux-gnu-nm nm)
+find_path(_em_xsimd_inc xsimd/xsimd.hpp)
+find_path(_em_json_inc nlohmann/json.hpp)
+find_path(_em_eigen_inc Eigen/Core PATH_SUFFIXES eigen3)
+if(NOT ENVMOTION_HEADER_TESTS)
+  # (the sanitizer configuration: header-level checks run in the gcc configuration only)
+elseif(ENVMOTION_AARCH64_CXX AND _em_xsimd_inc AND _em_json_inc AND _em_eigen_inc)
+  add_test(NAME arm64_build COMMAND ${CMAKE_COMMAND} -DCXX=${ENVMOTION_AARCH64_CXX} -DNM=${ENVMOTION_AARCH64_NM}
+    -DSRC=${PROJECT_SOURCE_DIR} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/arm64_build -DXSIMD_DIR=${_em_xsimd_inc}/xsimd
+    -DEIGEN_DIR=${_em_eigen_inc}/Eigen -DJSON_DIR=${_em_json_inc}/nlohmann
+    -P "${CMAKE_CURRENT_SOURCE_DIR}/dispatch/check_arm64.cmake")
+  set_tests_properties(arm64_build PROPERTIES LABELS "build;arm64")
+elseif("$ENV{CI}" STREQUAL "true")
+  message(FATAL_ERROR "arm64_build needs aarch64-linux-gnu-g++-12 (Debian g++-12-aarch64-linux-gnu, tools/install_deps.sh)")
+else()
+  message(STATUS "arm64_build skipped: no aarch64-linux-gnu-g++-12")
+endif()
+
+# .clang-format on every tracked C/C++ file not yet reformatted (tools/check_format.sh): about 2 s.
+find_program(ENVMOTION_CLANG_FORMAT NAMES clang-format-14)
+if(ENVMOTION_HEADER_TESTS AND ENVMOTION_CLANG_FORMAT AND EXISTS "${PROJECT_SOURCE_DIR}/.git")
+  add_test(NAME clang_format COMMAND "${PROJECT_SOURCE_DIR}/tools/check_format.sh" "${ENVMOTION_CLANG_FORMAT}")
+  set_tests_properties(clang_format PROPERTIES LABELS "format")
+elseif(ENVMOTION_HEADER_TESTS AND "$ENV{CI}" STREQUAL "true")
+  message(FATAL_ERROR "clang_format needs clang-format-14 (Debian clang-format-14, tools/install_deps.sh)")
+endif()
+
 # Checks that build a second copy of the library or run other programs over its output. The CI's
 # gcc configuration runs them all; the sanitizer configuration turns them off (each would only
 # compile the same code again, instrumented: docs/DEVELOPING.md).

@@ -10,11 +10,13 @@ $SUDO apt-get install -y --no-install-recommends \
   cmake make ninja-build g++-12 clang-14 libclang-rt-14-dev python3 pkg-config \
   libeigen3-dev libxsimd-dev doctest-dev libbenchmark-dev nlohmann-json3-dev libopenni2-dev \
   mono-mcs mono-runtime chromium \
-  python3-numpy python3-torch python3-pytest python3-dev pybind11-dev python3-pybind11 libopenblas0-pthread
+  python3-numpy python3-torch python3-pytest python3-dev pybind11-dev python3-pybind11 libopenblas0-pthread \
+  clang-format-14 g++-12-aarch64-linux-gnu
 # (the Python side, docs/python.md: Debian's /usr/bin/python3 with numpy + torch for envmotion.train and
 # its parity tests, pytest for tests/python, pybind11 + the Python headers for the envmotion_python module;
 # OpenBLAS as libblas.so.3: Debian's torch calls the system BLAS, and the reference one made the
 # PyTorch trainer 10x slower: 830 vs 8,500 frames/s at H = 256)
+# (clang-format-14: ctest clang_format; g++-12-aarch64-linux-gnu: the arm64 NEON build check, ctest arm64_build)
 # node + npm for the three.js outside-reader checks (the machine may already have a newer node).
 if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
   $SUDO apt-get install -y --no-install-recommends nodejs npm

@@ -4,6 +4,9 @@ add_executable(envmotion_cli main.cpp ${_em_cli_srcs})
 set_target_properties(envmotion_cli PROPERTIES OUTPUT_NAME envmotion)
 target_link_libraries(envmotion_cli PRIVATE envmotion::envmotion envmotion_project_options)
 envmotion_build_speed(envmotion_cli UNITY BATCH 4)
+if(TARGET envmotion_dispatch)
+  envmotion_use_dispatch(envmotion_cli)
+endif()
 target_compile_definitions(envmotion_cli PRIVATE ENVMOTION_DEFAULT_DATA_DIR="${ENVMOTION_DATA_DIR}")
 # view.html (docs/viewer.md) embeds the three.js bundle tools/install_deps.sh builds in tools/viewer;
 # the CLI reads it when it writes a page ($ENVMOTION_THREE_BUNDLE overrides the path) and checks

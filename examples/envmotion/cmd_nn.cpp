@@ -4,7 +4,12 @@
 
 #include <envmotion/io/weights.hpp>
 #include <envmotion/nn/dynamic_lstm_dense.hpp>
+#include <envmotion/nn/dynamic_simd_lstm_dense.hpp>
 #include <envmotion/nn/lstm_dense.hpp>
+#include <envmotion/runtime/network.hpp>
+#if ENVMOTION_RUNTIME_DISPATCH
+#include <envmotion/nn/dispatch.hpp>
+#endif
 
 #include <cerrno>
 #include <cmath>
@@ -103,6 +108,40 @@ bool run_storage(const std::string& storage, const io::ModelFile& mf, const std:
 const char* compiled_shapes = "[in=101, hidden=1000, out=153], [in=101, hidden=256, out=153], "
                               "[in=7, hidden=16, out=5], [in=12, hidden=24, out=9]";
 
+/// The Simd kernels this binary runs: chosen from CPUID at start-up (ENVMOTION_SIMD overrides).
+const nn::detail::KernelTable& simd_kernels() {
+#if ENVMOTION_RUNTIME_DISPATCH
+    return nn::dispatch::active();
+#else
+    return nn::detail::simd::kernel_table();
+#endif
+}
+
+/// "avx512 (available on this CPU: ...)" for nn info.
+std::string simd_description() {
+#if ENVMOTION_RUNTIME_DISPATCH
+    return nn::dispatch::describe();
+#else
+    return std::string(nn::detail::simd::kernel_table().isa) + " (compile-time: this binary's flags)";
+#endif
+}
+
+/// Any shape on the Simd kernels with storage W; the self-test runs in f32 on the same kernels.
+template <nn::WeightType W>
+std::vector<float> run_simd(const io::ModelFile& mf, const std::string& name, const std::vector<float>& x) {
+    const auto& k = simd_kernels();
+    if (mf.self_test) {
+        nn::DynamicSimdLstmDense<float> check(mf.params, k);
+        const auto ys = check.run(mf.self_test->inputs);
+        float err = 0.0f;
+        for (std::size_t i = 0; i < ys.size(); ++i) err = std::max(err, std::fabs(ys[i] - mf.self_test->outputs[i]));
+        if (!(err <= mf.self_test->tolerance))
+            ENVMOTION_THROW(parse_error, name + ": self-test failed: max |output - expected| = " + std::to_string(err));
+    }
+    nn::DynamicSimdLstmDense<W> m(mf.params, k);
+    return m.run(x);
+}
+
 int cmd_run(Args& a) {
     const std::string model = a.required("model"), input = a.required("input"), out = a.required("out");
     const std::string backend = a.option("backend").value_or("simd");
@@ -115,14 +154,22 @@ int cmd_run(Args& a) {
     const auto mf = io::read_model_file(model);
     const auto x = read_csv(input, mf.params.input());
     std::vector<float> y;
-    const bool done = backend == "simd" ? run_storage<nn::backend::Simd>(storage, mf, model, x, y)
-                                        : run_storage<nn::backend::Reference>(storage, mf, model, x, y);
+    std::string kernels = "reference";
+    bool done = false;
+    if (backend == "simd") {  // any shape: run-time sized, padded at load, on the dispatched kernels
+        kernels = std::string("simd ") + simd_kernels().isa;
+        y = storage == "f32" ? run_simd<float>(mf, model, x)
+                             : storage == "bf16" ? run_simd<nn::bf16>(mf, model, x) : run_simd<std::int8_t>(mf, model, x);
+        done = true;
+    } else {
+        done = run_storage<nn::backend::Reference>(storage, mf, model, x, y);
+    }
     if (!done) {
-        if (backend == "simd" || storage != "f32")
+        if (storage != "f32")
             ENVMOTION_THROW(dimension_error, model + ": shape " + mf.params.shape_string() +
                                                  " is not compiled into this binary for --backend " + backend +
                                                  " --storage " + storage + " (compiled: " + compiled_shapes +
-                                                 "); --backend reference --storage f32 runs any shape");
+                                                 "); --backend simd runs any shape with any storage, --backend reference --storage f32 too");
         // Any shape: the run-time-sized reference computation (same loops as backend::Reference).
         if (mf.self_test) {
             nn::DynamicLstmDense check(mf.params);
@@ -137,7 +184,7 @@ int cmd_run(Args& a) {
     }
     write_csv(out, y, mf.params.output());
     std::cout << "wrote " << y.size() / mf.params.output() << " frames x " << mf.params.output() << " outputs to "
-              << out << " (" << backend << ", " << storage << ")\n";
+              << out << " (" << kernels << ", " << storage << ")\n";
     return 0;
 }
 
@@ -224,10 +271,15 @@ int cmd_random(Args& a) {
 }
 
 int cmd_info(Args& a) {
-    const std::string model = a.required("model");
+    const auto model = a.option("model");
     a.finish();
-    const auto mf = io::read_model_file(model);
+    // The kernels first: `envmotion nn info` without a model says what this machine runs.
+    const std::string simd = simd_description();  // (throws on a bad ENVMOTION_SIMD before printing)
+    std::cout << "simd " << simd << "\n";
+    if (!model) return 0;
+    const auto mf = io::read_model_file(*model);
     nlohmann::json j = io::detail::metadata_to_json(mf.metadata);
+    std::cout << "network " << envmotion::runtime::make_network(mf)->kernel() << "\n";
     std::cout << "shape " << mf.params.shape_string() << "\ndtype " << io::to_string(mf.dtype) << "\nself-test "
               << (mf.self_test ? std::to_string(mf.self_test->steps) + " steps" : std::string("none"))
               << "\nmetadata " << j.dump(2) << "\n";
@@ -239,8 +291,9 @@ Register r_run{{"nn run", "run a model file over the rows of a CSV (one frame pe
                 "                        [--storage f32|bf16|int8]\n"
                 "  Runs the model statefully from zero state over the rows of X (no header, In columns per\n"
                 "  row) and writes one row of Out values per frame to Y (full float precision, %.9g).\n"
-                "  --backend   simd (default) or reference; shapes compiled into this binary run on both,\n"
-                "              any other shape runs with --backend reference (run-time sized loops)\n"
+                "  --backend   simd (default): any shape, sizes padded at load, on the SIMD kernels chosen\n"
+                "              from the CPU at start-up (ENVMOTION_SIMD=sse2|avx2|avx512 overrides;\n"
+                "              `envmotion nn info` shows the level); reference: the plain loops (checks)\n"
                 "  --storage   weight storage: f32 (default), bf16, int8 (per-row scales)",
                 {},
                 cmd_run}};
@@ -258,7 +311,11 @@ Register r_random{{"nn random", "write a model file with random weights and a se
                    "  f32, 16 self-test steps (expected outputs from the reference computation).",
                    {},
                    cmd_random}};
-Register r_nn_info{{"nn info", "print a model file's shape, dtype and metadata",
-                 "usage: envmotion nn info --model M.emw", {}, cmd_info}};
+Register r_nn_info{{"nn info", "print the SIMD level this machine runs and a model file's shape, dtype, metadata",
+                 "usage: envmotion nn info [--model M.emw]\n"
+                 "  First line: `simd <level> (...)`, the kernels chosen from the CPU at start-up\n"
+                 "  (ENVMOTION_SIMD=sse2|avx2|avx512 overrides). With --model also the network the\n"
+                 "  driver would run for it, its shape, dtype and metadata.",
+                 {}, cmd_info}};
 
 }  // namespace

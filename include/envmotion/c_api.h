@@ -94,6 +94,12 @@ typedef struct em_driver em_driver;
 /** "MAJOR.MINOR.PATCH" of the library the code was built from. Static storage. */
 EM_API const char* em_version(void) EM_NOEXCEPT;
 
+/** The SIMD level the network kernels run at: "sse2", "avx2", "avx512" (x86-64), chosen from the
+ *  CPU on first use, or the one the environment variable ENVMOTION_SIMD names; "neon" / the build's
+ *  own level elsewhere. Static storage. NULL (see em_last_error) when ENVMOTION_SIMD names a level
+ *  this build or CPU does not have; em_model_load then fails with the same message. */
+EM_API const char* em_simd_level(void) EM_NOEXCEPT;
+
 /** Message of the last failed call on this thread, "" when the last call succeeded. Thread-local;
  *  valid until the next em_ call on the same thread. Never NULL. */
 EM_API const char* em_last_error(void) EM_NOEXCEPT;

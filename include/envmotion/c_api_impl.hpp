@@ -9,6 +9,9 @@
 #include <envmotion/error.hpp>
 #include <envmotion/runtime/avatar_driver.hpp>
 #include <envmotion/runtime/crowd.hpp>
+#if ENVMOTION_RUNTIME_DISPATCH
+#include <envmotion/nn/dispatch.hpp>
+#endif
 #include <envmotion/version.hpp>
 
 #include <array>
@@ -308,6 +311,17 @@ inline void fill_upper_frame(runtime::UpperBodyFrame& f, const float* upper_quat
 extern "C" {
 
 EM_API const char* em_version(void) noexcept { return ENVMOTION_VERSION_STRING; }
+
+EM_API const char* em_simd_level(void) noexcept {
+    namespace d = envmotion::capi::detail;
+    return d::guarded("em_simd_level", static_cast<const char*>(nullptr), []() -> const char* {
+#if ENVMOTION_RUNTIME_DISPATCH
+        return envmotion::nn::dispatch::active().isa;
+#else
+        return envmotion::nn::detail::simd::kernel_table().isa;
+#endif
+    });
+}
 
 EM_API const char* em_last_error(void) noexcept { return envmotion::capi::detail::last_error().message; }
 

@@ -24,6 +24,11 @@ set(_em_ref "${CMAKE_CURRENT_BINARY_DIR}/reference.txt")
 add_executable(c_api_reference c_api_reference.cpp)
 target_link_libraries(c_api_reference PRIVATE envmotion_c envmotion::envmotion envmotion_project_options)
 target_include_directories(c_api_reference PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/tests/support")
+if(TARGET envmotion_dispatch)
+  # The C++ side of the comparison runs the same dispatched kernels as envmotion_c (bit-identical
+  # results; a README build would otherwise compare SSE2 compiled shapes with AVX-512 ones).
+  envmotion_use_dispatch(c_api_reference)
+endif()
 add_test(NAME c_api_reference COMMAND c_api_reference --write "${_em_model}" "${_em_ref}")
 set_tests_properties(c_api_reference PROPERTIES FIXTURES_SETUP em_c_api_reference LABELS "unit;c_api")
 add_test(NAME c_api_no_alloc COMMAND c_api_reference --check-allocations "${_em_model}")

@@ -576,6 +576,17 @@ int main(int argc, char** argv) {
     }
     printf("envmotion C API %s, model %s\n", em_version(), g_model_path);
     CHECK(strcmp(em_version(), "0.1.0") == 0 || strchr(em_version(), '.') != NULL);
+    {
+        /* The kernels' SIMD level: one of the names nn/dispatch.hpp documents, also under ENVMOTION_SIMD. */
+        const char* level = em_simd_level();
+        CHECK(level != NULL);
+        if (level) {
+            printf("SIMD level %s\n", level);
+            CHECK(strcmp(level, "sse2") == 0 || strcmp(level, "avx2") == 0 || strcmp(level, "avx512") == 0 ||
+                  strcmp(level, "neon") == 0 || strcmp(level, "scalar") == 0 || strcmp(level, "generic") == 0);
+            CHECK(em_last_status() == EM_OK);
+        }
+    }
     CHECK(em_upper_joint_name(0) && strcmp(em_upper_joint_name(0), "SpineBase") == 0);
     CHECK(em_upper_joint_name(3) && strcmp(em_upper_joint_name(3), "Head") == 0);
     CHECK(em_upper_joint_name(16) && strcmp(em_upper_joint_name(16), "ThumbRight") == 0);

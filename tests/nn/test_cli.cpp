@@ -61,3 +61,27 @@ TEST_CASE("cli: nn random -> verify -> run (simd and reference) reproduces the l
     CHECK(cli("nn run --model " + model) != 0);
     CHECK(cli("nn random --in 0 --model " + model) != 0);
 }
+
+TEST_CASE("cli: nn run runs a shape no binary compiles (hidden 64, as a PyTorch export) on the SIMD kernels by default") {
+    const auto dir = envmotion::test::temp_dir("nn_cli_any_shape");
+    const auto model = (dir / "m64.emw").string();
+    REQUIRE(cli("nn random --in 33 --hidden 64 --out 20 --seed 9 --init trained-like --model " + model) == 0);
+    const auto mf = envmotion::io::read_model_file(model);
+    const auto x = nn_test::input_sequence(25, 33, 4);
+    std::ostringstream csv;
+    csv.precision(9);
+    for (std::size_t t = 0; t < 25; ++t)
+        for (std::size_t k = 0; k < 33; ++k) csv << x[t * 33 + k] << (k == 32 ? "\n" : ",");
+    envmotion::test::write_text(dir / "x.csv", csv.str());
+    const auto expected = envmotion::nn::DynamicLstmDense(mf.params).run(x);
+    for (const char* storage : {"f32", "bf16", "int8"}) {
+        const auto out = dir / (std::string("y_") + storage + ".csv");
+        REQUIRE(cli("nn run --model " + model + " --input " + (dir / "x.csv").string() + " --out " + out.string() +
+                    " --storage " + storage) == 0);
+        const auto y = read_numbers(out);
+        REQUIRE(y.size() == 25 * 20);
+        // f32: reordering only; bf16 / int8: the storage's rounding of the weights.
+        CHECK(nn_test::max_abs_diff(y, expected) <= (std::string(storage) == "f32" ? 1e-5f : 0.1f));
+        if (std::string(storage) != "f32") CHECK(nn_test::max_abs_diff(y, expected) > 1e-6f);
+    }
+}

@@ -31,6 +31,7 @@
 namespace envmotion::nn {
 
 namespace detail::simd {
+inline namespace ENVMOTION_SIMD_ISA {  // instruction-set dependent code (see detail/xsimd_compat.hpp)
 /// Rows [r0, r1) (multiples of the SIMD width) of y = (accumulate ? y : bias) + W x for one
 /// avatar, through the same per-panel kernel as gemv(): every row gets the same summation order,
 /// so the values equal a whole-matrix gemv bit for bit.
@@ -43,11 +44,12 @@ inline void gemv_rows(const PackedMatrix<W, Layout::panels>& m, std::size_t r0, 
         const std::size_t p = r / panel_rows, v0 = (r % panel_rows) / lanes;
         const std::size_t left = m.panel_batches(p) - v0, want = (r1 - r) / lanes;
         const std::size_t v = left < want ? left : want;
+        const PanelsRef ref = m.ref();
         switch (v) {
-            case 4: run_panel<W, 4, 1>(m, p, v0, xs, bias, ys, accumulate); break;
-            case 3: run_panel<W, 3, 1>(m, p, v0, xs, bias, ys, accumulate); break;
-            case 2: run_panel<W, 2, 1>(m, p, v0, xs, bias, ys, accumulate); break;
-            default: run_panel<W, 1, 1>(m, p, v0, xs, bias, ys, accumulate); break;
+            case 4: run_panel<W, 4, 1>(ref, p, v0, xs, bias, ys, accumulate); break;
+            case 3: run_panel<W, 3, 1>(ref, p, v0, xs, bias, ys, accumulate); break;
+            case 2: run_panel<W, 2, 1>(ref, p, v0, xs, bias, ys, accumulate); break;
+            default: run_panel<W, 1, 1>(ref, p, v0, xs, bias, ys, accumulate); break;
         }
         r += (v == 0 ? 1 : v) * lanes;
     }
@@ -65,6 +67,7 @@ inline void lstm_cell_range(const float* gates, std::size_t stride, std::size_t 
         vstore(h_out + k, o * vtanh(cn));
     }
 }
+}  // namespace ENVMOTION_SIMD_ISA
 }  // namespace detail::simd
 
 /// One avatar of an LstmDense model (Simd backend, any weight type) whose step runs on
@@ -133,8 +136,8 @@ public:
         x_ = x.data();
         pool_->run(job_);  // allocation-free: job_ is built once
         cur_ ^= 1u;
-        detail::simd::gemv(
-            dense_->weights(), 1, [this](std::size_t) -> const float* { return h_[cur_].data(); },
+        detail::simd::gemv<typename lstm_dense_traits<Model>::weight_type>(
+            dense_->weights().ref(), 1, [this](std::size_t) -> const float* { return h_[cur_].data(); },
             [this](std::size_t) -> float* { return out_.data(); }, dense_->bias(), false);
         if constexpr (!std::is_same_v<Act, activation::Identity>) detail::simd::apply_activation<Act>(out_.data(), DW::out_stride);
         return output();
