@@ -4753,33 +4753,81 @@ private:
 #ifndef ENVMOTION_NN_ACTIVATIONS_HPP
 #define ENVMOTION_NN_ACTIVATIONS_HPP
 
-// ---- begin include/envmotion/nn/detail/simd_include.hpp ----
-// Includes the xsimd compat header with GCC 12's false AVX-512 -Wuninitialized warnings silenced.
-#ifndef ENVMOTION_NN_DETAIL_SIMD_INCLUDE_HPP
-#define ENVMOTION_NN_DETAIL_SIMD_INCLUDE_HPP
-
-// GCC 12 reports its own _mm512_undefined_* self-initialisation as -W(maybe-)uninitialized when
-// xsimd's maths (exp, tanh) inline AVX-512 intrinsics (GCC bug 105593, fixed in GCC 13). The
-// warning is attributed to the intrinsic headers, so the pragma must be active where they are
-// first parsed: here, when the nn headers are the first to pull in xsimd.
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#endif
 // ---- begin include/envmotion/detail/xsimd_compat.hpp ----
 // The one place envmotion touches xsimd's API, so version differences (8.1 vs newer) stay here.
 #ifndef ENVMOTION_DETAIL_XSIMD_COMPAT_HPP
 #define ENVMOTION_DETAIL_XSIMD_COMPAT_HPP
 
+// ---- begin include/envmotion/detail/gcc12_avx512_guard.hpp ----
+// ENVMOTION_GCC12_AVX512_GUARD_BEGIN/END: silence GCC 12's false AVX-512 -W(maybe-)uninitialized around an include.
+#ifndef ENVMOTION_DETAIL_GCC12_AVX512_GUARD_HPP
+#define ENVMOTION_DETAIL_GCC12_AVX512_GUARD_HPP
+
+// GCC 12 reports its own _mm512_undefined_* self-initialisation as -W(maybe-)uninitialized when
+// xsimd's maths (exp, tanh) or Eigen's float GEMM packing and tanh/logistic kernels inline AVX-512
+// intrinsics (GCC bug 105593, fixed in GCC 13). The warning is attributed to the intrinsic headers,
+// so the pragma must be active where they are first parsed:
+//
+//     ENVMOTION_GCC12_AVX512_GUARD_BEGIN
+//     #include <Eigen/Core>
+//     ENVMOTION_GCC12_AVX512_GUARD_END
+//
+// Other compilers (and GCC 13+) see nothing. The one place for this workaround: xsimd is included
+// through detail/xsimd_compat.hpp, Eigen by the train headers and the Simd kernels' users.
+#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
+#define ENVMOTION_GCC12_AVX512_GUARD_BEGIN                                               \
+    _Pragma("GCC diagnostic push") _Pragma("GCC diagnostic ignored \"-Wuninitialized\"") \
+        _Pragma("GCC diagnostic ignored \"-Wmaybe-uninitialized\"")
+#define ENVMOTION_GCC12_AVX512_GUARD_END _Pragma("GCC diagnostic pop")
+#else
+#define ENVMOTION_GCC12_AVX512_GUARD_BEGIN
+#define ENVMOTION_GCC12_AVX512_GUARD_END
+#endif
+
+#endif
+// ---- end include/envmotion/detail/gcc12_avx512_guard.hpp ----
 
 #include <cstddef>
 
 #if ENVMOTION_HAS_XSIMD
+ENVMOTION_GCC12_AVX512_GUARD_BEGIN
 #include <xsimd/xsimd.hpp>
+ENVMOTION_GCC12_AVX512_GUARD_END
 #endif
 
+/// The instruction set this translation unit's SIMD code is compiled for, from the compiler's
+/// predefined macros (the flags): the name of the inline namespace that holds every function whose
+/// code depends on it (here and in nn/detail/simd/), so translation units compiled with different
+/// flags (the run-time dispatched kernels of the compiled parts, src/dispatch/) never share an
+/// inline function by name (one definition rule), and the level a kernel runs is visible in its
+/// symbol. ENVMOTION_SIMD_ISA_NAME is the same as a string.
+#if !ENVMOTION_HAS_XSIMD
+#define ENVMOTION_SIMD_ISA scalar
+#elif defined(__AVX512F__) && defined(__AVX512BW__) && defined(__AVX512DQ__) && defined(__AVX512VL__)
+#define ENVMOTION_SIMD_ISA avx512
+#elif defined(__AVX512F__)
+#define ENVMOTION_SIMD_ISA avx512f
+#elif defined(__AVX2__) && defined(__FMA__)
+#define ENVMOTION_SIMD_ISA avx2
+#elif defined(__AVX2__)
+#define ENVMOTION_SIMD_ISA avx2_nofma
+#elif defined(__AVX__)
+#define ENVMOTION_SIMD_ISA avx
+#elif defined(__SSE4_1__)
+#define ENVMOTION_SIMD_ISA sse4_1
+#elif defined(__SSE2__) || defined(_M_X64)
+#define ENVMOTION_SIMD_ISA sse2
+#elif defined(__ARM_NEON) || defined(__ARM_NEON__)
+#define ENVMOTION_SIMD_ISA neon
+#else
+#define ENVMOTION_SIMD_ISA generic
+#endif
+#define ENVMOTION_SIMD_ISA_STR2(x) #x
+#define ENVMOTION_SIMD_ISA_STR(x) ENVMOTION_SIMD_ISA_STR2(x)
+#define ENVMOTION_SIMD_ISA_NAME ENVMOTION_SIMD_ISA_STR(ENVMOTION_SIMD_ISA)
+
 namespace envmotion::detail::simd {
+inline namespace ENVMOTION_SIMD_ISA {
 
 #if ENVMOTION_HAS_XSIMD
 /// Batch of T at the widest architecture the compiler flags enable (xsimd::default_arch):
@@ -4825,16 +4873,20 @@ inline constexpr std::size_t pad_to_width(std::size_t n, std::size_t w) noexcept
     return (n + w - 1) / w * w;
 }
 
+}  // namespace ENVMOTION_SIMD_ISA
 }  // namespace envmotion::detail::simd
 
 // ---- Additions for the nn kernels (reduced-precision weight loads, maths, stores). ----
 #include <cstdint>
 #include <cstring>
 #if ENVMOTION_HAS_XSIMD && (defined(__SSE4_1__) || defined(__AVX2__) || defined(__AVX512F__))
+ENVMOTION_GCC12_AVX512_GUARD_BEGIN
 #include <immintrin.h>
+ENVMOTION_GCC12_AVX512_GUARD_END
 #endif
 
 namespace envmotion::detail::simd {
+inline namespace ENVMOTION_SIMD_ISA {
 
 #if ENVMOTION_HAS_XSIMD
 template <class T>
@@ -4918,16 +4970,11 @@ template <class T, class A>
 inline bool any(const xsimd::batch_bool<T, A>& mask) noexcept { return xsimd::any(mask); }
 #endif
 
+}  // namespace ENVMOTION_SIMD_ISA
 }  // namespace envmotion::detail::simd
 
 #endif
 // ---- end include/envmotion/detail/xsimd_compat.hpp ----
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
-#pragma GCC diagnostic pop
-#endif
-
-#endif
-// ---- end include/envmotion/nn/detail/simd_include.hpp ----
 
 #include <cmath>
 #include <cstddef>
@@ -5224,24 +5271,23 @@ private:
 #ifndef ENVMOTION_NN_DETAIL_PACKED_MATRIX_HPP
 #define ENVMOTION_NN_DETAIL_PACKED_MATRIX_HPP
 
+// ---- begin include/envmotion/nn/detail/kernel_table.hpp ----
+// The Simd kernels of one instruction set as a table of plain functions over raw panel views.
+#ifndef ENVMOTION_NN_DETAIL_KERNEL_TABLE_HPP
+#define ENVMOTION_NN_DETAIL_KERNEL_TABLE_HPP
 
-#include <algorithm>
+
 #include <cstddef>
 #include <cstdint>
 #include <type_traits>
 
 namespace envmotion::nn::detail {
 
-enum class Layout { row_major, panels };
+enum class Layout { row_major,
+                    panels };
 
-/// Rows per full panel = panel_vectors SIMD batches.
+/// SIMD batches per full panel (a panel is panel_vectors x lanes rows).
 inline constexpr std::size_t panel_vectors = 4;
-inline constexpr std::size_t lanes = envmotion::detail::simd::width<float>;
-inline constexpr std::size_t panel_rows = panel_vectors * lanes;
-
-inline constexpr std::size_t pad_rows(std::size_t n) noexcept {
-    return envmotion::detail::simd::pad_to_width(n, lanes);
-}
 
 /// What one stored element is: float; int8; bf16 as uint16 (row-major) or as a uint32 holding
 /// the bf16 of two adjacent columns (panels, low half = even column).
@@ -5250,7 +5296,73 @@ using stored_element_t =
     std::conditional_t<std::is_same_v<W, bf16>,
                        std::conditional_t<L == Layout::panels, std::uint32_t, std::uint16_t>, W>;
 
+/// A panel-packed matrix as the kernels read it (see PackedMatrix for the layout): no methods, so
+/// it can cross between translation units compiled for different instruction sets.
+struct PanelsRef {
+    const void* data = nullptr;     ///< stored elements (float, int8 or bf16 pairs), 64-byte aligned
+    const float* scales = nullptr;  ///< int8 only: one scale per padded row
+    std::size_t rows_padded = 0;    ///< rows rounded up to a multiple of lanes
+    std::size_t cols = 0;
+    std::size_t lanes = 0;  ///< the float width the matrix was packed for
+};
+
+/// y(b) = (accumulate ? y(b) : bias) + W x(b) for b in [0, n): x[b] holds cols floats (any
+/// alignment), y[b] rows_padded floats (64-byte aligned), bias rows_padded floats or null.
+using GemvFn = void (*)(const PanelsRef& m, std::size_t n, const float* const* x, const float* bias,
+                        float* const* y, bool accumulate) noexcept;
+
+/// The kernels of one instruction set (nn/detail/simd/kernel_table_impl.hpp fills it). Header-only
+/// code uses the one its compiler flags select (detail::simd::kernel_table()); the compiled parts
+/// choose one at start-up from CPUID (nn/dispatch.hpp).
+struct KernelTable {
+    const char* isa = "";   ///< "sse2", "avx2", "avx512", "neon", "scalar", ...
+    std::size_t lanes = 1;  ///< floats per SIMD register (the panel width matrices are packed for)
+    GemvFn gemv_f32 = nullptr;
+    GemvFn gemv_bf16 = nullptr;
+    GemvFn gemv_i8 = nullptr;
+    /// LSTM cell over gates [i | f | g | o], each `stride` floats: c, h updated in place.
+    void (*lstm_cell)(const float* gates, std::size_t stride, float* c, float* h) noexcept = nullptr;
+    /// Benchmarks: `iterations` rounds of 16 independent FMA chains at full width; returns a sum so
+    /// the work is kept (2 * 16 * lanes * iterations floating-point operations).
+    float (*fma_loop)(std::size_t iterations) noexcept = nullptr;
+    /// Benchmarks: the sum of n floats (64-byte aligned, n a multiple of 8 * lanes), read as four
+    /// concurrent sequential streams (the machine's streaming read bandwidth).
+    float (*read_sum)(const float* p, std::size_t n) noexcept = nullptr;
+
+    template <WeightType W>
+    GemvFn gemv() const noexcept {
+        if constexpr (std::is_same_v<W, float>) return gemv_f32;
+        else if constexpr (std::is_same_v<W, bf16>) return gemv_bf16;
+        else return gemv_i8;
+    }
+};
+
+}  // namespace envmotion::nn::detail
+
+#endif
+// ---- end include/envmotion/nn/detail/kernel_table.hpp ----
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <type_traits>
+
+namespace envmotion::nn::detail {
+
+/// The float width of this translation unit's Simd kernels (its compiler flags) and its panel height.
+inline constexpr std::size_t lanes = envmotion::detail::simd::width<float>;
+inline constexpr std::size_t panel_rows = panel_vectors * lanes;
+
+/// n rounded up to a multiple of the SIMD width (w lanes; this translation unit's by default).
+inline constexpr std::size_t pad_rows(std::size_t n, std::size_t w = lanes) noexcept {
+    return envmotion::detail::simd::pad_to_width(n, w);
+}
+
 /// A rows x cols matrix in one of two layouts, 64-byte aligned on the heap.
+///
+/// The panel width (lanes) is a run-time value, the compile-time width of this translation unit
+/// by default: the run-time dispatched kernels (nn/dispatch.hpp) pack for the width of the
+/// instruction set chosen at start-up.
 ///
 /// row_major: element (r, c) at r * cols + c (exactly PyTorch's layout).
 ///
@@ -5272,8 +5384,11 @@ public:
     PackedMatrix() = default;
 
     /// Packs the row-major fp32 matrix src (rows x cols).
-    PackedMatrix(const float* src, std::size_t rows, std::size_t cols)
-        : rows_(rows), cols_(cols), rows_padded_(L == Layout::panels ? pad_rows(rows) : rows) {
+    PackedMatrix(const float* src, std::size_t rows, std::size_t cols, std::size_t panel_lanes = detail::lanes)
+        : rows_(rows),
+          cols_(cols),
+          rows_padded_(L == Layout::panels ? pad_rows(rows, panel_lanes) : rows),
+          lanes_(panel_lanes) {
         if constexpr (has_scales) {
             scales_ = AlignedBuffer<float>(rows_padded_);
             for (std::size_t r = 0; r < rows_padded_; ++r)
@@ -5298,14 +5413,16 @@ public:
     const element_type* data() const noexcept { return data_.data(); }
     const float* scales() const noexcept { return scales_.data(); }
 
-    std::size_t panel_count() const noexcept { return (rows_padded_ + panel_rows - 1) / panel_rows; }
+    /// Floats per SIMD batch the panels are packed for.
+    std::size_t lanes() const noexcept { return lanes_; }
+    std::size_t panel_count() const noexcept { return (rows_padded_ + prows() - 1) / prows(); }
     /// SIMD batches (1..panel_vectors) in panel p.
     std::size_t panel_batches(std::size_t p) const noexcept {
-        return std::min(panel_rows, rows_padded_ - p * panel_rows) / lanes;
+        return std::min(prows(), rows_padded_ - p * prows()) / lanes_;
     }
-    const element_type* panel(std::size_t p) const noexcept {
-        return data_.data() + p * panel_rows * col_units();
-    }
+    const element_type* panel(std::size_t p) const noexcept { return data_.data() + p * prows() * col_units(); }
+    /// The view the kernels take (Layout::panels).
+    PanelsRef ref() const noexcept { return PanelsRef{data_.data(), scales_.data(), rows_padded_, cols_, lanes_}; }
 
     /// The weight value (r, c) as the model uses it (dequantised; 0 in padding rows).
     float at(std::size_t r, std::size_t c) const noexcept {
@@ -5326,10 +5443,10 @@ private:
         if constexpr (L == Layout::row_major) {
             return r * cols_ + c;
         } else {
-            const std::size_t p = r / panel_rows;
-            const std::size_t rp = panel_batches(p) * lanes;
+            const std::size_t p = r / prows();
+            const std::size_t rp = panel_batches(p) * lanes_;
             const std::size_t unit = std::is_same_v<element_type, std::uint32_t> ? c / 2 : c;
-            return p * panel_rows * col_units() + unit * rp + (r - p * panel_rows);
+            return p * prows() * col_units() + unit * rp + (r - p * prows());
         }
     }
     void set(std::size_t r, std::size_t c, float v) noexcept {
@@ -5346,7 +5463,9 @@ private:
         }
     }
 
-    std::size_t rows_ = 0, cols_ = 0, rows_padded_ = 0;
+    std::size_t prows() const noexcept { return panel_vectors * lanes_; }
+
+    std::size_t rows_ = 0, cols_ = 0, rows_padded_ = 0, lanes_ = detail::lanes;
     AlignedBuffer<element_type> data_;
     AlignedBuffer<float> scales_;
 };
@@ -5409,8 +5528,13 @@ inline void lstm_cell(const float* gates, std::size_t hidden, float* c, float* h
 #include <cstdint>
 
 namespace envmotion::nn::detail::simd {
+/// Everything here depends on the instruction set the flags select (see detail/xsimd_compat.hpp).
+inline namespace ENVMOTION_SIMD_ISA {
 
 namespace cs = envmotion::detail::simd;
+
+/// Floats per vfloat in this translation unit.
+inline constexpr std::size_t lanes = cs::width<float>;
 
 #if ENVMOTION_HAS_XSIMD
 using vfloat = cs::batch<float>;
@@ -5458,6 +5582,7 @@ inline vfloat vsigmoid(const vfloat& a) noexcept {
     return one / (one + vexp(-a));
 }
 
+}  // namespace ENVMOTION_SIMD_ISA
 }  // namespace envmotion::nn::detail::simd
 
 #endif
@@ -5467,13 +5592,8 @@ inline vfloat vsigmoid(const vfloat& a) noexcept {
 #include <cstdint>
 #include <type_traits>
 
-// GCC 12 flags its own _mm512_undefined_* self-initialisation as -W(maybe-)uninitialized when
-// these kernels inline AVX-512 intrinsics (GCC bug 105593, fixed in 13): silenced here only.
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#endif
+// (GCC 12's false -W(maybe-)uninitialized in its AVX-512 intrinsics, inlined here: see the guard.)
+ENVMOTION_GCC12_AVX512_GUARD_BEGIN
 
 /// Bytes ahead of the current column that a single-avatar mat-vec prefetches in software.
 /// 0 (the default) leaves streaming to the hardware prefetcher: on Zen 5, 4096 was measured
@@ -5483,6 +5603,26 @@ inline vfloat vsigmoid(const vfloat& a) noexcept {
 #endif
 
 namespace envmotion::nn::detail::simd {
+inline namespace ENVMOTION_SIMD_ISA {
+
+/// Rows of a full panel at this translation unit's width.
+inline constexpr std::size_t panel_rows = panel_vectors * lanes;
+
+/// Stored units per row: cols, or (cols + 1) / 2 bf16 pairs (see PackedMatrix).
+template <WeightType W>
+inline std::size_t col_units(const PanelsRef& m) noexcept {
+    return std::is_same_v<W, bf16> ? (m.cols + 1) / 2 : m.cols;
+}
+inline std::size_t panel_count(const PanelsRef& m) noexcept { return (m.rows_padded + panel_rows - 1) / panel_rows; }
+/// SIMD batches (1..panel_vectors) in panel p.
+inline std::size_t panel_batches(const PanelsRef& m, std::size_t p) noexcept {
+    const std::size_t left = m.rows_padded - p * panel_rows;
+    return (left < panel_rows ? left : panel_rows) / lanes;
+}
+template <WeightType W>
+inline const stored_element_t<W, Layout::panels>* panel(const PanelsRef& m, std::size_t p) noexcept {
+    return static_cast<const stored_element_t<W, Layout::panels>*>(m.data) + p * panel_rows * col_units<W>(m);
+}
 
 /// Avatars per register tile (NB) and SIMD batches of a panel per tile: 2 x NB x batches
 /// accumulators must fit the register file (32 vector registers with AVX-512; 16 with SSE / AVX2,
@@ -5500,9 +5640,11 @@ inline constexpr std::size_t batch_tile = lanes >= 16 ? ENVMOTION_NN_BATCH_TILE 
 inline constexpr std::size_t batch_panel_batches = ENVMOTION_NN_BATCH_PANEL_BATCHES;
 
 /// acc[b][v] += sum over columns c of W(panel rows v, c) * x[b][c].
-/// Summation order, identical for every tile size (so a batched step equals single steps bit
-/// for bit): even columns into one accumulator, odd columns into a second, in column order;
-/// the two are added at the end. Two sets also keep 2 * V independent FMA chains per avatar.
+/// Summation order, identical for every tile size and SIMD width (so a batched step equals single
+/// steps bit for bit, and the dispatch levels agree up to FMA rounding): f32 / int8: the first
+/// half of the columns (rounded up) into one accumulator, the second half into a second, each in
+/// column order; bf16 (column pairs): even columns into one, odd columns into the other. The two
+/// are added at the end; two sets also keep 2 * V independent FMA chains per avatar.
 template <WeightType W, std::size_t V, std::size_t NB>
 inline void accumulate_panel(const stored_element_t<W, Layout::panels>* panel, std::size_t rp, std::size_t cols,
                              const float* const* x, vfloat (&acc)[NB][V]) noexcept {
@@ -5552,22 +5694,29 @@ inline void accumulate_panel(const stored_element_t<W, Layout::panels>* panel, s
             if constexpr (std::is_same_v<W, float>) return vload(p);
             else return vload_i8(p);
         };
-        for (std::size_t jp = 0; jp < pairs; ++jp) {
-            const auto* wp = panel + 2 * jp * rp;
-            prefetch(wp);
+        // Two streams through the panel: columns [0, h) into acc, [h, cols) into odd, each in
+        // column order. Two concurrent sequential streams keep more cache-line requests in flight
+        // than one (the L2 streamer restarts at every 4 KiB page): measured on a Sapphire Rapids
+        // class Xeon, paper fp32 step 730 -> 652 us (median of 8), at Eigen's GEMV speed.
+        const std::size_t h = (cols + 1) / 2, rest = cols - h;
+        for (std::size_t j = 0; j < rest; ++j) {
+            const auto* wa = panel + j * rp;
+            const auto* wb = panel + (h + j) * rp;
+            prefetch(wa);
+            prefetch(wb);
             for (std::size_t v = 0; v < V; ++v) {
-                const vfloat w0 = load(wp + v * w), w1 = load(wp + rp + v * w);
+                const vfloat w0 = load(wa + v * w), w1 = load(wb + v * w);
                 for (std::size_t b = 0; b < NB; ++b) {
-                    acc[b][v] = vfma(w0, vbroadcast(x[b][2 * jp]), acc[b][v]);
-                    odd[b][v] = vfma(w1, vbroadcast(x[b][2 * jp + 1]), odd[b][v]);
+                    acc[b][v] = vfma(w0, vbroadcast(x[b][j]), acc[b][v]);
+                    odd[b][v] = vfma(w1, vbroadcast(x[b][h + j]), odd[b][v]);
                 }
             }
         }
-        if (cols & 1u) {
-            const auto* wp = panel + (cols - 1) * rp;
+        if (h > rest) {
+            const auto* wp = panel + (h - 1) * rp;
             for (std::size_t v = 0; v < V; ++v) {
                 const vfloat w0 = load(wp + v * w);
-                for (std::size_t b = 0; b < NB; ++b) acc[b][v] = vfma(w0, vbroadcast(x[b][cols - 1]), acc[b][v]);
+                for (std::size_t b = 0; b < NB; ++b) acc[b][v] = vfma(w0, vbroadcast(x[b][h - 1]), acc[b][v]);
             }
         }
     }
@@ -5578,30 +5727,30 @@ inline void accumulate_panel(const stored_element_t<W, Layout::panels>* panel, s
 /// One panel for NB avatars: y[b][rows] = (accumulate ? y[b] : bias) + scale * (W x[b]).
 /// Batches v0 .. v0 + V - 1 of panel p.
 template <WeightType W, std::size_t V, std::size_t NB>
-inline void run_panel(const PackedMatrix<W, Layout::panels>& m, std::size_t p, std::size_t v0,
+inline void run_panel(const PanelsRef& m, std::size_t p, std::size_t v0,
                       const float* const* x, const float* bias, float* const* y, bool accumulate) noexcept {
+    constexpr bool has_scales = std::is_same_v<W, std::int8_t>;
     vfloat acc[NB][V];
     for (std::size_t b = 0; b < NB; ++b)
         for (std::size_t v = 0; v < V; ++v) acc[b][v] = vzero();
-    accumulate_panel<W, V, NB>(m.panel(p) + v0 * lanes, m.panel_batches(p) * lanes, m.cols(), x, acc);
+    accumulate_panel<W, V, NB>(panel<W>(m, p) + v0 * lanes, panel_batches(m, p) * lanes, m.cols, x, acc);
     const std::size_t row0 = p * panel_rows + v0 * lanes;
     for (std::size_t v = 0; v < V; ++v) {
         const std::size_t r = row0 + v * lanes;
         vfloat scale = vbroadcast(1.0f);
-        if constexpr (PackedMatrix<W, Layout::panels>::has_scales) scale = vload(m.scales() + r);
+        if constexpr (has_scales) scale = vload(m.scales + r);
         const vfloat base = accumulate ? vzero() : (bias ? vload(bias + r) : vzero());
         for (std::size_t b = 0; b < NB; ++b) {
             const vfloat add = accumulate ? vload(y[b] + r) : base;
-            vstore(y[b] + r, PackedMatrix<W, Layout::panels>::has_scales ? vfma(acc[b][v], scale, add)
-                                                                          : acc[b][v] + add);
+            vstore(y[b] + r, has_scales ? vfma(acc[b][v], scale, add) : acc[b][v] + add);
         }
     }
 }
 
 template <WeightType W, std::size_t NB>
-inline void run_panel_any(const PackedMatrix<W, Layout::panels>& m, std::size_t p, const float* const* x,
+inline void run_panel_any(const PanelsRef& m, std::size_t p, const float* const* x,
                           const float* bias, float* const* y, bool accumulate) noexcept {
-    const std::size_t vp = m.panel_batches(p);
+    const std::size_t vp = panel_batches(m, p);
     if constexpr (NB == 1) {
         switch (vp) {
             case 4: run_panel<W, 4, 1>(m, p, 0, x, bias, y, accumulate); break;
@@ -5627,7 +5776,7 @@ inline void run_panel_any(const PackedMatrix<W, Layout::panels>& m, std::size_t 
 }
 
 template <WeightType W, std::size_t NB = batch_tile>
-inline void run_tile(const PackedMatrix<W, Layout::panels>& m, std::size_t p, std::size_t nb,
+inline void run_tile(const PanelsRef& m, std::size_t p, std::size_t nb,
                      const float* const* x, const float* bias, float* const* y, bool accumulate) noexcept {
     if constexpr (NB == 1) {
         run_panel_any<W, 1>(m, p, x, bias, y, accumulate);
@@ -5638,13 +5787,15 @@ inline void run_tile(const PackedMatrix<W, Layout::panels>& m, std::size_t p, st
 }
 
 /// For avatars b in [0, n): y(b)[0, rows_padded) = (accumulate ? y(b) : bias) + W * x(b).
-/// x(b) must hold m.cols() floats (any alignment); y(b) rows_padded floats, 64-byte aligned.
-/// Loops panels outermost, so each panel is read from memory once for all n avatars.
+/// x(b) must hold m.cols floats (any alignment); y(b) rows_padded floats, 64-byte aligned.
+/// Loops panels outermost, so each panel is read from memory once for all n avatars. m must be
+/// packed for this translation unit's width (m.lanes == lanes).
 template <WeightType W, class GetX, class GetY>
-inline void gemv(const PackedMatrix<W, Layout::panels>& m, std::size_t n, GetX&& get_x, GetY&& get_y,
-                 const float* bias, bool accumulate) noexcept {
+inline void gemv(const PanelsRef& m, std::size_t n, GetX&& get_x, GetY&& get_y, const float* bias,
+                 bool accumulate) noexcept {
     static_assert(panel_vectors == 4, "run_panel_any dispatches 1..4 batches per panel");
-    const std::size_t panels = m.panel_count();
+    ENVMOTION_ASSERT(m.lanes == lanes, "gemv: matrix packed for another SIMD width");
+    const std::size_t panels = panel_count(m);
     for (std::size_t p = 0; p < panels; ++p) {
         for (std::size_t b0 = 0; b0 < n; b0 += batch_tile) {
             const std::size_t nb = n - b0 < batch_tile ? n - b0 : batch_tile;
@@ -5685,11 +5836,10 @@ inline void apply_activation(float* y, std::size_t n) noexcept {
     }
 }
 
+}  // namespace ENVMOTION_SIMD_ISA
 }  // namespace envmotion::nn::detail::simd
 
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
-#pragma GCC diagnostic pop
-#endif
+ENVMOTION_GCC12_AVX512_GUARD_END
 
 #endif
 // ---- end include/envmotion/nn/detail/simd/gemv.hpp ----
@@ -5784,7 +5934,7 @@ public:
                     for (std::size_t r = 0; r < Out; ++r) l.out_[r] = Act::apply(l.out_[r]);
             }
         } else {
-            detail::simd::gemv(w.weights(), n, input,
+            detail::simd::gemv<W>(w.weights().ref(), n, input,
                                [&layer](std::size_t b) -> float* { return layer(b).out_.data(); }, w.bias(), false);
             if constexpr (!std::is_same_v<Act, activation::Identity>)
                 for (std::size_t b = 0; b < n; ++b)
@@ -5937,9 +6087,9 @@ public:
             }
         } else {
             auto gates = [&layer](std::size_t b) -> float* { return layer(b).gates_.data(); };
-            detail::simd::gemv(w.input_weights(), n, input, gates, w.bias(), false);
-            detail::simd::gemv(
-                w.recurrent_weights(), n, [&layer](std::size_t b) -> const float* { return layer(b).h_.data(); },
+            detail::simd::gemv<W>(w.input_weights().ref(), n, input, gates, w.bias(), false);
+            detail::simd::gemv<W>(
+                w.recurrent_weights().ref(), n, [&layer](std::size_t b) -> const float* { return layer(b).h_.data(); },
                 gates, nullptr, true);
             for (std::size_t b = 0; b < n; ++b) {
                 Lstm& l = layer(b);
@@ -11113,37 +11263,25 @@ inline std::vector<double> channel_weights(const std::vector<std::string>& targe
 #ifndef ENVMOTION_TRAIN_LOSS_CURVE_HPP
 #define ENVMOTION_TRAIN_LOSS_CURVE_HPP
 
-// ---- begin include/envmotion/train/detail/eigen_include.hpp ----
-// Includes Eigen/Core with GCC 12's false AVX-512 -W(maybe-)uninitialized warnings silenced.
-#ifndef ENVMOTION_TRAIN_DETAIL_EIGEN_INCLUDE_HPP
-#define ENVMOTION_TRAIN_DETAIL_EIGEN_INCLUDE_HPP
-
-// GCC 12 reports its own _mm512_undefined_* self-initialisation as -W(maybe-)uninitialized when
-// Eigen's float GEMM packing and tanh/logistic kernels inline AVX-512 intrinsics (GCC bug
-// 105593, fixed in GCC 13). The warning is attributed to the intrinsic headers, so the pragma
-// has to be active where they are first parsed: every train header includes this one first.
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-#endif
-#include <Eigen/Core>
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ == 12
-#pragma GCC diagnostic pop
-#endif
-
-#endif
-// ---- end include/envmotion/train/detail/eigen_include.hpp ----
+ENVMOTION_GCC12_AVX512_GUARD_BEGIN
+#include <Eigen/Core>  // first, inside the guard (see detail/gcc12_avx512_guard.hpp)
+ENVMOTION_GCC12_AVX512_GUARD_END
 // ---- begin include/envmotion/train/trainer.hpp ----
 // train::Trainer: epochs of truncated BPTT over a dataset's takes, dev loss, early stopping, checkpoints, model file.
 #ifndef ENVMOTION_TRAIN_TRAINER_HPP
 #define ENVMOTION_TRAIN_TRAINER_HPP
 
+ENVMOTION_GCC12_AVX512_GUARD_BEGIN
+#include <Eigen/Core>  // first, inside the guard (see detail/gcc12_avx512_guard.hpp)
+ENVMOTION_GCC12_AVX512_GUARD_END
 // ---- begin include/envmotion/train/lstm_dense_net.hpp ----
 // train::LstmDenseNet: the trainable LSTM + Dense parameters in one flat vector, and conversion to/from PyTorch layout.
 #ifndef ENVMOTION_TRAIN_LSTM_DENSE_NET_HPP
 #define ENVMOTION_TRAIN_LSTM_DENSE_NET_HPP
 
+ENVMOTION_GCC12_AVX512_GUARD_BEGIN
+#include <Eigen/Core>  // first, inside the guard (see detail/gcc12_avx512_guard.hpp)
+ENVMOTION_GCC12_AVX512_GUARD_END
 
 #include <cstddef>
 #include <string>
@@ -11346,6 +11484,9 @@ private:
 #ifndef ENVMOTION_TRAIN_TBPTT_HPP
 #define ENVMOTION_TRAIN_TBPTT_HPP
 
+ENVMOTION_GCC12_AVX512_GUARD_BEGIN
+#include <Eigen/Core>  // first, inside the guard (see detail/gcc12_avx512_guard.hpp)
+ENVMOTION_GCC12_AVX512_GUARD_END
 
 #include <cstddef>
 #include <string>
@@ -12328,6 +12469,9 @@ inline void write_loss_curve(const std::filesystem::path& path, const std::vecto
 #ifndef ENVMOTION_TRAIN_PROGRESS_HPP
 #define ENVMOTION_TRAIN_PROGRESS_HPP
 
+ENVMOTION_GCC12_AVX512_GUARD_BEGIN
+#include <Eigen/Core>  // first, inside the guard (see detail/gcc12_avx512_guard.hpp)
+ENVMOTION_GCC12_AVX512_GUARD_END
 
 #include <chrono>
 #include <cmath>
@@ -12443,6 +12587,274 @@ private:
 #ifndef ENVMOTION_RUNTIME_NETWORK_HPP
 #define ENVMOTION_RUNTIME_NETWORK_HPP
 
+// ---- begin include/envmotion/nn/dynamic_simd_lstm_dense.hpp ----
+// nn::DynamicSimdLstmDense: LSTM + Dense with sizes chosen at run time on the Simd kernels (padded at load).
+#ifndef ENVMOTION_NN_DYNAMIC_SIMD_LSTM_DENSE_HPP
+#define ENVMOTION_NN_DYNAMIC_SIMD_LSTM_DENSE_HPP
+
+// ---- begin include/envmotion/nn/detail/simd/kernel_table_impl.hpp ----
+// detail::simd::kernel_table(): this translation unit's Simd kernels (its flags' instruction set) as a KernelTable.
+#ifndef ENVMOTION_NN_DETAIL_SIMD_KERNEL_TABLE_IMPL_HPP
+#define ENVMOTION_NN_DETAIL_SIMD_KERNEL_TABLE_IMPL_HPP
+
+
+#include <cstddef>
+#include <cstdint>
+
+ENVMOTION_GCC12_AVX512_GUARD_BEGIN
+
+namespace envmotion::nn::detail::simd {
+inline namespace ENVMOTION_SIMD_ISA {
+
+template <WeightType W>
+inline void gemv_arrays(const PanelsRef& m, std::size_t n, const float* const* x, const float* bias, float* const* y,
+                        bool accumulate) noexcept {
+    gemv<W>(
+        m, n, [x](std::size_t b) { return x[b]; }, [y](std::size_t b) { return y[b]; }, bias, accumulate);
+}
+
+inline float fma_loop(std::size_t iterations) noexcept {
+    // 16 independent chains hide the FMA latency (4 cycles x 2 ports on current x86 cores);
+    // the multiplier is just below 1 and the addend small, so values stay finite and normal.
+    constexpr std::size_t chains = 16;
+    vfloat acc[chains];
+    for (std::size_t k = 0; k < chains; ++k) acc[k] = vbroadcast(1.0f + 0.001f * static_cast<float>(k));
+    const vfloat a = vbroadcast(0.999999f), b = vbroadcast(1e-7f);
+    for (std::size_t i = 0; i < iterations; ++i)
+        for (std::size_t k = 0; k < chains; ++k) acc[k] = vfma(acc[k], a, b);
+    vfloat s = vzero();
+    for (std::size_t k = 0; k < chains; ++k) s = s + acc[k];
+    alignas(64) float out[lanes];
+    vstore(out, s);
+    float r = 0.0f;
+    for (std::size_t k = 0; k < lanes; ++k) r += out[k];
+    return r;
+}
+
+inline float read_sum(const float* p, std::size_t n) noexcept {
+    // Four quarters of the buffer read concurrently, two accumulators each: several sequential
+    // streams keep more cache-line requests in flight than one (measured 28 GB/s against 25 GB/s
+    // for one stream on a Sapphire Rapids class Xeon), so this is the machine's streaming read
+    // bandwidth, not one loop's.
+    constexpr std::size_t streams = 4, chains = 2;
+    vfloat acc[streams][chains];
+    for (auto& a : acc)
+        for (auto& c : a) c = vzero();
+    const std::size_t part = n / streams;
+    for (std::size_t i = 0; i + chains * lanes <= part; i += chains * lanes)
+        for (std::size_t s = 0; s < streams; ++s)
+            for (std::size_t k = 0; k < chains; ++k) acc[s][k] = acc[s][k] + vload(p + s * part + i + k * lanes);
+    vfloat sum = vzero();
+    for (auto& a : acc)
+        for (auto& c : a) sum = sum + c;
+    alignas(64) float out[lanes];
+    vstore(out, sum);
+    float r = 0.0f;
+    for (std::size_t k = 0; k < lanes; ++k) r += out[k];
+    return r;
+}
+
+/// The kernels compiled in this translation unit (ENVMOTION_SIMD_ISA_NAME, `lanes` floats wide).
+inline const KernelTable& kernel_table() noexcept {
+    static const KernelTable table{ENVMOTION_SIMD_ISA_NAME, lanes, &gemv_arrays<float>, &gemv_arrays<bf16>,
+                                   &gemv_arrays<std::int8_t>, &lstm_cell, &fma_loop, &read_sum};
+    return table;
+}
+
+}  // namespace ENVMOTION_SIMD_ISA
+}  // namespace envmotion::nn::detail::simd
+
+ENVMOTION_GCC12_AVX512_GUARD_END
+
+#endif
+// ---- end include/envmotion/nn/detail/simd/kernel_table_impl.hpp ----
+
+#include <cstddef>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace envmotion::nn {
+
+/// Immutable packed weights of an In -> LSTM(Hidden) -> Dense(Out) model whose sizes are known only
+/// at run time, for one set of Simd kernels (detail::KernelTable: this translation unit's by
+/// default, or the one nn::dispatch chose from CPUID). Every gate block and the output are padded
+/// to a multiple of the kernels' width at load, so any shape runs the same kernels as the
+/// compile-time sized LstmDense<..., backend::Simd, W> (and, on the same kernels, gives the same
+/// results bit for bit). Share between avatars as std::shared_ptr<const DynamicSimdWeights>.
+template <WeightType W = float>
+class DynamicSimdWeights {
+public:
+    using matrix_type = detail::PackedMatrix<W, detail::Layout::panels>;
+
+    explicit DynamicSimdWeights(const LstmDenseParams& p,
+                                const detail::KernelTable& kernels = detail::simd::kernel_table())
+        : kernels_(&kernels),
+          in_(p.input()),
+          hidden_(p.hidden()),
+          out_(p.output()),
+          gate_stride_(detail::pad_rows(p.hidden(), kernels.lanes)),
+          out_stride_(detail::pad_rows(p.output(), kernels.lanes)) {
+        p.validate("DynamicSimdWeights");
+        if (kernels.gemv<W>() == nullptr || kernels.lstm_cell == nullptr)
+            ENVMOTION_THROW(invalid_argument, std::string("DynamicSimdWeights: kernel table '") + kernels.isa +
+                                                  "' has no " + weight_type_name<W>() + " kernels");
+        const std::size_t rows = 4 * gate_stride_;
+        std::vector<float> ih(rows * in_, 0.0f), hh(rows * hidden_, 0.0f);
+        bias_ = detail::AlignedBuffer<float>(rows);
+        for (std::size_t g = 0; g < 4; ++g)
+            for (std::size_t k = 0; k < hidden_; ++k) {
+                const std::size_t src = g * hidden_ + k, dst = g * gate_stride_ + k;
+                for (std::size_t c = 0; c < in_; ++c) ih[dst * in_ + c] = p.lstm.weight_ih[src * in_ + c];
+                for (std::size_t c = 0; c < hidden_; ++c) hh[dst * hidden_ + c] = p.lstm.weight_hh[src * hidden_ + c];
+                bias_[dst] = p.lstm.bias_ih[src] + p.lstm.bias_hh[src];
+            }
+        ih_ = matrix_type(ih.data(), rows, in_, kernels.lanes);
+        hh_ = matrix_type(hh.data(), rows, hidden_, kernels.lanes);
+        dense_ = matrix_type(p.dense.weight.data(), out_, hidden_, kernels.lanes);
+        dense_bias_ = detail::AlignedBuffer<float>(out_stride_);
+        for (std::size_t r = 0; r < out_; ++r) dense_bias_[r] = p.dense.bias[r];
+    }
+
+    std::size_t input() const noexcept { return in_; }
+    std::size_t hidden() const noexcept { return hidden_; }
+    std::size_t output() const noexcept { return out_; }
+    /// Rows per gate block (hidden rounded up to the kernels' width) and the padded output size.
+    std::size_t gate_stride() const noexcept { return gate_stride_; }
+    std::size_t out_stride() const noexcept { return out_stride_; }
+    const detail::KernelTable& kernels() const noexcept { return *kernels_; }
+    const matrix_type& input_weights() const noexcept { return ih_; }
+    const matrix_type& recurrent_weights() const noexcept { return hh_; }
+    const matrix_type& dense_weights() const noexcept { return dense_; }
+    const float* gate_bias() const noexcept { return bias_.data(); }
+    const float* dense_bias() const noexcept { return dense_bias_.data(); }
+    /// Heap bytes held (weights, scales, biases).
+    std::size_t bytes() const noexcept {
+        return ih_.bytes() + hh_.bytes() + dense_.bytes() + (bias_.size() + dense_bias_.size()) * sizeof(float);
+    }
+
+private:
+    const detail::KernelTable* kernels_;
+    std::size_t in_, hidden_, out_, gate_stride_, out_stride_;
+    matrix_type ih_, hh_, dense_;
+    detail::AlignedBuffer<float> bias_, dense_bias_;
+};
+
+/// One avatar of a run-time sized LSTM -> Dense (identity output) model on the Simd kernels. The
+/// state (h, c, gates, output) is allocated in the constructor; step() is noexcept and allocates
+/// nothing. Copying shares the weights and copies the state.
+template <WeightType W = float>
+class DynamicSimdLstmDense {
+public:
+    using Weights = DynamicSimdWeights<W>;
+
+    explicit DynamicSimdLstmDense(std::shared_ptr<const Weights> w)
+        : w_(std::move(w)),
+          h_(w_ ? w_->gate_stride() : 0),
+          c_(w_ ? w_->gate_stride() : 0),
+          gates_(w_ ? 4 * w_->gate_stride() : 0),
+          y_(w_ ? w_->out_stride() : 0) {
+        if (!w_) ENVMOTION_THROW(invalid_argument, "DynamicSimdLstmDense: null weights");
+    }
+    /// Packs p for `kernels` (this translation unit's by default).
+    explicit DynamicSimdLstmDense(const LstmDenseParams& p,
+                                  const detail::KernelTable& kernels = detail::simd::kernel_table())
+        : DynamicSimdLstmDense(std::make_shared<const Weights>(p, kernels)) {}
+
+    std::size_t input() const noexcept { return w_->input(); }
+    std::size_t hidden() const noexcept { return w_->hidden(); }
+    std::size_t output() const noexcept { return w_->output(); }
+    const std::shared_ptr<const Weights>& weights() const noexcept { return w_; }
+
+    void reset() noexcept {
+        h_.fill_zero();
+        c_.fill_zero();
+    }
+
+    /// One frame: x holds input() values; returns output() values (valid until the next step).
+    std::span<const float> step(std::span<const float> x) noexcept {
+        ENVMOTION_ASSERT(x.size() == input(), "DynamicSimdLstmDense::step: wrong input size");
+        const Weights& w = *w_;
+        const detail::KernelTable& k = w.kernels();
+        const detail::GemvFn gemv = k.gemv<W>();
+        const float* xp = x.data();
+        const float* hp = h_.data();
+        float* gp = gates_.data();
+        float* yp = y_.data();
+        gemv(w.input_weights().ref(), 1, &xp, w.gate_bias(), &gp, false);
+        gemv(w.recurrent_weights().ref(), 1, &hp, nullptr, &gp, true);
+        k.lstm_cell(gp, w.gate_stride(), c_.data(), h_.data());
+        gemv(w.dense_weights().ref(), 1, &hp, w.dense_bias(), &yp, false);
+        return std::span<const float>(y_.data(), output());
+    }
+
+    /// Hidden and cell state after the last step (hidden() values each).
+    std::span<const float> hidden_state() const noexcept { return {h_.data(), hidden()}; }
+    std::span<const float> cell_state() const noexcept { return {c_.data(), hidden()}; }
+
+    /// Runs statefully from reset over inputs.size() / input() frames (row-major); returns
+    /// frames x output() values (offline: allocates).
+    std::vector<float> run(std::span<const float> inputs) {
+        reset();
+        const std::size_t steps = inputs.size() / input();
+        std::vector<float> ys;
+        ys.reserve(steps * output());
+        for (std::size_t t = 0; t < steps; ++t) {
+            const auto y = step(inputs.subspan(t * input(), input()));
+            ys.insert(ys.end(), y.begin(), y.end());
+        }
+        return ys;
+    }
+
+private:
+    std::shared_ptr<const Weights> w_;
+    detail::AlignedBuffer<float> h_, c_, gates_, y_;
+};
+
+}  // namespace envmotion::nn
+
+#endif
+// ---- end include/envmotion/nn/dynamic_simd_lstm_dense.hpp ----
+#if ENVMOTION_RUNTIME_DISPATCH
+// ---- begin include/envmotion/nn/dispatch.hpp ----
+// nn::dispatch: the Simd kernels chosen at start-up from CPUID (compiled parts; link envmotion::dispatch).
+#ifndef ENVMOTION_NN_DISPATCH_HPP
+#define ENVMOTION_NN_DISPATCH_HPP
+
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+/// Run-time dispatch for the compiled parts (the CLI, envmotion_c, the benchmarks): the network
+/// kernels are compiled once per instruction set in their own small translation units
+/// (src/dispatch/kernels_<isa>.cpp; on x86-64: sse2 = the x86-64 baseline, avx2 = x86-64-v3
+/// (AVX2 + FMA), avx512 = x86-64-v4 (AVX-512 F/BW/DQ/VL); elsewhere one level for the target's
+/// flags), and one is chosen on first use: the best the CPU and the OS (XSAVE state) support, or
+/// the one the environment variable ENVMOTION_SIMD names (sse2|avx2|avx512|...). These
+/// functions are defined in the static library envmotion::dispatch, not in the headers;
+/// header-only code selects its kernels with its compiler flags (detail::simd::kernel_table()).
+namespace envmotion::nn::dispatch {
+
+/// Every level compiled into this build, baseline first (whether or not this CPU runs it).
+std::vector<const detail::KernelTable*> compiled();
+/// The compiled levels this CPU and OS support, baseline first (the last is the best).
+std::vector<const detail::KernelTable*> available();
+/// The level named `isa` if it is compiled in and this CPU supports it, else nullptr.
+const detail::KernelTable* find(std::string_view isa) noexcept;
+/// The level used by make_network in the compiled parts, chosen once (thread-safe): ENVMOTION_SIMD
+/// if set and non-empty, else the best available. invalid_argument naming the variable, the
+/// value and the available levels when ENVMOTION_SIMD names an unknown level or one this CPU lacks.
+const detail::KernelTable& active();
+/// One line for `envmotion nn info` and logs: "avx512 (available: sse2 avx2 avx512; ENVMOTION_SIMD unset)".
+std::string describe();
+
+}  // namespace envmotion::nn::dispatch
+
+#endif
+// ---- end include/envmotion/nn/dispatch.hpp ----
+#endif
 
 #include <cstddef>
 #include <memory>
@@ -12641,23 +13053,57 @@ private:
     std::shared_ptr<const nn::LstmDenseParams> params_;
 };
 
+/// Any shape on the Simd kernels (nn::DynamicSimdLstmDense, padded at load): the kernels of this
+/// translation unit's flags, or the run-time dispatched ones (nn::dispatch) in the compiled parts.
+template <nn::WeightType W = float>
+class SimdNetwork final : public Network {
+public:
+    explicit SimdNetwork(const nn::LstmDenseParams& p,
+                         const nn::detail::KernelTable& kernels = nn::detail::simd::kernel_table())
+        : weights_(std::make_shared<const nn::DynamicSimdWeights<W>>(p, kernels)) {}
+    std::size_t input() const noexcept override { return weights_->input(); }
+    std::size_t hidden() const noexcept override { return weights_->hidden(); }
+    std::size_t output() const noexcept override { return weights_->output(); }
+    std::string kernel() const override {
+        return "dynamic " + std::to_string(input()) + "x" + std::to_string(hidden()) + "x" + std::to_string(output()) +
+               " simd " + weights_->kernels().isa + " " + nn::weight_type_name<W>();
+    }
+    std::unique_ptr<NetworkState> make_state() const override { return std::make_unique<State>(weights_); }
+    const nn::DynamicSimdWeights<W>& weights() const noexcept { return *weights_; }
+
+private:
+    class State final : public NetworkState {
+    public:
+        explicit State(std::shared_ptr<const nn::DynamicSimdWeights<W>> w) : net_(std::move(w)) {}
+        void reset() noexcept override { net_.reset(); }
+        std::span<const float> step(std::span<const float> x) noexcept override { return net_.step(x); }
+
+    private:
+        nn::DynamicSimdLstmDense<W> net_;
+    };
+
+    std::shared_ptr<const nn::DynamicSimdWeights<W>> weights_;
+};
+
 /// A shape compiled into make_network: In -> Hidden -> Out.
 template <std::size_t In, std::size_t Hidden, std::size_t Out>
 struct Shape {
     static constexpr std::size_t input = In, hidden = Hidden, output = Out;
 };
 
-/// The shapes make_network runs with compile-time sized SIMD kernels: the shipped models
-/// (51 pose values + 50 sensor cells, or 51 without the sensor, LSTM 256 -> 31 CMU joints x 3
-/// + root height), the paper's LSTM width 1000 on the same outputs, and the locomotion models
-/// (+ 12 locomotion inputs = 113, with or without the 2 contact outputs = 96 / 94). Other shapes
-/// run on DynamicNetwork (correct, several times slower); compile yours in with make_network<YourShapes>.
+/// The shapes make_network runs with compile-time sized SIMD kernels in header-only code: the
+/// shipped models (51 pose values + 50 sensor cells, or 51 without the sensor, LSTM 256 -> 31 CMU
+/// joints x 3 + root height), the paper's LSTM width 1000 on the same outputs, and the locomotion
+/// models (+ 12 locomotion inputs = 113, with or without the 2 contact outputs = 96 / 94). Other
+/// shapes run on SimdNetwork (the same kernels, sizes padded at load); compile yours in with
+/// make_network<YourShapes>. The compiled parts (ENVMOTION_RUNTIME_DISPATCH) run every shape on
+/// SimdNetwork with the kernels chosen from CPUID.
 using DefaultShapes = std::tuple<Shape<101, 256, 94>, Shape<51, 256, 94>, Shape<101, 1000, 94>, Shape<51, 1000, 94>, Shape<113, 256, 96>,
                                  Shape<113, 256, 94>>;
 
 /// How make_network chooses.
 enum class NetworkKernel {
-    automatic,  ///< a compiled SIMD shape when the file's shape is in the list, else dynamic
+    automatic,  ///< the Simd kernels: a compiled shape from the list, else SimdNetwork (dispatched in the compiled parts)
     reference,  ///< always the run-time sized reference loops (for checks)
 };
 
@@ -12680,12 +13126,26 @@ std::shared_ptr<const Network> compiled_network(const io::ModelFile& mf) {
 }  // namespace detail
 
 /// The network of a model file (offline: allocates, validates).
+/// SimdNetwork for a model file on the given kernels (bf16 files on bf16 storage).
+inline std::shared_ptr<const Network> make_simd_network(const io::ModelFile& mf, const nn::detail::KernelTable& kernels) {
+    if (mf.dtype == io::WeightDtype::bf16) return std::make_shared<const SimdNetwork<nn::bf16>>(mf.params, kernels);
+    return std::make_shared<const SimdNetwork<float>>(mf.params, kernels);
+}
+
+/// The network of a model file (offline: allocates, validates). automatic: in the compiled parts
+/// (ENVMOTION_RUNTIME_DISPATCH=1, linked with envmotion::dispatch) SimdNetwork on nn::dispatch::active()
+/// for every shape; in header-only code a compiled shape of Shapes, else SimdNetwork on this
+/// translation unit's kernels.
 template <class Shapes = DefaultShapes>
 std::shared_ptr<const Network> make_network(const io::ModelFile& mf, NetworkKernel kernel = NetworkKernel::automatic) {
     mf.params.validate("make_network");
-    if (kernel == NetworkKernel::automatic)
-        if (auto n = detail::compiled_network<Shapes>(mf)) return n;
-    return std::make_shared<const DynamicNetwork>(mf.params);
+    if (kernel == NetworkKernel::reference) return std::make_shared<const DynamicNetwork>(mf.params);
+#if ENVMOTION_RUNTIME_DISPATCH
+    return make_simd_network(mf, nn::dispatch::active());
+#else
+    if (auto n = detail::compiled_network<Shapes>(mf)) return n;
+    return make_simd_network(mf, nn::detail::simd::kernel_table());
+#endif
 }
 
 }  // namespace envmotion::runtime
