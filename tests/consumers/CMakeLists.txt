@@ -14,3 +14,16 @@ foreach(_kind add_subdirectory find_package fetchcontent)
       --test-command "${CMAKE_CURRENT_BINARY_DIR}/${_kind}/consumer")
   set_tests_properties(consumer_${_kind} PROPERTIES LABELS "consumer")
 endforeach()
+
+# An installed prefix (cmake --install to a folder of the build tree), then a C++ and a C consumer
+# built against it with find_package only: the include directory and envmotion::c must come from
+# the package. Cheap (one light header, one C file): about 3 s.
+if(ENVMOTION_INSTALL AND TARGET envmotion_c)
+  enable_language(C)
+  add_test(NAME consumer_installed
+    COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DPREFIX=${CMAKE_CURRENT_BINARY_DIR}/installed_prefix
+      -DSRC=${CMAKE_CURRENT_SOURCE_DIR}/installed -DWORK=${CMAKE_CURRENT_BINARY_DIR}/installed
+      "-DGENERATOR=${CMAKE_GENERATOR}" -DCXX=${CMAKE_CXX_COMPILER} -DCC=${CMAKE_C_COMPILER}
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/install_and_build.cmake)
+  set_tests_properties(consumer_installed PROPERTIES LABELS "consumer")
+endif()
