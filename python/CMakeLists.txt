@@ -9,6 +9,9 @@ set_target_properties(envmotion_python PROPERTIES
   CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON)
 target_link_libraries(envmotion_python PRIVATE envmotion::envmotion envmotion_project_options)
+if(TARGET envmotion_dispatch)
+  envmotion_use_dispatch(envmotion_python)  # the network kernels chosen from CPUID, as in the CLI (nn/dispatch.hpp)
+endif()
 # The pure-Python files, copied when they change.
 file(GLOB _em_py CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/envmotion/*.py")
 set(_em_py_out "")
