@@ -5,7 +5,9 @@
 # envmotion / Eigen, the step against the read-bandwidth roofline).
 #   tools/bench_portable.sh [rounds]          (default 3 rounds of each build, 3 repetitions each)
 # Environment: CXX (g++-12), ENVMOTION_BENCH_DIR (build-bench), ENVMOTION_BENCH_FILTER (regex),
-#              ENVMOTION_BENCH_SKIP_BUILD=1 to rerun without building.
+#              ENVMOTION_BENCH_SKIP_BUILD=1 to rerun without building, ENVMOTION_BENCH_SKIP_RUN=1 to
+#              print the tables of the last run again, ENVMOTION_BENCH_TIME=cpu|real (cpu: the
+#              default, since a shared machine inflates wall time; the counters are per CPU second).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 rounds="${1:-3}"
@@ -26,17 +28,18 @@ if [ "${ENVMOTION_BENCH_SKIP_BUILD:-0}" != 1 ]; then
 fi
 out="$top/results"
 mkdir -p "$out"
-rm -f "$out"/*.json
+[ "${ENVMOTION_BENCH_SKIP_RUN:-0}" = 1 ] || rm -f "$out"/*.json
 for r in $(seq 1 "$rounds"); do
+  [ "${ENVMOTION_BENCH_SKIP_RUN:-0}" = 1 ] && break
   for b in readme native; do
     echo "=== round $r: $b"
     "$top/$b/bin/envmotion_benchmarks" --benchmark_filter="$filter" --benchmark_repetitions=3 \
       --benchmark_report_aggregates_only=true --benchmark_format=json >"$out/$b.$r.json" 2>/dev/null
   done
 done
-python3 - "$out" "$rounds" <<'PY'
+python3 - "$out" "$rounds" "${ENVMOTION_BENCH_TIME:-cpu}" <<'PY'
 import json, statistics, sys, os, re
-out, rounds = sys.argv[1], int(sys.argv[2])
+out, rounds, which = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 def load(build):
     times, counters = {}, {}
     for r in range(1, rounds + 1):
@@ -45,7 +48,7 @@ def load(build):
             if b.get("aggregate_name") != "median": continue
             name = b["run_name"]
             scale = {"ns": 1e-3, "us": 1.0, "ms": 1e3}[b["time_unit"]]
-            times.setdefault(name, []).append(b["real_time"] * scale)
+            times.setdefault(name, []).append(b[which + "_time"] * scale)
             for c in ("GFLOP/s", "GB/s", "weight_GB/s"):
                 if c in b: counters.setdefault((name, c), []).append(b[c])
     ctx = d["context"]
@@ -54,7 +57,8 @@ rt, rc, ctx = load("readme")
 nt, nc, _ = load("native")
 cpu = open("/proc/cpuinfo").read()
 model = re.search(r"model name\s*:\s*(.*)", cpu).group(1)
-print(f"\nCPU: {model}, {ctx.get('num_cpus')} cores at {ctx.get('mhz_per_cpu')} MHz; medians of {rounds} alternating rounds x 3 repetitions (us)")
+print(f"\nCPU: {model}, {ctx.get('num_cpus')} cores at {ctx.get('mhz_per_cpu')} MHz, load average {os.getloadavg()[0]:.1f}; "
+      f"{which} time, medians of {rounds} alternating rounds x 3 repetitions (us)")
 print(f"{'benchmark':32} {'README build':>13} {'-march=native':>14} {'README/native':>14}")
 for name in sorted(set(rt) | set(nt)):
     a, b = rt.get(name), nt.get(name)
