@@ -7804,6 +7804,7 @@ inline std::pair<std::size_t, std::size_t> split_range(std::size_t n, std::size_
 namespace envmotion::nn {
 
 namespace detail::simd {
+inline namespace ENVMOTION_SIMD_ISA {  // instruction-set dependent code (see detail/xsimd_compat.hpp)
 /// Rows [r0, r1) (multiples of the SIMD width) of y = (accumulate ? y : bias) + W x for one
 /// avatar, through the same per-panel kernel as gemv(): every row gets the same summation order,
 /// so the values equal a whole-matrix gemv bit for bit.
@@ -7816,11 +7817,12 @@ inline void gemv_rows(const PackedMatrix<W, Layout::panels>& m, std::size_t r0, 
         const std::size_t p = r / panel_rows, v0 = (r % panel_rows) / lanes;
         const std::size_t left = m.panel_batches(p) - v0, want = (r1 - r) / lanes;
         const std::size_t v = left < want ? left : want;
+        const PanelsRef ref = m.ref();
         switch (v) {
-            case 4: run_panel<W, 4, 1>(m, p, v0, xs, bias, ys, accumulate); break;
-            case 3: run_panel<W, 3, 1>(m, p, v0, xs, bias, ys, accumulate); break;
-            case 2: run_panel<W, 2, 1>(m, p, v0, xs, bias, ys, accumulate); break;
-            default: run_panel<W, 1, 1>(m, p, v0, xs, bias, ys, accumulate); break;
+            case 4: run_panel<W, 4, 1>(ref, p, v0, xs, bias, ys, accumulate); break;
+            case 3: run_panel<W, 3, 1>(ref, p, v0, xs, bias, ys, accumulate); break;
+            case 2: run_panel<W, 2, 1>(ref, p, v0, xs, bias, ys, accumulate); break;
+            default: run_panel<W, 1, 1>(ref, p, v0, xs, bias, ys, accumulate); break;
         }
         r += (v == 0 ? 1 : v) * lanes;
     }
@@ -7838,6 +7840,7 @@ inline void lstm_cell_range(const float* gates, std::size_t stride, std::size_t 
         vstore(h_out + k, o * vtanh(cn));
     }
 }
+}  // namespace ENVMOTION_SIMD_ISA
 }  // namespace detail::simd
 
 /// One avatar of an LstmDense model (Simd backend, any weight type) whose step runs on
@@ -7906,8 +7909,8 @@ public:
         x_ = x.data();
         pool_->run(job_);  // allocation-free: job_ is built once
         cur_ ^= 1u;
-        detail::simd::gemv(
-            dense_->weights(), 1, [this](std::size_t) -> const float* { return h_[cur_].data(); },
+        detail::simd::gemv<typename lstm_dense_traits<Model>::weight_type>(
+            dense_->weights().ref(), 1, [this](std::size_t) -> const float* { return h_[cur_].data(); },
             [this](std::size_t) -> float* { return out_.data(); }, dense_->bias(), false);
         if constexpr (!std::is_same_v<Act, activation::Identity>) detail::simd::apply_activation<Act>(out_.data(), DW::out_stride);
         return output();
@@ -13069,9 +13072,51 @@ public:
                " simd " + weights_->kernels().isa + " " + nn::weight_type_name<W>();
     }
     std::unique_ptr<NetworkState> make_state() const override { return std::make_unique<State>(weights_); }
+    /// n avatars through the batched kernels (one pass over the weights per layer for all of
+    /// them), each bit-identical to its own make_state() (the kernels' summation order does not
+    /// depend on the batch). Two-thread states (make_threaded_state) are not on this path yet.
+    std::unique_ptr<NetworkBatch> make_batch(std::size_t n) const override { return std::make_unique<Batch>(weights_, n); }
     const nn::DynamicSimdWeights<W>& weights() const noexcept { return *weights_; }
 
 private:
+    class Batch final : public NetworkBatch {
+    public:
+        Batch(std::shared_ptr<const nn::DynamicSimdWeights<W>> w, std::size_t n) : w_(std::move(w)) {
+            for (std::size_t b = 0; b < n; ++b) {
+                h_.emplace_back(w_->gate_stride());
+                c_.emplace_back(w_->gate_stride());
+                g_.emplace_back(4 * w_->gate_stride());
+                y_.emplace_back(w_->out_stride());
+            }
+            for (std::size_t b = 0; b < n; ++b) {
+                hp_.push_back(h_[b].data());
+                gp_.push_back(g_[b].data());
+                yp_.push_back(y_[b].data());
+            }
+        }
+        std::size_t size() const noexcept override { return h_.size(); }
+        void reset(std::size_t b) noexcept override {
+            h_[b].fill_zero();
+            c_[b].fill_zero();
+        }
+        void step(std::size_t first, std::size_t count, const float* const* x) noexcept override {
+            const auto& w = *w_;
+            const auto& k = w.kernels();
+            const nn::detail::GemvFn gemv = k.template gemv<W>();
+            gemv(w.input_weights().ref(), count, x, w.gate_bias(), gp_.data() + first, false);
+            gemv(w.recurrent_weights().ref(), count, hp_.data() + first, nullptr, gp_.data() + first, true);
+            for (std::size_t b = first; b < first + count; ++b) k.lstm_cell(g_[b].data(), w.gate_stride(), c_[b].data(), h_[b].data());
+            gemv(w.dense_weights().ref(), count, hp_.data() + first, w.dense_bias(), yp_.data() + first, false);
+        }
+        std::span<const float> output(std::size_t b) const noexcept override { return {y_[b].data(), w_->output()}; }
+
+    private:
+        std::shared_ptr<const nn::DynamicSimdWeights<W>> w_;
+        std::vector<nn::detail::AlignedBuffer<float>> h_, c_, g_, y_;
+        std::vector<const float*> hp_;
+        std::vector<float*> gp_, yp_;
+    };
+
     class State final : public NetworkState {
     public:
         explicit State(std::shared_ptr<const nn::DynamicSimdWeights<W>> w) : net_(std::move(w)) {}
