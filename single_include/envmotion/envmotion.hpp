@@ -12863,6 +12863,7 @@ std::string describe();
 #include <memory>
 #include <span>
 #include <string>
+#include <string_view>
 #include <tuple>
 #include <type_traits>
 #include <vector>
@@ -13179,14 +13180,20 @@ inline std::shared_ptr<const Network> make_simd_network(const io::ModelFile& mf,
 
 /// The network of a model file (offline: allocates, validates). automatic: in the compiled parts
 /// (ENVMOTION_RUNTIME_DISPATCH=1, linked with envmotion::dispatch) SimdNetwork on nn::dispatch::active()
-/// for every shape; in header-only code a compiled shape of Shapes, else SimdNetwork on this
+/// for every shape, except a compiled shape when this translation unit's flags already give the
+/// chosen level (then the compiled type, which also has the two-thread step); in header-only code a compiled shape of Shapes, else SimdNetwork on this
 /// translation unit's kernels.
 template <class Shapes = DefaultShapes>
 std::shared_ptr<const Network> make_network(const io::ModelFile& mf, NetworkKernel kernel = NetworkKernel::automatic) {
     mf.params.validate("make_network");
     if (kernel == NetworkKernel::reference) return std::make_shared<const DynamicNetwork>(mf.params);
 #if ENVMOTION_RUNTIME_DISPATCH
-    return make_simd_network(mf, nn::dispatch::active());
+    // A compiled shape whose kernels are already the chosen level's (a -march=native build on its
+    // own machine) keeps its compiled type: the same kernels, plus the two-thread step.
+    const auto& k = nn::dispatch::active();
+    if (std::string_view(k.isa) == nn::detail::simd::kernel_table().isa)
+        if (auto n = detail::compiled_network<Shapes>(mf)) return n;
+    return make_simd_network(mf, k);
 #else
     if (auto n = detail::compiled_network<Shapes>(mf)) return n;
     return make_simd_network(mf, nn::detail::simd::kernel_table());
