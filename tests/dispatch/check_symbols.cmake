@@ -24,6 +24,11 @@ foreach(_entry IN LISTS OBJECTS)
        _sym STREQUAL "DW.ref.__gxx_personality_v0" OR _sym MATCHES "^xsimd::.*<xsimd::")
       continue()
     endif()
+    # Run-time type information of a function type (clang's -fsanitize=function, part of
+    # -fsanitize=undefined, emits it for indirect calls): data, the same bytes in every object.
+    if(_sym MATCHES "^typeinfo (name )?for [^<]*\\(.*\\)$")
+      continue()
+    endif()
     message(FATAL_ERROR "${_lvl}: ${_obj} defines '${_sym}' outside the namespace of its instruction set "
                         "(an inline function compiled with -march for ${_lvl} that another object may use)")
   endforeach()
