@@ -298,7 +298,7 @@ private:
     std::size_t B_, T_;
     detail::WorkerPool& pool_;
     Matrix X_, Y_, Tg_, dY_, Gt_, dG_, C_, Cprev_, Hout_, Hprev_, dHo_, h_, c_, dhn_, dcn_;
-    Matrix R_;                      // residuals y - t (velocity term only)
+    Matrix R_;  // residuals y - t (velocity term only)
     Vector mask_, weights_, velocity_weights_;
     bool velocity_on_ = false;
     std::vector<unsigned char> resets_;
