@@ -10003,17 +10003,25 @@ private:
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cctype>
 #include <chrono>
+#include <condition_variable>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <exception>
 #include <limits>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <memory>
+#include <mutex>
 #include <numeric>
+#include <optional>
 #include <random>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace envmotion::dataset {
@@ -10237,6 +10245,11 @@ struct DatasetOptions {
     double contact_height = 0.05;  ///< metres above the clip's floor for that joint
     double contact_speed = 0.30;   ///< m/s horizontal
     std::size_t contact_smooth_radius = 2;  ///< majority vote over 2r+1 frames (removes 1-2 frame flicker)
+    /// Threads over source files (>= 1; the default is every core). The output does not depend on it.
+    std::size_t threads = std::max<std::size_t>(1, std::thread::hardware_concurrency());
+    /// Pass 1 keeps the prepared clips up to this many bytes (56 bytes per joint and frame: 1.7 kB
+    /// per CMU frame at 30 fps) for pass 2; the others are loaded again there.
+    std::size_t clip_cache_bytes = std::size_t(256) << 20;
 };
 
 /// What one take contributed to the dataset.
@@ -10320,12 +10333,14 @@ std::pair<std::size_t, std::size_t> longest_walking_run(const skeleton::Clip<T>&
     return {best_a, best_b};
 }
 
-inline void compute_stats(const std::vector<float>& rows, std::size_t dim, const std::vector<std::pair<std::size_t, std::size_t>>& ranges,
-                          std::vector<float>& mean, std::vector<float>& stdev) {
-    std::vector<double> s(dim, 0.0), s2(dim, 0.0);
+/// Per-column mean and standard deviation of rows added one after the other (double sums).
+struct RunningStats {
+    std::vector<double> s, s2;
     double n = 0;
-    for (auto [a, b] : ranges)
-        for (std::size_t r = a; r < b; ++r) {
+    explicit RunningStats(std::size_t dim = 0) : s(dim, 0.0), s2(dim, 0.0) {}
+    void add(const float* rows, std::size_t count) {
+        const std::size_t dim = s.size();
+        for (std::size_t r = 0; r < count; ++r) {
             for (std::size_t k = 0; k < dim; ++k) {
                 const double v = rows[r * dim + k];
                 s[k] += v;
@@ -10333,17 +10348,22 @@ inline void compute_stats(const std::vector<float>& rows, std::size_t dim, const
             }
             n += 1;
         }
-    mean.assign(dim, 0.0f);
-    stdev.assign(dim, 1.0f);
-    if (n == 0) return;
-    for (std::size_t k = 0; k < dim; ++k) {
-        const double m = s[k] / n;
-        const double var = std::max(0.0, s2[k] / n - m * m);
-        mean[k] = static_cast<float>(m);
-        // A constant channel (e.g. a sensor cell never on in training) keeps unit scale.
-        stdev[k] = static_cast<float>(var > 1e-12 ? std::sqrt(var) : 1.0);
     }
-}
+    void finish(std::vector<float>& mean, std::vector<float>& stdev) const {
+        const std::size_t dim = s.size();
+        mean.assign(dim, 0.0f);
+        stdev.assign(dim, 1.0f);
+        if (n == 0) return;
+        for (std::size_t k = 0; k < dim; ++k) {
+            const double m = s[k] / n;
+            const double var = std::max(0.0, s2[k] / n - m * m);
+            mean[k] = static_cast<float>(m);
+            // A constant channel (e.g. a sensor cell never on in training) keeps unit scale.
+            stdev[k] = static_cast<float>(var > 1e-12 ? std::sqrt(var) : 1.0);
+        }
+    }
+};
+
 }  // namespace detail
 
 /// Foot-contact labels of a CMU-31 clip (frames x 2: left, right; 0 or 1): a foot is in contact
@@ -10438,50 +10458,32 @@ inline std::vector<std::string> file_splits(std::size_t n, std::uint64_t seed = 
     return detail::assign_splits(n, dev_fraction, rng);
 }
 
-/// Builds the training data from BVH files (see DatasetOptions; README/docs explain each stage):
-/// clean + scale + resample -> align the path with +Z -> [mirror] -> [crouch copy with a ceiling
-/// over its walking middle] -> virtual seated operator (upright spine by default, imitating the
-/// uncrouched motion: a seated user cannot crouch) with a random reaction delay -> delay
-/// estimate and correction (shift + trim) -> scene along the path (ceilings over crouch
-/// segments, walls / clutter / shelves beside it) -> sensor values -> targets in the heading frame.
-/// Deterministic for a seed. Offline: allocates and throws (errors name the file).
-inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, const DatasetOptions& o) {
-    using T = double;
-    const auto t_start = std::chrono::steady_clock::now();
-    if (files.empty()) ENVMOTION_THROW(invalid_argument, "build_dataset: no BVH files given");
-    if (!(o.crouch_fraction >= 0.0 && o.crouch_fraction <= 1.0))
-        ENVMOTION_THROW(invalid_argument, "build_dataset: crouch_fraction must be in [0, 1], found " + std::to_string(o.crouch_fraction));
-    if (!(o.dev_fraction >= 0.0 && o.dev_fraction < 1.0))
-        ENVMOTION_THROW(invalid_argument, "build_dataset: dev_fraction must be in [0, 1), found " + std::to_string(o.dev_fraction));
-    if (!(o.delay_min_ms >= 0.0 && o.delay_max_ms >= o.delay_min_ms))
-        ENVMOTION_THROW(invalid_argument, "build_dataset: expected 0 <= delay_min_ms <= delay_max_ms");
+// ---- build_dataset, stage by stage -------------------------------------------------------------
+// Pass 1, threads over files: load_source, then head_top_above_feet; the median of every frame's
+// head top calibrates the sensor (dataset_frame). Pass 2, per source file, a pipeline:
+//   prepare_takes (threads)  the take sources of a file: aligned clip [+ mirror], real low
+//                            postures, the noise-free operator that is the delay reference
+//   plan_take (in order)     every random draw of the take: crouch copy, reaction delay, operator
+//                            noise seed, scene. One generator seeded by DatasetOptions::seed, drawn
+//                            file after file as before, so no draw depends on thread scheduling
+//   make_take_rows (threads) operator, delay estimate, consistency window, sensor, targets
+//   the sink (in order)      statistics accumulate and rows go to memory or to disk
+// The output is the same bytes for any thread count.
 
-    // Pass 1: load every clip; the standing head top calibrates the sensor layers.
-    std::vector<skeleton::Clip<T>> clips;
-    std::vector<std::string> names;
-    std::vector<T> head_samples;
-    for (const auto& f : files) {
-        clips.push_back(align_path_to_z(prepare_clip<T>(f, o.scale, o.fps)));
-        names.push_back(detail::file_stem(f));
-        if (clips.size() > 1 && !clips.back().skeleton().same_hierarchy(clips.front().skeleton()))
-            ENVMOTION_THROW(dimension_error, f.string() + ": its joint hierarchy differs from " + files.front().string() +
-                                                 " (a dataset needs one skeleton layout)");
-        const auto h = head_top_above_feet(clips.back());
-        head_samples.insert(head_samples.end(), h.begin(), h.end());
-    }
-    std::nth_element(head_samples.begin(), head_samples.begin() + static_cast<long>(head_samples.size() / 2), head_samples.end());
-    // The median over every frame: most frames are upright; the low postures of 01_05 / 01_13
-    // and bent-over frames are a minority.
-    const T head_top = head_samples[head_samples.size() / 2];
-    const auto layout = sensor_layout_for_head_top(head_top);
-    DatasetSensor grid(layout);
+/// Stage 1: a source file as every later stage expects it (prepare_clip, then align_path_to_z).
+inline skeleton::Clip<double> load_source(const std::filesystem::path& file, const DatasetOptions& o) {
+    return align_path_to_z(prepare_clip<double>(file, o.scale, o.fps));
+}
 
+/// The header fields of a dataset built with `o` from clips of skeleton `skel` whose standing
+/// head top is `head_top` (metres): fps, encoding, dimensions and names, target skeleton, sensor
+/// layout. No takes, rows, statistics or build info yet.
+inline Dataset dataset_frame(const skeleton::Skeleton<double>& skel, double head_top, const DatasetOptions& o) {
     Dataset ds;
     ds.fps = o.fps;
     ds.encoding = o.encoding;
     ds.with_sensor = o.with_sensor;
     ds.standing_head_top = head_top;
-    const auto& skel = clips.front().skeleton();
     const std::size_t J = skel.size();
     const std::size_t v = math::values_per_joint(o.encoding);
     const std::size_t pose_dim = input::upper_body_value_count(o.encoding);
@@ -10509,238 +10511,578 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
         ds.contact_targets = {"contact_left", "contact_right"};
         for (const auto& n : ds.contact_targets) ds.target_names.push_back(n);
     }
-    ds.sensor = o.with_sensor ? sensor_layout_json(layout, o.sensor_mode) : nlohmann::ordered_json();
+    ds.sensor = o.with_sensor ? sensor_layout_json(sensor_layout_for_head_top(head_top), o.sensor_mode) : nlohmann::ordered_json();
+    return ds;
+}
 
-    // Splits by source file (all copies of a take stay together).
-    std::mt19937_64 rng(o.seed);
-    const std::vector<std::string> split = detail::assign_splits(files.size(), o.dev_fraction, rng);
-    std::vector<char> crouch_take(files.size(), 0);
-    {
-        std::vector<std::size_t> c_order(files.size());
-        std::iota(c_order.begin(), c_order.end(), 0);
-        std::shuffle(c_order.begin(), c_order.end(), rng);
-        const auto n_c = static_cast<std::size_t>(std::lround(o.crouch_fraction * static_cast<double>(files.size())));
-        for (std::size_t i = 0; i < n_c; ++i) crouch_take[c_order[i]] = 1;
-    }
+/// Stage 2a output: one take's source before any random draw.
+struct TakeSource {
+    std::string name;               ///< "07_01" or "07_01/mirror"
+    std::size_t file_index = 0;     ///< into the build's file list
+    bool mirrored = false;
+    skeleton::Clip<double> clip;    ///< load_source's clip, mirrored for the mirror take
+    /// The upright take's crouch weight per frame (1 in real low postures, else 0) and the
+    /// ceilings just above the head there.
+    std::vector<double> low_weights;
+    std::vector<CeilingSpan<double>> low_ceilings;
+    /// Pose channels of the noise-free, undelayed operator: the delay reference of every variant
+    /// of this take (empty without DatasetOptions::correct_delay).
+    Channels<double> ideal_channels;
+};
 
-    std::uniform_real_distribution<double> uni(0.0, 1.0);
-    nlohmann::ordered_json notes = nlohmann::ordered_json::array();
-
-    auto add_take = [&](const skeleton::Clip<T>& source, const std::string& take_name, std::size_t file_index, bool mirrored) {
-        // Variants of this source: upright, and crouched where selected and walking long enough.
-        struct Variant {
-            std::string kind;
-            skeleton::Clip<T> target;
-            std::vector<T> weights;
-            std::vector<CeilingSpan<T>> ceilings;
-        };
-        std::vector<Variant> variants;
-        variants.push_back({"upright", source, std::vector<T>(source.frames(), T(0)), {}});
-        // Real low postures (head top well below standing, e.g. 01_05 / 01_13 going under the
-        // playground equipment) get a ceiling just above the head, so the sensor explains them.
-        {
-            const auto h = head_top_above_feet(source);
-            std::size_t f = 0;
-            while (f < h.size()) {
-                if (h[f] >= head_top - o.low_posture_below_head) {
-                    ++f;
-                    continue;
-                }
-                std::size_t g = f;
-                T top = T(0);
-                while (g < h.size() && h[g] < head_top - o.low_posture_below_head) top = std::max(top, h[g++]);
-                if (static_cast<double>(g - f) >= 0.3 * o.fps) {
-                    variants[0].ceilings.push_back(CeilingSpan<T>{f, g, top + 0.05});
-                    for (std::size_t k = f; k < g; ++k) variants[0].weights[k] = T(1);
-                }
-                f = g;
+/// Stage 2a: the takes of one source file (the clip, then its mirror with DatasetOptions::mirror):
+/// real low postures (head top >= low_posture_below_head under `head_top` for >= 0.3 s, e.g.
+/// 01_05 / 01_13 going under the playground equipment) get a ceiling 5 cm above the head, so the
+/// sensor explains them; and the delay reference. No random draw.
+inline std::vector<TakeSource> prepare_takes(skeleton::Clip<double> clip, const std::string& name, std::size_t file_index, double head_top,
+                                             const DatasetOptions& o) {
+    using T = double;
+    std::vector<TakeSource> out;
+    auto add = [&](skeleton::Clip<T>&& c, std::string take_name, bool mirrored) {
+        TakeSource s;
+        s.name = std::move(take_name);
+        s.file_index = file_index;
+        s.mirrored = mirrored;
+        s.clip = std::move(c);
+        s.low_weights.assign(s.clip.frames(), T(0));
+        const auto h = head_top_above_feet(s.clip);
+        std::size_t f = 0;
+        while (f < h.size()) {
+            if (h[f] >= head_top - o.low_posture_below_head) {
+                ++f;
+                continue;
             }
-        }
-        if (crouch_take[file_index]) {
-            const auto [wa, wb] = detail::longest_walking_run(source, o.walk_speed_min, o.walk_speed_max);
-            const std::size_t run = wb - wa;
-            if (static_cast<double>(run) >= 1.5 * o.fps) {
-                const auto first = wa + static_cast<std::size_t>((0.2 + 0.15 * uni(rng)) * static_cast<double>(run));
-                const auto end = wa + static_cast<std::size_t>((0.65 + 0.2 * uni(rng)) * static_cast<double>(run));
-                const T ceiling = head_top - (o.ceiling_below_head_min + uni(rng) * (o.ceiling_below_head_max - o.ceiling_below_head_min));
-                const T posture_ceiling = o.crouch_for_lowest_ceiling ? T(head_top - o.ceiling_below_head_max) : ceiling;
-                CrouchOptions<T> co;
-                co.depth = std::clamp(head_top - posture_ceiling + 0.05 + 0.07 * uni(rng), o.depth_min, o.depth_max);
-                co.segments = {CrouchSegment{first, end}};
-                co.ceiling = posture_ceiling;
-                auto cr = crouch_clip(source, co);
-                if (cr.report.ceiling_unmet_frames > 0) {
-                    // Uneven ground (CMU 03_01, 03_02, 03_04): the ceiling is a world height set from
-                    // the standing head top over the feet, the ground rises, and the spine cannot
-                    // flex far enough: a target with the head in the slab teaches the wrong thing.
-                    notes.push_back(take_name + ": no crouch copy (" + std::to_string(cr.report.ceiling_unmet_frames) +
-                                    " frames cannot clear the ceiling at full flexion)");
-                } else {
-                    // The ceiling covers the segment and the blend-in: the avatar lowers as it enters.
-                    const auto blend = static_cast<std::size_t>(std::lround(co.blend_in_seconds * o.fps));
-                    const std::size_t c_first = first > blend / 2 ? first - blend / 2 : 0;
-                    variants.push_back({"crouch", std::move(cr.clip), std::move(cr.weights), {CeilingSpan<T>{c_first, end, ceiling}}});
-                }
-            } else {
-                notes.push_back(take_name + ": no crouch copy (walking run " + std::to_string(run) + " frames < 1.5 s)");
+            std::size_t g = f;
+            T top = T(0);
+            while (g < h.size() && h[g] < head_top - o.low_posture_below_head) top = std::max(top, h[g++]);
+            if (static_cast<double>(g - f) >= 0.3 * o.fps) {
+                s.low_ceilings.push_back(CeilingSpan<T>{f, g, top + 0.05});
+                for (std::size_t k = f; k < g; ++k) s.low_weights[k] = T(1);
             }
+            f = g;
         }
-        // The noise-free, undelayed operator is the same for every variant of this source (each
+        // The noise-free, undelayed operator is the same for every variant of this take (each
         // imitates the uncrouched source): its pose channels are the delay reference for all of
         // them. Per-side pose channels, not a speed: on walking a speed also peaks half a gait
         // cycle away (left and right arm swings look the same), the signed channels anti-correlate
         // there (dataset/delay.hpp).
-        Channels<T> ideal_channels;
         if (o.correct_delay) {
             OperatorOptions ideal = o.op;
             ideal.spine = o.spine;
             ideal.delay_ms = 0;
             ideal.jitter_m = 0;
             ideal.dropout_probability = 0;
-            const auto ideal_rec = simulate_operator(source, ideal);
-            ideal_channels = kinect_upper_body_channels<T>(ideal_rec.positions, ideal_rec.states);
+            const auto ideal_rec = simulate_operator(s.clip, ideal);
+            s.ideal_channels = kinect_upper_body_channels<T>(ideal_rec.positions, ideal_rec.states);
         }
-        for (auto& var : variants) {
-            TakeInfo info;
-            info.name = take_name + (var.kind == "crouch" ? "/crouch" : "");
-            info.source = files[file_index].filename().string();
-            info.variant = var.kind;
-            info.mirrored = mirrored;
-            info.split = split[file_index];
-            const auto& target = var.target;
-            const std::size_t F = target.frames();
-            // Operator: imitates the uncrouched source (a seated user cannot crouch), delayed.
-            OperatorOptions op = o.op;
-            op.spine = o.spine;
-            op.delay_ms = o.delay_min_ms + uni(rng) * (o.delay_max_ms - o.delay_min_ms);
-            op.seed = rng();
-            info.injected_delay_ms = op.delay_ms;
-            const auto rec = simulate_operator(source, op);
-            AlignedRange range{0, 0, F};
-            if (o.correct_delay) {
-                const auto e = estimate_delay<T>(ideal_channels, kinect_upper_body_channels<T>(rec.positions, rec.states), static_cast<T>(o.fps));
-                info.estimated_delay_ms = e.lag_seconds * 1000.0;
-                info.delay_correlation = e.correlation;
-                range = align_by_lag(F, rec.frames, e.lag);
-            }
-            // Scene and sensor along the target's path.
-            const auto headings = hip_headings(target);
-            std::vector<math::Vec3<T>> path(F);
-            for (std::size_t f = 0; f < F; ++f) path[f] = math::Vec3<T>(target.root_position(f).x(), o.scene.floor_height, target.root_position(f).z());
-            auto gen = generate_scene<T>(path, headings, var.ceilings, o.scene, rng);
-            // Target frames [window_begin, window_end) become rows (all of them but for the case below).
-            std::size_t window_begin = 0, window_end = F;
-            if (var.kind == "crouch") {
-                // A path that comes back under its slab outside the crouch (wandering takes: CMU
-                // 01_05, 06_13, 09_12) would put an upright target under a ceiling: no consistent
-                // target there. Same guard as runtime::evaluation (1.5 s around the span, 1.2 m
-                // around the slab). Such a copy keeps only crouch_window_seconds either side of its
-                // ceiling span, and is not made when the path comes back within that window too.
-                const std::size_t guard = static_cast<std::size_t>(std::lround(1.5 * o.fps));
-                if (frames_revisiting_ceiling<T>(path, gen.scene, var.ceilings, guard, T(1.2)) > 0) {
-                    const auto w = static_cast<std::size_t>(std::lround(o.crouch_window_seconds * o.fps));
-                    const auto& c = var.ceilings.front();
-                    window_begin = c.first > w ? c.first - w : 0;
-                    window_end = std::min(F, c.end + w);
-                    // Nor a frame not fully crouched with the root within 0.3 m of a slab's footprint
-                    // (the overhead sensor cells reach 0.2-0.28 m from the root): the window ends
-                    // before the first such frame either side of the span.
-                    auto near_slab = [&](std::size_t fr) { return near_ceiling_footprint<T>(gen.scene, path[fr], T(0.3)); };
-                    for (std::size_t fr = c.first; fr-- > window_begin;)
-                        if (var.weights[fr] < T(1) && near_slab(fr)) {
-                            window_begin = fr + 1;
-                            break;
-                        }
-                    for (std::size_t fr = c.end; fr < window_end; ++fr)
-                        if (var.weights[fr] < T(1) && near_slab(fr)) {
-                            window_end = fr;
-                            break;
-                        }
-                    std::vector<CeilingSpan<T>> local = var.ceilings;
-                    for (auto& l : local) {
-                        l.first -= window_begin;
-                        l.end -= window_begin;
-                    }
-                    const auto revisits = frames_revisiting_ceiling<T>(
-                        std::span<const math::Vec3<T>>(path.data() + window_begin, window_end - window_begin), gen.scene,
-                        std::span<const CeilingSpan<T>>(local), guard, T(1.2));
-                    if (revisits > 0) {
-                        notes.push_back(info.name + ": no crouch copy (the path comes back under the ceiling in " + std::to_string(revisits) +
-                                        " frames near the crouch)");
-                        continue;
-                    }
-                    notes.push_back(info.name + ": frames " + std::to_string(window_begin) + ".." + std::to_string(window_end) +
-                                    " only (the path comes back under the ceiling outside them)");
-                }
-            }
-            {
-                // Keep the aligned rows whose target frame lies in the window.
-                const std::size_t lo = std::max(range.target_begin, window_begin);
-                const std::size_t hi = std::min(range.target_begin + range.count, window_end);
-                const std::size_t shift = lo - range.target_begin;
-                range = hi > lo ? AlignedRange{lo, range.operator_begin + shift, hi - lo} : AlignedRange{lo, range.operator_begin, 0};
-                if (range.count == 0) continue;
-            }
-            std::vector<math::Aabb<float>> boxes;
-            for (const auto& b : gen.scene.boxes()) boxes.push_back(math::Aabb<float>::from_min_max(b.min.template cast<float>(), b.max.template cast<float>()));
-            // Rows.
-            info.first = ds.inputs.size() / ds.input_dim;
-            info.frames = range.count;
-            const auto pose_vals = operator_pose_inputs(rec, o.encoding);
-            std::optional<sensor::BoxBvh<float>> bvh;
-            runtime::LocomotionTracker tracker(o.fps);
-            if (o.locomotion) bvh.emplace(std::span<const math::Aabb<float>>(boxes));
-            const std::vector<float> contact = o.contacts ? contact_labels(target, o.contact_height, o.contact_speed, o.contact_smooth_radius)
-                                                          : std::vector<float>{};
-            std::array<float, DatasetSensor::cell_count> cells{};
-            std::vector<T> enc(v);
-            for (std::size_t i = 0; i < range.count; ++i) {
-                const std::size_t tf = range.target_begin + i, of = range.operator_begin + i;
-                for (std::size_t k = 0; k < pose_dim; ++k) ds.inputs.push_back(static_cast<float>(pose_vals[of * pose_dim + k]));
-                if (o.with_sensor) {
-                    grid.place(sensor::Placement<float>::from_heading(path[tf].template cast<float>(), static_cast<float>(headings[tf])));
-                    grid.update(std::span<const math::Aabb<float>>(boxes), std::span<float, DatasetSensor::cell_count>(cells), o.sensor_mode);
-                    bool any = false;
-                    for (float c : cells) {
-                        ds.inputs.push_back(c);
-                        any = any || c > 0.0f;
-                    }
-                    info.ceiling_frames += any ? 1 : 0;
-                }
-                if (o.locomotion) {
-                    // The tracker starts at the take's first row, as a driver does after reset().
-                    tracker.push(static_cast<float>(path[tf].x()), static_cast<float>(path[tf].z()), static_cast<float>(headings[tf]));
-                    detail::append_locomotion(ds.inputs, tracker, path, headings, tf, o.fps, *bvh, static_cast<float>(o.scene.floor_height),
-                                              static_cast<float>(head_top));
-                }
-                // Targets: heading-free root rotation, other joints as they are, root height.
-                const math::Quat<T> unheading(Eigen::AngleAxis<T>(-headings[tf], math::Vec3<T>::UnitY()));
-                for (std::size_t j = 0; j < J; ++j) {
-                    const math::Quat<T> q = j == 0 ? unheading * target.rotations(tf)[0] : target.rotations(tf)[j];
-                    math::encode_rotation(q, o.encoding, std::span<T>(enc));
-                    for (T x : enc) ds.targets.push_back(static_cast<float>(x));
-                }
-                ds.targets.push_back(static_cast<float>(target.root_position(tf).y() - o.scene.floor_height));
-                if (o.contacts) {
-                    ds.targets.push_back(contact[tf * 2]);
-                    ds.targets.push_back(contact[tf * 2 + 1]);
-                }
-                info.crouch_frames += var.weights[tf] > T(0) ? 1 : 0;
-            }
-            ds.takes.push_back(info);
-        }
+        out.push_back(std::move(s));
     };
+    if (o.mirror) {
+        auto m = mirror_clip(clip);
+        add(std::move(clip), name, false);
+        add(std::move(m), name + "/mirror", true);
+    } else {
+        add(std::move(clip), name, false);
+    }
+    return out;
+}
 
-    for (std::size_t i = 0; i < clips.size(); ++i) {
-        add_take(clips[i], names[i], i, false);
-        if (o.mirror) add_take(mirror_clip(clips[i]), names[i] + "/mirror", i, true);
+/// One variant of a take with its random draws made (stage 2b output).
+struct VariantPlan {
+    std::string kind;                        ///< "upright" or "crouch"
+    skeleton::Clip<double> target;           ///< the full-body target (crouched for "crouch")
+    std::vector<double> weights;             ///< crouch weight per target frame
+    std::vector<CeilingSpan<double>> ceilings;
+    OperatorOptions op;                      ///< with the drawn delay_ms and noise seed
+    std::vector<double> headings;            ///< hip_headings(target)
+    std::vector<math::Vec3<double>> path;    ///< root on the floor per frame (metres)
+    GeneratedScene<double> scene;
+};
+
+/// A take with every random draw made: what make_take_rows needs.
+struct TakePlan {
+    TakeSource source;
+    std::vector<VariantPlan> variants;  ///< upright first, then the crouch copy if one is made
+    std::vector<std::string> notes;     ///< why a crouch copy was not made
+};
+
+/// Stage 2b: the random part of a take, drawn from `rng` in the order build_dataset always used:
+/// [crouch segment and depth] then per variant the reaction delay, the operator's noise seed and
+/// the scene. `crouch`: this source file was chosen for a crouch copy (made when its longest
+/// walking run lasts >= 1.5 s and the target can clear the ceiling).
+inline TakePlan plan_take(TakeSource&& src, bool crouch, double head_top, const DatasetOptions& o, std::mt19937_64& rng) {
+    using T = double;
+    std::uniform_real_distribution<double> uni(0.0, 1.0);
+    TakePlan plan;
+    plan.source = std::move(src);
+    const auto& source = plan.source.clip;
+    const std::string& take_name = plan.source.name;
+    plan.variants.push_back({"upright", source, plan.source.low_weights, plan.source.low_ceilings, {}, {}, {}, {}});
+    if (crouch) {
+        const auto [wa, wb] = detail::longest_walking_run(source, o.walk_speed_min, o.walk_speed_max);
+        const std::size_t run = wb - wa;
+        if (static_cast<double>(run) >= 1.5 * o.fps) {
+            const auto first = wa + static_cast<std::size_t>((0.2 + 0.15 * uni(rng)) * static_cast<double>(run));
+            const auto end = wa + static_cast<std::size_t>((0.65 + 0.2 * uni(rng)) * static_cast<double>(run));
+            const T ceiling = head_top - (o.ceiling_below_head_min + uni(rng) * (o.ceiling_below_head_max - o.ceiling_below_head_min));
+            const T posture_ceiling = o.crouch_for_lowest_ceiling ? T(head_top - o.ceiling_below_head_max) : ceiling;
+            CrouchOptions<T> co;
+            co.depth = std::clamp(head_top - posture_ceiling + 0.05 + 0.07 * uni(rng), o.depth_min, o.depth_max);
+            co.segments = {CrouchSegment{first, end}};
+            co.ceiling = posture_ceiling;
+            auto cr = crouch_clip(source, co);
+            if (cr.report.ceiling_unmet_frames > 0) {
+                // Uneven ground (CMU 03_01, 03_02, 03_04): the ceiling is a world height set from
+                // the standing head top over the feet, the ground rises, and the spine cannot
+                // flex far enough: a target with the head in the slab teaches the wrong thing.
+                plan.notes.push_back(take_name + ": no crouch copy (" + std::to_string(cr.report.ceiling_unmet_frames) +
+                                     " frames cannot clear the ceiling at full flexion)");
+            } else {
+                // The ceiling covers the segment and the blend-in: the avatar lowers as it enters.
+                const auto blend = static_cast<std::size_t>(std::lround(co.blend_in_seconds * o.fps));
+                const std::size_t c_first = first > blend / 2 ? first - blend / 2 : 0;
+                plan.variants.push_back({"crouch", std::move(cr.clip), std::move(cr.weights), {CeilingSpan<T>{c_first, end, ceiling}}, {}, {}, {}, {}});
+            }
+        } else {
+            plan.notes.push_back(take_name + ": no crouch copy (walking run " + std::to_string(run) + " frames < 1.5 s)");
+        }
+    }
+    for (auto& var : plan.variants) {
+        // Operator: imitates the uncrouched source (a seated user cannot crouch), delayed.
+        var.op = o.op;
+        var.op.spine = o.spine;
+        var.op.delay_ms = o.delay_min_ms + uni(rng) * (o.delay_max_ms - o.delay_min_ms);
+        var.op.seed = rng();
+        // Scene along the target's path.
+        const std::size_t F = var.target.frames();
+        var.headings = hip_headings(var.target);
+        var.path.resize(F);
+        for (std::size_t f = 0; f < F; ++f)
+            var.path[f] = math::Vec3<T>(var.target.root_position(f).x(), o.scene.floor_height, var.target.root_position(f).z());
+        var.scene = generate_scene<T>(var.path, var.headings, var.ceilings, o.scene, rng);
+    }
+    return plan;
+}
+
+/// The rows of one take (stage 2c output): info.first is set by whoever places them.
+struct TakeRows {
+    TakeInfo info;
+    std::vector<float> inputs;   ///< info.frames x input_dim
+    std::vector<float> targets;  ///< info.frames x target_dim
+};
+
+/// Stage 2c output: the takes of one plan that have rows, and what was left out and why.
+struct PlanRows {
+    std::vector<TakeRows> takes;
+    std::vector<std::string> notes;
+};
+
+/// Stage 2c: a planned take's rows. The virtual operator (noise from the plan's seed) and its
+/// delay estimate and correction; crouch copies whose path comes back near the slab keep a window
+/// around the ceiling or are dropped; then per kept frame the pose inputs, sensor cells [and
+/// locomotion inputs], and the targets. `frame`: dataset_frame's header (dimensions); `files`: the
+/// build's file list (take sources are named by file name). No random draw.
+inline PlanRows make_take_rows(const TakePlan& plan, const Dataset& frame, const std::vector<std::filesystem::path>& files,
+                               const std::vector<std::string>& split, const DatasetOptions& o) {
+    using T = double;
+    PlanRows out;
+    out.notes = plan.notes;
+    const auto& source = plan.source.clip;
+    const std::string& take_name = plan.source.name;
+    const std::size_t file_index = plan.source.file_index;
+    const std::size_t J = source.skeleton().size();
+    const std::size_t v = math::values_per_joint(o.encoding);
+    const std::size_t pose_dim = input::upper_body_value_count(o.encoding);
+    const double head_top = frame.standing_head_top;
+    DatasetSensor grid(sensor_layout_for_head_top(head_top));
+    for (const auto& var : plan.variants) {
+        TakeRows rows;
+        TakeInfo& info = rows.info;
+        info.name = take_name + (var.kind == "crouch" ? "/crouch" : "");
+        info.source = files[file_index].filename().string();
+        info.variant = var.kind;
+        info.mirrored = plan.source.mirrored;
+        info.split = split[file_index];
+        const auto& target = var.target;
+        const std::size_t F = target.frames();
+        info.injected_delay_ms = var.op.delay_ms;
+        const auto rec = simulate_operator(source, var.op);
+        AlignedRange range{0, 0, F};
+        if (o.correct_delay) {
+            const auto e = estimate_delay<T>(plan.source.ideal_channels, kinect_upper_body_channels<T>(rec.positions, rec.states), static_cast<T>(o.fps));
+            info.estimated_delay_ms = e.lag_seconds * 1000.0;
+            info.delay_correlation = e.correlation;
+            range = align_by_lag(F, rec.frames, e.lag);
+        }
+        const auto& headings = var.headings;
+        const auto& path = var.path;
+        const auto& gen = var.scene;
+        // Target frames [window_begin, window_end) become rows (all of them but for the case below).
+        std::size_t window_begin = 0, window_end = F;
+        if (var.kind == "crouch") {
+            // A path that comes back under its slab outside the crouch (wandering takes: CMU
+            // 01_05, 06_13, 09_12) would put an upright target under a ceiling: no consistent
+            // target there. Same guard as runtime::evaluation (1.5 s around the span, 1.2 m
+            // around the slab). Such a copy keeps only crouch_window_seconds either side of its
+            // ceiling span, and is not made when the path comes back within that window too.
+            const std::size_t guard = static_cast<std::size_t>(std::lround(1.5 * o.fps));
+            if (frames_revisiting_ceiling<T>(path, gen.scene, var.ceilings, guard, T(1.2)) > 0) {
+                const auto w = static_cast<std::size_t>(std::lround(o.crouch_window_seconds * o.fps));
+                const auto& c = var.ceilings.front();
+                window_begin = c.first > w ? c.first - w : 0;
+                window_end = std::min(F, c.end + w);
+                // Nor a frame not fully crouched with the root within 0.3 m of a slab's footprint
+                // (the overhead sensor cells reach 0.2-0.28 m from the root): the window ends
+                // before the first such frame either side of the span.
+                auto near_slab = [&](std::size_t fr) { return near_ceiling_footprint<T>(gen.scene, path[fr], T(0.3)); };
+                for (std::size_t fr = c.first; fr-- > window_begin;)
+                    if (var.weights[fr] < T(1) && near_slab(fr)) {
+                        window_begin = fr + 1;
+                        break;
+                    }
+                for (std::size_t fr = c.end; fr < window_end; ++fr)
+                    if (var.weights[fr] < T(1) && near_slab(fr)) {
+                        window_end = fr;
+                        break;
+                    }
+                std::vector<CeilingSpan<T>> local = var.ceilings;
+                for (auto& l : local) {
+                    l.first -= window_begin;
+                    l.end -= window_begin;
+                }
+                const auto revisits = frames_revisiting_ceiling<T>(
+                    std::span<const math::Vec3<T>>(path.data() + window_begin, window_end - window_begin), gen.scene,
+                    std::span<const CeilingSpan<T>>(local), guard, T(1.2));
+                if (revisits > 0) {
+                    out.notes.push_back(info.name + ": no crouch copy (the path comes back under the ceiling in " + std::to_string(revisits) +
+                                        " frames near the crouch)");
+                    continue;
+                }
+                out.notes.push_back(info.name + ": frames " + std::to_string(window_begin) + ".." + std::to_string(window_end) +
+                                    " only (the path comes back under the ceiling outside them)");
+            }
+        }
+        {
+            // Keep the aligned rows whose target frame lies in the window.
+            const std::size_t lo = std::max(range.target_begin, window_begin);
+            const std::size_t hi = std::min(range.target_begin + range.count, window_end);
+            const std::size_t shift = lo - range.target_begin;
+            range = hi > lo ? AlignedRange{lo, range.operator_begin + shift, hi - lo} : AlignedRange{lo, range.operator_begin, 0};
+            if (range.count == 0) continue;
+        }
+        std::vector<math::Aabb<float>> boxes;
+        for (const auto& b : gen.scene.boxes()) boxes.push_back(math::Aabb<float>::from_min_max(b.min.template cast<float>(), b.max.template cast<float>()));
+        info.frames = range.count;
+        rows.inputs.reserve(range.count * frame.input_dim);
+        rows.targets.reserve(range.count * frame.target_dim);
+        const auto pose_vals = operator_pose_inputs(rec, o.encoding);
+        std::optional<sensor::BoxBvh<float>> bvh;
+        runtime::LocomotionTracker tracker(o.fps);
+        if (o.locomotion) bvh.emplace(std::span<const math::Aabb<float>>(boxes));
+        const std::vector<float> contact = o.contacts ? contact_labels(target, o.contact_height, o.contact_speed, o.contact_smooth_radius)
+                                                      : std::vector<float>{};
+        std::array<float, DatasetSensor::cell_count> cells{};
+        std::vector<T> enc(v);
+        for (std::size_t i = 0; i < range.count; ++i) {
+            const std::size_t tf = range.target_begin + i, of = range.operator_begin + i;
+            for (std::size_t k = 0; k < pose_dim; ++k) rows.inputs.push_back(static_cast<float>(pose_vals[of * pose_dim + k]));
+            if (o.with_sensor) {
+                grid.place(sensor::Placement<float>::from_heading(path[tf].template cast<float>(), static_cast<float>(headings[tf])));
+                grid.update(std::span<const math::Aabb<float>>(boxes), std::span<float, DatasetSensor::cell_count>(cells), o.sensor_mode);
+                bool any = false;
+                for (float c : cells) {
+                    rows.inputs.push_back(c);
+                    any = any || c > 0.0f;
+                }
+                info.ceiling_frames += any ? 1 : 0;
+            }
+            if (o.locomotion) {
+                // The tracker starts at the take's first row, as a driver does after reset().
+                tracker.push(static_cast<float>(path[tf].x()), static_cast<float>(path[tf].z()), static_cast<float>(headings[tf]));
+                detail::append_locomotion(rows.inputs, tracker, path, headings, tf, o.fps, *bvh, static_cast<float>(o.scene.floor_height),
+                                          static_cast<float>(head_top));
+            }
+            // Targets: heading-free root rotation, other joints as they are, root height.
+            const math::Quat<T> unheading(Eigen::AngleAxis<T>(-headings[tf], math::Vec3<T>::UnitY()));
+            for (std::size_t j = 0; j < J; ++j) {
+                const math::Quat<T> q = j == 0 ? unheading * target.rotations(tf)[0] : target.rotations(tf)[j];
+                math::encode_rotation(q, o.encoding, std::span<T>(enc));
+                for (T x : enc) rows.targets.push_back(static_cast<float>(x));
+            }
+            rows.targets.push_back(static_cast<float>(target.root_position(tf).y() - o.scene.floor_height));
+            if (o.contacts) {
+                rows.targets.push_back(contact[tf * 2]);
+                rows.targets.push_back(contact[tf * 2 + 1]);
+            }
+            info.crouch_frames += var.weights[tf] > T(0) ? 1 : 0;
+        }
+        out.takes.push_back(std::move(rows));
+    }
+    return out;
+}
+
+/// Totals the sink of a streamed build keeps for the report (dataset_report).
+struct RowTotals {
+    std::size_t frames = 0;
+    std::array<double, 2> contact_sum{};  ///< sum of contact_left / contact_right targets (with contacts)
+};
+
+namespace detail {
+inline std::size_t clip_bytes(const skeleton::Clip<double>& c) {
+    return c.frames() * c.joints() * (sizeof(math::Quat<double>) + sizeof(math::Vec3<double>));
+}
+
+/// Records the error of item `index` (the lowest index wins, so the error a build reports does
+/// not depend on scheduling) and runs `f` with exceptions caught when they exist.
+struct FirstError {
+    std::size_t index = std::numeric_limits<std::size_t>::max();
+#if ENVMOTION_HAS_EXCEPTIONS
+    std::exception_ptr error;
+#endif
+    template <class F>
+    bool run(std::size_t i, std::mutex& m, F&& f) {
+#if ENVMOTION_HAS_EXCEPTIONS
+        try {
+            f();
+            return true;
+        } catch (...) {
+            std::lock_guard<std::mutex> lk(m);
+            if (i < index) {
+                index = i;
+                error = std::current_exception();
+            }
+            return false;
+        }
+#else
+        (void)i;
+        (void)m;
+        f();
+        return true;
+#endif
+    }
+    void rethrow() const {
+#if ENVMOTION_HAS_EXCEPTIONS
+        if (error) std::rethrow_exception(error);
+#endif
+    }
+};
+
+/// Runs f(i) for i in [0, n) on `threads` threads (the caller is one), items handed out in order.
+template <class F>
+void parallel_for(std::size_t n, std::size_t threads, F&& f) {
+    std::atomic<std::size_t> next{0};
+    auto work = [&] {
+        for (std::size_t i = next++; i < n; i = next++) f(i);
+    };
+    std::vector<std::thread> pool;
+    for (std::size_t t = 1; t < std::min(threads, n); ++t) pool.emplace_back(work);
+    work();
+    for (auto& t : pool) t.join();
+}
+}  // namespace detail
+
+/// The stages of build_dataset with the rows handed to `sink` take after take, in dataset order
+/// (each TakeRows with info.first set to its first row in the whole dataset), instead of being
+/// kept: memory holds at most about 2 x threads source files in flight (their clips, variants,
+/// operator recordings and rows) plus, from pass 1, the prepared clips that fit in
+/// DatasetOptions::clip_cache_bytes (the others are loaded again in pass 2) and one double per
+/// source frame (head-top samples). Returns the dataset's header: every field but the two arrays
+/// (takes, statistics over the train split, build info). Threads: DatasetOptions::threads.
+/// Errors are those of a one-thread build: the first file's, in file order.
+inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& files, const DatasetOptions& o,
+                                      const std::function<void(const TakeRows&)>& sink) {
+    using T = double;
+    const auto t_start = std::chrono::steady_clock::now();
+    if (files.empty()) ENVMOTION_THROW(invalid_argument, "build_dataset: no BVH files given");
+    if (!(o.crouch_fraction >= 0.0 && o.crouch_fraction <= 1.0))
+        ENVMOTION_THROW(invalid_argument, "build_dataset: crouch_fraction must be in [0, 1], found " + std::to_string(o.crouch_fraction));
+    if (!(o.dev_fraction >= 0.0 && o.dev_fraction < 1.0))
+        ENVMOTION_THROW(invalid_argument, "build_dataset: dev_fraction must be in [0, 1), found " + std::to_string(o.dev_fraction));
+    if (!(o.delay_min_ms >= 0.0 && o.delay_max_ms >= o.delay_min_ms))
+        ENVMOTION_THROW(invalid_argument, "build_dataset: expected 0 <= delay_min_ms <= delay_max_ms");
+    if (o.threads == 0) ENVMOTION_THROW(invalid_argument, "build_dataset: threads: expected at least 1, found 0");
+    const std::size_t n = files.size();
+    const std::size_t threads = std::min(o.threads, n);
+    std::mutex mutex;
+
+    // Pass 1: load every clip; the standing head top calibrates the sensor layers.
+    std::vector<skeleton::Clip<T>> cache(n);
+    std::vector<char> cached(n, 0);
+    std::vector<std::vector<T>> heads(n);
+    std::vector<std::shared_ptr<const skeleton::Skeleton<T>>> skeletons(n);
+    std::atomic<std::size_t> cache_left{o.clip_cache_bytes};
+    {
+        detail::FirstError err;
+        detail::parallel_for(n, threads, [&](std::size_t i) {
+            err.run(i, mutex, [&] {
+                auto clip = load_source(files[i], o);
+                heads[i] = head_top_above_feet(clip);
+                skeletons[i] = clip.skeleton_ptr();
+                const std::size_t bytes = detail::clip_bytes(clip);
+                std::size_t left = cache_left.load();
+                while (left >= bytes && !cache_left.compare_exchange_weak(left, left - bytes)) {
+                }
+                if (left >= bytes) {
+                    cache[i] = std::move(clip);
+                    cached[i] = 1;
+                }
+            });
+        });
+        for (std::size_t i = 0; i < n; ++i) {
+            if (i == err.index) err.rethrow();
+            if (i > 0 && !skeletons[i]->same_hierarchy(*skeletons[0]))
+                ENVMOTION_THROW(dimension_error, files[i].string() + ": its joint hierarchy differs from " + files.front().string() +
+                                                     " (a dataset needs one skeleton layout)");
+        }
+    }
+    std::vector<T> head_samples;
+    for (auto& h : heads) {
+        head_samples.insert(head_samples.end(), h.begin(), h.end());
+        std::vector<T>().swap(h);
+    }
+    std::nth_element(head_samples.begin(), head_samples.begin() + static_cast<long>(head_samples.size() / 2), head_samples.end());
+    // The median over every frame: most frames are upright; the low postures of 01_05 / 01_13
+    // and bent-over frames are a minority.
+    const T head_top = head_samples[head_samples.size() / 2];
+    std::vector<T>().swap(head_samples);
+
+    // `frame` is read by the threads making rows; `ds` (its copy) gets the takes as they are written.
+    const Dataset frame = dataset_frame(*skeletons[0], head_top, o);
+    Dataset ds = frame;
+    skeletons.clear();
+
+    // Splits by source file (all copies of a take stay together).
+    std::mt19937_64 rng(o.seed);
+    const std::vector<std::string> split = detail::assign_splits(n, o.dev_fraction, rng);
+    std::vector<char> crouch_take(n, 0);
+    {
+        std::vector<std::size_t> c_order(n);
+        std::iota(c_order.begin(), c_order.end(), 0);
+        std::shuffle(c_order.begin(), c_order.end(), rng);
+        const auto n_c = static_cast<std::size_t>(std::lround(o.crouch_fraction * static_cast<double>(n)));
+        for (std::size_t i = 0; i < n_c; ++i) crouch_take[c_order[i]] = 1;
     }
 
-    std::vector<std::pair<std::size_t, std::size_t>> train_rows;
-    for (const auto& t : ds.takes)
-        if (t.split == "train") train_rows.push_back({t.first, t.first + t.frames});
-    detail::compute_stats(ds.inputs, ds.input_dim, train_rows, ds.input_mean, ds.input_std);
-    detail::compute_stats(ds.targets, ds.target_dim, train_rows, ds.target_mean, ds.target_std);
+    // Pass 2: a pipeline over the files (see the comment above load_source).
+    enum class Stage : unsigned char { waiting, preparing, prepared, planning, planned, making, made, written };
+    std::vector<Stage> stage(n, Stage::waiting);
+    std::vector<std::vector<TakeSource>> prepared(n);
+    std::vector<std::vector<TakePlan>> plans(n);
+    std::vector<PlanRows> made(n);
+    std::size_t next_prepare = 0, next_plan = 0, next_make = 0, next_write = 0, rows_written = 0;
+    bool planning = false, writing = false;
+    const std::size_t in_flight = 2 * threads;
+    std::condition_variable cv;
+    detail::FirstError err;
+    nlohmann::ordered_json notes = nlohmann::ordered_json::array();
+    detail::RunningStats in_stats(ds.input_dim), target_stats(ds.target_dim);
+
+    auto write_ready = [&](std::unique_lock<std::mutex>& lk) {
+        // One thread at a time hands finished sources to the sink, in file order.
+        if (writing) return;
+        writing = true;
+        while (next_write < n && next_write < err.index && stage[next_write] == Stage::made) {
+            const std::size_t i = next_write;
+            PlanRows r = std::move(made[i]);
+            lk.unlock();
+            const bool ok = err.run(i, mutex, [&] {
+                for (auto& t : r.takes) {
+                    t.info.first = rows_written;
+                    if (t.info.split == "train") {
+                        in_stats.add(t.inputs.data(), t.info.frames);
+                        target_stats.add(t.targets.data(), t.info.frames);
+                    }
+                    sink(t);
+                    rows_written += t.info.frames;
+                    ds.takes.push_back(t.info);
+                }
+                for (auto& note : r.notes) notes.push_back(std::move(note));
+            });
+            lk.lock();
+            if (!ok) break;
+            stage[i] = Stage::written;
+            ++next_write;
+        }
+        writing = false;
+        cv.notify_all();
+    };
+    auto worker = [&] {
+        std::unique_lock<std::mutex> lk(mutex);
+        for (;;) {
+            const std::size_t limit = std::min(n, err.index);
+            if (next_write >= limit) break;
+            if (!planning && next_plan < limit && stage[next_plan] == Stage::prepared) {
+                // The one chain through the generator: file after file.
+                const std::size_t i = next_plan++;
+                planning = true;
+                stage[i] = Stage::planning;
+                auto sources = std::move(prepared[i]);
+                lk.unlock();
+                std::vector<TakePlan> p;
+                const bool ok = err.run(i, mutex, [&] {
+                    for (auto& s : sources) p.push_back(plan_take(std::move(s), crouch_take[i] != 0, head_top, o, rng));
+                });
+                lk.lock();
+                planning = false;
+                if (ok) {
+                    plans[i] = std::move(p);
+                    stage[i] = Stage::planned;
+                }
+                cv.notify_all();
+            } else if (next_make < limit && stage[next_make] == Stage::planned) {
+                const std::size_t i = next_make++;
+                stage[i] = Stage::making;
+                auto p = std::move(plans[i]);
+                lk.unlock();
+                PlanRows r;
+                const bool ok = err.run(i, mutex, [&] {
+                    for (const auto& plan : p) {
+                        auto part = make_take_rows(plan, frame, files, split, o);
+                        for (auto& t : part.takes) r.takes.push_back(std::move(t));
+                        for (auto& note : part.notes) r.notes.push_back(std::move(note));
+                    }
+                    std::vector<TakePlan>().swap(p);
+                });
+                lk.lock();
+                if (ok) {
+                    made[i] = std::move(r);
+                    stage[i] = Stage::made;
+                    write_ready(lk);
+                }
+                cv.notify_all();
+            } else if (next_prepare < limit && next_prepare < next_write + in_flight) {
+                const std::size_t i = next_prepare++;
+                stage[i] = Stage::preparing;
+                skeleton::Clip<T> clip;
+                if (cached[i]) clip = std::move(cache[i]);
+                lk.unlock();
+                std::vector<TakeSource> s;
+                const bool ok = err.run(i, mutex, [&] {
+                    if (!cached[i]) clip = load_source(files[i], o);
+                    s = prepare_takes(std::move(clip), detail::file_stem(files[i]), i, head_top, o);
+                });
+                lk.lock();
+                if (ok) {
+                    prepared[i] = std::move(s);
+                    stage[i] = Stage::prepared;
+                }
+                cv.notify_all();
+            } else {
+                cv.wait(lk);
+            }
+        }
+        cv.notify_all();
+    };
+    {
+        std::vector<std::thread> pool;
+        for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(worker);
+        worker();
+        for (auto& t : pool) t.join();
+    }
+    err.rethrow();
+
+    in_stats.finish(ds.input_mean, ds.input_std);
+    target_stats.finish(ds.target_mean, ds.target_std);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
     ds.build_info = {{"seed", o.seed},
                      {"scale", o.scale},
@@ -10757,8 +11099,27 @@ inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, co
     return ds;
 }
 
+/// Builds the training data from BVH files (see DatasetOptions; README/docs explain each stage):
+/// clean + scale + resample -> align the path with +Z -> [mirror] -> [crouch copy with a ceiling
+/// over its walking middle] -> virtual seated operator (upright spine by default, imitating the
+/// uncrouched motion: a seated user cannot crouch) with a random reaction delay -> delay
+/// estimate and correction (shift + trim) -> scene along the path (ceilings over crouch
+/// segments, walls / clutter / shelves beside it) -> sensor values -> targets in the heading frame.
+/// Deterministic for a seed, the same for any DatasetOptions::threads. Offline: allocates and
+/// throws (errors name the file). Holds the whole dataset: build_dataset_files streams to disk.
+inline Dataset build_dataset(const std::vector<std::filesystem::path>& files, const DatasetOptions& o) {
+    std::vector<float> inputs, targets;
+    Dataset ds = build_dataset_streamed(files, o, [&](const TakeRows& t) {
+        inputs.insert(inputs.end(), t.inputs.begin(), t.inputs.end());
+        targets.insert(targets.end(), t.targets.begin(), t.targets.end());
+    });
+    ds.inputs = std::move(inputs);
+    ds.targets = std::move(targets);
+    return ds;
+}
+
 /// The build report: frames, minutes, crouch share, per-take delays, dimensions.
-inline nlohmann::ordered_json dataset_report(const Dataset& ds) {
+inline nlohmann::ordered_json dataset_report(const Dataset& ds, const RowTotals& totals) {
     std::size_t crouch = 0, ceiling = 0, train = 0, dev = 0, within = 0, measured = 0;
     nlohmann::ordered_json takes = nlohmann::ordered_json::array();
     for (const auto& t : ds.takes) {
@@ -10775,9 +11136,9 @@ inline nlohmann::ordered_json dataset_report(const Dataset& ds) {
                          {"injected_delay_ms", t.injected_delay_ms}, {"estimated_delay_ms", t.estimated_delay_ms},
                          {"delay_correlation", t.delay_correlation}});
     }
-    const double frames = static_cast<double>(ds.frames());
+    const double frames = static_cast<double>(totals.frames);
     nlohmann::ordered_json r;
-    r["frames"] = ds.frames();
+    r["frames"] = totals.frames;
     r["minutes"] = frames / ds.fps / 60.0;
     r["train_frames"] = train;
     r["dev_frames"] = dev;
@@ -10788,20 +11149,25 @@ inline nlohmann::ordered_json dataset_report(const Dataset& ds) {
     r["target_dim"] = ds.target_dim;
     r["locomotion_inputs"] = ds.locomotion_inputs;
     r["contact_targets"] = ds.contact_targets;
-    if (ds.contact_targets.size() == 2 && ds.frames() > 0) {
-        double l = 0, rr = 0;
-        for (std::size_t f = 0; f < ds.frames(); ++f) {
-            l += ds.targets[f * ds.target_dim + ds.target_dim - 2];
-            rr += ds.targets[f * ds.target_dim + ds.target_dim - 1];
-        }
-        r["contact_share"] = {l / frames, rr / frames};
-    }
+    if (ds.contact_targets.size() == 2 && totals.frames > 0) r["contact_share"] = {totals.contact_sum[0] / frames, totals.contact_sum[1] / frames};
     r["encoding"] = std::string(math::to_string(ds.encoding));
     r["standing_head_top_m"] = ds.standing_head_top;
     r["sensor"] = ds.sensor;
     r["build"] = ds.build_info;
     r["takes"] = takes;
     return r;
+}
+
+/// The build report of a dataset in memory.
+inline nlohmann::ordered_json dataset_report(const Dataset& ds) {
+    RowTotals totals;
+    totals.frames = ds.frames();
+    if (ds.contact_targets.size() == 2)
+        for (std::size_t f = 0; f < ds.frames(); ++f) {
+            totals.contact_sum[0] += ds.targets[f * ds.target_dim + ds.target_dim - 2];
+            totals.contact_sum[1] += ds.targets[f * ds.target_dim + ds.target_dim - 1];
+        }
+    return dataset_report(ds, totals);
 }
 
 // ---- .emds file --------------------------------------------------------------------------------
@@ -10811,12 +11177,13 @@ inline nlohmann::ordered_json dataset_report(const Dataset& ds) {
 
 inline constexpr std::uint32_t emds_version = 1;
 
-inline nlohmann::ordered_json dataset_header(const Dataset& ds) {
+/// The header of `ds` holding `frames` rows (its arrays are not looked at).
+inline nlohmann::ordered_json dataset_header(const Dataset& ds, std::size_t frames) {
     nlohmann::ordered_json h;
     h["format"] = "envmotion-dataset";
     h["version"] = emds_version;
     h["fps"] = ds.fps;
-    h["frames"] = ds.frames();
+    h["frames"] = frames;
     h["input_dim"] = ds.input_dim;
     h["target_dim"] = ds.target_dim;
     h["encoding"] = std::string(math::to_string(ds.encoding));
@@ -10842,17 +11209,24 @@ inline nlohmann::ordered_json dataset_header(const Dataset& ds) {
     return h;
 }
 
+inline nlohmann::ordered_json dataset_header(const Dataset& ds) { return dataset_header(ds, ds.frames()); }
+
+namespace detail {
+inline void write_emds_prefix(std::ostream& f, const std::string& header) {
+    const std::uint32_t version = emds_version;
+    const std::uint64_t hsize = header.size();
+    f.write("EMDS", 4);
+    f.write(reinterpret_cast<const char*>(&version), 4);
+    f.write(reinterpret_cast<const char*>(&hsize), 8);
+    f.write(header.data(), static_cast<std::streamsize>(header.size()));
+}
+}  // namespace detail
+
 inline void write_dataset(const Dataset& ds, const std::filesystem::path& path) {
-    const std::string header = dataset_header(ds).dump();
     std::ofstream f(path, std::ios::binary);
     if (!f) ENVMOTION_THROW(io_error, path.string() + ": cannot open for writing");
     auto put = [&](const void* p, std::size_t n) { f.write(static_cast<const char*>(p), static_cast<std::streamsize>(n)); };
-    const std::uint32_t version = emds_version;
-    const std::uint64_t hsize = header.size();
-    put("EMDS", 4);
-    put(&version, 4);
-    put(&hsize, 8);
-    put(header.data(), header.size());
+    detail::write_emds_prefix(f, dataset_header(ds).dump());
     put(ds.inputs.data(), ds.inputs.size() * sizeof(float));
     put(ds.targets.data(), ds.targets.size() * sizeof(float));
     if (!f) ENVMOTION_THROW(io_error, path.string() + ": write failed");
@@ -11004,6 +11378,251 @@ inline Dataset parse_dataset(std::string_view bytes, const std::string& source) 
 inline Dataset read_dataset(const std::filesystem::path& path) {
     return parse_dataset(io::detail::read_file(path), path.string());
 }
+
+/// What build_dataset_files wrote.
+struct DatasetFiles {
+    Dataset header;                        ///< every field of the dataset but the two arrays (takes with rows of the whole dataset)
+    RowTotals totals;                      ///< frames and contact sums of the whole dataset (dataset_report)
+    std::vector<std::filesystem::path> files;  ///< the .emds files, in row order (one without shards)
+    std::filesystem::path manifest;        ///< the shard manifest (empty without shards)
+};
+
+/// Shard k of a sharded output `out`: "<stem>-<k, 5 digits>.emds" beside it (data.emds ->
+/// data-00000.emds, data-00001.emds, ...). The manifest is "<stem>.shards.json".
+inline std::filesystem::path shard_path(const std::filesystem::path& out, std::size_t k) {
+    std::string digits = std::to_string(k);
+    if (digits.size() < 5) digits.insert(0, 5 - digits.size(), '0');
+    return out.parent_path() / (out.stem().string() + "-" + digits + ".emds");
+}
+inline std::filesystem::path shard_manifest_path(const std::filesystem::path& out) {
+    return out.parent_path() / (out.stem().string() + ".shards.json");
+}
+
+namespace detail {
+/// Streams takes into one or more .emds files: each file's rows go to two part files (inputs,
+/// targets) as they come; finish() writes every file's header, which needs the totals and the
+/// statistics, then copies its two parts after it. The parts are removed in the end (also when
+/// the build fails).
+class EmdsStreamWriter {
+public:
+    EmdsStreamWriter(std::filesystem::path out, std::size_t shard_frames) : out_(std::move(out)), shard_frames_(shard_frames) {}
+    EmdsStreamWriter(const EmdsStreamWriter&) = delete;
+    EmdsStreamWriter& operator=(const EmdsStreamWriter&) = delete;
+    ~EmdsStreamWriter() {
+        std::error_code ec;
+        for (auto& p : parts_) std::filesystem::remove(p, ec);
+    }
+
+    void add(const TakeRows& t) {
+        if (shards_.empty() || (shard_frames_ > 0 && shards_.back().frames >= shard_frames_)) open_next();
+        auto& s = shards_.back();
+        TakeInfo info = t.info;
+        info.first = s.frames;
+        s.takes.push_back(info);
+        s.frames += t.info.frames;
+        put(in_, t.inputs, parts_[parts_.size() - 2]);
+        put(tg_, t.targets, parts_.back());
+        totals_.frames += t.info.frames;
+        if (t.targets.size() >= 2 && t.info.frames > 0) {
+            const std::size_t td = t.targets.size() / t.info.frames;
+            if (has_contacts_)
+                for (std::size_t f = 0; f < t.info.frames; ++f) {
+                    totals_.contact_sum[0] += t.targets[f * td + td - 2];
+                    totals_.contact_sum[1] += t.targets[f * td + td - 1];
+                }
+        }
+    }
+    void set_contacts(bool on) { has_contacts_ = on; }
+
+    /// Writes every file (header from `ds`, whose takes and arrays are ignored) and the manifest.
+    DatasetFiles finish(const Dataset& ds) {
+        if (shards_.empty()) open_next();
+        close_parts();
+        DatasetFiles result;
+        result.totals = totals_;
+        std::size_t first_frame = 0;
+        auto manifest = nlohmann::ordered_json::array();
+        for (std::size_t k = 0; k < shards_.size(); ++k) {
+            const auto& s = shards_[k];
+            Dataset h;
+            h.fps = ds.fps;
+            h.encoding = ds.encoding;
+            h.input_dim = ds.input_dim;
+            h.target_dim = ds.target_dim;
+            h.with_sensor = ds.with_sensor;
+            h.input_names = ds.input_names;
+            h.target_names = ds.target_names;
+            h.target_joints = ds.target_joints;
+            h.locomotion_inputs = ds.locomotion_inputs;
+            h.contact_targets = ds.contact_targets;
+            h.target_parents = ds.target_parents;
+            h.target_offsets = ds.target_offsets;
+            h.sensor = ds.sensor;
+            h.standing_head_top = ds.standing_head_top;
+            h.input_mean = ds.input_mean;
+            h.input_std = ds.input_std;
+            h.target_mean = ds.target_mean;
+            h.target_std = ds.target_std;
+            h.build_info = ds.build_info;
+            h.takes = s.takes;
+            if (shard_frames_ > 0)
+                h.build_info["shard"] = {{"index", k}, {"count", shards_.size()}, {"first_frame", first_frame}, {"dataset_frames", totals_.frames},
+                                         {"shard_frames", shard_frames_}};
+            write_file(s.path, dataset_header(h, s.frames).dump(), parts_[2 * k], parts_[2 * k + 1]);
+            manifest.push_back({{"file", s.path.filename().string()}, {"frames", s.frames}, {"first_frame", first_frame}, {"takes", s.takes.size()}});
+            first_frame += s.frames;
+            result.files.push_back(s.path);
+        }
+        std::error_code ec;
+        for (auto& p : parts_) std::filesystem::remove(p, ec);
+        parts_.clear();
+        if (shard_frames_ > 0) {
+            result.manifest = shard_manifest_path(out_);
+            nlohmann::ordered_json m;
+            m["format"] = "envmotion-dataset-shards";
+            m["version"] = 1;
+            m["frames"] = totals_.frames;
+            m["shard_frames"] = shard_frames_;
+            m["shards"] = manifest;
+            std::ofstream f(result.manifest);
+            if (!f) ENVMOTION_THROW(io_error, result.manifest.string() + ": cannot open for writing");
+            f << m.dump(2) << "\n";
+            if (!f) ENVMOTION_THROW(io_error, result.manifest.string() + ": write failed");
+        }
+        result.header = ds;
+        return result;
+    }
+
+private:
+    struct Shard {
+        std::filesystem::path path;
+        std::size_t frames = 0;
+        std::vector<TakeInfo> takes;
+    };
+    void open_next() {
+        close_parts();
+        Shard s;
+        s.path = shard_frames_ > 0 ? shard_path(out_, shards_.size()) : out_;
+        parts_.push_back(s.path.string() + ".inputs.part");
+        parts_.push_back(s.path.string() + ".targets.part");
+        in_.open(parts_[parts_.size() - 2], std::ios::binary | std::ios::trunc);
+        tg_.open(parts_.back(), std::ios::binary | std::ios::trunc);
+        if (!in_ || !tg_) ENVMOTION_THROW(io_error, s.path.string() + ": cannot open its part files (" + parts_.back().string() + ") for writing");
+        shards_.push_back(std::move(s));
+    }
+    void close_parts() {
+        if (in_.is_open()) in_.close();
+        if (tg_.is_open()) tg_.close();
+    }
+    static void put(std::ofstream& f, const std::vector<float>& v, const std::filesystem::path& p) {
+        f.write(reinterpret_cast<const char*>(v.data()), static_cast<std::streamsize>(v.size() * sizeof(float)));
+        if (!f) ENVMOTION_THROW(io_error, p.string() + ": write failed");
+    }
+    static void write_file(const std::filesystem::path& path, const std::string& header, const std::filesystem::path& in_part,
+                           const std::filesystem::path& tg_part) {
+        std::ofstream f(path, std::ios::binary | std::ios::trunc);
+        if (!f) ENVMOTION_THROW(io_error, path.string() + ": cannot open for writing");
+        write_emds_prefix(f, header);
+        std::vector<char> buf(1 << 20);
+        for (const auto& part : {in_part, tg_part}) {
+            std::ifstream in(part, std::ios::binary);
+            if (!in) ENVMOTION_THROW(io_error, part.string() + ": cannot open for reading");
+            while (in) {
+                in.read(buf.data(), static_cast<std::streamsize>(buf.size()));
+                f.write(buf.data(), in.gcount());
+            }
+        }
+        if (!f) ENVMOTION_THROW(io_error, path.string() + ": write failed");
+    }
+
+    std::filesystem::path out_;
+    std::size_t shard_frames_;
+    std::vector<Shard> shards_;
+    std::vector<std::filesystem::path> parts_;  ///< inputs, targets part of each shard
+    std::ofstream in_, tg_;
+    RowTotals totals_;
+    bool has_contacts_ = false;
+};
+}  // namespace detail
+
+/// build_dataset streamed to disk: takes are written as they are made (file order), so memory
+/// stays bounded (build_dataset_streamed) whatever the dataset's size. The header, which needs the
+/// totals and statistics, is written last and the rows copied after it from two part files
+/// ("<file>.inputs.part", "<file>.targets.part" beside it, removed afterwards). The same bytes as
+/// write_dataset(build_dataset(files, o), out) for any thread count (but the header's
+/// build.build_seconds, the wall time).
+/// shard_frames > 0: shards instead, shard_path(out, k) for k = 0, 1, ...: takes stay whole, a new
+/// shard starts once one holds >= shard_frames frames; every shard is a valid .emds with its own
+/// takes (first relative to the shard) and the statistics and build info of the whole dataset
+/// (plus build.shard: index, count, first_frame, dataset_frames, shard_frames), and
+/// shard_manifest_path(out) lists them: {"format": "envmotion-dataset-shards", "version": 1,
+/// "frames", "shard_frames", "shards": [{"file", "frames", "first_frame", "takes"}]}.
+inline DatasetFiles build_dataset_files(const std::vector<std::filesystem::path>& files, const DatasetOptions& o,
+                                        const std::filesystem::path& out, std::size_t shard_frames = 0) {
+    detail::EmdsStreamWriter writer(out, shard_frames);
+    writer.set_contacts(o.contacts);
+    const Dataset ds = build_dataset_streamed(files, o, [&](const TakeRows& t) { writer.add(t); });
+    return writer.finish(ds);
+}
+
+/// The shard files a manifest (shard_manifest_path) lists, in row order, beside it.
+inline std::vector<std::filesystem::path> read_shard_manifest(const std::filesystem::path& manifest) {
+    const auto text = io::detail::read_file(manifest);
+    const auto m = nlohmann::json::parse(text, nullptr, false);
+    auto fail = [&](const std::string& what) { ENVMOTION_THROW(parse_error, manifest.string() + ": " + what); };
+    if (m.is_discarded() || !m.is_object()) fail("expected a JSON object (a shard manifest)");
+    if (!m.contains("format") || m.at("format") != "envmotion-dataset-shards")
+        fail("field 'format': expected \"envmotion-dataset-shards\", found " + (m.contains("format") ? m.at("format").dump() : std::string("nothing")));
+    if (!m.contains("shards") || !m.at("shards").is_array() || m.at("shards").empty()) fail("field 'shards': expected a non-empty array");
+    std::vector<std::filesystem::path> out;
+    for (const auto& s : m.at("shards")) {
+        if (!s.is_object() || !s.contains("file") || !s.at("file").is_string()) fail("field 'shards': expected objects with a 'file' name");
+        out.push_back(manifest.parent_path() / s.at("file").get<std::string>());
+    }
+    return out;
+}
+
+/// One dataset from several .emds files read in order: the shards of one build (a path ending in
+/// ".json" is read as a shard manifest and stands for its shards). Rows are concatenated and the
+/// takes' first rows offset; every file must have the header of the first but for frames, takes
+/// and build.shard (a clear error names the file and field otherwise). One path: read_dataset.
+inline Dataset read_datasets(const std::vector<std::filesystem::path>& given) {
+    std::vector<std::filesystem::path> paths;
+    for (const auto& p : given) {
+        if (p.extension() == ".json") {
+            const auto s = read_shard_manifest(p);
+            paths.insert(paths.end(), s.begin(), s.end());
+        } else {
+            paths.push_back(p);
+        }
+    }
+    if (paths.empty()) ENVMOTION_THROW(invalid_argument, "read_datasets: no files given");
+    Dataset all = read_dataset(paths.front());
+    if (all.build_info.is_object()) all.build_info.erase("shard");
+    for (std::size_t k = 1; k < paths.size(); ++k) {
+        Dataset d = read_dataset(paths[k]);
+        auto differs = [&](const char* field) {
+            ENVMOTION_THROW(dimension_error, paths[k].string() + ": header field '" + field + "': expected the same as in " +
+                                                 paths.front().string() + " (shards of one dataset)");
+        };
+        const auto ha = dataset_header(all, 0), hd = dataset_header(d, 0);
+        for (const char* f : {"fps", "input_dim", "target_dim", "encoding", "with_sensor", "input_names", "target_names", "target_joints",
+                              "locomotion_inputs", "contact_targets", "target_parents", "target_offsets", "sensor", "standing_head_top",
+                              "normalisation"})
+            if (ha[f] != hd[f]) differs(f);
+        const std::size_t offset = all.frames();
+        for (auto t : d.takes) {
+            t.first += offset;
+            all.takes.push_back(t);
+        }
+        all.inputs.insert(all.inputs.end(), d.inputs.begin(), d.inputs.end());
+        all.targets.insert(all.targets.end(), d.targets.begin(), d.targets.end());
+    }
+    return all;
+}
+
+/// The build report of a dataset written by build_dataset_files.
+inline nlohmann::ordered_json dataset_report(const DatasetFiles& f) { return dataset_report(f.header, f.totals); }
 
 }  // namespace envmotion::dataset
 
