@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -37,6 +38,16 @@ std::vector<fs::path> bvh_files(const std::string& dir) {
     return files;
 }
 
+/// A whole-number option >= 1 (given as text, so "0", "1.5" and "-2" are named as found).
+std::size_t at_least_one(Args& a, const std::string& name, std::size_t fallback) {
+    const auto text = a.option(name);
+    if (!text) return fallback;
+    const double v = Args::to_number(*text, "--" + name);
+    if (!(v >= 1.0) || v != std::floor(v) || v > 1e12)
+        throw usage_error("--" + name + ": expected a whole number >= 1, found '" + *text + "'");
+    return static_cast<std::size_t>(v);
+}
+
 int dataset_build(Args& a) {
     em::dataset::DatasetOptions o;
     const std::string dir = a.required("bvh");
@@ -62,22 +73,25 @@ int dataset_build(Args& a) {
         else if (*m == "graded") o.sensor_mode = em::sensor::ValueMode::graded;
         else throw usage_error("--sensor-mode: expected binary or graded, found '" + *m + "'");
     }
+    o.threads = at_least_one(a, "threads", o.threads);
+    const std::size_t shard_frames = a.option("shard-frames") ? at_least_one(a, "shard-frames", 1) : 0;
     const auto report_path = a.option("report");
     a.finish();
     const auto files = bvh_files(dir);
-    const auto ds = em::dataset::build_dataset(files, o);
-    em::dataset::write_dataset(ds, out);
-    const auto report = em::dataset::dataset_report(ds);
+    const auto built = em::dataset::build_dataset_files(files, o, out, shard_frames);
+    const auto& ds = built.header;
+    const auto report = em::dataset::dataset_report(built);
     if (report_path) {
         std::ofstream f(*report_path);
         if (!f) throw em::io_error(*report_path + ": cannot open for writing");
         f << report.dump(2) << "\n";
     }
-    std::cerr << "wrote " << out << ": " << ds.frames() << " frames (" << report["minutes"].get<double>() << " min) from " << files.size()
+    std::cerr << "wrote " << (built.manifest.empty() ? out : built.manifest.string() + " and " + std::to_string(built.files.size()) + " shards")
+              << ": " << built.totals.frames << " frames (" << report["minutes"].get<double>() << " min) from " << files.size()
               << " files, " << ds.takes.size() << " takes, inputs " << ds.input_dim << ", targets " << ds.target_dim << ", crouch share "
               << report["crouch_share"].get<double>() << ", delays recovered within one frame "
               << report["delay_recovered_within_one_frame"].get<double>() << ", "
-              << report["build"]["build_seconds"].get<double>() << " s\n";
+              << report["build"]["build_seconds"].get<double>() << " s on " << o.threads << " thread" << (o.threads == 1 ? "" : "s") << "\n";
     return 0;
 }
 
@@ -121,7 +135,7 @@ const Register r_build{{"dataset build", "build training data (.emds) from a fol
                         "usage: envmotion dataset build --bvh DIR --out data.emds [--scale 0.056444] [--fps 30]\n"
                         "         [--crouch-fraction 0.5] [--mirror] [--seed 1] [--report report.json] [--dev-fraction 0.2]\n"
                         "         [--seated-spine upright|follow] [--encoding expmap|euler|rot6d] [--no-sensor] [--sensor-mode binary|graded]\n"
-                        "         [--locomotion] [--contacts]\n\n"
+                        "         [--locomotion] [--contacts] [--threads N] [--shard-frames N]\n\n"
                         "Reads every .bvh in DIR, drops T-pose/zero frames, scales to metres, resamples, adds crouched copies with a\n"
                         "ceiling over their walking middle (share --crouch-fraction of the takes), runs the virtual seated operator\n"
                         "(random 100-400 ms reaction delay, then estimated and corrected), generates a scene per take, and writes\n"
@@ -129,7 +143,13 @@ const Register r_build{{"dataset build", "build training data (.emds) from a fol
                         "height) with train/dev splits by source file and normalisation statistics. --report writes the build report.\n"
                         "--locomotion appends 12 path inputs (speed forward / sideways and turn rate over 0.2 s, root positions\n"
                         "0.25 / 0.5 / 1 s ahead in the heading frame, ceiling ahead at those points); --contacts appends two foot-contact\n"
-                        "targets (ankle or toe within 5 cm of its floor and slower than 0.3 m/s, 5-frame majority vote).",
+                        "targets (ankle or toe within 5 cm of its floor and slower than 0.3 m/s, 5-frame majority vote).\n"
+                        "--threads N: threads over source files (default: every core); the output is the same bytes for any N.\n"
+                        "Takes are streamed to disk as they are made (part files beside the output, removed at the end), so memory\n"
+                        "holds about 2 x N source files, not the dataset. --shard-frames N: write shards data-00000.emds,\n"
+                        "data-00001.emds, ... beside --out data.emds (takes kept whole, a new shard once one has >= N frames, every\n"
+                        "shard with the whole dataset's statistics) and the manifest data.shards.json that `envmotion train --data`\n"
+                        "and the Python trainer read.",
                         {"mirror", "no-sensor", "locomotion", "contacts"}, dataset_build}};
 const Register r_delay{{"dataset delay", "inject a reaction delay into the virtual operator and estimate it back",
                         "usage: envmotion dataset delay --bvh CLIP --scale S --delay-ms D [--seed 1] [--seated-spine upright|follow]\n\n"

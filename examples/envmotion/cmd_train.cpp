@@ -50,7 +50,9 @@ float self_test_error(const em::io::ModelFile& mf) {
 
 int train(Args& a) {
     em::train::TrainOptions o;
-    const std::string data = a.required("data");
+    const auto data_files = a.options("data");
+    if (data_files.empty()) throw usage_error("missing required option --data");
+    const std::string data = data_files.size() == 1 ? data_files.front() : data_files.front() + " (+" + std::to_string(data_files.size() - 1) + " more)";
     const std::string out = a.required("out");
     o.hidden = count_option(a, "hidden", 256, 1);
     o.epochs = count_option(a, "epochs", 10, 1);
@@ -92,7 +94,9 @@ int train(Args& a) {
         throw usage_error("--progress: expected auto, live, plain or none, found '" + progress + "'");
     a.finish();
 
-    const auto ds = em::dataset::read_dataset(data);
+    const auto ds = data_files.size() == 1 && fs::path(data_files.front()).extension() != ".json"
+                        ? em::dataset::read_dataset(data_files.front())
+                        : em::dataset::read_datasets(std::vector<fs::path>(data_files.begin(), data_files.end()));
     em::train::Trainer trainer(ds, o);
     if (resume) trainer.load_checkpoint(*resume);
     em::train::ProgressDisplay display(stderr, progress == "live" || (progress == "auto" && em::train::is_terminal(stderr)));
@@ -173,7 +177,9 @@ const Register r_train{{"train", "train the LSTM model on an .emds dataset (trun
                         "averaged over frames. After each epoch: dev loss, checkpoint (--resume continues it up\n"
                         "to --epochs), early stopping after --patience epochs without improvement. Writes the model of the best dev\n"
                         "epoch (--keep-last: the last) with normalisation, joint names, sensor layout and a self-test block, the\n"
-                        "loss curve as SVG, and a JSON summary on stdout. Progress goes to stderr (one live line on a terminal).",
+                        "loss curve as SVG, and a JSON summary on stdout. Progress goes to stderr (one live line on a terminal).\n"
+                        "--data may be given several times (the shards of one dataset, in order) or name a shard manifest\n"
+                        "(data.shards.json from `envmotion dataset build --shard-frames N`): the shards are read as one dataset.",
                         {"normalised-loss", "keep-last", "bf16"}, train}};
 
 }  // namespace
