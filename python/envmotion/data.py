@@ -85,6 +85,7 @@ class Dataset:
     inputs: np.ndarray   # [frames, input_dim] float32 (memmap)
     targets: np.ndarray  # [frames, target_dim] float32 (memmap)
     header: dict = field(default_factory=dict)
+    files: list = field(default_factory=list)  # the .emds file(s) read, in row order
 
     @property
     def frames(self):
@@ -105,7 +106,131 @@ def _is_uint(v):
 def read_dataset(path, check_finite=True):
     """Reads and checks an .emds file (errors as envmotion::dataset::read_dataset's). The arrays
     are memory-mapped, not copied; check_finite scans them once in blocks (the C++ reader's
-    check), which reads the whole file: turn it off for a rank that reads only its part."""
+    check), which reads the whole file: turn it off for a rank that reads only its part.
+
+    ``path`` may also be a list of .emds files or a shard manifest (``*.json``, written by
+    ``envmotion dataset build --shard-frames N``): the shards are read as one dataset
+    (``read_shards``)."""
+    if isinstance(path, (list, tuple)):
+        return read_shards(path, check_finite)
+    if os.fspath(path).endswith(".json"):
+        return read_shards([path], check_finite)
+    return _read_file(path, check_finite)
+
+
+def shard_files(manifest):
+    """The .emds files a shard manifest (``data.shards.json``) lists, in row order, as paths beside it."""
+    src = os.fspath(manifest)
+    try:
+        with open(src, "rb") as f:
+            m = json.loads(f.read().decode("utf-8"))
+    except (UnicodeDecodeError, ValueError):
+        m = None
+    if not isinstance(m, dict):
+        raise DatasetError(src + ": expected a JSON object (a shard manifest)")
+    if m.get("format") != "envmotion-dataset-shards":
+        raise DatasetError(src + ": field 'format': expected \"envmotion-dataset-shards\", found " +
+                           (_dump(m["format"]) if "format" in m else "nothing"))
+    shards = m.get("shards")
+    if not isinstance(shards, list) or not shards:
+        raise DatasetError(src + ": field 'shards': expected a non-empty array")
+    out = []
+    for s in shards:
+        if not isinstance(s, dict) or not isinstance(s.get("file"), str):
+            raise DatasetError(src + ": field 'shards': expected objects with a 'file' name")
+        out.append(os.path.join(os.path.dirname(src), s["file"]))
+    return out
+
+
+class ShardRows:
+    """The rows of several memory-mapped shards as one read-only [frames, dim] float32 array for
+    reading: ``rows[a:b]`` inside one shard (a take never spans two) is a view of that shard's
+    memory map, nothing is copied; a range across shards, a row index or ``np.asarray(rows)``
+    copies what it returns."""
+
+    def __init__(self, parts):
+        self.parts = parts
+        self.starts = np.cumsum([0] + [p.shape[0] for p in parts])
+        self.shape = (int(self.starts[-1]), parts[0].shape[1])
+        self.dtype = parts[0].dtype
+        self.ndim = 2
+
+    def __len__(self):
+        return self.shape[0]
+
+    def _part(self, row):
+        k = int(np.searchsorted(self.starts, row, side="right")) - 1
+        return min(max(k, 0), len(self.parts) - 1)
+
+    def __getitem__(self, key):
+        if isinstance(key, slice) and key.step in (None, 1):
+            a, b, _ = key.indices(self.shape[0])
+            if b <= a:
+                return np.zeros((0, self.shape[1]), self.dtype)
+            k, last = self._part(a), self._part(b - 1)
+            if k == last:
+                off = int(self.starts[k])
+                return self.parts[k][a - off:b - off]
+            return np.concatenate([self[int(max(a, self.starts[j])):int(min(b, self.starts[j + 1]))] for j in range(k, last + 1)])
+        if isinstance(key, (int, np.integer)):
+            r = int(key) + (self.shape[0] if key < 0 else 0)
+            if not 0 <= r < self.shape[0]:
+                raise IndexError("row %d outside the %d frames" % (int(key), self.shape[0]))
+            k = self._part(r)
+            return self.parts[k][r - int(self.starts[k])]
+        return np.asarray(self)[key]
+
+    def __array__(self, dtype=None, copy=None):
+        a = np.concatenate(self.parts) if self.parts else np.zeros(self.shape, self.dtype)
+        return a if dtype is None else a.astype(dtype)
+
+
+# Header fields every shard of one dataset shares (all but frames, takes and build).
+_SHARED_FIELDS = ("fps", "input_dim", "target_dim", "encoding", "with_sensor", "input_names", "target_names", "target_joints",
+                  "locomotion_inputs", "contact_targets", "target_parents", "target_offsets", "sensor", "standing_head_top",
+                  "normalisation")
+
+
+def read_shards(paths, check_finite=True):
+    """Several .emds files (the shards of one dataset, in row order; a ``*.json`` entry is a shard
+    manifest and stands for its files) as one Dataset: every file checked as read_dataset does,
+    their headers equal but for frames, takes and build.shard (envmotion::dataset::read_datasets'
+    error otherwise), takes with first rows counted from the first shard, and inputs / targets
+    ``ShardRows`` over the shards' memory maps: a rank reads only the pages of the rows its
+    streams use, whichever shards they are in."""
+    files = []
+    for p in paths:
+        files.extend(shard_files(p) if os.fspath(p).endswith(".json") else [os.fspath(p)])
+    if not files:
+        raise DatasetError("read_shards: no files given")
+    parts = [_read_file(f, check_finite) for f in files]
+    first = parts[0]
+    takes, offset = [], 0
+    for f, d in zip(files, parts):
+        for key in _SHARED_FIELDS:
+            if d.header.get(key) != first.header.get(key):
+                raise DatasetError("%s: header field '%s': expected the same as in %s (shards of one dataset)" % (f, key, files[0]))
+        for t in d.takes:
+            takes.append(Take(**{**t.__dict__, "first": t.first + offset}))
+        offset += d.frames
+    build = dict(first.build) if isinstance(first.build, dict) else first.build
+    if isinstance(build, dict):
+        build.pop("shard", None)
+    header = dict(first.header)
+    header["frames"], header["build"] = offset, build
+    header["takes"] = [dict(t.__dict__) for t in takes]
+    return Dataset(path=os.fspath(paths[0]) if len(paths) == 1 else files[0], fps=first.fps, encoding=first.encoding,
+                   input_dim=first.input_dim, target_dim=first.target_dim, with_sensor=first.with_sensor,
+                   input_names=first.input_names, target_names=first.target_names, target_joints=first.target_joints,
+                   locomotion_inputs=first.locomotion_inputs, contact_targets=first.contact_targets,
+                   target_parents=first.target_parents, target_offsets=first.target_offsets, sensor=first.sensor,
+                   standing_head_top=first.standing_head_top, input_mean=first.input_mean, input_std=first.input_std,
+                   target_mean=first.target_mean, target_std=first.target_std, build=build, takes=takes,
+                   inputs=ShardRows([d.inputs for d in parts]), targets=ShardRows([d.targets for d in parts]),
+                   header=header, files=files)
+
+
+def _read_file(path, check_finite=True):
     src = os.fspath(path)
 
     def fail(what):
@@ -258,7 +383,7 @@ def read_dataset(path, check_finite=True):
                    locomotion_inputs=loco, contact_targets=contacts, target_parents=list(parents),
                    target_offsets=[list(map(float, o)) for o in offsets], sensor=sensor, standing_head_top=standing,
                    input_mean=im, input_std=isd, target_mean=tm, target_std=tsd, build=build, takes=takes,
-                   inputs=inputs, targets=targets, header=h)
+                   inputs=inputs, targets=targets, header=h, files=[src])
 
 
 def write_dataset(path, header, inputs, targets):

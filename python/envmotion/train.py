@@ -428,7 +428,9 @@ def parser():
     ap = argparse.ArgumentParser(prog="python3 -m envmotion.train", description=__doc__.split("\n")[0],
                                  epilog="Defaults and meaning as `envmotion train` (docs/training.md, docs/python.md).")
     a = ap.add_argument
-    a("--data", required=True, help=".emds dataset (envmotion dataset build)")
+    a("--data", required=True, nargs="+",
+      help=".emds dataset (envmotion dataset build), or its shards: several .emds files in order or the shard manifest "
+           "(data.shards.json from --shard-frames N), read as one dataset")
     a("--out", required=True, help="model file (.emw)")
     a("--hidden", type=int, default=256)
     a("--epochs", type=int, default=10)
@@ -512,7 +514,7 @@ def main(argv=None):
                 normalised_loss=a.normalised_loss, device=dev)
     try:
         # Every rank checks the header; only rank 0 scans the values (the C++ reader's finite check).
-        ds = emdata.read_dataset(a.data, check_finite=(rank == 0))
+        ds = emdata.read_dataset(a.data[0] if len(a.data) == 1 else a.data, check_finite=(rank == 0))
         init = None
         if a.init:
             init, _, _, _ = emw.read_model(a.init)
@@ -561,7 +563,7 @@ def main(argv=None):
     tr.on_step, tr.on_epoch, tr.after_epoch = on_step, on_epoch, after_epoch
     if lead:
         sys.stderr.write("training %s: %d frames (%d train), in %d -> LSTM %d -> %d, window %d, batch %d, %d process%s x %d threads, %s, seed %d%s\n"
-                         % (a.data, ds.frames, tr.train_frames, ds.input_dim, o.hidden, ds.target_dim, o.window, o.batch, world,
+                         % (" ".join(a.data), ds.frames, tr.train_frames, ds.input_dim, o.hidden, ds.target_dim, o.window, o.batch, world,
                             "es" if world > 1 else "", threads, device, o.seed,
                             ", resumed after epoch %d" % tr.epochs_done if a.resume else ""))
     t0 = time.perf_counter()

@@ -148,3 +148,46 @@ def test_ranks_take_contiguous_blocks_of_streams():
     assert [emdata.rank_streams(8, r, 2) for r in range(2)] == [(0, 4), (4, 8)]
     with pytest.raises(ValueError, match=r"--batch 3 must be a multiple of the number of processes \(2\)"):
         emdata.rank_streams(3, 0, 2)
+
+
+def _shards_and_whole(tmp_path, cli, data_dir):
+    """One dataset from two real clips built twice by the CLI: whole, and in shards of >= 300 frames."""
+    bvh = tmp_path / "bvh"
+    bvh.mkdir()
+    for n in ("07_01.bvh", "09_12.bvh"):
+        os.symlink(os.path.join(data_dir, "mocap", "cmu", n), bvh / n)
+    args = [cli, "dataset", "build", "--bvh", str(bvh), "--mirror", "--crouch-fraction", "1", "--dev-fraction", "0.5", "--threads", "2"]
+    run(args + ["--out", str(tmp_path / "whole.emds")])
+    run(args + ["--out", str(tmp_path / "part.emds"), "--shard-frames", "300"])
+    return emdata.read_dataset(str(tmp_path / "whole.emds")), str(tmp_path / "part.shards.json")
+
+
+def test_shards_read_as_the_whole_dataset(tmp_path, cli, data_dir):
+    whole, manifest = _shards_and_whole(tmp_path, cli, data_dir)
+    files = emdata.shard_files(manifest)
+    assert len(files) >= 3 and [os.path.basename(f) for f in files] == ["part-%05d.emds" % k for k in range(len(files))]
+    ds = emdata.read_dataset(manifest)
+    assert ds.files == files and ds.frames == whole.frames and len(ds.takes) == len(whole.takes)
+    assert [(t.name, t.first, t.frames, t.split) for t in ds.takes] == [(t.name, t.first, t.frames, t.split) for t in whole.takes]
+    assert np.array_equal(np.asarray(ds.inputs), np.asarray(whole.inputs))
+    assert np.array_equal(np.asarray(ds.targets), np.asarray(whole.targets))
+    assert np.array_equal(ds.input_std, whole.input_std) and np.array_equal(ds.target_mean, whole.target_mean)
+    assert "shard" not in ds.build
+    # A take's rows are a view of its shard's memory map; each shard is a valid file on its own.
+    t = ds.takes[-1]
+    assert isinstance(ds.inputs[t.first:t.first + t.frames], np.memmap)
+    assert np.array_equal(ds.targets[t.first + 3], whole.targets[t.first + 3])
+    one = [emdata.read_dataset(f) for f in files]
+    assert [s.build["shard"]["index"] for s in one] == list(range(len(files)))
+    assert all(np.array_equal(s.input_mean, whole.input_mean) for s in one)
+    assert sum(s.frames for s in one) == whole.frames
+    # The same windows as from the whole file (the list of files works as the manifest does).
+    listed = emdata.read_dataset(files)
+    streams, steps, _ = emdata.epoch_plan(ds.split("train"), 1, 0, 4, 30)
+    for a, b in zip(emdata.Windows(listed, streams, steps, 30), emdata.Windows(whole, streams, steps, 30)):
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.t, b.t) and np.array_equal(a.mask, b.mask)
+    # Shards of another dataset do not mix in.
+    other = str(tmp_path / "other.emds")
+    run([cli, "dataset", "build", "--bvh", str(tmp_path / "bvh"), "--no-sensor", "--out", other])
+    with pytest.raises(emdata.DatasetError, match="other.emds: header field 'input_dim': expected the same as in"):
+        emdata.read_dataset([files[0], other])

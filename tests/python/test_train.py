@@ -106,3 +106,20 @@ def test_a_python_model_drives_in_cpp_with_torchs_outputs(tmp_path, cli, data_di
     err = np.abs(y - yout) / np.maximum(1.0, np.abs(yout))
     assert err.max() < 1e-5, err.max()
     print("largest driver - torch output difference over 90 frames: %.2e" % err.max())
+
+
+def test_shards_train_as_the_whole_file(tmp_path, cli, data_dir, torch):
+    """The Python trainer on a shard manifest: the same updates as on the unsharded file."""
+    bvh = tmp_path / "bvh"
+    bvh.mkdir()
+    for n in ("07_01.bvh", "07_02.bvh"):
+        os.symlink(os.path.join(data_dir, "mocap", "cmu", n), bvh / n)
+    build = [cli, "dataset", "build", "--bvh", str(bvh), "--dev-fraction", "0.5", "--threads", "2"]
+    run(build + ["--out", str(tmp_path / "d.emds")])
+    run(build + ["--out", str(tmp_path / "s.emds"), "--shard-frames", "60"])
+    assert os.path.exists(tmp_path / "s-00001.emds")
+    base = ["--hidden", "8", "--epochs", "2", "--window", "5", "--max-steps", "6", "--batch", "4", "--threads", "1", "--progress", "none"]
+    py_train(["--data", str(tmp_path / "d.emds"), "--out", str(tmp_path / "a.emw"), "--step-log", str(tmp_path / "a.jsonl")] + base)
+    py_train(["--data", str(tmp_path / "s.shards.json"), "--out", str(tmp_path / "b.emw"), "--step-log", str(tmp_path / "b.jsonl")] + base)
+    a, b = steps(tmp_path / "a.jsonl"), steps(tmp_path / "b.jsonl")
+    assert len(a) == 6 and len({s["epoch"] for s in a}) == 2 and [s["loss"] for s in a] == [s["loss"] for s in b]
