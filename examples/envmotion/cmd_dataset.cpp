@@ -124,7 +124,8 @@ int dataset_delay(Args& a) {
 int dataset_info(Args& a) {
     const std::string file = a.positional(0, "FILE");
     a.finish();
-    const auto ds = em::dataset::read_dataset(file);
+    // A shard manifest (.shards.json) stands for the whole dataset.
+    const auto ds = fs::path(file).extension() == ".json" ? em::dataset::read_datasets({fs::path(file)}) : em::dataset::read_dataset(file);
     auto r = em::dataset::dataset_report(ds);
     r.erase("takes");
     std::cout << r.dump(2) << "\n";
@@ -156,6 +157,7 @@ const Register r_delay{{"dataset delay", "inject a reaction delay into the virtu
                         "Prints {\"injected_ms\": D, \"estimated_ms\": E, \"correlation\": c}.",
                         {}, dataset_delay}};
 const Register r_dataset_info{{"dataset info", "print the report of an .emds dataset file",
-                       "usage: envmotion dataset info FILE.emds", {}, dataset_info}};
+                       "usage: envmotion dataset info FILE.emds|FILE.shards.json\n\n"
+                       "A shard manifest (dataset build --shard-frames) reports the whole dataset.", {}, dataset_info}};
 
 }  // namespace

@@ -226,6 +226,16 @@ TEST_CASE("cli: dataset build --threads 2 --shard-frames; train reads the manife
     REQUIRE_MESSAGE(s.exit_code == 0, s.err);
     CHECK(s.err.find("part.shards.json and ") != std::string::npos);
     REQUIRE(std::filesystem::exists(dir / "part-00001.emds"));
+    // dataset info: the manifest reports the whole dataset, a shard itself.
+    const auto ia = test::run_cli("dataset info '" + (dir / "all.emds").string() + "'");
+    const auto im = test::run_cli("dataset info '" + (dir / "part.shards.json").string() + "'");
+    const auto i1 = test::run_cli("dataset info '" + (dir / "part-00001.emds").string() + "'");
+    REQUIRE_MESSAGE(im.exit_code == 0, im.err);
+    const auto ja = nlohmann::json::parse(ia.out), jm = nlohmann::json::parse(im.out), j1s = nlohmann::json::parse(i1.out);
+    CHECK(jm["frames"] == ja["frames"]);
+    CHECK(jm["train_frames"] == ja["train_frames"]);
+    CHECK(jm["crouch_share"] == ja["crouch_share"]);
+    CHECK(j1s["frames"].get<std::size_t>() < ja["frames"].get<std::size_t>());
     // The same training run on the whole file and on its shards: the same losses.
     const std::string train = " --hidden 8 --epochs 1 --max-steps 3 --batch 4 --threads 1 --progress none";
     const auto t1 = test::run_cli("train --data '" + (dir / "all.emds").string() + "' --out '" + (dir / "a.emw").string() + "'" + train);

@@ -1454,7 +1454,7 @@ public:
     }
     void set_contacts(bool on) { has_contacts_ = on; }
 
-    /// Writes every file (header from `ds`, whose takes and arrays are ignored) and the manifest.
+    /// Writes every file (header from `ds`, whose takes and arrays are not written) and the manifest.
     DatasetFiles finish(const Dataset& ds) {
         if (shards_.empty()) open_next();
         close_parts();
@@ -1464,26 +1464,7 @@ public:
         auto manifest = nlohmann::ordered_json::array();
         for (std::size_t k = 0; k < shards_.size(); ++k) {
             const auto& s = shards_[k];
-            Dataset h;
-            h.fps = ds.fps;
-            h.encoding = ds.encoding;
-            h.input_dim = ds.input_dim;
-            h.target_dim = ds.target_dim;
-            h.with_sensor = ds.with_sensor;
-            h.input_names = ds.input_names;
-            h.target_names = ds.target_names;
-            h.target_joints = ds.target_joints;
-            h.locomotion_inputs = ds.locomotion_inputs;
-            h.contact_targets = ds.contact_targets;
-            h.target_parents = ds.target_parents;
-            h.target_offsets = ds.target_offsets;
-            h.sensor = ds.sensor;
-            h.standing_head_top = ds.standing_head_top;
-            h.input_mean = ds.input_mean;
-            h.input_std = ds.input_std;
-            h.target_mean = ds.target_mean;
-            h.target_std = ds.target_std;
-            h.build_info = ds.build_info;
+            Dataset h = ds;  // the header fields (a streamed build's arrays are empty)
             h.takes = s.takes;
             if (shard_frames_ > 0)
                 h.build_info["shard"] = {{"index", k}, {"count", shards_.size()}, {"first_frame", first_frame}, {"dataset_frames", totals_.frames},
