@@ -907,7 +907,8 @@ void parallel_for(std::size_t n, std::size_t threads, F&& f) {
 /// operator recordings and rows) plus, from pass 1, the prepared clips that fit in
 /// DatasetOptions::clip_cache_bytes (the others are loaded again in pass 2) and one double per
 /// source frame (head-top samples). Returns the dataset's header: every field but the two arrays
-/// (takes, statistics over the train split, build info). Threads: DatasetOptions::threads.
+/// (takes, statistics over the train split, build info). Threads: DatasetOptions::threads; `sink`
+/// is called by one thread at a time, not always the caller's (a sink that throws fails the build).
 /// Errors are those of a one-thread build: the first file's, in file order.
 inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& files, const DatasetOptions& o,
                                       const std::function<void(const TakeRows&)>& sink) {
