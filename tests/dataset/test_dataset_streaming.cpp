@@ -52,14 +52,16 @@ bool no_part_files(const std::filesystem::path& dir) {
 }
 }  // namespace
 
-TEST_CASE("dataset: threads 1, 2 and 3 write the same bytes, streamed or from memory") {
+TEST_CASE("dataset: threads 1, 2 and 3 write the same bytes, streamed or from memory, with or without pass 1's clip cache") {
     const auto files = streaming_clips();
     if (files.empty()) return;
     const auto dir = test::temp_dir("ds_threads");
     auto o = streaming_options();
     std::string one;
-    for (std::size_t threads : {1, 2, 3}) {
-        o.threads = threads;
+    // The last build keeps no clip from pass 1 (clip_cache_bytes 0): each file is loaded again.
+    for (std::size_t threads : {1, 2, 3, 0}) {
+        o.threads = threads == 0 ? 2 : threads;
+        o.clip_cache_bytes = threads == 0 ? 0 : dataset::DatasetOptions{}.clip_cache_bytes;
         const auto path = dir / ("t" + std::to_string(threads) + ".emds");
         const auto f = dataset::build_dataset_files(files, o, path);
         REQUIRE(f.files == std::vector<std::filesystem::path>{path});
@@ -78,10 +80,11 @@ TEST_CASE("dataset: threads 1, 2 and 3 write the same bytes, streamed or from me
             CHECK(f.totals.frames == back.frames());
             CHECK(back.takes.size() == f.header.takes.size());
         } else {
-            CHECK_MESSAGE(bytes == one, "threads " << threads << ": " << bytes.size() << " bytes vs " << one.size());
+            CHECK_MESSAGE(bytes == one, "threads " << o.threads << ", cache " << o.clip_cache_bytes << ": " << bytes.size() << " bytes vs " << one.size());
         }
     }
     CHECK(no_part_files(dir));
+    o.clip_cache_bytes = dataset::DatasetOptions{}.clip_cache_bytes;
     // In memory (write_dataset) with 2 threads: the same bytes as streamed with one, and the same report.
     o.threads = 2;
     const auto ds = dataset::build_dataset(files, o);
