@@ -54,6 +54,16 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(envmotion_project_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow
     $<$<BOOL:${ENVMOTION_WERROR}>:-Werror>)
 endif()
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # GCC fuses a * b + c into one FMA wherever its optimiser sees both after inlining
+  # (-ffp-contract=fast, GCC's default outside ISO C), so the same inline function can round
+  # differently in two binaries that inline it differently: the Python module (-fPIC) and the CLI
+  # differed in the last bit of a toe position. The project's binaries promise bit-identical
+  # results across them (Python vs `envmotion drive`, C ABI vs C++, crowd vs drivers): no implicit
+  # contraction. The Simd kernels and Eigen fuse explicitly and are unaffected; clang's default
+  # (fuse within one source expression only) is already the same in every binary.
+  target_compile_options(envmotion_project_options INTERFACE -ffp-contract=off)
+endif()
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   # GCC 12 reports -Wmaybe-uninitialized inside its own AVX-512 intrinsic headers whenever Eigen or
   # xsimd code is inlined with -march=native (GCC bug 105593, fixed in GCC 13). clang 14 keeps
