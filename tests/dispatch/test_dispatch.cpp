@@ -45,10 +45,6 @@ float max_abs_diff(const std::vector<float>& a, const std::vector<float>& b) {
     return worst;
 }
 
-bool same_bits(const std::vector<float>& a, const std::vector<float>& b) {
-    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
-}
-
 }  // namespace
 
 TEST_CASE("the levels this CPU has: baseline first, each packed for its own width") {
@@ -110,21 +106,10 @@ TEST_CASE("every level this CPU has runs the same inputs to the same outputs (an
                              << ", bf16 " << max_abs_diff(y16, base16) << ", int8 " << max_abs_diff(y8, base8)
                              << "; f32 vs reference " << max_abs_diff(y32, ref));
         }
-        // AVX2 and AVX-512 both fuse every multiply-add (explicit FMA): where both exist they agree
-        // bit for bit with g++'s kernels. clang 14's differ in the last bits (within the tolerance
-        // above; docs/inference.md), so the check is g++'s.
-        const auto* a2 = dispatch::find("avx2");
-        const auto* a5 = dispatch::find("avx512");
-#if defined(__clang__)
-        const bool bitwise = false;
-#else
-        const bool bitwise = true;
-#endif
-        if (a2 && a5 && bitwise) {
-            CHECK(same_bits(run_on<float>(*a2, p, x), run_on<float>(*a5, p, x)));
-            CHECK(same_bits(run_on<nn::bf16>(*a2, p, x), run_on<nn::bf16>(*a5, p, x)));
-            CHECK(same_bits(run_on<std::int8_t>(*a2, p, x), run_on<std::int8_t>(*a5, p, x)));
-        }
+        // AVX2 and AVX-512 are not compared bit for bit: both fuse the kernels' multiply-adds
+        // explicitly, but xsimd's exp / tanh differ per instruction set in the last bits, which only
+        // GCC's implicit FMA contraction used to hide (the project builds with -ffp-contract=off;
+        // clang 14 never contracted them alike). Both are held to the tolerance above.
     }
 }
 
