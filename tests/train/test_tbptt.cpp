@@ -52,7 +52,10 @@ std::vector<TensorRange> tensors(const train::ParamLayout& L) {
 
 TEST_CASE("tbptt: finite-difference gradient check in double, every parameter tensor") {
     const std::size_t In = 4, H = 6, Out = 5, B = 3, S = 7;
-    for (const auto& [threads, velocity] : {std::pair{1u, false}, std::pair{2u, false}, std::pair{1u, true}, std::pair{2u, true}}) {
+    for (const auto& tv : {std::pair{1u, false}, std::pair{2u, false}, std::pair{1u, true}, std::pair{2u, true}}) {
+        // Plain variables, not a structured binding: clang 14 cannot capture those in CAPTURE's lambda.
+        const unsigned threads = tv.first;
+        const bool velocity = tv.second;
         CAPTURE(threads);
         CAPTURE(velocity);
         train::detail::WorkerPool pool(threads);
