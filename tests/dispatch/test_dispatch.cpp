@@ -107,9 +107,9 @@ TEST_CASE("every level this CPU has runs the same inputs to the same outputs (an
                              << "; f32 vs reference " << max_abs_diff(y32, ref));
         }
         // AVX2 and AVX-512 are not compared bit for bit: both fuse the kernels' multiply-adds
-        // explicitly, but xsimd's exp / tanh differ per instruction set in the last bits, which only
-        // GCC's implicit FMA contraction used to hide (the project builds with -ffp-contract=off;
-        // clang 14 never contracted them alike). Both are held to the tolerance above.
+        // explicitly, yet they differ in the last bits once GCC's implicit FMA contraction is off
+        // (the project builds with -ffp-contract=off) and always with clang 14 - where exactly is not
+        // traced (likely xsimd's per-instruction-set exp / tanh). Both are held to the tolerance above.
     }
 }
 
