@@ -5810,10 +5810,11 @@ inline void gemv(const PanelsRef& m, std::size_t n, GetX&& get_x, GetY&& get_y, 
     }
 }
 
-/// LSTM cell update over gates laid out [i | f | g | o], each block `stride` floats (padded):
-/// c = sigma(f) * c + sigma(i) * tanh(g), h = sigma(o) * tanh(c). Padding lanes stay 0.
-inline void lstm_cell(const float* gates, std::size_t stride, float* c, float* h) noexcept {
-    for (std::size_t k = 0; k < stride; k += lanes) {
+/// LSTM cell update of hidden units [k0, k1) (multiples of the width) over gates laid out
+/// [i | f | g | o], each block `stride` floats (padded): c = sigma(f) * c + sigma(i) * tanh(g) in
+/// place, h = sigma(o) * tanh(c) into h. Padding lanes stay 0.
+inline void lstm_cell_range(const float* gates, std::size_t stride, std::size_t k0, std::size_t k1, float* c, float* h) noexcept {
+    for (std::size_t k = k0; k < k1; k += lanes) {
         const vfloat i = vsigmoid(vload(gates + k));
         const vfloat f = vsigmoid(vload(gates + stride + k));
         const vfloat g = vtanh(vload(gates + 2 * stride + k));
@@ -5823,6 +5824,9 @@ inline void lstm_cell(const float* gates, std::size_t stride, float* c, float* h
         vstore(h + k, o * vtanh(cn));
     }
 }
+
+/// The LSTM cell update of every hidden unit (lstm_cell_range over [0, stride)).
+inline void lstm_cell(const float* gates, std::size_t stride, float* c, float* h) noexcept { lstm_cell_range(gates, stride, 0, stride, c, h); }
 
 /// y[0, n) = Act(y) in place, n a multiple of the width (padding included).
 template <class Act>
@@ -7825,19 +7829,6 @@ inline void gemv_rows(const PackedMatrix<W, Layout::panels>& m, std::size_t r0, 
             default: run_panel<W, 1, 1>(ref, p, v0, xs, bias, ys, accumulate); break;
         }
         r += (v == 0 ? 1 : v) * lanes;
-    }
-}
-
-/// lstm_cell() for hidden units [k0, k1) (multiples of the width): c in place, h into h_out.
-inline void lstm_cell_range(const float* gates, std::size_t stride, std::size_t k0, std::size_t k1, float* c, float* h_out) noexcept {
-    for (std::size_t k = k0; k < k1; k += lanes) {
-        const vfloat i = vsigmoid(vload(gates + k));
-        const vfloat f = vsigmoid(vload(gates + stride + k));
-        const vfloat g = vtanh(vload(gates + 2 * stride + k));
-        const vfloat o = vsigmoid(vload(gates + 3 * stride + k));
-        const vfloat cn = vfma(f, vload(c + k), i * g);
-        vstore(c + k, cn);
-        vstore(h_out + k, o * vtanh(cn));
     }
 }
 }  // namespace ENVMOTION_SIMD_ISA

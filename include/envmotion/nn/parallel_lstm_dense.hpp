@@ -54,19 +54,6 @@ inline void gemv_rows(const PackedMatrix<W, Layout::panels>& m, std::size_t r0, 
         r += (v == 0 ? 1 : v) * lanes;
     }
 }
-
-/// lstm_cell() for hidden units [k0, k1) (multiples of the width): c in place, h into h_out.
-inline void lstm_cell_range(const float* gates, std::size_t stride, std::size_t k0, std::size_t k1, float* c, float* h_out) noexcept {
-    for (std::size_t k = k0; k < k1; k += lanes) {
-        const vfloat i = vsigmoid(vload(gates + k));
-        const vfloat f = vsigmoid(vload(gates + stride + k));
-        const vfloat g = vtanh(vload(gates + 2 * stride + k));
-        const vfloat o = vsigmoid(vload(gates + 3 * stride + k));
-        const vfloat cn = vfma(f, vload(c + k), i * g);
-        vstore(c + k, cn);
-        vstore(h_out + k, o * vtanh(cn));
-    }
-}
 }  // namespace ENVMOTION_SIMD_ISA
 }  // namespace detail::simd
 

@@ -229,10 +229,11 @@ inline void gemv(const PanelsRef& m, std::size_t n, GetX&& get_x, GetY&& get_y, 
     }
 }
 
-/// LSTM cell update over gates laid out [i | f | g | o], each block `stride` floats (padded):
-/// c = sigma(f) * c + sigma(i) * tanh(g), h = sigma(o) * tanh(c). Padding lanes stay 0.
-inline void lstm_cell(const float* gates, std::size_t stride, float* c, float* h) noexcept {
-    for (std::size_t k = 0; k < stride; k += lanes) {
+/// LSTM cell update of hidden units [k0, k1) (multiples of the width) over gates laid out
+/// [i | f | g | o], each block `stride` floats (padded): c = sigma(f) * c + sigma(i) * tanh(g) in
+/// place, h = sigma(o) * tanh(c) into h. Padding lanes stay 0.
+inline void lstm_cell_range(const float* gates, std::size_t stride, std::size_t k0, std::size_t k1, float* c, float* h) noexcept {
+    for (std::size_t k = k0; k < k1; k += lanes) {
         const vfloat i = vsigmoid(vload(gates + k));
         const vfloat f = vsigmoid(vload(gates + stride + k));
         const vfloat g = vtanh(vload(gates + 2 * stride + k));
@@ -242,6 +243,9 @@ inline void lstm_cell(const float* gates, std::size_t stride, float* c, float* h
         vstore(h + k, o * vtanh(cn));
     }
 }
+
+/// The LSTM cell update of every hidden unit (lstm_cell_range over [0, stride)).
+inline void lstm_cell(const float* gates, std::size_t stride, float* c, float* h) noexcept { lstm_cell_range(gates, stride, 0, stride, c, h); }
 
 /// y[0, n) = Act(y) in place, n a multiple of the width (padding included).
 template <class Act>
