@@ -30,9 +30,10 @@ foreach(_dir IN LISTS _em_test_dirs)
   set(_exe "test_${_dir}")
   add_executable(${_exe} ${_srcs})
   target_link_libraries(${_exe} PRIVATE envmotion_test_main)
-  # With ENVMOTION_UNITY (CI), a folder's files compile in batches of 4: each batch parses the
-  # library and generates its inline code once instead of once per file (docs/DEVELOPING.md).
-  envmotion_build_speed(${_exe} UNITY BATCH 4 PCH_FROM envmotion_test_pch)
+  # With ENVMOTION_UNITY (CI), a folder's files compile as one translation unit: it parses the
+  # library and generates its inline code once instead of once per file or batch (clang-asan,
+  # runtime + dataset + nn + sensor: 495 CPU s in batches of 4, 344 s as one each; docs/DEVELOPING.md).
+  envmotion_build_speed(${_exe} UNITY BATCH 0 PCH_FROM envmotion_test_pch)
   if(TARGET envmotion_cli)
     add_dependencies(${_exe} envmotion_cli)
   endif()

@@ -3,7 +3,9 @@ file(GLOB _em_cli_srcs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp"
 add_executable(envmotion_cli main.cpp ${_em_cli_srcs})
 set_target_properties(envmotion_cli PROPERTIES OUTPUT_NAME envmotion)
 target_link_libraries(envmotion_cli PRIVATE envmotion::envmotion envmotion_project_options)
-envmotion_build_speed(envmotion_cli UNITY BATCH 4)
+# One unity translation unit with ENVMOTION_UNITY (CI): clang-asan 156 CPU s against 251 s in
+# batches of 4. Tests depend on the CLI, so this long job starts early and does not end the build.
+envmotion_build_speed(envmotion_cli UNITY BATCH 0)
 if(TARGET envmotion_dispatch)
   envmotion_use_dispatch(envmotion_cli)
 endif()
