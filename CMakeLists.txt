@@ -121,15 +121,18 @@ if(ENVMOTION_BUILD_TESTS OR ENVMOTION_BUILD_EXAMPLES OR ENVMOTION_BUILD_BENCHMAR
   set(CMAKE_RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")
 endif()
 
+# Order matters for the build's length: Ninja starts jobs roughly in this order, and the CLI and
+# the benchmarks are the longest translation units of a unity (CI) build (~130 s and ~100 s), so
+# they go before the many test binaries instead of running alone at the end.
 if(ENVMOTION_BUILD_EXAMPLES)
   add_subdirectory(examples)
+endif()
+if(ENVMOTION_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
 endif()
 if(ENVMOTION_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
-endif()
-if(ENVMOTION_BUILD_BENCHMARKS)
-  add_subdirectory(benchmarks)
 endif()
 
 # libFuzzer harnesses for every parser (clang only; docs/fuzzing.md).
