@@ -380,6 +380,12 @@ TEST_CASE("definitions: evaluate, evaluate_motion, combine, JSON and the tables"
     CHECK(q.upright_takes == 1);
     CHECK(q.upright_takes_gt == 1);  // 18 of 20 open frames upright
     CHECK(q.lower_lag.takes == 0);   // the still ground-truth legs give no lag
+    // Against the mocap's own class: the ground truth is down in frames 8..19, the prediction
+    // never, so 12 crouch frames read upright and the other 18 agree.
+    CHECK(q.posture_vs_gt.crouch_as_upright == 12);
+    CHECK(q.posture_vs_gt.upright_as_upright == 18);
+    CHECK(q.posture_vs_gt.crouch_as_crouch + q.posture_vs_gt.upright_as_crouch == 0);
+    CHECK(q.posture_vs_gt.accuracy() == doctest::Approx(0.6));
 
     // Without ground truth: the same measures of the prediction; the path speed from ctx.root.
     const auto r = evaluate_motion(s, pred.view(), ctx, eo);
@@ -409,6 +415,8 @@ TEST_CASE("definitions: evaluate, evaluate_motion, combine, JSON and the tables"
     CHECK(c.quality.onset_lag.mean() == -2.0);
     CHECK(c.quality.penetration.ceiling_frames == 20);
     CHECK(c.quality.penetration.penetrating_frames == 10);
+    CHECK(m2.quality.posture_vs_gt.accuracy() == 1.0);  // the ground truth against itself
+    CHECK(c.quality.posture_vs_gt.accuracy() == doctest::Approx(48.0 / 60.0));
 
     // JSON round trip (medians and counts; samples stay in memory).
     const auto j = to_json(c);
@@ -426,6 +434,10 @@ TEST_CASE("definitions: evaluate, evaluate_motion, combine, JSON and the tables"
     auto old = j;
     old.erase("definitions");  // a report from before the definitions reads back with them empty
     CHECK(eval_metrics_from_json(old).quality.ceiling_takes == 0);
+    auto older = j;  // a report from before posture_vs_ground_truth: no frames, NaN accuracy
+    older["definitions"].erase("posture_vs_ground_truth");
+    CHECK(eval_metrics_from_json(older).quality.posture_vs_gt.frames() == 0);
+    CHECK(back.quality.posture_vs_gt.frames() == 60);
 
     // Tables.
     const std::vector<AblationRow> rows{{"model", c, m2, m}};
@@ -435,11 +447,12 @@ TEST_CASE("definitions: evaluate, evaluate_motion, combine, JSON and the tables"
     // Jitter: the ground-truth head steps 0.3 m down at frame 8 and up at 20: third differences
     // 0.3, 0.6, 0.3 per step, x 27000 / (27 samples x 31 joints) = 77.4 m/s^3; the combined
     // prediction has it in its second take only: 38.7. Posture on the crouch take (m): 20 of 30
-    // frames right (the 10 under the slab upright), ground truth 28 of 30 (down 2 frames early).
-    std::snprintf(line, sizeof line, "| model | 0.00 | n/a | %.2f | 50.0 | 0.25 | 39 | 50.0 | 66.7 | 1/2 | 2/2 | -2.0 | 0.0 | n/a |\n",
+    // frames right (the 10 under the slab upright), ground truth 28 of 30 (down 2 frames early);
+    // against the mocap's class 18 of 30, the mocap itself 100 %.
+    std::snprintf(line, sizeof line, "| model | 0.00 | n/a | %.2f | 50.0 | 0.25 | 39 | 50.0 | 66.7 | 60.0 | 1/2 | 2/2 | -2.0 | 0.0 | n/a |\n",
                   q.lower_mpjpe_hips_cm);
     CHECK(md.find(line) != std::string::npos);
-    CHECK(md.find("| mocap (ground truth) | 0.00 | n/a | 0.00 | 0.0 | 0.00 | 77 | 0.0 | 93.3 | 2/2 | 2/2 | -2.0 | 0.0 | 0.0 |\n") !=
+    CHECK(md.find("| mocap (ground truth) | 0.00 | n/a | 0.00 | 0.0 | 0.00 | 77 | 0.0 | 93.3 | 100.0 | 2/2 | 2/2 | -2.0 | 0.0 | 0.0 |\n") !=
           std::string::npos);
     // With walk takes (here: the crouch take's metrics standing in) their MPJPE gets its column.
     const std::vector<AblationRow> walk_rows{{"model", c, m2, m, m}};
