@@ -14024,11 +14024,16 @@ private:
 /// Options of the driver's output smoothing (DriverOptions::smoothing).
 struct SmoothingOptions {
     bool enabled = true;
-    /// Every joint's local rotation (root: in the heading frame). 4 Hz at rest: the shipped
-    /// default.emw is trained with the velocity term (docs/training.md) and needs little
-    /// filtering; a model trained without it flickers more (paper.emw: network alone 7.5x the
-    /// mocap's jitter) and may want 1-2 Hz (docs/runtime.md).
-    OneEuroOptions rotations{4.0f, 0.3f, 1.0f, 1.0f, true};
+    /// Every joint's local rotation (root: in the heading frame). 10 Hz at rest, no lag
+    /// compensation: the shipped default.emw is trained with the velocity term
+    /// (docs/training.md), its remaining flicker lies near 15 Hz (the two-tap zero), and the gait's
+    /// own 1-6 Hz must pass. The compensation's 1 Hz speed estimate trails a periodic swing by most
+    /// of a quarter cycle, so it added wrongly phased corrections (4 Hz with full compensation,
+    /// the earlier default, cost 2.4 cm of lower-body MPJPE on a brisk walk). Steady-state ramp
+    /// lag (1 - a) / a + 1/2 = 0.98 frames at 30 fps, less as the cutoff rises with speed
+    /// (docs/runtime.md). A model trained without the velocity term flickers more (paper.emw:
+    /// network alone 7.5x the mocap's jitter) and may want 1-2 Hz.
+    OneEuroOptions rotations{10.0f, 0.3f, 1.0f, 0.0f, true};
     OneEuroOptions root_height{1.0f, 2.0f, 1.0f, 1.0f};  ///< the network's root-height channel, metres
 };
 
@@ -17219,6 +17224,12 @@ struct QualityMetrics {
     PenetrationResult penetration, penetration_gt;  ///< head joint + 0.10 m above a ceiling's underside
     TakeMean onset_lag, onset_lag_gt, exit_lag, exit_lag_gt;  ///< CrouchTiming, frames
     TakeMean lower_lag;                     ///< lower_body_lag, frames (prediction late > 0)
+    /// The prediction's crouched/upright class (head top below standing - posture_threshold)
+    /// against the ground truth's class in the same frame, over the frames of takes with a ceiling
+    /// (the ground truth scores 1 by construction). `posture` instead compares with the scene's
+    /// label, which counts the whole blend-in and blend-out of the target as crouch: the mocap's
+    /// own head is above the threshold in their outer frames, so it scores below 1 there.
+    PostureResult posture_vs_gt;
     /// Takes with expected-crouch frames, and of those the ones whose posture label is crouch in
     /// most (> half) of them; takes with expected-upright frames, and the ones upright in most.
     std::size_t ceiling_takes = 0, crouched_takes = 0, open_takes = 0, upright_takes = 0;
@@ -17388,6 +17399,11 @@ EvalMetrics evaluate(const skeleton::Skeleton<T>& s, const JointGroups& g, const
     q.exit_lag.add(a.timing.exit);
     q.exit_lag_gt.add(b.timing.exit);
     if (const auto lag = lower_body_lag(s, pred, gt, o.max_lag)) q.lower_lag.add(double(*lag));
+    if (!ctx.ceiling.empty() && std::any_of(ctx.ceiling.begin(), ctx.ceiling.end(), [](double c) { return std::isfinite(c); })) {
+        std::vector<unsigned char> gt_down(h_gt.size());
+        for (std::size_t f = 0; f < gt_down.size(); ++f) gt_down[f] = h_gt[f] < m.standing_head_top - o.posture_threshold ? 1 : 0;
+        q.posture_vs_gt = posture_accuracy(h_pred, gt_down, m.standing_head_top, o.posture_threshold);
+    }
     detail::take_counts(q, m.posture, &m.posture_gt);
     return m;
 }
@@ -17564,6 +17580,10 @@ inline EvalMetrics combine(std::span<const EvalMetrics> parts) {
         detail::add_take_mean(q.exit_lag, x.exit_lag);
         detail::add_take_mean(q.exit_lag_gt, x.exit_lag_gt);
         detail::add_take_mean(q.lower_lag, x.lower_lag);
+        q.posture_vs_gt.crouch_as_crouch += x.posture_vs_gt.crouch_as_crouch;
+        q.posture_vs_gt.crouch_as_upright += x.posture_vs_gt.crouch_as_upright;
+        q.posture_vs_gt.upright_as_crouch += x.posture_vs_gt.upright_as_crouch;
+        q.posture_vs_gt.upright_as_upright += x.posture_vs_gt.upright_as_upright;
         q.ceiling_takes += x.ceiling_takes;
         q.crouched_takes += x.crouched_takes;
         q.crouched_takes_gt += x.crouched_takes_gt;
@@ -17651,6 +17671,7 @@ inline nlohmann::ordered_json quality_json(const QualityMetrics& q) {
     j["crouch_onset_lag_frames"] = {{"predicted", take_mean_json(q.onset_lag)}, {"ground_truth", take_mean_json(q.onset_lag_gt)}};
     j["crouch_exit_lag_frames"] = {{"predicted", take_mean_json(q.exit_lag)}, {"ground_truth", take_mean_json(q.exit_lag_gt)}};
     j["lower_body_lag_frames"] = take_mean_json(q.lower_lag);
+    j["posture_vs_ground_truth"] = posture_json(q.posture_vs_gt);
     j["takes"] = {{"ceiling", q.ceiling_takes}, {"crouched", q.crouched_takes}, {"crouched_ground_truth", q.crouched_takes_gt},
                   {"open", q.open_takes},       {"upright", q.upright_takes},   {"upright_ground_truth", q.upright_takes_gt}};
     return j;
@@ -17730,6 +17751,8 @@ inline QualityMetrics quality_from(const nlohmann::ordered_json& j) {
     q.exit_lag = take_mean_from(ex.first, w + ".crouch_exit_lag_frames.predicted");
     q.exit_lag_gt = take_mean_from(ex.second, w + ".crouch_exit_lag_frames.ground_truth");
     q.lower_lag = take_mean_from(obj_from(j, "lower_body_lag_frames", w), w + ".lower_body_lag_frames");
+    if (j.contains("posture_vs_ground_truth"))  // absent in reports written before it
+        q.posture_vs_gt = posture_from(obj_from(j, "posture_vs_ground_truth", w), w + ".posture_vs_ground_truth");
     const auto& tk = obj_from(j, "takes", w);
     q.ceiling_takes = count_from(tk, "ceiling", w + ".takes");
     q.crouched_takes = count_from(tk, "crouched", w + ".takes");
@@ -17950,7 +17973,8 @@ inline std::string md_row(std::initializer_list<std::string> cells) {
 /// from the first row's ground-truth measures (the same takes for every method). Columns: the
 /// hips-relative lower-body MPJPE on upright and on crouch takes (cm), foot skating (% frame
 /// pairs), lowest-toe median horizontal speed (m/s), jitter (m/s^3), ceiling penetration (% of
-/// frames under a ceiling, head joint + 0.10 m), posture accuracy on crouch takes (%), takes
+/// frames under a ceiling, head joint + 0.10 m), posture accuracy on crouch takes (%) against the
+/// scene's label and against the mocap's own crouched/upright class (QualityMetrics::posture_vs_gt), takes
 /// crouched under the ceiling and upright in the open (k/n), crouch onset and exit lag (frames,
 /// mean over takes) and the lower body's cross-correlation lag (frames). All but the MPJPE and
 /// posture columns are over all takes.
@@ -17958,16 +17982,16 @@ inline std::string ablation_table(std::span<const AblationRow> rows) {
     using detail::cell;
     std::string out =
         "| method | lower MPJPE upright (cm) | lower MPJPE upright walks (cm) | lower MPJPE crouch (cm) | skating (%) | toe speed (m/s) | "
-        "jitter (m/s³) | ceiling penetration (%) | posture crouch takes (%) | crouched under ceiling | upright in open | "
-        "crouch onset lag (fr) | crouch exit lag (fr) | lower-body lag (fr) |\n"
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+        "jitter (m/s³) | ceiling penetration (%) | posture crouch takes (%) | posture vs mocap crouch takes (%) | crouched under ceiling | "
+        "upright in open | crouch onset lag (fr) | crouch exit lag (fr) | lower-body lag (fr) |\n"
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     for (const auto& r : rows) {
         const auto& q = r.all.quality;
         out += detail::md_row({detail::md_escape(r.name), cell(r.upright.quality.lower_mpjpe_hips_cm), cell(r.walks.quality.lower_mpjpe_hips_cm),
                                cell(r.crouch.quality.lower_mpjpe_hips_cm),
                                cell(100 * q.skating.share(), 1, 1), cell(q.toe_speed.median), cell(r.all.jitter.mean, 1, 0),
                                cell(100 * q.penetration.share(), 1, 1), cell(100 * r.crouch.posture.accuracy(), 1, 1),
-                               detail::count_of(q.crouched_takes, q.ceiling_takes), detail::count_of(q.upright_takes, q.open_takes),
+                               cell(100 * r.crouch.quality.posture_vs_gt.accuracy(), 1, 1), detail::count_of(q.crouched_takes, q.ceiling_takes), detail::count_of(q.upright_takes, q.open_takes),
                                cell(q.onset_lag.mean(), 1, 1), cell(q.exit_lag.mean(), 1, 1), cell(q.lower_lag.mean(), 1, 1)});
     }
     if (!rows.empty()) {
@@ -17976,7 +18000,9 @@ inline std::string ablation_table(std::span<const AblationRow> rows) {
         out += detail::md_row({"mocap (ground truth)", "0.00", std::isfinite(a.walks.quality.lower_mpjpe_hips_cm) ? "0.00" : "n/a", "0.00",
                                cell(100 * q.skating_gt.share(), 1, 1), cell(q.toe_speed_gt.median),
                                cell(a.all.jitter_gt.mean, 1, 0), cell(100 * q.penetration_gt.share(), 1, 1),
-                               cell(100 * a.crouch.posture_gt.accuracy(), 1, 1), detail::count_of(q.crouched_takes_gt, q.ceiling_takes),
+                               cell(100 * a.crouch.posture_gt.accuracy(), 1, 1),
+                               cell(a.crouch.quality.posture_vs_gt.frames() ? 100.0 : std::numeric_limits<double>::quiet_NaN(), 1, 1),
+                               detail::count_of(q.crouched_takes_gt, q.ceiling_takes),
                                detail::count_of(q.upright_takes_gt, q.open_takes), cell(q.onset_lag_gt.mean(), 1, 1),
                                cell(q.exit_lag_gt.mean(), 1, 1), "0.0"});
     }

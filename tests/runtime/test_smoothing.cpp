@@ -180,31 +180,48 @@ TEST_CASE("driver: smoothing switch; off = the network's output, on = 0 frames l
     off.smoothing.enabled = off.foot_lock.enabled = off.clearance.enabled = false;
     on = off;
     on.smoothing.enabled = true;
-    rt::AvatarDriver a(model, off), b(model, on);
-    rt::UpperBodyFrame in;
-    double diff = 0, jerk_a = 0, jerk_b = 0;
-    std::vector<Vec3<float>> ha, hb;
-    const std::size_t knee = *model->skeleton->find("LeftLeg");
-    for (int t = 0; t < 90; ++t) {
-        in.rotations[5] = Quat<float>(Eigen::AngleAxis<float>(0.5f * std::sin(0.2f * static_cast<float>(t)), Vec3<float>::UnitX()));
-        rt::RootMotion root;
-        root.position = Vec3<float>(0, 0, 0.033f * static_cast<float>(t));
-        const auto& pa = a.step(in, root);
-        const auto& pb = b.step(in, root);
-        CHECK((pa.flags & rt::smoothed) == 0);
-        CHECK((pb.flags & rt::smoothed) != 0);
-        if (t == 0) {
-            CHECK((pa.world[knee].translation - pb.world[knee].translation).norm() < 1e-6f);  // first frame passes
+    // An arm swinging at 0.95 Hz (the gait band, which the filter must pass), then the same swing
+    // with a frame-to-frame flicker of +-0.08 rad on it (the 15 Hz the filter exists to remove).
+    // Measured from frame 20: the network's own start from a zero state jumps the leg by ~6 cm in
+    // its first frames, which the filter smooths too (and must: it is a jump).
+    for (const float flicker : {0.0f, 0.08f}) {
+        CAPTURE(flicker);
+        rt::AvatarDriver a(model, off), b(model, on);
+        rt::UpperBodyFrame in;
+        double diff = 0, leg_diff = 0, jerk_a = 0, jerk_b = 0;
+        std::vector<Vec3<float>> ha, hb;
+        const std::size_t knee = *model->skeleton->find("LeftLeg"), hips = *model->skeleton->find("Hips");
+        for (int t = 0; t < 90; ++t) {
+            const float angle = 0.5f * std::sin(0.2f * static_cast<float>(t)) + (t % 2 ? flicker : -flicker);
+            in.rotations[5] = Quat<float>(Eigen::AngleAxis<float>(angle, Vec3<float>::UnitX()));
+            rt::RootMotion root;
+            root.position = Vec3<float>(0, 0, 0.033f * static_cast<float>(t));
+            const auto& pa = a.step(in, root);
+            const auto& pb = b.step(in, root);
+            CHECK((pa.flags & rt::smoothed) == 0);
+            CHECK((pb.flags & rt::smoothed) != 0);
+            if (t == 0) {
+                CHECK((pa.world[knee].translation - pb.world[knee].translation).norm() < 1e-6f);  // first frame passes
+            }
+            diff = std::max(diff, static_cast<double>((pa.world[knee].translation - pb.world[knee].translation).norm()));
+            // The knee relative to the hips: the rotations' filter alone (the root height has its own, 1 Hz).
+            const Vec3<float> leg_a = pa.world[knee].translation - pa.world[hips].translation;
+            const Vec3<float> leg_b = pb.world[knee].translation - pb.world[hips].translation;
+            if (t >= 20) leg_diff = std::max(leg_diff, static_cast<double>((leg_a - leg_b).norm()));
+            ha.push_back(pa.world[knee].translation);
+            hb.push_back(pb.world[knee].translation);
         }
-        diff = std::max(diff, static_cast<double>((pa.world[knee].translation - pb.world[knee].translation).norm()));
-        ha.push_back(pa.world[knee].translation);
-        hb.push_back(pb.world[knee].translation);
+        for (std::size_t f = 23; f < ha.size(); ++f) {
+            jerk_a += (ha[f] - 3 * ha[f - 1] + 3 * ha[f - 2] - ha[f - 3]).norm();
+            jerk_b += (hb[f] - 3 * hb[f - 1] + 3 * hb[f - 2] - hb[f - 3]).norm();
+        }
+        MESSAGE("flicker " << flicker << ": knee moved by the filter up to " << diff << " m (" << leg_diff
+                           << " m relative to the hips); third-difference sum off " << jerk_a << ", on " << jerk_b);
+        CHECK(diff > 1e-4);  // it does change the output
+        if (flicker == 0.0f) {
+            CHECK(leg_diff < 0.002);  // the gait band passes: the leg within 2 mm of the network's (0.6 mm at 10 Hz)
+        } else {
+            CHECK(jerk_b < 0.5 * jerk_a);  // the flicker is taken out
+        }
     }
-    for (std::size_t f = 3; f < ha.size(); ++f) {
-        jerk_a += (ha[f] - 3 * ha[f - 1] + 3 * ha[f - 2] - ha[f - 3]).norm();
-        jerk_b += (hb[f] - 3 * hb[f - 1] + 3 * hb[f - 2] - hb[f - 3]).norm();
-    }
-    CHECK(diff > 1e-4);        // it does change the output
-    CHECK(jerk_b < jerk_a);    // and makes it smoother
-    MESSAGE("knee third-difference sum: off " << jerk_a << ", on " << jerk_b);
 }

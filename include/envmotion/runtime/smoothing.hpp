@@ -153,14 +153,16 @@ private:
 /// Options of the driver's output smoothing (DriverOptions::smoothing).
 struct SmoothingOptions {
     bool enabled = true;
-    /// Every joint's local rotation (root: in the heading frame). 8 Hz at rest with a quarter of
-    /// the lag compensation: the shipped default.emw is trained with the velocity term
+    /// Every joint's local rotation (root: in the heading frame). 10 Hz at rest, no lag
+    /// compensation: the shipped default.emw is trained with the velocity term
     /// (docs/training.md), its remaining flicker lies near 15 Hz (the two-tap zero), and the gait's
-    /// own 1-6 Hz must pass; the compensation's 1 Hz speed estimate trails a periodic swing, so
-    /// at 1.0 it added wrongly phased corrections (docs/runtime.md: steady-state ramp lag 0.82
-    /// frames now). A model trained without the velocity term flickers more (paper.emw: network
-    /// alone 7.5x the mocap's jitter) and may want 1-2 Hz.
-    OneEuroOptions rotations{8.0f, 0.3f, 1.0f, 0.25f, true};
+    /// own 1-6 Hz must pass. The compensation's 1 Hz speed estimate trails a periodic swing by most
+    /// of a quarter cycle, so it added wrongly phased corrections (4 Hz with full compensation,
+    /// the earlier default, cost 2.4 cm of lower-body MPJPE on a brisk walk). Steady-state ramp
+    /// lag (1 - a) / a + 1/2 = 0.98 frames at 30 fps, less as the cutoff rises with speed
+    /// (docs/runtime.md). A model trained without the velocity term flickers more (paper.emw:
+    /// network alone 7.5x the mocap's jitter) and may want 1-2 Hz.
+    OneEuroOptions rotations{10.0f, 0.3f, 1.0f, 0.0f, true};
     OneEuroOptions root_height{1.0f, 2.0f, 1.0f, 1.0f};  ///< the network's root-height channel, metres
 };
 
