@@ -59,7 +59,7 @@ std::vector<std::string> split_list(const std::string& s, char sep = ',') {
 /// runtime::DriverOptions (avatar_driver.hpp) plus the row's own switches.
 const char* known_options() {
     return "foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing, no-smoothing, network-only (all three off), "
-           "ground=clamp|none (no-ground = none), min-confidence=X, crouch-below=M, smooth-cutoff=HZ, smooth-beta=B, smooth-lag=X, no-two-tap, height-cutoff=HZ, "
+           "ground=clamp|none (no-ground = none), min-confidence=X, crouch-below=M, smooth-cutoff=HZ, smooth-beta=B, smooth-lag=X, smooth-dcutoff=HZ, no-two-tap, height-cutoff=HZ, "
            "lock-blend-in=N, lock-blend-out=N, swing-clearance=M, no-support-fallback, no-heel-off, sensor-off, no-counterfactual, no-recorded";
 }
 
@@ -120,6 +120,8 @@ void apply_option(Method& m, const std::string& token, const std::string& where)
         m.driver.smoothing.rotations.beta = static_cast<float>(bounded(0.0, 1e3));
     } else if (key == "smooth-lag") {
         m.driver.smoothing.rotations.lag_compensation = static_cast<float>(bounded(0.0, 1.0));
+    } else if (key == "smooth-dcutoff") {
+        m.driver.smoothing.rotations.d_cutoff = static_cast<float>(bounded(1e-3, 1e3));
     } else if (key == "height-cutoff") {  // SmoothingOptions::root_height
         m.driver.smoothing.root_height.min_cutoff = static_cast<float>(bounded(1e-3, 1e3));
     } else if (key == "no-two-tap") {
@@ -798,7 +800,7 @@ const Register r_eval{
      "Rows: each --model is a model file with driver options (NAME defaults to the file's stem; options after the\n"
      "last ':', comma-separated: foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing,\n"
      "no-smoothing, network-only (the three post-network stages off; each is on by default), ground=clamp|none,\n"
-     "no-ground, min-confidence=X, crouch-below=M, smooth-cutoff=HZ / smooth-beta=B / smooth-lag=X / no-two-tap (the One-Euro filter of the\n"
+     "no-ground, min-confidence=X, crouch-below=M, smooth-cutoff=HZ / smooth-beta=B / smooth-lag=X / smooth-dcutoff=HZ / no-two-tap (the One-Euro filter of the\n"
      "rotations; height-cutoff=HZ the root height's), lock-blend-in=N / lock-blend-out=N / swing-clearance=M / no-support-fallback / no-heel-off (the foot lock), sensor-off (every\n"
      "sensor cell 0), no-counterfactual, no-recorded);\n"
      "each --baseline M2.emw is a row without options (the driver's defaults). Or a config\n"
