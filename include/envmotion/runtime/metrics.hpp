@@ -338,6 +338,13 @@ struct PostureResult {
     double accuracy() const noexcept { return detail::ratio(double(crouch_as_crouch + upright_as_upright), double(frames())); }
     /// Share of expected-crouch frames labelled crouch; NaN without any.
     double crouch_recall() const noexcept { return detail::ratio(double(crouch_as_crouch), double(crouch_as_crouch + crouch_as_upright)); }
+    /// Adds another labelling's counts (combining takes).
+    void add(const PostureResult& o) noexcept {
+        crouch_as_crouch += o.crouch_as_crouch;
+        crouch_as_upright += o.crouch_as_upright;
+        upright_as_crouch += o.upright_as_crouch;
+        upright_as_upright += o.upright_as_upright;
+    }
 };
 
 /// Posture accuracy: frame f is labelled crouch when head_top[f] < standing_head_top - threshold
@@ -843,6 +850,9 @@ struct MotionAlone {
     SpeedStat toe, stop;
     PenetrationResult penetration;
     CrouchTiming timing;
+    /// Per frame 1 = crouched (head top below standing - posture_threshold); filled when the
+    /// context has ceilings (the crouch timing's input, and the ground truth's for posture_vs_gt).
+    std::vector<unsigned char> down;
 };
 
 template <class T>
@@ -855,9 +865,9 @@ MotionAlone motion_alone(const skeleton::Skeleton<T>& s, const MotionView<T>& m,
     if (ctx.stop_frame) r.stop = speed_after_stop(track, *ctx.stop_frame, o.stop_after_seconds);
     r.penetration = head_joint_penetration(s, m, ctx.ceiling, o.head_clearance, o.head.joint);
     if (!ctx.ceiling.empty()) {
-        std::vector<unsigned char> down(head_top.size());
-        for (std::size_t f = 0; f < down.size(); ++f) down[f] = head_top[f] < standing_head_top - o.posture_threshold ? 1 : 0;
-        r.timing = crouch_timing(down, ctx.ceiling, o.crouch_hold, o.crouch_lead);
+        r.down.resize(head_top.size());
+        for (std::size_t f = 0; f < r.down.size(); ++f) r.down[f] = head_top[f] < standing_head_top - o.posture_threshold ? 1 : 0;
+        r.timing = crouch_timing(r.down, ctx.ceiling, o.crouch_hold, o.crouch_lead);
     }
     return r;
 }
@@ -943,11 +953,9 @@ EvalMetrics evaluate(const skeleton::Skeleton<T>& s, const JointGroups& g, const
     q.exit_lag.add(a.timing.exit);
     q.exit_lag_gt.add(b.timing.exit);
     if (const auto lag = lower_body_lag(s, pred, gt, o.max_lag)) q.lower_lag.add(double(*lag));
-    if (!ctx.ceiling.empty() && std::any_of(ctx.ceiling.begin(), ctx.ceiling.end(), [](double c) { return std::isfinite(c); })) {
-        std::vector<unsigned char> gt_down(h_gt.size());
-        for (std::size_t f = 0; f < gt_down.size(); ++f) gt_down[f] = h_gt[f] < m.standing_head_top - o.posture_threshold ? 1 : 0;
-        q.posture_vs_gt = posture_accuracy(h_pred, gt_down, m.standing_head_top, o.posture_threshold);
-    }
+    // b.down: the ground truth's own crouched/upright class, the label of posture_vs_gt.
+    if (!b.down.empty() && std::any_of(ctx.ceiling.begin(), ctx.ceiling.end(), [](double c) { return std::isfinite(c); }))
+        q.posture_vs_gt = posture_accuracy(h_pred, b.down, m.standing_head_top, o.posture_threshold);
     detail::take_counts(q, m.posture, &m.posture_gt);
     return m;
 }
@@ -1079,14 +1087,8 @@ inline EvalMetrics combine(std::span<const EvalMetrics> parts) {
         out.skating_gt.frames += p.skating_gt.frames;
         out.skating_gt.skating_frames += p.skating_gt.skating_frames;
         head_top.add(p.standing_head_top, w);
-        for (int gt = 0; gt < 2; ++gt) {
-            const auto& x = gt ? p.posture_gt : p.posture;
-            auto& y = gt ? out.posture_gt : out.posture;
-            y.crouch_as_crouch += x.crouch_as_crouch;
-            y.crouch_as_upright += x.crouch_as_upright;
-            y.upright_as_crouch += x.upright_as_crouch;
-            y.upright_as_upright += x.upright_as_upright;
-        }
+        out.posture.add(p.posture);
+        out.posture_gt.add(p.posture_gt);
         if (p.counterfactual) {
             any_cf = true;
             const auto& c = *p.counterfactual;
@@ -1124,10 +1126,7 @@ inline EvalMetrics combine(std::span<const EvalMetrics> parts) {
         detail::add_take_mean(q.exit_lag, x.exit_lag);
         detail::add_take_mean(q.exit_lag_gt, x.exit_lag_gt);
         detail::add_take_mean(q.lower_lag, x.lower_lag);
-        q.posture_vs_gt.crouch_as_crouch += x.posture_vs_gt.crouch_as_crouch;
-        q.posture_vs_gt.crouch_as_upright += x.posture_vs_gt.crouch_as_upright;
-        q.posture_vs_gt.upright_as_crouch += x.posture_vs_gt.upright_as_crouch;
-        q.posture_vs_gt.upright_as_upright += x.posture_vs_gt.upright_as_upright;
+        q.posture_vs_gt.add(x.posture_vs_gt);
         q.ceiling_takes += x.ceiling_takes;
         q.crouched_takes += x.crouched_takes;
         q.crouched_takes_gt += x.crouched_takes_gt;
@@ -1535,7 +1534,8 @@ inline std::string ablation_table(std::span<const AblationRow> rows) {
                                cell(r.crouch.quality.lower_mpjpe_hips_cm),
                                cell(100 * q.skating.share(), 1, 1), cell(q.toe_speed.median), cell(r.all.jitter.mean, 1, 0),
                                cell(100 * q.penetration.share(), 1, 1), cell(100 * r.crouch.posture.accuracy(), 1, 1),
-                               cell(100 * r.crouch.quality.posture_vs_gt.accuracy(), 1, 1), detail::count_of(q.crouched_takes, q.ceiling_takes), detail::count_of(q.upright_takes, q.open_takes),
+                               cell(100 * r.crouch.quality.posture_vs_gt.accuracy(), 1, 1),
+                               detail::count_of(q.crouched_takes, q.ceiling_takes), detail::count_of(q.upright_takes, q.open_takes),
                                cell(q.onset_lag.mean(), 1, 1), cell(q.exit_lag.mean(), 1, 1), cell(q.lower_lag.mean(), 1, 1)});
     }
     if (!rows.empty()) {
