@@ -20,19 +20,19 @@ using skeleton::TrackingState;
 
 namespace {
 
-Qd axis_angle(double deg, const Vd& axis) { return Qd(Eigen::AngleAxisd(math::deg_to_rad(deg), axis.normalized())); }
+Qd turn_deg(double deg, const Vd& axis) { return Qd(Eigen::AngleAxisd(math::deg_to_rad(deg), axis.normalized())); }
 
 // A random rotation by `max_deg` at most about an axis perpendicular to `dir` (a pure swing).
 Qd random_swing(std::mt19937& rng, const Vd& dir, double max_deg) {
     std::uniform_real_distribution<double> u(-1.0, 1.0);
     Vd a(u(rng), u(rng), u(rng));
     a -= dir * dir.dot(a);
-    return axis_angle(max_deg * u(rng), a);
+    return turn_deg(max_deg * u(rng), a);
 }
 
 Qd random_rotation(std::mt19937& rng, double max_deg) {
     std::uniform_real_distribution<double> u(-1.0, 1.0);
-    return axis_angle(max_deg * u(rng), Vd(u(rng), u(rng), u(rng)));
+    return turn_deg(max_deg * u(rng), Vd(u(rng), u(rng), u(rng)));
 }
 
 std::array<Qd, 17> identities() {
@@ -42,7 +42,7 @@ std::array<Qd, 17> identities() {
 }
 
 // Pelvis with yaw and sideways tilt only (what the hip-line rule can represent).
-Qd pelvis(double yaw_deg, double roll_deg) { return axis_angle(yaw_deg, Vd::UnitY()) * axis_angle(roll_deg, Vd::UnitZ()); }
+Qd pelvis(double yaw_deg, double roll_deg) { return turn_deg(yaw_deg, Vd::UnitY()) * turn_deg(roll_deg, Vd::UnitZ()); }
 
 }  // namespace
 
@@ -164,7 +164,7 @@ TEST_CASE("kinect adapter: known rotations back from positions only (swings, pel
 TEST_CASE("kinect adapter: a twist about the forearm is invisible without orientations, recovered with them") {
     input::KinectAdapter<double> ad;
     auto truth = identities();
-    truth[6] = axis_angle(70, Vd::UnitX());  // WristLeft bone (forearm) twisted about its own axis
+    truth[6] = turn_deg(70, Vd::UnitX());  // WristLeft bone (forearm) twisted about its own axis
     skeleton::KinectBody<double> body;
     input::kinect_body_from_pose<double>(ad, truth, Vd(0, 1, 0), false, body);
     input::UpperBodyPose<double> out;
@@ -214,7 +214,7 @@ TEST_CASE("kinect adapter: known rotations with twist back when orientations are
 TEST_CASE("kinect adapter: confidence from tracking state, missing bones held or rest") {
     input::KinectAdapter<double> ad;
     auto truth = identities();
-    truth[5] = axis_angle(40, Vd::UnitZ());  // ElbowLeft bone (upper arm) raised
+    truth[5] = turn_deg(40, Vd::UnitZ());  // ElbowLeft bone (upper arm) raised
     skeleton::KinectBody<double> body;
     input::kinect_body_from_pose<double>(ad, truth, Vd(0, 1, 0), false, body);
     input::UpperBodyPose<double> out;

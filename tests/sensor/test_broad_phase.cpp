@@ -9,7 +9,7 @@
 #include <vector>
 
 using namespace envmotion;
-using V = math::Vec3<float>;
+using Vf = math::Vec3<float>;
 using Box = math::Aabb<float>;
 
 namespace {
@@ -17,7 +17,7 @@ std::vector<Box> random_boxes(std::mt19937& rng, std::size_t n, float world, flo
     std::uniform_real_distribution<float> p(-world, world), h(0.001f, max_half);
     std::vector<Box> v;
     for (std::size_t i = 0; i < n; ++i) {
-        const V c(p(rng), p(rng) * 0.2f, p(rng)), e(h(rng), h(rng), h(rng));
+        const Vf c(p(rng), p(rng) * 0.2f, p(rng)), e(h(rng), h(rng), h(rng));
         v.push_back({c - e, c + e});
     }
     return v;
@@ -33,14 +33,14 @@ TEST_CASE("bvh: queries equal brute force on random scenes (10,000 queries)") {
             // Duplicates and touching boxes stress ties in the median split.
             if (n > 10) {
                 boxes[3] = boxes[2];
-                boxes[4] = {boxes[2].max, boxes[2].max + V(1, 1, 1)};
+                boxes[4] = {boxes[2].max, boxes[2].max + Vf(1, 1, 1)};
             }
             const sensor::BoxBvh<float> bvh(boxes, leaf);
             CHECK(bvh.size() == n);
             if (n) CHECK(bvh.depth() <= std::size_t(std::ceil(std::log2(double(n)))) + 1);
             std::uniform_real_distribution<float> p(-22, 22), h(0.0f, 3.0f);
             for (int q = 0; q < 480; ++q) {
-                const V c(p(rng), p(rng) * 0.2f, p(rng)), e(h(rng), h(rng), h(rng));
+                const Vf c(p(rng), p(rng) * 0.2f, p(rng)), e(h(rng), h(rng), h(rng));
                 Box region{c - e, c + e};
                 if (q % 10 == 0 && n) region = {boxes[std::size_t(q) % n].max, boxes[std::size_t(q) % n].max + e};  // touching
                 std::vector<std::size_t> expect, got;
@@ -63,7 +63,7 @@ TEST_CASE("bvh: queries equal brute force on random scenes (10,000 queries)") {
 }
 
 TEST_CASE("bvh: bad input is rejected") {
-    const std::vector<Box> bad{{V(0, 0, 0), V(1, 1, 1)}, {V(0, 0, 0), V(0, 1, 1)}};
+    const std::vector<Box> bad{{Vf(0, 0, 0), Vf(1, 1, 1)}, {Vf(0, 0, 0), Vf(0, 1, 1)}};
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(sensor::BoxBvh<float>(bad), "BoxBvh: box 1: expected finite corners with min < max");
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(sensor::BoxBvh<float>(std::span<const Box>(bad.data(), 1), 0),
                                        "BoxBvh: expected leaf_size >= 1, found 0");

@@ -13,7 +13,7 @@
 
 using namespace envmotion;
 using namespace envmotion::sensor;
-using V = math::Vec3<float>;
+using Vf = math::Vec3<float>;
 using Box = math::Aabb<float>;
 using Grid = DefaultGrid;
 using Values = std::array<float, Grid::cell_count>;
@@ -70,18 +70,18 @@ TEST_CASE("cube grid: sizes, default layout and documented cell order") {
     CHECK(g.layout().layers[1].bottom == 1.5f);
     CHECK(g.layout().layers[1].top == 1.9f);
     // Column 0 = avatar's right (-x), row 0 = rear (-z), layer 0 = bottom.
-    CHECK((g.local_center(0) - V(-0.8f, 1.3f, -0.8f)).norm() < 1e-6f);
-    CHECK((g.local_center(4) - V(0.8f, 1.3f, -0.8f)).norm() < 1e-6f);
-    CHECK((g.local_center(20) - V(-0.8f, 1.3f, 0.8f)).norm() < 1e-6f);
-    CHECK((g.local_center(49) - V(0.8f, 1.7f, 0.8f)).norm() < 1e-6f);
-    CHECK((g.half_extents(7) - V(0.2f, 0.2f, 0.2f)).norm() < 1e-7f);
+    CHECK((g.local_center(0) - Vf(-0.8f, 1.3f, -0.8f)).norm() < 1e-6f);
+    CHECK((g.local_center(4) - Vf(0.8f, 1.3f, -0.8f)).norm() < 1e-6f);
+    CHECK((g.local_center(20) - Vf(-0.8f, 1.3f, 0.8f)).norm() < 1e-6f);
+    CHECK((g.local_center(49) - Vf(0.8f, 1.7f, 0.8f)).norm() < 1e-6f);
+    CHECK((g.half_extents(7) - Vf(0.2f, 0.2f, 0.2f)).norm() < 1e-7f);
     CHECK(g.axis_count() == 3);  // heading 0: the cell axes are the world axes
     Grid g45;
     g45.place(Placement<float>::from_heading_deg({0, 0, 0}, 45.0f));
     CHECK(g45.axis_count() == 5);
     // Grid bounds at the origin: x, z in [-1, 1], y in [1.1, 1.9].
-    CHECK((g.bounds().min - V(-1.0f, 1.1f, -1.0f)).norm() < 1e-6f);
-    CHECK((g.bounds().max - V(1.0f, 1.9f, 1.0f)).norm() < 1e-6f);
+    CHECK((g.bounds().min - Vf(-1.0f, 1.1f, -1.0f)).norm() < 1e-6f);
+    CHECK((g.bounds().max - Vf(1.0f, 1.9f, 1.0f)).norm() < 1e-6f);
 }
 
 TEST_CASE("cube grid: invalid layouts are rejected with the field named") {
@@ -95,17 +95,17 @@ TEST_CASE("cube grid: invalid layouts are rejected with the field named") {
 
 TEST_CASE("placement: heading convention and exact quarter turns") {
     const auto p0 = Placement<float>::from_heading_deg({0, 0, 0}, 0.0f);
-    CHECK(p0.forward() == V(0, 0, 1));
+    CHECK(p0.forward() == Vf(0, 0, 1));
     const auto p90 = Placement<float>::from_heading_deg({0, 0, 0}, 90.0f);
-    CHECK(p90.forward() == V(1, 0, 0));          // heading 90 faces +X
-    CHECK(p90.rotation.col(0) == V(0, 0, -1));   // the avatar's left is then -Z
+    CHECK(p90.forward() == Vf(1, 0, 0));          // heading 90 faces +X
+    CHECK(p90.rotation.col(0) == Vf(0, 0, -1));   // the avatar's left is then -Z
     CHECK(p90.heading() == doctest::Approx(math::pi<float> / 2));
     const auto pm90 = Placement<float>::from_heading_deg({0, 0, 0}, -90.0f);
-    CHECK(pm90.forward() == V(-1, 0, 0));
+    CHECK(pm90.forward() == Vf(-1, 0, 0));
     const auto p540 = Placement<float>::from_heading_deg({0, 0, 0}, 540.0f);
-    CHECK(p540.forward() == V(0, 0, -1));
+    CHECK(p540.forward() == Vf(0, 0, -1));
     const auto r90 = Placement<float>::from_heading({0, 0, 0}, math::deg_to_rad(90.0f));
-    CHECK(r90.forward() == V(1, 0, 0));  // radians: snapped
+    CHECK(r90.forward() == Vf(1, 0, 0));  // radians: snapped
     const auto p30 = Placement<float>::from_heading_deg({0, 0, 0}, 30.0f);
     CHECK(p30.forward().x() == doctest::Approx(0.5f));
     CHECK(p30.heading() == doctest::Approx(math::deg_to_rad(30.0f)));
@@ -113,13 +113,13 @@ TEST_CASE("placement: heading convention and exact quarter turns") {
     // world x = +0.8 (ahead), z = +0.8 (the avatar's right is +Z when facing +X).
     Grid g;
     g.place(Placement<float>::from_heading_deg({2, 0, 3}, 90.0f));
-    CHECK((g.cell(Grid::index(0, 4, 0)).center - V(2.8f, 1.3f, 3.8f)).norm() < 1e-6f);
+    CHECK((g.cell(Grid::index(0, 4, 0)).center - Vf(2.8f, 1.3f, 3.8f)).norm() < 1e-6f);
 }
 
 TEST_CASE("known answer: empty scene gives all zeros, a box covering everything gives all ones") {
     Grid g;
     const std::vector<Box> none;
-    const std::vector<Box> all{{V(-10, -1, -10), V(10, 5, 10)}};
+    const std::vector<Box> all{{Vf(-10, -1, -10), Vf(10, 5, 10)}};
     for (float h : {0.0f, 45.0f, 90.0f, 123.4f}) {
         g.place(Placement<float>::from_heading_deg({0.3f, 0, -0.2f}, h));
         for (auto m : {ValueMode::binary, ValueMode::graded})
@@ -135,7 +135,7 @@ TEST_CASE("known answer: empty scene gives all zeros, a box covering everything 
 
 TEST_CASE("known answer: a ceiling slab from 1.6 m sets exactly the layers reaching above 1.6 m") {
     Grid g;
-    const std::vector<Box> slab{{V(-20, 1.6f, -20), V(20, 3.0f, 20)}};
+    const std::vector<Box> slab{{Vf(-20, 1.6f, -20), Vf(20, 3.0f, 20)}};
     for (float h : {0.0f, 45.0f, 90.0f, 200.0f, -33.0f}) {
         g.place(Placement<float>::from_heading_deg({1.5f, 0, -4.0f}, h));
         for (auto k : {Kernel::scalar, Kernel::simd}) {
@@ -148,7 +148,7 @@ TEST_CASE("known answer: a ceiling slab from 1.6 m sets exactly the layers reach
         }
     }
     // Touching counts: a slab whose underside is exactly at the layer boundary 1.5 m touches layer 0.
-    const std::vector<Box> touching{{V(-20, 1.5f, -20), V(20, 3.0f, 20)}};
+    const std::vector<Box> touching{{Vf(-20, 1.5f, -20), Vf(20, 3.0f, 20)}};
     g.place(Placement<float>::from_heading_deg({0, 0, 0}, 0.0f));
     for (float v : run(g, touching, ValueMode::binary, Kernel::simd)) CHECK(v == 1.0f);
     // ... and in graded mode the bottom layer reads 1 - 0.2 / (0.2 * sqrt(3)).
@@ -159,7 +159,7 @@ TEST_CASE("known answer: a ceiling slab from 1.6 m sets exactly the layers reach
 
 TEST_CASE("known answer: a wall to the avatar's left moves from the left column to the front row at 90 deg") {
     // Wall along z at x in [0.9, 1.3]: at heading 0 the avatar's left is +x, column 4 spans x 0.6..1.0.
-    const std::vector<Box> wall{{V(0.9f, 0.0f, -10), V(1.3f, 3.0f, 10)}};
+    const std::vector<Box> wall{{Vf(0.9f, 0.0f, -10), Vf(1.3f, 3.0f, 10)}};
     Grid g;
     g.place(Placement<float>::from_heading_deg({0, 0, 0}, 0.0f));
     for (auto k : {Kernel::scalar, Kernel::simd}) {
@@ -215,9 +215,9 @@ struct CaseGen {
 
     Box random_box(const Grid& g) {
         const auto& gb = g.bounds();
-        V c(uni(gb.min.x() - 1.0f, gb.max.x() + 1.0f), uni(gb.min.y() - 1.0f, gb.max.y() + 1.0f),
+        Vf c(uni(gb.min.x() - 1.0f, gb.max.x() + 1.0f), uni(gb.min.y() - 1.0f, gb.max.y() + 1.0f),
             uni(gb.min.z() - 1.0f, gb.max.z() + 1.0f));
-        V h(uni(0.01f, 1.2f), uni(0.01f, 1.2f), uni(0.01f, 1.2f));
+        Vf h(uni(0.01f, 1.2f), uni(0.01f, 1.2f), uni(0.01f, 1.2f));
         return {c - h, c + h};
     }
     /// Box whose face lies exactly on a face of a cell's world bounds (exact at quarter turns).
@@ -225,7 +225,7 @@ struct CaseGen {
         const auto cb = g.cell(std::size_t(pick(int(Grid::cell_count)))).bounds();
         const int axis = pick(3);
         const bool above = pick(2) == 1;
-        V lo = cb.min - V::Constant(uni(0.0f, 0.3f)), hi = cb.max + V::Constant(uni(0.0f, 0.3f));
+        Vf lo = cb.min - Vf::Constant(uni(0.0f, 0.3f)), hi = cb.max + Vf::Constant(uni(0.0f, 0.3f));
         const float t = uni(0.05f, 0.8f);
         if (above) {
             lo[axis] = cb.max[axis];
@@ -238,12 +238,12 @@ struct CaseGen {
     }
     Box inside_cell(const Grid& g) {
         const auto o = g.cell(std::size_t(pick(int(Grid::cell_count))));
-        const V h = V::Constant(uni(0.005f, 0.05f));
+        const Vf h = Vf::Constant(uni(0.005f, 0.05f));
         return {o.center - h, o.center + h};
     }
     Box around_cell(const Grid& g) {
         const auto cb = g.cell(std::size_t(pick(int(Grid::cell_count)))).bounds();
-        return {cb.min - V::Constant(uni(0.001f, 0.5f)), cb.max + V::Constant(uni(0.001f, 0.5f))};
+        return {cb.min - Vf::Constant(uni(0.001f, 0.5f)), cb.max + Vf::Constant(uni(0.001f, 0.5f))};
     }
     /// Covers the whole grid but one side is pulled in: almost every cell set, not all (exercises
     /// the binary early exit of the SIMD paths, which must not stop one box too early).
@@ -361,7 +361,7 @@ TEST_CASE("random: full orientation (tilted grid) uses up to 15 axes; fast paths
 
 TEST_CASE("update allocates nothing and is noexcept") {
     Grid g;
-    std::vector<Box> boxes{{V(-1, 0, -1), V(1, 2, 1)}};
+    std::vector<Box> boxes{{Vf(-1, 0, -1), Vf(1, 2, 1)}};
     const BoxBvh<float> bvh(boxes);
     Values v;
     const std::span<const Box> in(boxes);

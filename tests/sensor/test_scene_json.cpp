@@ -7,7 +7,7 @@
 #include <string>
 
 using namespace envmotion;
-using V = math::Vec3<float>;
+using Vf = math::Vec3<float>;
 
 namespace {
 std::string fixture(const std::string& name) {
@@ -28,8 +28,8 @@ TEST_CASE("scene json: the example room reads with names, corners and floor heig
     const auto s = io::read_scene_json<float>(fixture("room.json"));
     REQUIRE(s.size() == 5);
     CHECK(s.name(1) == "low_ceiling");
-    CHECK(s.box(1).min == V(-1.5f, 1.6f, 0.6f));
-    CHECK(s.box(1).max == V(1.5f, 2.0f, 4.0f));
+    CHECK(s.box(1).min == Vf(-1.5f, 1.6f, 0.6f));
+    CHECK(s.box(1).max == Vf(1.5f, 2.0f, 4.0f));
     REQUIRE(s.floor_height());
     CHECK(*s.floor_height() == 0.0f);
     CHECK(s.find("shelf") == std::size_t(4));
@@ -38,8 +38,8 @@ TEST_CASE("scene json: the example room reads with names, corners and floor heig
 
 TEST_CASE("scene json: write -> read is exact (float and double), with and without floor height") {
     sensor::Scene<float> s;
-    s.add("ceiling", {V(-1.1f, 1.6f, -0.3f), V(1.0f / 3.0f, 3.0f, 2.5e-3f)});
-    s.add("wall \"west\"", {V(-5, 0, -5), V(-4.9f, 2.5f, 5)});
+    s.add("ceiling", {Vf(-1.1f, 1.6f, -0.3f), Vf(1.0f / 3.0f, 3.0f, 2.5e-3f)});
+    s.add("wall \"west\"", {Vf(-5, 0, -5), Vf(-4.9f, 2.5f, 5)});
     s.set_floor_height(0.05f);
     const auto dir = test::temp_dir("scene_json");
     io::write_scene_json(dir / "s.json", s);
@@ -135,9 +135,9 @@ TEST_CASE("scene json: in-memory text, nested paths and missing files") {
 
 TEST_CASE("scene: programmatic boxes are validated") {
     sensor::Scene<float> s;
-    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(s.add("", {V(0, 0, 0), V(1, 1, 1)}), "expected a non-empty box name");
-    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(s.add("flat", {V(0, 0, 0), V(1, 0, 1)}),
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(s.add("", {Vf(0, 0, 0), Vf(1, 1, 1)}), "expected a non-empty box name");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(s.add("flat", {Vf(0, 0, 0), Vf(1, 0, 1)}),
                                        "box 'flat': expected finite corners with min < max on every axis, found min = (0, 0, 0), max = (1, 0, 1)");
-    s.add("ok", {V(0, 0, 0), V(1, 1, 1)});
-    CHECK(s.bounds().max == V(1, 1, 1));
+    s.add("ok", {Vf(0, 0, 0), Vf(1, 1, 1)});
+    CHECK(s.bounds().max == Vf(1, 1, 1));
 }
