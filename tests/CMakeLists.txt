@@ -20,11 +20,54 @@ if(ENVMOTION_PCH)
   envmotion_build_speed(envmotion_test_pch PCH <doctest/doctest.h>)
 endif()
 
-# Every folder with test_*.cpp files becomes one binary test_<folder>, registered with ctest.
+# Every folder with test_*.cpp files becomes one ctest entry <folder>, and by default one binary
+# test_<folder>. With ENVMOTION_UNITY (CI) the folders of each group in ENVMOTION_TEST_GROUPS
+# compile into one binary test_group<N> instead (one unity translation unit: the library's inline
+# code is generated once per group instead of once per folder; clang-asan, runtime + dataset + nn +
+# train: 270 CPU s as one unit against about 400 s as four, docs/DEVELOPING.md), and each folder's
+# ctest entry runs that binary with doctest's --source-file filter on its folder. Folders that
+# replace the global operator new (*_alloc), link other libraries (dispatch, openni2) or are built
+# alone by a CI configuration (crowd, under ThreadSanitizer) stay binaries of their own.
+set(ENVMOTION_TEST_GROUPS "dataset,train,io,math,cli;runtime,nn,input,sensor,skeleton" CACHE STRING
+  "With ENVMOTION_UNITY: groups (;) of test folders (,) that share one test binary each")
+set(_em_grouped "")
+set(_em_group_index 0)
+if(ENVMOTION_UNITY)
+  foreach(_group IN LISTS ENVMOTION_TEST_GROUPS)
+    math(EXPR _em_group_index "${_em_group_index} + 1")
+    string(REPLACE "," ";" _members "${_group}")
+    set(_group_srcs "")
+    set(_group_dirs "")
+    foreach(_dir IN LISTS _members)
+      file(GLOB _srcs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${_dir}/test_*.cpp")
+      if(_srcs)
+        list(APPEND _group_srcs ${_srcs})
+        list(APPEND _group_dirs ${_dir})
+      endif()
+    endforeach()
+    if(NOT _group_srcs)
+      continue()
+    endif()
+    set(_exe "test_group${_em_group_index}")
+    add_executable(${_exe} ${_group_srcs})
+    target_link_libraries(${_exe} PRIVATE envmotion_test_main)
+    envmotion_build_speed(${_exe} UNITY BATCH 0 PCH_FROM envmotion_test_pch)
+    if(TARGET envmotion_cli)
+      add_dependencies(${_exe} envmotion_cli)
+    endif()
+    foreach(_dir IN LISTS _group_dirs)
+      add_test(NAME ${_dir} COMMAND ${_exe} "--source-file=*/tests/${_dir}/test_*")
+      # A filter that selects nothing would pass silently: doctest's summary must count test cases.
+      set_tests_properties(${_dir} PROPERTIES LABELS "unit;${_dir}" FAIL_REGULAR_EXPRESSION "test cases: +0 [|]")
+      list(APPEND _em_grouped ${_dir})
+    endforeach()
+  endforeach()
+endif()
+
 file(GLOB _em_test_dirs LIST_DIRECTORIES true RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}/*")
 foreach(_dir IN LISTS _em_test_dirs)
   file(GLOB _srcs CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${_dir}/test_*.cpp")
-  if(NOT _srcs OR _dir STREQUAL "single_header")
+  if(NOT _srcs OR _dir STREQUAL "single_header" OR _dir IN_LIST _em_grouped)
     continue()
   endif()
   set(_exe "test_${_dir}")

@@ -52,15 +52,13 @@ if(ENVMOTION_NO_EXCEPTIONS_TESTS)
   set_source_files_properties("${CMAKE_CURRENT_SOURCE_DIR}/../support/doctest_main.cpp" TARGET_DIRECTORY test_no_exceptions
     PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
   envmotion_build_speed(test_no_exceptions PCH <doctest/doctest.h>)
-  # With ENVMOTION_UNITY (CI): one unity translation unit per source folder (their files are
-  # already unity-built together in test_<folder>, so their file-local names do not clash; two
-  # folders' may, e.g. `V` is Vec3<double> in math and Vec3<float> in sensor).
+  # With ENVMOTION_UNITY (CI): all these files as one unity translation unit (file-local names are
+  # unique across the six folders, as in the grouped test binaries of tests/CMakeLists.txt; gcc:
+  # one unit per folder took 101 CPU s); doctest_main.cpp stays alone (no UNITY_GROUP).
   if(ENVMOTION_UNITY)
     set_target_properties(test_no_exceptions PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)
     foreach(_f IN LISTS _em_noexc_srcs)
-      get_filename_component(_dir "${_f}" DIRECTORY)
-      get_filename_component(_group "${_dir}" NAME)
-      set_source_files_properties("${_f}" TARGET_DIRECTORY test_no_exceptions PROPERTIES UNITY_GROUP "noexc_${_group}")
+      set_source_files_properties("${_f}" TARGET_DIRECTORY test_no_exceptions PROPERTIES UNITY_GROUP "noexc")
     endforeach()
   endif()
   add_test(NAME no_exceptions COMMAND test_no_exceptions)
