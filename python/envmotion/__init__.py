@@ -5,6 +5,7 @@
 Pure Python (numpy; torch for training):
   envmotion.data    .emds datasets as numpy memory maps, the C++ trainer's truncated-BPTT windows
   envmotion.emw     .emw model files (write / read, PyTorch state dicts)
+  envmotion.ensemble  K models of one shape as one LSTM that outputs their mean: ``python3 -m envmotion.ensemble``
   envmotion.model   the LSTM + Dense network and its loss weights in PyTorch
   envmotion.train   the trainer: ``python3 -m envmotion.train`` or ``torchrun ... -m envmotion.train``
 

@@ -1,0 +1,80 @@
+# envmotion.ensemble: K models as one LSTM whose output is their mean, checked by PyTorch and by the C++ runtime.
+# SPDX-License-Identifier: MIT
+import json
+import os
+
+import numpy as np
+import pytest
+
+from conftest import python_env, run
+from envmotion import emw
+from envmotion.ensemble import ensemble_files, ensemble_state_dict
+from envmotion.rng import random_lstm_dense
+
+META = {"normalisation": {"input_mean": [0.0] * 5, "input_std": [1.0] * 5, "output_mean": [0.5] * 4, "output_std": [2.0] * 4},
+        "rotation_encoding": "expmap"}
+
+
+def members(k, seed=3):
+    return [emw.numpy_state_dict(random_lstm_dense(5, 3, 4, seed + i)) for i in range(k)]
+
+
+def write(path, sd, dtype="f32", meta=None, torch_ok=True):
+    x = np.random.default_rng(1).normal(size=(6, 5)).astype(np.float32)
+    emw.write_model(str(path), sd, dtype=dtype, metadata=meta or META, self_test_inputs=x if torch_ok else None)
+    return str(path)
+
+
+def test_the_merged_lstm_outputs_the_mean_of_its_members(torch):
+    sds = members(3)
+    merged = ensemble_state_dict(sds)
+    assert emw.dims_of(merged) == (5, 9, 4)
+    # Block-diagonal recurrence: member 1's units do not read member 0's.
+    assert np.all(merged["lstm.weight_hh_l0"][3:6, 0:3] == 0)
+    x = np.random.default_rng(7).normal(size=(40, 5)).astype(np.float32)
+    want = np.mean([emw.run_torch(sd, x) for sd in sds], axis=0)
+    got = emw.run_torch(merged, x)
+    assert np.max(np.abs(got - want)) < 1e-5
+    # ... and not the output of any one member (the test would pass on a copy otherwise).
+    assert np.max(np.abs(got - emw.run_torch(sds[0], x))) > 1e-3
+
+
+def test_files_bf16_when_exact_and_the_cpp_runtime_agrees(tmp_path, cli, torch):
+    paths = [write(tmp_path / ("m%d.emw" % i), sd, "bf16") for i, sd in enumerate(members(2))]
+    out = tmp_path / "e.emw"
+    n, dtype, hidden = ensemble_files(str(out), paths)
+    assert (dtype, hidden) == ("bf16", 6) and n == os.path.getsize(out)
+    sd, meta, st, stored = emw.read_model(str(out))
+    assert stored == "bf16" and meta["training"]["ensemble"] == 2
+    assert [m["file"] for m in meta["training"]["members"]] == ["m0.emw", "m1.emw"]
+    # Members stored as bf16, the 1/2 scaling exact: the merged file holds the members' values.
+    m0 = emw.read_model(paths[0])[0]
+    assert np.array_equal(sd["linear.weight"][:, :3], m0["linear.weight"] / 2)
+    # The self-test block (PyTorch's outputs of the merged weights) against the C++ runtime.
+    r = run([cli, "nn", "verify", "--model", str(out)])
+    assert "PASS" in r.stdout and "FAIL" not in r.stdout
+    # Three members: f32 (1/3 is not exact in bf16).
+    paths.append(write(tmp_path / "m2.emw", members(3)[2], "bf16"))
+    assert ensemble_files(str(tmp_path / "e3.emw"), paths)[1:] == ("f32", 9)
+
+
+def test_members_must_share_shape_and_normalisation(tmp_path, torch):
+    a = write(tmp_path / "a.emw", members(1)[0])
+    other = json.loads(json.dumps(META))
+    other["normalisation"]["output_std"][2] = 3.0
+    b = write(tmp_path / "b.emw", members(1, seed=9)[0], meta=other)
+    with pytest.raises(emw.ModelFileError, match=r"b\.emw: metadata normalisation\.output_std differs"):
+        ensemble_files(str(tmp_path / "e.emw"), [a, b])
+    c = write(tmp_path / "c.emw", emw.numpy_state_dict(random_lstm_dense(5, 4, 4, 1)))
+    with pytest.raises(emw.ModelFileError, match=r"member 1 is \[5, 4, 4\]"):
+        ensemble_files(str(tmp_path / "e.emw"), [a, c])
+
+
+def test_the_command_line(tmp_path, torch):
+    paths = [write(tmp_path / ("m%d.emw" % i), sd) for i, sd in enumerate(members(2))]
+    r = run(["/usr/bin/python3", "-m", "envmotion.ensemble", "--out", str(tmp_path / "e.emw")] + paths, env=python_env())
+    assert "2 members -> LSTM 6, f32" in r.stdout
+    bad = __import__("subprocess").run(["/usr/bin/python3", "-m", "envmotion.ensemble", "--out", str(tmp_path / "x.emw"),
+                                        str(tmp_path / "missing.emw")], capture_output=True, text=True, env=python_env())
+    assert bad.returncode != 0 and "missing.emw" in bad.stderr
+
