@@ -23,7 +23,7 @@ std::shared_ptr<const rt::DriverModel> model(const char* file) {
     return rt::DriverModel::load(std::filesystem::path(ENVMOTION_BENCH_SOURCE_DIR) / "examples/models" / file);
 }
 const std::shared_ptr<const rt::DriverModel>& default_model() {
-    static const auto m = model("default.emw");
+    static const auto m = model("fast.emw");
     return m;
 }
 const std::shared_ptr<const rt::DriverModel>& paper_model() {

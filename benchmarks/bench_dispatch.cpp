@@ -51,7 +51,7 @@ void read_bandwidth(benchmark::State& state) {
 
 const envmotion::io::ModelFile& default_model_file() {
     static const auto mf = envmotion::io::read_model_file(std::filesystem::path(ENVMOTION_BENCH_SOURCE_DIR) /
-                                                          "examples/models/default.emw");
+                                                          "examples/models/fast.emw");
     return mf;
 }
 

@@ -18,7 +18,14 @@ using namespace envmotion;
 
 namespace {
 
+// fast.emw: one LSTM 256 (the shipped default until stop 21; every benchmark below but the two
+// *_default ones). default.emw: four of them as one LSTM 1024 (examples/models/README.md).
 std::shared_ptr<const runtime::DriverModel> shipped_model() {
+    static const auto m = runtime::DriverModel::load(std::filesystem::path(ENVMOTION_BENCH_SOURCE_DIR) / "examples/models/fast.emw");
+    return m;
+}
+
+std::shared_ptr<const runtime::DriverModel> ensemble_model() {
     static const auto m = runtime::DriverModel::load(std::filesystem::path(ENVMOTION_BENCH_SOURCE_DIR) / "examples/models/default.emw");
     return m;
 }
@@ -44,8 +51,7 @@ runtime::UpperBodyFrame arm_swing(int t) {
 }
 
 // Baseline: the shipped network's step alone (same model, same kernel).
-void driver_network_only_baseline(benchmark::State& state) {
-    const auto m = shipped_model();
+void network_only(benchmark::State& state, const std::shared_ptr<const runtime::DriverModel>& m) {
     auto net = m->network->make_state();
     std::vector<float> x(m->input_size(), 0.1f);
     int t = 0;
@@ -57,10 +63,11 @@ void driver_network_only_baseline(benchmark::State& state) {
     state.SetItemsProcessed(state.iterations());
     state.SetLabel(m->network->kernel());
 }
+void driver_network_only_baseline(benchmark::State& state) { network_only(state, shipped_model()); }
+void driver_network_only_default(benchmark::State& state) { network_only(state, ensemble_model()); }
 
-// The whole frame: sensor over a 102-box corridor (BVH), normalisation, network, decoding, FK.
-void driver_step(benchmark::State& state) {
-    runtime::AvatarDriver d(shipped_model());
+void whole_step(benchmark::State& state, const std::shared_ptr<const runtime::DriverModel>& m) {
+    runtime::AvatarDriver d(m);
     d.set_scene(corridor());
     int t = 0;
     for (auto _ : state) {
@@ -72,6 +79,9 @@ void driver_step(benchmark::State& state) {
     }
     state.SetItemsProcessed(state.iterations());
 }
+void driver_step(benchmark::State& state) { whole_step(state, shipped_model()); }
+// The shipped default.emw with everything on; its baseline is driver_network_only_default.
+void driver_step_default(benchmark::State& state) { whole_step(state, ensemble_model()); }
 
 // The post-network stages (issue 13): the whole step with each stage switched on alone, all off
 // and all on (the default), same corridor walk. Arg: bit 0 smoothing, bit 1 foot lock, bit 2
@@ -223,6 +233,8 @@ void driver_10000_frames_worst_case(benchmark::State& state) {
 
 BENCHMARK(driver_network_only_baseline);
 BENCHMARK(driver_step);
+BENCHMARK(driver_network_only_default);
+BENCHMARK(driver_step_default);
 BENCHMARK(driver_step_stages)->Arg(0)->Arg(1)->Arg(2)->Arg(4)->Arg(7);
 BENCHMARK(stage_smoothing);
 BENCHMARK(stage_foot_lock);

@@ -18,7 +18,7 @@ if(NOT CMAKE_C_COMPILER)
 endif()
 enable_language(C)
 
-set(_em_model "${PROJECT_SOURCE_DIR}/examples/models/default.emw")
+set(_em_model "${PROJECT_SOURCE_DIR}/examples/models/fast.emw")
 set(_em_ref "${CMAKE_CURRENT_BINARY_DIR}/reference.txt")
 
 add_executable(c_api_reference c_api_reference.cpp)

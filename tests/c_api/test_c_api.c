@@ -13,7 +13,7 @@
 #include <string.h>
 
 #ifndef EMT_DEFAULT_MODEL
-#define EMT_DEFAULT_MODEL "default.emw"
+#define EMT_DEFAULT_MODEL "fast.emw"
 #endif
 #ifndef EMT_DEFAULT_REFERENCE
 #define EMT_DEFAULT_REFERENCE "reference.txt"

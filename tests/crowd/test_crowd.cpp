@@ -120,19 +120,19 @@ void check_crowd(const std::shared_ptr<const rt::DriverModel>& m, std::size_t n,
 }  // namespace
 
 TEST_CASE("crowd: 7 avatars of the default model equal 7 drivers bit for bit, on 1 and 2 threads") {
-    const auto m = rt::DriverModel::load(model_file("default.emw"));
+    const auto m = rt::DriverModel::load(model_file("fast.emw"));
     check_crowd(m, 7, 1, 60);
     check_crowd(m, 7, 2, 60);
 }
 
 TEST_CASE("crowd: the paper-size model (LSTM 1000) and the dynamic network equal separate drivers") {
     check_crowd(rt::DriverModel::load(model_file("paper.emw")), 4, 2, 12);
-    const auto dyn = rt::DriverModel::from_file(em::io::read_model_file(model_file("default.emw")), "default", rt::NetworkKernel::reference);
+    const auto dyn = rt::DriverModel::from_file(em::io::read_model_file(model_file("fast.emw")), "default", rt::NetworkKernel::reference);
     check_crowd(dyn, 3, 2, 10);
 }
 
 TEST_CASE("crowd: bad construction arguments are errors") {
-    const auto m = rt::DriverModel::load(model_file("default.emw"));
+    const auto m = rt::DriverModel::load(model_file("fast.emw"));
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(rt::Crowd(m, 0), "at least 1 avatar");
     rt::CrowdOptions o;
     o.threads = 0;
@@ -141,7 +141,7 @@ TEST_CASE("crowd: bad construction arguments are errors") {
 }
 
 TEST_CASE("scenes replaced from another thread while a crowd steps on two threads: every step sees one whole scene") {
-    const auto m = rt::DriverModel::load(model_file("default.emw"));
+    const auto m = rt::DriverModel::load(model_file("fast.emw"));
     // A: nothing; B: a box over every sensor cell of every avatar. A step that mixed them would
     // show some cells on and some off.
     const auto a = std::make_shared<const rt::SceneIndex>();

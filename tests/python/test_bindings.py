@@ -18,7 +18,7 @@ if not getattr(envmotion, "has_runtime", False):
         raise RuntimeError("CI=true: " + msg)
     pytest.skip(msg, allow_module_level=True)
 
-MODEL = os.path.join(SOURCE, "examples", "models", "default.emw")
+MODEL = os.path.join(SOURCE, "examples", "models", "fast.emw")
 SCENE = os.path.join(SOURCE, "examples", "scenes", "corridor.json")
 FRAMES = 90
 

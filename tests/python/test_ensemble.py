@@ -78,3 +78,19 @@ def test_the_command_line(tmp_path, torch):
                                         str(tmp_path / "missing.emw")], capture_output=True, text=True, env=python_env())
     assert bad.returncode != 0 and "missing.emw" in bad.stderr
 
+
+def test_the_shipped_default_is_four_members_the_first_being_fast():
+    """examples/models/default.emw = ensemble(fast.emw, seeds 2-4): its first block is fast.emw's weights."""
+    from conftest import SOURCE
+    models = os.path.join(SOURCE, "examples", "models")
+    sd, meta, _, dtype = emw.read_model(os.path.join(models, "default.emw"))
+    fast, fast_meta, _, _ = emw.read_model(os.path.join(models, "fast.emw"))
+    assert dtype == "bf16" and meta["training"]["ensemble"] == 4 and meta["training"]["members"][0]["file"] == "fast.emw"
+    assert meta["training"]["members"][0]["training"] == fast_meta["training"]
+    h, kh = 256, 1024
+    assert emw.dims_of(sd) == (113, kh, 96)
+    for q in range(4):
+        assert np.array_equal(sd["lstm.weight_ih_l0"][q * kh:q * kh + h], fast["lstm.weight_ih_l0"][q * h:(q + 1) * h])
+        assert np.array_equal(sd["lstm.weight_hh_l0"][q * kh:q * kh + h, :h], fast["lstm.weight_hh_l0"][q * h:(q + 1) * h])
+        assert not np.any(sd["lstm.weight_hh_l0"][q * kh:q * kh + h, h:])
+    assert np.array_equal(sd["linear.weight"][:, :h], fast["linear.weight"] / 4)

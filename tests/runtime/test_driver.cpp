@@ -19,7 +19,7 @@ using em::math::Vec3;
 
 namespace {
 
-std::filesystem::path default_model() { return std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "default.emw"; }
+std::filesystem::path default_model() { return std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "fast.emw"; }
 std::filesystem::path nosensor_model() { return std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "nosensor.emw"; }
 
 em::sensor::Scene<double> ceiling_scene() {

@@ -67,7 +67,7 @@ TEST_CASE("LegChain finds both legs of the biped and of the shipped model's skel
     CHECK(l.subtree_end == l.upper + 4);
     CHECK(l.length == doctest::Approx(0.84f));
     CHECK_FALSE(rt::LegChain::find(s, "NoFoot", "").valid());
-    const auto m = rt::DriverModel::load(std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "default.emw");
+    const auto m = rt::DriverModel::load(std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "fast.emw");
     CHECK(rt::FootLock(*m->skeleton).valid());
 }
 

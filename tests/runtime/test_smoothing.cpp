@@ -175,7 +175,7 @@ TEST_CASE("PoseSmoother filters every joint and the root height; first frame pas
 }
 
 TEST_CASE("driver: smoothing switch; off = the network's output, on = 0 frames latency (same frame count, flag set)") {
-    const auto model = rt::DriverModel::load(std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "default.emw");
+    const auto model = rt::DriverModel::load(std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "fast.emw");
     rt::DriverOptions off, on;
     off.smoothing.enabled = off.foot_lock.enabled = off.clearance.enabled = false;
     on = off;

@@ -75,21 +75,21 @@ void drive_10000(rt::AvatarDriver& d, bool kinect) {
 
 TEST_CASE("the allocation counter sees allocations") {
     const std::size_t before = g_allocations.load();
-    auto m = rt::DriverModel::load(model_path("default.emw"));
+    auto m = rt::DriverModel::load(model_path("fast.emw"));
     CHECK(g_allocations.load() - before > 10);
 }
 
 TEST_CASE("10,000 driver frames, zero heap allocations after warm-up (sensor model, SIMD and dynamic networks)") {
     const auto scene = std::make_shared<const rt::SceneIndex>(corridor());
     for (auto kernel : {rt::NetworkKernel::automatic, rt::NetworkKernel::reference}) {
-        rt::AvatarDriver d(rt::DriverModel::from_file(em::io::read_model_file(model_path("default.emw")), "default", kernel));
+        rt::AvatarDriver d(rt::DriverModel::from_file(em::io::read_model_file(model_path("fast.emw")), "default", kernel));
         d.set_scene(scene);
         drive_10000(d, false);
     }
 }
 
 TEST_CASE("10,000 Kinect frames through step_kinect, zero heap allocations after warm-up") {
-    rt::AvatarDriver d(rt::DriverModel::load(model_path("default.emw")));
+    rt::AvatarDriver d(rt::DriverModel::load(model_path("fast.emw")));
     d.set_scene(std::make_shared<const rt::SceneIndex>(corridor()));
     drive_10000(d, true);
 }
@@ -107,7 +107,7 @@ TEST_CASE("two network threads, and a crowd on two threads: zero heap allocation
     const auto scene = std::make_shared<const rt::SceneIndex>(corridor());
     rt::DriverOptions o;
     o.network_threads = 2;
-    rt::AvatarDriver d(rt::DriverModel::load(model_path("default.emw")), o);
+    rt::AvatarDriver d(rt::DriverModel::load(model_path("fast.emw")), o);
     REQUIRE(d.network_threads() == 2);
     d.set_scene(scene);
     drive_10000(d, false);
