@@ -20,6 +20,19 @@ if(ENVMOTION_PCH)
   envmotion_build_speed(envmotion_test_pch PCH <doctest/doctest.h>)
 endif()
 
+# A doctest binary of test sources. With ENVMOTION_UNITY (CI) its files compile as one translation
+# unit: it parses the library and generates its inline code once instead of once per file or batch
+# (clang-asan, runtime + dataset + nn + sensor: 495 CPU s in batches of 4, 344 s as one each;
+# docs/DEVELOPING.md). The CLI tests start bin/envmotion, so it is built first.
+function(_em_test_binary exe)
+  add_executable(${exe} ${ARGN})
+  target_link_libraries(${exe} PRIVATE envmotion_test_main)
+  envmotion_build_speed(${exe} UNITY BATCH 0 PCH_FROM envmotion_test_pch)
+  if(TARGET envmotion_cli)
+    add_dependencies(${exe} envmotion_cli)
+  endif()
+endfunction()
+
 # Every folder with test_*.cpp files becomes one ctest entry <folder>, and by default one binary
 # test_<folder>. With ENVMOTION_UNITY (CI) the folders of each group in ENVMOTION_TEST_GROUPS
 # compile into one binary test_group<N> instead (one unity translation unit: the library's inline
@@ -49,12 +62,7 @@ if(ENVMOTION_UNITY)
       continue()
     endif()
     set(_exe "test_group${_em_group_index}")
-    add_executable(${_exe} ${_group_srcs})
-    target_link_libraries(${_exe} PRIVATE envmotion_test_main)
-    envmotion_build_speed(${_exe} UNITY BATCH 0 PCH_FROM envmotion_test_pch)
-    if(TARGET envmotion_cli)
-      add_dependencies(${_exe} envmotion_cli)
-    endif()
+    _em_test_binary(${_exe} ${_group_srcs})
     foreach(_dir IN LISTS _group_dirs)
       add_test(NAME ${_dir} COMMAND ${_exe} "--source-file=*/tests/${_dir}/test_*")
       # A filter that selects nothing would pass silently: doctest's summary must count test cases.
@@ -71,15 +79,7 @@ foreach(_dir IN LISTS _em_test_dirs)
     continue()
   endif()
   set(_exe "test_${_dir}")
-  add_executable(${_exe} ${_srcs})
-  target_link_libraries(${_exe} PRIVATE envmotion_test_main)
-  # With ENVMOTION_UNITY (CI), a folder's files compile as one translation unit: it parses the
-  # library and generates its inline code once instead of once per file or batch (clang-asan,
-  # runtime + dataset + nn + sensor: 495 CPU s in batches of 4, 344 s as one each; docs/DEVELOPING.md).
-  envmotion_build_speed(${_exe} UNITY BATCH 0 PCH_FROM envmotion_test_pch)
-  if(TARGET envmotion_cli)
-    add_dependencies(${_exe} envmotion_cli)
-  endif()
+  _em_test_binary(${_exe} ${_srcs})
   add_test(NAME ${_dir} COMMAND ${_exe})
   set_tests_properties(${_dir} PROPERTIES LABELS "unit;${_dir}")
 endforeach()
