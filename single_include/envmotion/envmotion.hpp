@@ -17409,9 +17409,9 @@ EvalMetrics evaluate(const skeleton::Skeleton<T>& s, const JointGroups& g, const
     q.exit_lag.add(a.timing.exit);
     q.exit_lag_gt.add(b.timing.exit);
     if (const auto lag = lower_body_lag(s, pred, gt, o.max_lag)) q.lower_lag.add(double(*lag));
-    // b.down: the ground truth's own crouched/upright class, the label of posture_vs_gt.
-    if (!b.down.empty() && std::any_of(ctx.ceiling.begin(), ctx.ceiling.end(), [](double c) { return std::isfinite(c); }))
-        q.posture_vs_gt = posture_accuracy(h_pred, b.down, m.standing_head_top, o.posture_threshold);
+    // b.down: the ground truth's own crouched/upright class, the label of posture_vs_gt (filled,
+    // like its crouch timing, whenever the take has a ceiling).
+    if (b.timing.has_ceiling) q.posture_vs_gt = posture_accuracy(h_pred, b.down, m.standing_head_top, o.posture_threshold);
     detail::take_counts(q, m.posture, &m.posture_gt);
     return m;
 }
