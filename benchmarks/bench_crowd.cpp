@@ -22,7 +22,8 @@ namespace rt = envmotion::runtime;
 std::shared_ptr<const rt::DriverModel> model(const char* file) {
     return rt::DriverModel::load(std::filesystem::path(ENVMOTION_BENCH_SOURCE_DIR) / "examples/models" / file);
 }
-const std::shared_ptr<const rt::DriverModel>& default_model() {
+// fast.emw: the LSTM 256 model the crowd_default rows were measured with (default.emw until stop 21).
+const std::shared_ptr<const rt::DriverModel>& fast_model() {
     static const auto m = model("fast.emw");
     return m;
 }
@@ -91,9 +92,9 @@ void crowd(benchmark::State& state, const std::shared_ptr<const rt::DriverModel>
 }
 
 void driver_step_paper(benchmark::State& state) { single(state, paper_model()); }
-void crowd_default(benchmark::State& state) { crowd(state, default_model(), 1); }
+void crowd_default(benchmark::State& state) { crowd(state, fast_model(), 1); }
 void crowd_paper(benchmark::State& state) { crowd(state, paper_model(), 1); }
-void crowd_default_2threads(benchmark::State& state) { crowd(state, default_model(), 2); }
+void crowd_default_2threads(benchmark::State& state) { crowd(state, fast_model(), 2); }
 void crowd_paper_2threads(benchmark::State& state) { crowd(state, paper_model(), 2); }
 
 /// The paper network (101 -> 1000 -> 153, fp32, as paper_fp32_simd) with its step on two threads.

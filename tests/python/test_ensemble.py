@@ -2,6 +2,7 @@
 # SPDX-License-Identifier: MIT
 import json
 import os
+import subprocess
 
 import numpy as np
 import pytest
@@ -19,9 +20,9 @@ def members(k, seed=3):
     return [emw.numpy_state_dict(random_lstm_dense(5, 3, 4, seed + i)) for i in range(k)]
 
 
-def write(path, sd, dtype="f32", meta=None, torch_ok=True):
+def write(path, sd, dtype="f32", meta=None):
     x = np.random.default_rng(1).normal(size=(6, 5)).astype(np.float32)
-    emw.write_model(str(path), sd, dtype=dtype, metadata=meta or META, self_test_inputs=x if torch_ok else None)
+    emw.write_model(str(path), sd, dtype=dtype, metadata=meta or META, self_test_inputs=x)
     return str(path)
 
 
@@ -74,8 +75,8 @@ def test_the_command_line(tmp_path, torch):
     paths = [write(tmp_path / ("m%d.emw" % i), sd) for i, sd in enumerate(members(2))]
     r = run(["/usr/bin/python3", "-m", "envmotion.ensemble", "--out", str(tmp_path / "e.emw")] + paths, env=python_env())
     assert "2 members -> LSTM 6, f32" in r.stdout
-    bad = __import__("subprocess").run(["/usr/bin/python3", "-m", "envmotion.ensemble", "--out", str(tmp_path / "x.emw"),
-                                        str(tmp_path / "missing.emw")], capture_output=True, text=True, env=python_env())
+    bad = subprocess.run(["/usr/bin/python3", "-m", "envmotion.ensemble", "--out", str(tmp_path / "x.emw"),
+                          str(tmp_path / "missing.emw")], capture_output=True, text=True, env=python_env())
     assert bad.returncode != 0 and "missing.emw" in bad.stderr
 
 
