@@ -76,8 +76,10 @@ TEST_CASE("make_network: compiled shapes stay compiled in header-only code, any 
     const auto odd = rt::make_network(mf);
     CHECK(odd->kernel() == std::string("dynamic 64x64x94 simd ") + nn::detail::simd::kernel_table().isa + " f32");
     CHECK(rt::make_network(mf, rt::NetworkKernel::reference)->kernel() == "dynamic 64x64x94 reference f32");
-    mf.params = nn::random_lstm_dense(101, 256, 94, 3);
-    CHECK(rt::make_network(mf)->kernel() == "compiled 101x256x94 simd f32");
+    mf.params = nn::random_lstm_dense(113, 256, 96, 3);  // fast.emw's shape, one of DefaultShapes
+    CHECK(rt::make_network(mf)->kernel() == "compiled 113x256x96 simd f32");
+    mf.params = nn::random_lstm_dense(101, 256, 94, 3);  // not shipped, so not compiled in
+    CHECK(rt::make_network(mf)->kernel() == std::string("dynamic 101x256x94 simd ") + nn::detail::simd::kernel_table().isa + " f32");
     mf.dtype = envmotion::io::WeightDtype::bf16;
     mf.params = nn::random_lstm_dense(33, 17, 65, 3);
     CHECK(rt::make_network(mf)->kernel().find(" bf16") != std::string::npos);

@@ -293,14 +293,15 @@ struct Shape {
 };
 
 /// The shapes make_network runs with compile-time sized SIMD kernels in header-only code: the
-/// shipped models (51 pose values + 50 sensor cells, or 51 without the sensor, LSTM 256 -> 31 CMU
-/// joints x 3 + root height), the paper's LSTM width 1000 on the same outputs, and the locomotion
-/// models (+ 12 locomotion inputs = 113, with or without the 2 contact outputs = 96 / 94). Other
-/// shapes run on SimdNetwork (the same kernels, sizes padded at load); compile yours in with
-/// make_network<YourShapes>. The compiled parts (ENVMOTION_RUNTIME_DISPATCH) run every shape on
-/// SimdNetwork with the kernels chosen from CPUID.
-using DefaultShapes = std::tuple<Shape<101, 256, 94>, Shape<51, 256, 94>, Shape<101, 1000, 94>, Shape<51, 1000, 94>, Shape<113, 256, 96>,
-                                 Shape<113, 256, 94>>;
+/// shipped single-LSTM models (fast.emw: 113 inputs = 51 pose values + 50 sensor cells + 12
+/// locomotion inputs, LSTM 256 -> 31 CMU joints x 3 + root height + 2 contacts = 96; nosensor.emw:
+/// 51 -> 256 -> 94; paper.emw: 101 -> 1000 -> 94). Every shape listed costs each translation unit
+/// that calls make_network two more instantiations (f32 and bf16 storage: about 1.7 s of g++ -O3
+/// per shape), so the list holds what ships and nothing else. Other shapes run on SimdNetwork (the same
+/// kernels, sizes padded at load: tests/nn/test_dynamic_simd.cpp checks it equals the compiled
+/// type); compile yours in with make_network<YourShapes>. The compiled parts
+/// (ENVMOTION_RUNTIME_DISPATCH) run every shape on SimdNetwork with the kernels chosen from CPUID.
+using DefaultShapes = std::tuple<Shape<113, 256, 96>, Shape<51, 256, 94>, Shape<101, 1000, 94>>;
 
 /// How make_network chooses.
 enum class NetworkKernel {
