@@ -24,7 +24,8 @@ option(ENVMOTION_BUILD_BENCHMARKS "Build the Google Benchmark binary" ${ENVMOTIO
 option(ENVMOTION_INSTALL "Generate install and export rules" ${ENVMOTION_IS_TOP_LEVEL})
 option(ENVMOTION_USE_XSIMD "Use xsimd for the backend::Simd kernels (else portable scalar fallback)" ${ENVMOTION_IS_TOP_LEVEL})
 option(ENVMOTION_WITH_OPENNI2 "Build the optional OpenNI2 input adapter" OFF)
-option(ENVMOTION_HEADER_TESTS "Compile every public header on its own (part of the tests)" ${ENVMOTION_IS_TOP_LEVEL})
+option(ENVMOTION_HEADER_TESTS "Compile every public header on its own, and the umbrella under -fno-exceptions (part of the tests)" ${ENVMOTION_IS_TOP_LEVEL})
+option(ENVMOTION_SOURCE_CHECKS "Checks of the source tree that do not use this tree's compiler: the arm64 NEON cross build and clang-format (part of the tests)" ${ENVMOTION_IS_TOP_LEVEL})
 option(ENVMOTION_WERROR "Treat warnings as errors in the project's own targets" OFF)
 set(ENVMOTION_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
     "Folder holding mocap/ and kinect/ (real data used by tests and examples; never copied into the repo)")

@@ -5,15 +5,18 @@
 #   gcc        g++ 12, -march=native (AVX-512 here: 16 floats per batch), warnings as errors; every
 #              test, including test_no_exceptions and error_path_* (tests/no_exceptions: the library
 #              tests again under -fno-exceptions -fno-rtti, and error paths that must abort with
-#              their message)
+#              their message) and the source checks (arm64 cross build, clang-format), except the
+#              header checks (clang-asan runs those: clang parses the headers 30 % faster)
 #   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors, built with
 #              AddressSanitizer + LeakSanitizer + UndefinedBehaviorSanitizer at -O1 with
 #              ENVMOTION_ASSERT on. It builds only what it runs instrumented: the library's test
 #              binaries, the CLI and the tests that start it, the C ABI tests, the error_path_*
 #              checks and ENVMOTION_FUZZ's fuzz_smoke_* (each libFuzzer harness over its seeds, then
 #              10 s of fuzzing). Any sanitizer report from any process fails the configuration.
+#              It also runs the header checks (-fsyntax-only: nothing instrumented).
 #              Built by gcc only, where a second instrumented copy would check nothing new: the
-#              benchmarks, test_no_exceptions, the header checks, the single-header tests, the
+#              allocation-count tests (runtime_alloc, nn_alloc: ENVMOTION_SKIP_TEST_FOLDERS), the
+#              benchmarks, test_no_exceptions, the source checks, the single-header tests, the
 #              consumer projects, the outside-reader checks, the small examples and the Python side
 #              (an instrumented module cannot load into an uninstrumented python3).
 #   tsan       clang 14 with ThreadSanitizer at -O1: builds ONLY the threading tests (test_crowd: the
@@ -87,10 +90,11 @@ asan_flags="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-om
 
 for c in "${configs[@]}"; do
   case "$c" in
-    gcc)   targets="" tests="" sanitize="" run_config gcc -DCMAKE_CXX_COMPILER=g++-12 -DCMAKE_CXX_FLAGS=-march=native -DENVMOTION_UNITY=ON ;;
+    gcc)   targets="" tests="" sanitize="" run_config gcc -DCMAKE_CXX_COMPILER=g++-12 -DCMAKE_CXX_FLAGS=-march=native -DENVMOTION_UNITY=ON \
+             -DENVMOTION_HEADER_TESTS=OFF ;;
     clang|clang-asan)
            targets="" tests="" sanitize=1 run_config clang-asan -DCMAKE_CXX_COMPILER=clang++-14 -DENVMOTION_UNITY=ON \
-             -DENVMOTION_HEADER_TESTS=OFF "-DCMAKE_CXX_FLAGS=$asan_flags" \
+             -DENVMOTION_SOURCE_CHECKS=OFF "-DENVMOTION_SKIP_TEST_FOLDERS=runtime_alloc;nn_alloc" "-DCMAKE_CXX_FLAGS=$asan_flags" \
              "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG -DENVMOTION_ENABLE_ASSERTS" \
              -DENVMOTION_FUZZ=ON -DENVMOTION_FUZZ_SMOKE_SECONDS=10 -DENVMOTION_NO_EXCEPTIONS_TESTS=OFF \
              -DENVMOTION_BUILD_BENCHMARKS=OFF -DENVMOTION_SINGLE_HEADER_TESTS=OFF -DENVMOTION_CONSUMER_TESTS=OFF \
@@ -99,11 +103,11 @@ for c in "${configs[@]}"; do
     tsan)  targets="test_crowd c_api_reference" tests="^(crowd|c_api_threads|c_api_crowd)$" sanitize=tsan run_config tsan \
              -DCMAKE_CXX_COMPILER=clang++-14 "-DCMAKE_CXX_FLAGS=-fsanitize=thread -fno-omit-frame-pointer -gline-tables-only" \
              "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG -DENVMOTION_ENABLE_ASSERTS" -DENVMOTION_BUILD_EXAMPLES=OFF \
-             -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BUILD_BENCHMARKS=OFF -DENVMOTION_NO_EXCEPTIONS_TESTS=OFF \
+             -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_SOURCE_CHECKS=OFF -DENVMOTION_BUILD_BENCHMARKS=OFF -DENVMOTION_NO_EXCEPTIONS_TESTS=OFF \
              -DENVMOTION_SINGLE_HEADER_TESTS=OFF -DENVMOTION_CONSUMER_TESTS=OFF -DENVMOTION_OUTSIDE_TESTS=OFF \
              -DENVMOTION_BUILD_PYTHON=OFF -DENVMOTION_PYTHON_TESTS=OFF ;;
     openni2) targets="test_openni2" tests="^openni2$" sanitize="" run_config openni2 -DCMAKE_CXX_COMPILER=g++-12 \
-               -DENVMOTION_WITH_OPENNI2=ON -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BUILD_BENCHMARKS=OFF \
+               -DENVMOTION_WITH_OPENNI2=ON -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_SOURCE_CHECKS=OFF -DENVMOTION_BUILD_BENCHMARKS=OFF \
                -DENVMOTION_BUILD_EXAMPLES=OFF ;;
     *) echo "tools/ci_tests.sh: unknown configuration '$c' (expected gcc, clang-asan, tsan or openni2)" >&2; exit 2 ;;
   esac

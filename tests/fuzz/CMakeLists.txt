@@ -8,11 +8,14 @@ set(_em_fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=und
 set(_em_seed_dir "${CMAKE_CURRENT_BINARY_DIR}/seeds")
 
 # Seeds from the real data: short excerpts and tiny model / dataset files (never committed).
-# Built without the fuzzer runtime (it has its own main), with the same sanitizers.
+# A build tool, not a check: built without the fuzzer runtime (it has its own main) and without
+# sanitizers (-fno-sanitize=all also undoes a sanitizer configuration's CMAKE_CXX_FLAGS; clang-asan:
+# 54 -> 20 CPU s). The parsers it calls are fuzzed by the harnesses below and run instrumented in
+# the test binaries.
 add_executable(fuzz_make_seeds make_seeds.cpp)
 target_link_libraries(fuzz_make_seeds PRIVATE envmotion::envmotion envmotion_project_options)
-target_compile_options(fuzz_make_seeds PRIVATE -fsanitize=address,undefined -fno-sanitize-recover=undefined -g)
-target_link_options(fuzz_make_seeds PRIVATE -fsanitize=address,undefined)
+target_compile_options(fuzz_make_seeds PRIVATE -fno-sanitize=all)
+target_link_options(fuzz_make_seeds PRIVATE -fno-sanitize=all)
 if(NOT CMAKE_BUILD_TYPE)
   target_compile_options(fuzz_make_seeds PRIVATE -O1)
 endif()
