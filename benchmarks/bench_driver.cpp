@@ -65,6 +65,14 @@ void network_only(benchmark::State& state, const std::shared_ptr<const runtime::
 }
 void driver_network_only_baseline(benchmark::State& state) { network_only(state, shipped_model()); }
 void driver_network_only_default(benchmark::State& state) { network_only(state, ensemble_model()); }
+// The same default.emw as one LSTM of 1024 units, zero blocks included (NetworkKernel::merged: how
+// it ran before make_network split ensembles into their members); driver_network_only_default's
+// baseline.
+void driver_network_only_default_merged(benchmark::State& state) {
+    static const auto m = runtime::DriverModel::load(std::filesystem::path(ENVMOTION_BENCH_SOURCE_DIR) / "examples/models/default.emw",
+                                                     runtime::NetworkKernel::merged);
+    network_only(state, m);
+}
 
 void whole_step(benchmark::State& state, const std::shared_ptr<const runtime::DriverModel>& m) {
     runtime::AvatarDriver d(m);
@@ -233,6 +241,7 @@ void driver_10000_frames_worst_case(benchmark::State& state) {
 
 BENCHMARK(driver_network_only_baseline);
 BENCHMARK(driver_step);
+BENCHMARK(driver_network_only_default_merged);
 BENCHMARK(driver_network_only_default);
 BENCHMARK(driver_step_default);
 BENCHMARK(driver_step_stages)->Arg(0)->Arg(1)->Arg(2)->Arg(4)->Arg(7);

@@ -236,6 +236,18 @@ int cmd_verify(Args& a) {
         for (std::size_t i = 0; i < ys.size(); ++i) e = std::max(e, std::fabs(ys[i] - st.outputs[i]));
         report("dynamic", e);
     }
+    {  // the network the runtime (drive, the C ABI, Python) runs for this file
+        const auto net = envmotion::runtime::make_network(mf);
+        auto state = net->make_state();
+        const std::size_t in = mf.params.input(), out = mf.params.output();
+        float e = 0.0f;
+        for (std::size_t t = 0; t < st.steps; ++t) {
+            const auto y = state->step(std::span<const float>(st.inputs.data() + t * in, in));
+            for (std::size_t o = 0; o < out; ++o) e = std::max(e, std::fabs(y[o] - st.outputs[t * out + o]));
+        }
+        report("runtime", e);
+        std::cout << "runtime network: " << net->kernel() << "\n";
+    }
     return ok ? 0 : 1;
 }
 

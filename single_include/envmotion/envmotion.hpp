@@ -13527,6 +13527,7 @@ std::string describe();
 // ---- end include/envmotion/nn/dispatch.hpp ----
 #endif
 
+#include <algorithm>
 #include <cstddef>
 #include <memory>
 #include <span>
@@ -13799,6 +13800,145 @@ private:
     std::shared_ptr<const nn::DynamicSimdWeights<W>> weights_;
 };
 
+/// The members of a block-diagonal LSTM + Dense: the models `python3 -m envmotion.ensemble` writes
+/// (K trained models as one LSTM of K*H units whose output is their mean: gate q of member m on
+/// rows q*K*H + m*H ... + H, member m's hidden units feeding only member m's gates, the dense layer
+/// [W_1 ... W_K] / K). Returns K parameter sets of hidden H each whose dense outputs sum to the
+/// merged model's (member 0 carries the dense bias, the others none), for the largest K > 1 with
+/// members of at least `min_member_hidden` units whose recurrent matrix is exactly zero outside
+/// the K diagonal blocks; an empty vector when there is no such K. Offline: allocates.
+inline std::vector<nn::LstmDenseParams> split_block_diagonal(const nn::LstmDenseParams& p, std::size_t min_member_hidden = 16) {
+    const std::size_t kh = p.hidden(), in = p.input(), out = p.output();
+    const auto& whh = p.lstm.weight_hh;
+    auto is_block_diagonal = [&](std::size_t h) {
+        for (std::size_t r = 0; r < 4 * kh; ++r) {
+            const std::size_t m = (r % kh) / h;  // the member whose gate row this is
+            const float* row = whh.data() + r * kh;
+            for (std::size_t c = 0; c < m * h; ++c)
+                if (row[c] != 0.0f) return false;
+            for (std::size_t c = (m + 1) * h; c < kh; ++c)
+                if (row[c] != 0.0f) return false;
+        }
+        return true;
+    };
+    std::size_t k = 0;
+    for (std::size_t cand = kh / std::max<std::size_t>(min_member_hidden, 1); cand > 1; --cand)
+        if (kh % cand == 0 && is_block_diagonal(kh / cand)) {
+            k = cand;
+            break;
+        }
+    std::vector<nn::LstmDenseParams> members;
+    if (k == 0) return members;
+    const std::size_t h = kh / k;
+    for (std::size_t m = 0; m < k; ++m) {
+        nn::LstmDenseParams q;
+        q.lstm.input = in;
+        q.lstm.hidden = h;
+        q.dense.input = h;
+        q.dense.output = out;
+        for (std::size_t g = 0; g < 4; ++g)
+            for (std::size_t u = 0; u < h; ++u) {
+                const std::size_t r = g * kh + m * h + u;
+                q.lstm.weight_ih.insert(q.lstm.weight_ih.end(), p.lstm.weight_ih.begin() + static_cast<std::ptrdiff_t>(r * in),
+                                        p.lstm.weight_ih.begin() + static_cast<std::ptrdiff_t>((r + 1) * in));
+                q.lstm.weight_hh.insert(q.lstm.weight_hh.end(), whh.begin() + static_cast<std::ptrdiff_t>(r * kh + m * h),
+                                        whh.begin() + static_cast<std::ptrdiff_t>(r * kh + (m + 1) * h));
+                q.lstm.bias_ih.push_back(p.lstm.bias_ih[r]);
+                q.lstm.bias_hh.push_back(p.lstm.bias_hh[r]);
+            }
+        for (std::size_t o = 0; o < out; ++o)
+            q.dense.weight.insert(q.dense.weight.end(), p.dense.weight.begin() + static_cast<std::ptrdiff_t>(o * kh + m * h),
+                                  p.dense.weight.begin() + static_cast<std::ptrdiff_t>(o * kh + (m + 1) * h));
+        q.dense.bias = m == 0 ? p.dense.bias : std::vector<float>(out, 0.0f);
+        members.push_back(std::move(q));
+    }
+    return members;
+}
+
+/// K networks on one input whose outputs add up (the members split_block_diagonal finds): a
+/// block-diagonal LSTM of K*H units without its zero blocks, K times fewer recurrent weights to
+/// read per step. Output = member 0's + member 1's + ... in that order, so a state and a batch
+/// avatar give the same values bit for bit; against the merged network the sums are reordered
+/// (float rounding only). The members' kernels are make_network's for their shape.
+class EnsembleNetwork final : public Network {
+public:
+    explicit EnsembleNetwork(std::vector<std::shared_ptr<const Network>> members) : members_(std::move(members)) {
+        if (members_.empty()) ENVMOTION_THROW(invalid_argument, "EnsembleNetwork: expected at least one member network, found none");
+        for (std::size_t m = 1; m < members_.size(); ++m)
+            if (members_[m]->input() != members_[0]->input() || members_[m]->output() != members_[0]->output())
+                ENVMOTION_THROW(dimension_error, "EnsembleNetwork: member " + std::to_string(m) + " is " +
+                                                     std::to_string(members_[m]->input()) + " -> " + std::to_string(members_[m]->output()) +
+                                                     ", member 0 is " + std::to_string(members_[0]->input()) + " -> " +
+                                                     std::to_string(members_[0]->output()));
+    }
+    std::size_t input() const noexcept override { return members_[0]->input(); }
+    std::size_t hidden() const noexcept override {
+        std::size_t h = 0;
+        for (const auto& m : members_) h += m->hidden();
+        return h;
+    }
+    std::size_t output() const noexcept override { return members_[0]->output(); }
+    std::string kernel() const override { return "ensemble " + std::to_string(members_.size()) + " x " + members_[0]->kernel(); }
+    std::size_t members() const noexcept { return members_.size(); }
+    const Network& member(std::size_t m) const noexcept { return *members_[m]; }
+    std::unique_ptr<NetworkState> make_state() const override { return std::make_unique<State>(*this); }
+    std::unique_ptr<NetworkBatch> make_batch(std::size_t n) const override { return std::make_unique<Batch>(*this, n); }
+
+private:
+    class State final : public NetworkState {
+    public:
+        explicit State(const EnsembleNetwork& e) : y_(e.output()) {
+            for (const auto& m : e.members_) states_.push_back(m->make_state());
+        }
+        void reset() noexcept override {
+            for (auto& s : states_) s->reset();
+        }
+        std::span<const float> step(std::span<const float> x) noexcept override {
+            const auto y0 = states_[0]->step(x);
+            std::copy(y0.begin(), y0.end(), y_.begin());
+            for (std::size_t m = 1; m < states_.size(); ++m) {
+                const auto ym = states_[m]->step(x);
+                for (std::size_t o = 0; o < y_.size(); ++o) y_[o] += ym[o];
+            }
+            return y_;
+        }
+
+    private:
+        std::vector<std::unique_ptr<NetworkState>> states_;
+        std::vector<float> y_;
+    };
+
+    class Batch final : public NetworkBatch {
+    public:
+        Batch(const EnsembleNetwork& e, std::size_t n) : y_(n, std::vector<float>(e.output())) {
+            for (const auto& m : e.members_) batches_.push_back(m->make_batch(n));
+        }
+        std::size_t size() const noexcept override { return y_.size(); }
+        void reset(std::size_t b) noexcept override {
+            for (auto& m : batches_) m->reset(b);
+        }
+        void step(std::size_t first, std::size_t count, const float* const* x) noexcept override {
+            for (auto& m : batches_) m->step(first, count, x);
+            for (std::size_t b = first; b < first + count; ++b) {
+                auto& y = y_[b];
+                const auto y0 = batches_[0]->output(b);
+                std::copy(y0.begin(), y0.end(), y.begin());
+                for (std::size_t m = 1; m < batches_.size(); ++m) {
+                    const auto ym = batches_[m]->output(b);
+                    for (std::size_t o = 0; o < y.size(); ++o) y[o] += ym[o];
+                }
+            }
+        }
+        std::span<const float> output(std::size_t b) const noexcept override { return y_[b]; }
+
+    private:
+        std::vector<std::unique_ptr<NetworkBatch>> batches_;
+        std::vector<std::vector<float>> y_;
+    };
+
+    std::vector<std::shared_ptr<const Network>> members_;
+};
+
 /// A shape compiled into make_network: In -> Hidden -> Out.
 template <std::size_t In, std::size_t Hidden, std::size_t Out>
 struct Shape {
@@ -13818,8 +13958,9 @@ using DefaultShapes = std::tuple<Shape<113, 256, 96>, Shape<51, 256, 94>, Shape<
 
 /// How make_network chooses.
 enum class NetworkKernel {
-    automatic,  ///< the Simd kernels: a compiled shape from the list, else SimdNetwork (dispatched in the compiled parts)
+    automatic,  ///< the Simd kernels: an ensemble split into its members, a compiled shape from the list, else SimdNetwork (dispatched in the compiled parts)
     reference,  ///< always the run-time sized reference loops (for checks)
+    merged,     ///< as automatic, but an ensemble runs as one K*H-unit LSTM (zero blocks included; for comparisons)
 };
 
 namespace detail {
@@ -13847,26 +13988,50 @@ inline std::shared_ptr<const Network> make_simd_network(const io::ModelFile& mf,
     return std::make_shared<const SimdNetwork<float>>(mf.params, kernels);
 }
 
-/// The network of a model file (offline: allocates, validates). automatic: in the compiled parts
-/// (ENVMOTION_RUNTIME_DISPATCH=1, linked with envmotion::dispatch) SimdNetwork on nn::dispatch::active()
-/// for every shape, except a compiled shape when this translation unit's flags already give the
-/// chosen level (then the compiled type, which also has the two-thread step); in header-only code a compiled shape of Shapes, else SimdNetwork on this
-/// translation unit's kernels.
-template <class Shapes = DefaultShapes>
-std::shared_ptr<const Network> make_network(const io::ModelFile& mf, NetworkKernel kernel = NetworkKernel::automatic) {
-    mf.params.validate("make_network");
-    if (kernel == NetworkKernel::reference) return std::make_shared<const DynamicNetwork>(mf.params);
+namespace detail {
+/// make_network for a model that is not split into ensemble members.
+template <class Shapes>
+std::shared_ptr<const Network> make_single_network(const io::ModelFile& mf) {
 #if ENVMOTION_RUNTIME_DISPATCH
     // A compiled shape whose kernels are already the chosen level's (a -march=native build on its
     // own machine) keeps its compiled type: the same kernels, plus the two-thread step.
     const auto& k = nn::dispatch::active();
     if (std::string_view(k.isa) == nn::detail::simd::kernel_table().isa)
-        if (auto n = detail::compiled_network<Shapes>(mf)) return n;
+        if (auto n = compiled_network<Shapes>(mf)) return n;
     return make_simd_network(mf, k);
 #else
-    if (auto n = detail::compiled_network<Shapes>(mf)) return n;
+    if (auto n = compiled_network<Shapes>(mf)) return n;
     return make_simd_network(mf, nn::detail::simd::kernel_table());
 #endif
+}
+}  // namespace detail
+
+/// The network of a model file (offline: allocates, validates). automatic: a block-diagonal model
+/// (an ensemble, split_block_diagonal) runs as an EnsembleNetwork of its members, each chosen as
+/// below; otherwise, in the compiled parts (ENVMOTION_RUNTIME_DISPATCH=1, linked with
+/// envmotion::dispatch) SimdNetwork on nn::dispatch::active() for every shape, except a compiled
+/// shape when this translation unit's flags already give the chosen level (then the compiled type,
+/// which also has the two-thread step); in header-only code a compiled shape of Shapes, else
+/// SimdNetwork on this translation unit's kernels. merged: the same without the ensemble split
+/// (the whole K*H-unit LSTM, zero blocks included: for comparisons). reference: the plain loops.
+template <class Shapes = DefaultShapes>
+std::shared_ptr<const Network> make_network(const io::ModelFile& mf, NetworkKernel kernel = NetworkKernel::automatic) {
+    mf.params.validate("make_network");
+    if (kernel == NetworkKernel::reference) return std::make_shared<const DynamicNetwork>(mf.params);
+    if (kernel == NetworkKernel::automatic) {
+        auto parts = split_block_diagonal(mf.params);
+        if (!parts.empty()) {
+            std::vector<std::shared_ptr<const Network>> members;
+            for (auto& q : parts) {
+                io::ModelFile m;
+                m.dtype = mf.dtype;
+                m.params = std::move(q);
+                members.push_back(detail::make_single_network<Shapes>(m));
+            }
+            return std::make_shared<const EnsembleNetwork>(std::move(members));
+        }
+    }
+    return detail::make_single_network<Shapes>(mf);
 }
 
 }  // namespace envmotion::runtime
