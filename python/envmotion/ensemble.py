@@ -9,9 +9,11 @@ training command with K seeds) written as one ordinary ``.emw`` model with hidde
 - the dense layer is ``[W_1 ... W_K] / K`` and the mean of the biases,
 
 so its output is exactly the mean of the members' outputs (normalised; the de-normalisation is the
-same affine map for every member, so the de-normalised outputs are averaged too). Nothing in the
-runtime changes: every reader of ``.emw`` files (the C++ runtime, the C ABI, Python) runs it as a
-plain LSTM of K*H units, at that size's cost (it does not skip the zero blocks).
+same affine map for every member, so the de-normalised outputs are averaged too). It is an
+ordinary ``.emw``: any reader runs it as a plain LSTM of K*H units. The C++ runtime (and so the C
+ABI and the Python bindings) finds the block-diagonal recurrence at load
+(``runtime::split_block_diagonal``) and steps the K members separately, without the zero blocks:
+K times fewer recurrent weights per step.
 
 ``python3 -m envmotion.ensemble --out E.emw A.emw B.emw ...``: the merged model, stored as bf16
 when every member is bf16 and K is a power of two (the 1/K scaling is then exact), else f32 (or
