@@ -18,6 +18,12 @@ using namespace envmotion;
 
 namespace {
 
+#if ENVMOTION_BENCH_BUILD_ONLY
+// ENVMOTION_BENCHMARKS_BUILD_ONLY (benchmarks/CMakeLists.txt): say so in the output's context block.
+[[maybe_unused]] const int envmotion_bench_build_only_note =
+    (benchmark::AddCustomContext("envmotion_build", "-O0, ENVMOTION_BENCHMARKS_BUILD_ONLY: compiled to check the build, timings mean nothing"), 0);
+#endif
+
 // fast.emw: one LSTM 256 (the shipped default until stop 21; every benchmark below but the two
 // *_default ones). default.emw: four of them as one LSTM 1024 (examples/models/README.md).
 std::shared_ptr<const runtime::DriverModel> shipped_model() {

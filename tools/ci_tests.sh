@@ -6,7 +6,8 @@
 #              test, including test_no_exceptions and error_path_* (tests/no_exceptions: the library
 #              tests again under -fno-exceptions -fno-rtti, and error paths that must abort with
 #              their message) and the source checks (arm64 cross build, clang-format), except the
-#              header checks (clang-asan runs those: clang parses the headers 30 % faster)
+#              header checks (clang-asan runs those: clang parses the headers 30 % faster); the
+#              benchmarks are built at -O0 (ENVMOTION_BENCHMARKS_BUILD_ONLY: built, not run)
 #   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors, built with
 #              AddressSanitizer + LeakSanitizer + UndefinedBehaviorSanitizer at -O1 with
 #              ENVMOTION_ASSERT on. It builds only what it runs instrumented: the library's test
@@ -91,7 +92,7 @@ asan_flags="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-om
 for c in "${configs[@]}"; do
   case "$c" in
     gcc)   targets="" tests="" sanitize="" run_config gcc -DCMAKE_CXX_COMPILER=g++-12 -DCMAKE_CXX_FLAGS=-march=native -DENVMOTION_UNITY=ON \
-             -DENVMOTION_HEADER_TESTS=OFF ;;
+             -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BENCHMARKS_BUILD_ONLY=ON ;;
     clang|clang-asan)
            targets="" tests="" sanitize=1 run_config clang-asan -DCMAKE_CXX_COMPILER=clang++-14 -DENVMOTION_UNITY=ON \
              -DENVMOTION_SOURCE_CHECKS=OFF "-DENVMOTION_SKIP_TEST_FOLDERS=runtime_alloc;nn_alloc" "-DCMAKE_CXX_FLAGS=$asan_flags" \
