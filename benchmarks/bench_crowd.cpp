@@ -1,6 +1,7 @@
-// runtime::Crowd: one step of N avatars (N = 1, 8, 32, 128) on the shipped default model and on the
-// paper-size model, against one AvatarDriver step on the same model (driver_step / driver_step_paper:
-// the goal is per-avatar cost <= 0.5x / 0.35x of it at N = 32); the crowd on two threads; and the
+// runtime::Crowd: one step of N avatars (N = 1, 8, 32, 128) on the shipped default model (default.emw,
+// the ensemble of four LSTM 256), on fast.emw (one of them) and on the paper-size model, against one
+// AvatarDriver step on the same model (driver_step_default / driver_step / driver_step_paper: the
+// goal is per-avatar cost <= 0.5x of it on the default model at N = 32, 0.35x on the paper model); the crowd on two threads; and the
 // paper network's step split over two threads (paper_fp32_simd_2threads against paper_fp32_simd,
 // goal >= 1.6x).
 // SPDX-License-Identifier: MIT
@@ -22,7 +23,13 @@ namespace rt = envmotion::runtime;
 std::shared_ptr<const rt::DriverModel> model(const char* file) {
     return rt::DriverModel::load(std::filesystem::path(ENVMOTION_BENCH_SOURCE_DIR) / "examples/models" / file);
 }
-// fast.emw: the LSTM 256 model the crowd_default rows were measured with (default.emw until stop 21).
+// default.emw: the shipped default, an ensemble of four LSTM 256 (stepped as its members, each
+// member's batch through the batched kernels).
+const std::shared_ptr<const rt::DriverModel>& default_model() {
+    static const auto m = model("default.emw");
+    return m;
+}
+// fast.emw: one LSTM 256 (the default until stop 21; the crowd_default rows before stop 22).
 const std::shared_ptr<const rt::DriverModel>& fast_model() {
     static const auto m = model("fast.emw");
     return m;
@@ -92,9 +99,11 @@ void crowd(benchmark::State& state, const std::shared_ptr<const rt::DriverModel>
 }
 
 void driver_step_paper(benchmark::State& state) { single(state, paper_model()); }
-void crowd_default(benchmark::State& state) { crowd(state, fast_model(), 1); }
+void crowd_default(benchmark::State& state) { crowd(state, default_model(), 1); }
+void crowd_fast(benchmark::State& state) { crowd(state, fast_model(), 1); }
 void crowd_paper(benchmark::State& state) { crowd(state, paper_model(), 1); }
-void crowd_default_2threads(benchmark::State& state) { crowd(state, fast_model(), 2); }
+void crowd_default_2threads(benchmark::State& state) { crowd(state, default_model(), 2); }
+void crowd_fast_2threads(benchmark::State& state) { crowd(state, fast_model(), 2); }
 void crowd_paper_2threads(benchmark::State& state) { crowd(state, paper_model(), 2); }
 
 /// The paper network (101 -> 1000 -> 153, fp32, as paper_fp32_simd) with its step on two threads.
@@ -120,8 +129,10 @@ void paper_fp32_simd_2threads(benchmark::State& state) {
 
 BENCHMARK(driver_step_paper)->Unit(benchmark::kMicrosecond);
 BENCHMARK(crowd_default)->Arg(1)->Arg(8)->Arg(32)->Arg(128)->Unit(benchmark::kMicrosecond);
+BENCHMARK(crowd_fast)->Arg(1)->Arg(8)->Arg(32)->Arg(128)->Unit(benchmark::kMicrosecond);
 BENCHMARK(crowd_paper)->Arg(1)->Arg(8)->Arg(32)->Arg(128)->Unit(benchmark::kMicrosecond);
 BENCHMARK(crowd_default_2threads)->Arg(32)->Arg(128)->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(crowd_fast_2threads)->Arg(32)->Arg(128)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(crowd_paper_2threads)->Arg(32)->Arg(128)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(paper_fp32_simd_2threads)->Unit(benchmark::kMicrosecond)->UseRealTime();
 

@@ -119,10 +119,16 @@ void check_crowd(const std::shared_ptr<const rt::DriverModel>& m, std::size_t n,
 
 }  // namespace
 
-TEST_CASE("crowd: 7 avatars of the default model equal 7 drivers bit for bit, on 1 and 2 threads") {
+TEST_CASE("crowd: 7 avatars of fast.emw equal 7 drivers bit for bit, on 1 and 2 threads") {
     const auto m = rt::DriverModel::load(model_file("fast.emw"));
     check_crowd(m, 7, 1, 60);
     check_crowd(m, 7, 2, 60);
+}
+
+TEST_CASE("crowd: the ensemble default.emw (its members' batches, summed) equals separate drivers bit for bit") {
+    const auto m = rt::DriverModel::load(model_file("default.emw"));
+    REQUIRE(m->network->kernel().rfind("ensemble 4 x ", 0) == 0);
+    check_crowd(m, 5, 2, 12);
 }
 
 TEST_CASE("crowd: the paper-size model (LSTM 1000) and the dynamic network equal separate drivers") {
