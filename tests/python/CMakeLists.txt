@@ -2,7 +2,7 @@
 #   python_data      envmotion.data / .rng against the C++ reader and initial weights (numpy only)
 #   python_train     PyTorch trainer vs C++ trainer (losses of 25 updates), resume, a Python model in `envmotion drive`;
 #                    envmotion.ensemble (K models as one LSTM: PyTorch and `envmotion nn verify` agree)
-#   python_ddp       2 gloo processes under torchrun == 1 process with the same global batch
+#   python_ddp       2 gloo processes under torchrun == 1 process with the same global batch; resume under torchrun
 #   python_bindings  the pybind11 module (target envmotion_python): stepping from Python == `envmotion drive`
 # torch missing: those tests fail under CI=true and are skipped with a message elsewhere.
 if(NOT Python3_EXECUTABLE)

@@ -4,6 +4,7 @@ import json
 import socket
 
 import numpy as np
+import pytest
 
 from conftest import python_env, run
 import synth
@@ -45,3 +46,29 @@ def test_two_gloo_processes_equal_one_process(tmp_path, torch):
         assert abs(ea["dev_loss"] - eb["dev_loss"]) <= 1e-5 * ea["dev_loss"]
     print("largest weight difference after 42 updates: %.2e" % worst)
 
+
+
+def test_resume_under_torchrun_equals_an_uninterrupted_run(tmp_path, torch):
+    """2 gloo processes stopped after the first epoch and resumed from rank 0's checkpoint (every
+    rank loads it) give the weights of 2 processes that ran both epochs at once."""
+    d = synth.make_dataset(str(tmp_path / "s.emds"))
+
+    def torchrun(extra):
+        run(["/usr/bin/python3", "-m", "envmotion.run", "--nproc_per_node", "2", "--monitor_interval", "0.2",
+             "--master_addr", "127.0.0.1", "--master_port", str(free_port()), "-m", "envmotion.train", "--data", d] + ARGS + extra,
+            env=python_env())
+
+    full, half, resumed = (str(tmp_path / n) for n in ("full.emw", "half.emw", "resumed.emw"))
+    torchrun(["--out", full])
+    # The first epoch's 21 updates (same --epochs, so the same cosine schedule), then the rest.
+    torchrun(["--max-steps", "21", "--out", half])
+    torchrun(["--resume", half + ".ckpt", "--out", resumed, "--step-log", str(tmp_path / "resumed.jsonl")])
+    steps = [json.loads(x)["step"] for x in open(tmp_path / "resumed.jsonl")]
+    assert len(steps) == 21 and min(steps) > 21, steps  # it continued; it did not train from the start
+    a, ma, _, _ = emw.read_model(full)
+    b, mb, _, _ = emw.read_model(resumed)
+    assert mb["training"]["processes"] == 2
+    worst = max(float((np.abs(a[k] - b[k]) / np.maximum(1.0, np.abs(a[k]))).max()) for k in emw.KEYS)
+    assert worst < 1e-6, worst
+    assert [e["train_loss"] for e in ma["training"]["history"]] == pytest.approx(
+        [e["train_loss"] for e in mb["training"]["history"]], rel=1e-6)
