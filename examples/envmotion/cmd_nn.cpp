@@ -226,26 +226,25 @@ int cmd_verify(Args& a) {
         std::printf("self-test %-10s %zu steps: max error %.3g (tolerance %.3g) %s\n", what, st.steps,
                     static_cast<double>(err), static_cast<double>(st.tolerance), pass ? "PASS" : "FAIL");
     };
+    auto max_error = [&](const std::vector<float>& ys) {  // against the self-test's expected outputs
+        float e = 0.0f;
+        for (std::size_t i = 0; i < ys.size(); ++i) e = std::max(e, std::fabs(ys[i] - st.outputs[i]));
+        return e;
+    };
     float err = 0.0f;
     if (verify_compiled<nn::backend::Simd>(mf, model, err)) report("simd", err);
     if (verify_compiled<nn::backend::Reference>(mf, model, err)) report("reference", err);
-    {
-        nn::DynamicLstmDense m(mf.params);
-        const auto ys = m.run(st.inputs);
-        float e = 0.0f;
-        for (std::size_t i = 0; i < ys.size(); ++i) e = std::max(e, std::fabs(ys[i] - st.outputs[i]));
-        report("dynamic", e);
-    }
+    report("dynamic", max_error(nn::DynamicLstmDense(mf.params).run(st.inputs)));
     {  // the network the runtime (drive, the C ABI, Python) runs for this file
         const auto net = envmotion::runtime::make_network(mf);
         auto state = net->make_state();
-        const std::size_t in = mf.params.input(), out = mf.params.output();
-        float e = 0.0f;
+        const std::size_t in = mf.params.input();
+        std::vector<float> ys;
         for (std::size_t t = 0; t < st.steps; ++t) {
             const auto y = state->step(std::span<const float>(st.inputs.data() + t * in, in));
-            for (std::size_t o = 0; o < out; ++o) e = std::max(e, std::fabs(y[o] - st.outputs[t * out + o]));
+            ys.insert(ys.end(), y.begin(), y.end());
         }
-        report("runtime", e);
+        report("runtime", max_error(ys));
         std::cout << "runtime network: " << net->kernel() << "\n";
     }
     return ok ? 0 : 1;

@@ -10,7 +10,7 @@ set(_em_seed_dir "${CMAKE_CURRENT_BINARY_DIR}/seeds")
 # Seeds from the real data: short excerpts and tiny model / dataset files (never committed).
 # A build tool, not a check: built without the fuzzer runtime (it has its own main) and without
 # sanitizers (-fno-sanitize=all also undoes a sanitizer configuration's CMAKE_CXX_FLAGS; clang-asan:
-# 54 -> 20 CPU s). The parsers it calls are fuzzed by the harnesses below and run instrumented in
+# 54 -> 25 CPU s). The parsers it calls are fuzzed by the harnesses below and run instrumented in
 # the test binaries.
 add_executable(fuzz_make_seeds make_seeds.cpp)
 target_link_libraries(fuzz_make_seeds PRIVATE envmotion::envmotion envmotion_project_options)

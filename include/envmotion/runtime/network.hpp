@@ -366,12 +366,21 @@ public:
     }
     std::size_t output() const noexcept override { return members_[0]->output(); }
     std::string kernel() const override { return "ensemble " + std::to_string(members_.size()) + " x " + members_[0]->kernel(); }
-    std::size_t members() const noexcept { return members_.size(); }
-    const Network& member(std::size_t m) const noexcept { return *members_[m]; }
     std::unique_ptr<NetworkState> make_state() const override { return std::make_unique<State>(*this); }
     std::unique_ptr<NetworkBatch> make_batch(std::size_t n) const override { return std::make_unique<Batch>(*this, n); }
 
 private:
+    /// y = output(0) + output(1) + ... in member order (the one summation state and batch share).
+    template <class Output>
+    static void sum_members(std::span<float> y, std::size_t members, Output&& output) noexcept {
+        const auto y0 = output(0);
+        std::copy(y0.begin(), y0.end(), y.begin());
+        for (std::size_t m = 1; m < members; ++m) {
+            const auto ym = output(m);
+            for (std::size_t o = 0; o < y.size(); ++o) y[o] += ym[o];
+        }
+    }
+
     class State final : public NetworkState {
     public:
         explicit State(const EnsembleNetwork& e) : y_(e.output()) {
@@ -381,12 +390,7 @@ private:
             for (auto& s : states_) s->reset();
         }
         std::span<const float> step(std::span<const float> x) noexcept override {
-            const auto y0 = states_[0]->step(x);
-            std::copy(y0.begin(), y0.end(), y_.begin());
-            for (std::size_t m = 1; m < states_.size(); ++m) {
-                const auto ym = states_[m]->step(x);
-                for (std::size_t o = 0; o < y_.size(); ++o) y_[o] += ym[o];
-            }
+            sum_members(y_, states_.size(), [&](std::size_t m) { return states_[m]->step(x); });
             return y_;
         }
 
@@ -406,15 +410,8 @@ private:
         }
         void step(std::size_t first, std::size_t count, const float* const* x) noexcept override {
             for (auto& m : batches_) m->step(first, count, x);
-            for (std::size_t b = first; b < first + count; ++b) {
-                auto& y = y_[b];
-                const auto y0 = batches_[0]->output(b);
-                std::copy(y0.begin(), y0.end(), y.begin());
-                for (std::size_t m = 1; m < batches_.size(); ++m) {
-                    const auto ym = batches_[m]->output(b);
-                    for (std::size_t o = 0; o < y.size(); ++o) y[o] += ym[o];
-                }
-            }
+            for (std::size_t b = first; b < first + count; ++b)
+                sum_members(y_[b], batches_.size(), [&](std::size_t m) { return batches_[m]->output(b); });
         }
         std::span<const float> output(std::size_t b) const noexcept override { return y_[b]; }
 
