@@ -6,6 +6,23 @@
 option(ENVMOTION_UNITY "Compile the CLI, the benchmarks and the test binaries as unity translation units (CI)" OFF)
 option(ENVMOTION_PCH "Precompile the heavy dependency headers (Eigen, nlohmann/json, doctest, benchmark) for the project's own binaries" ON)
 
+# g++ collects its garbage from a 100 MB-ish heap on; a unit of this project (the CLI, a test group)
+# grows to 3-4 GB and g++ 12 spent about 16 % of its time collecting (CLI unit: 118 -> 100 s with
+# the collector held off). ENVMOTION_GCC_GC_HEAP_MB holds it off until the heap reaches that many
+# MB (--param ggc-min-heapsize, and ggc-min-expand=400 after it): faster, and each g++ process may
+# then use that much memory (plan the -j for it). 0 = g++'s own heuristics. The CI sets 4096 (two
+# jobs, 24 GB). Only g++ reads it; it does not change the code generated.
+set(ENVMOTION_GCC_GC_HEAP_MB "0" CACHE STRING "g++ only: collect garbage once the compiler's heap reaches this many MB (0 = g++'s default; the CI uses 4096)")
+if(NOT ENVMOTION_GCC_GC_HEAP_MB MATCHES "^[0-9]+$")
+  message(FATAL_ERROR "ENVMOTION_GCC_GC_HEAP_MB: expected a whole number of megabytes (0 = g++'s default), found '${ENVMOTION_GCC_GC_HEAP_MB}'")
+endif()
+if(ENVMOTION_GCC_GC_HEAP_MB GREATER 0 AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  math(EXPR _em_ggc_kb "${ENVMOTION_GCC_GC_HEAP_MB} * 1024")
+  # Directory scope: every target of this tree (the library's compiled parts, tests, CLI, Python
+  # module); consumer projects that ctest builds are separate trees and keep their own flags.
+  add_compile_options("$<$<COMPILE_LANGUAGE:CXX>:--param=ggc-min-heapsize=${_em_ggc_kb};--param=ggc-min-expand=400>")
+endif()
+
 # envmotion_build_speed(<target> [UNITY BATCH n] [PCH <header>...] [PCH_FROM <target>])
 #   UNITY BATCH n    with ENVMOTION_UNITY, compile the target as unity translation units of n source
 #                    files (0 = all in one): the CLI, the benchmarks and every test_<folder> binary.

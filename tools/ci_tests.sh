@@ -7,9 +7,10 @@
 #              tests again under -fno-exceptions -fno-rtti, and error paths that must abort with
 #              their message) and the source checks (arm64 cross build, clang-format), except the
 #              header checks (clang-asan runs those: clang parses the headers 30 % faster); the
-#              benchmarks are built at -O0 (ENVMOTION_BENCHMARKS_BUILD_ONLY: built, not run)
+#              benchmarks are built at -O0 (ENVMOTION_BENCHMARKS_BUILD_ONLY: built, not run); g++'s
+#              garbage collector waits for a 4 GB heap (ENVMOTION_GCC_GC_HEAP_MB: 20 % less CPU)
 #   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors, built with
-#              AddressSanitizer + LeakSanitizer + UndefinedBehaviorSanitizer at -O1 with
+#              AddressSanitizer (outlined checks) + LeakSanitizer + UndefinedBehaviorSanitizer at -O1 with
 #              ENVMOTION_ASSERT on. It builds only what it runs instrumented: the library's test
 #              binaries, the CLI and the tests that start it, the C ABI tests, the error_path_*
 #              checks and ENVMOTION_FUZZ's fuzz_smoke_* (each libFuzzer harness over its seeds, then
@@ -87,12 +88,15 @@ run_config() {
 
 # -O1 (not Release's -O3): instrumented -O2 compiles 2.1x and -O1 1.4x as long as plain -O3 (cmd_drive.cpp,
 # clang 14), and stack traces stay readable; -gline-tables-only gives them file:line.
-asan_flags="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -gline-tables-only"
+# -fsanitize-address-outline-instrumentation: the same ASan checks as calls into the runtime instead
+# of inline code: the units compile about 16 % faster (test_group1 176 -> 148 s, CLI 152 -> 129 s),
+# the instrumented tests run about 1.4x as long (dataset 22 -> 32 s); docs/DEVELOPING.md, stop 23.
+asan_flags="-fsanitize-address-outline-instrumentation -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -gline-tables-only"
 
 for c in "${configs[@]}"; do
   case "$c" in
     gcc)   targets="" tests="" sanitize="" run_config gcc -DCMAKE_CXX_COMPILER=g++-12 -DCMAKE_CXX_FLAGS=-march=native -DENVMOTION_UNITY=ON \
-             -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BENCHMARKS_BUILD_ONLY=ON ;;
+             -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BENCHMARKS_BUILD_ONLY=ON -DENVMOTION_GCC_GC_HEAP_MB=4096 ;;
     clang|clang-asan)
            targets="" tests="" sanitize=1 run_config clang-asan -DCMAKE_CXX_COMPILER=clang++-14 -DENVMOTION_UNITY=ON \
              -DENVMOTION_SOURCE_CHECKS=OFF "-DENVMOTION_SKIP_TEST_FOLDERS=runtime_alloc;nn_alloc" "-DCMAKE_CXX_FLAGS=$asan_flags" \
@@ -108,7 +112,7 @@ for c in "${configs[@]}"; do
              -DENVMOTION_SINGLE_HEADER_TESTS=OFF -DENVMOTION_CONSUMER_TESTS=OFF -DENVMOTION_OUTSIDE_TESTS=OFF \
              -DENVMOTION_BUILD_PYTHON=OFF -DENVMOTION_PYTHON_TESTS=OFF ;;
     openni2) targets="test_openni2" tests="^openni2$" sanitize="" run_config openni2 -DCMAKE_CXX_COMPILER=g++-12 \
-               -DENVMOTION_WITH_OPENNI2=ON -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_SOURCE_CHECKS=OFF -DENVMOTION_BUILD_BENCHMARKS=OFF \
+               -DENVMOTION_WITH_OPENNI2=ON -DENVMOTION_GCC_GC_HEAP_MB=4096 -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_SOURCE_CHECKS=OFF -DENVMOTION_BUILD_BENCHMARKS=OFF \
                -DENVMOTION_BUILD_EXAMPLES=OFF ;;
     *) echo "tools/ci_tests.sh: unknown configuration '$c' (expected gcc, clang-asan, tsan or openni2)" >&2; exit 2 ;;
   esac
