@@ -10,7 +10,7 @@
 #              benchmarks are built at -O0 (ENVMOTION_BENCHMARKS_BUILD_ONLY: built, not run); g++'s
 #              garbage collector waits for a 4 GB heap (ENVMOTION_GCC_GC_HEAP_MB: 20 % less CPU)
 #   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors, built with
-#              AddressSanitizer (outlined checks) + LeakSanitizer + UndefinedBehaviorSanitizer at -O1 with
+#              AddressSanitizer + LeakSanitizer + UndefinedBehaviorSanitizer at -O1 with
 #              ENVMOTION_ASSERT on. It builds only what it runs instrumented: the library's test
 #              binaries, the CLI and the tests that start it, the C ABI tests, the error_path_*
 #              checks and ENVMOTION_FUZZ's fuzz_smoke_* (each libFuzzer harness over its seeds, then
@@ -88,10 +88,7 @@ run_config() {
 
 # -O1 (not Release's -O3): instrumented -O2 compiles 2.1x and -O1 1.4x as long as plain -O3 (cmd_drive.cpp,
 # clang 14), and stack traces stay readable; -gline-tables-only gives them file:line.
-# -fsanitize-address-outline-instrumentation: the same ASan checks as calls into the runtime instead
-# of inline code: the units compile about 16 % faster (test_group1 176 -> 148 s, CLI 152 -> 129 s),
-# the instrumented tests run about 1.4x as long (dataset 22 -> 32 s); docs/DEVELOPING.md, stop 23.
-asan_flags="-fsanitize-address-outline-instrumentation -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -gline-tables-only"
+asan_flags="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -gline-tables-only"
 
 for c in "${configs[@]}"; do
   case "$c" in
