@@ -6,9 +6,11 @@
 option(ENVMOTION_UNITY "Compile the CLI, the benchmarks and the test binaries as unity translation units (CI)" OFF)
 option(ENVMOTION_PCH "Precompile the heavy dependency headers (Eigen, nlohmann/json, doctest, benchmark) for the project's own binaries" ON)
 
-# g++ collects its garbage from a 100 MB-ish heap on; a unit of this project (the CLI, a test group)
-# grows to 3-4 GB and g++ 12 spent about 16 % of its time collecting (CLI unit: 118 -> 100 s with
-# the collector held off). ENVMOTION_GCC_GC_HEAP_MB holds it off until the heap reaches that many
+# g++ collects its garbage from a 128 MB heap on (its default on a machine with more than 1 GB); a
+# unit of this project (the CLI, a test group) grows to 3-5 GB. Holding the collector off to 4 GB
+# made units that stay below it 5-20 % faster (CLI unit: 119 -> 105 s) and the two bigger test
+# groups 8-11 % slower: the whole gcc build took 3 % less CPU (docs/DEVELOPING.md, stop 23).
+# ENVMOTION_GCC_GC_HEAP_MB holds it off until the heap reaches that many
 # MB (--param ggc-min-heapsize, and ggc-min-expand=400 after it): faster, and each g++ process may
 # then use that much memory (plan the -j for it). 0 = g++'s own heuristics. The CI sets 4096 (two
 # jobs, 24 GB). Only g++ reads it; it does not change the code generated.
