@@ -8,8 +8,8 @@ option(ENVMOTION_PCH "Precompile the heavy dependency headers (Eigen, nlohmann/j
 
 # g++ collects its garbage from a 128 MB heap on (its default on a machine with more than 1 GB); a
 # unit of this project (the CLI, a test group) grows to 3-5 GB. Holding the collector off to 4 GB
-# made units that stay below it 5-20 % faster (CLI unit: 119 -> 105 s) and the two bigger test
-# groups 8-11 % slower: the whole gcc build took 3 % less CPU (docs/DEVELOPING.md, stop 23).
+# makes them 12-16 % faster (each pair compiled at the same time: CLI unit 118 -> 100 s,
+# test_group2 138 -> 121 s; docs/DEVELOPING.md, stop 23).
 # ENVMOTION_GCC_GC_HEAP_MB holds it off until the heap reaches that many
 # MB (--param ggc-min-heapsize, and ggc-min-expand=400 after it): faster, and each g++ process may
 # then use that much memory (plan the -j for it). 0 = g++'s own heuristics. The CI sets 4096 (two

@@ -8,7 +8,7 @@
 #              their message) and the source checks (arm64 cross build, clang-format), except the
 #              header checks (clang-asan runs those: clang parses the headers 30 % faster); the
 #              benchmarks are built at -O0 (ENVMOTION_BENCHMARKS_BUILD_ONLY: built, not run); g++'s
-#              garbage collector waits for a 4 GB heap (ENVMOTION_GCC_GC_HEAP_MB: 3 % less build CPU)
+#              garbage collector waits for a 4 GB heap (ENVMOTION_GCC_GC_HEAP_MB: big units 12-16 % faster)
 #   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors, built with
 #              AddressSanitizer + LeakSanitizer + UndefinedBehaviorSanitizer at -O1 with
 #              ENVMOTION_ASSERT on. It builds only what it runs instrumented: the library's test
