@@ -10,6 +10,15 @@ target_compile_definitions(envmotion_test_main PUBLIC
   ENVMOTION_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
   ENVMOTION_TEST_BINARY_DIR="${CMAKE_CURRENT_BINARY_DIR}"
   ENVMOTION_TEST_CLI="${PROJECT_BINARY_DIR}/bin/envmotion")
+# doctest's "super fast" asserts: each CHECK / REQUIRE is one call into doctest instead of an
+# inlined result builder with its own try/catch (same checks and messages; an exception thrown by
+# an assert's expression fails the test case instead of that one assert). Test units compile 6-11 %
+# faster (test_group2: g++ -O3 127 -> 114 CPU s, clang-asan 195 -> 184 s). Turn it off to have a
+# debugger stop at the failing assert's line rather than one frame below it.
+option(ENVMOTION_TEST_FAST_ASSERTS "Compile the tests with DOCTEST_CONFIG_SUPER_FAST_ASSERTS" ON)
+if(ENVMOTION_TEST_FAST_ASSERTS)
+  target_compile_definitions(envmotion_test_main PUBLIC DOCTEST_CONFIG_SUPER_FAST_ASSERTS)
+endif()
 
 # One precompiled header (Eigen, nlohmann/json, doctest) shared by every test_<folder> binary: they
 # all compile with envmotion_test_main's flags and nothing else.
@@ -38,10 +47,12 @@ endfunction()
 # compile into one binary test_group<N> instead (one unity translation unit: the library's inline
 # code is generated once per group instead of once per folder; clang-asan, runtime + dataset + nn +
 # train: 270 CPU s as one unit against about 400 s as four, docs/DEVELOPING.md), and each folder's
-# ctest entry runs that binary with doctest's --source-file filter on its folder. Folders that
-# replace the global operator new (*_alloc), link other libraries (dispatch, openni2) or are built
-# alone by a CI configuration (crowd, under ThreadSanitizer) stay binaries of their own.
-set(ENVMOTION_TEST_GROUPS "dataset,train,io,math,cli;runtime,nn,input,sensor,skeleton" CACHE STRING
+# ctest entry runs that binary with doctest's --source-file filter on its folder. The folders that
+# replace the global operator new (*_alloc) share a group of their own; dispatch and openni2 (other
+# libraries) stay binaries of their own. crowd joins the second group here (clang-asan: 243 CPU s
+# for test_group2 and test_crowd, 200 s as one unit); without ENVMOTION_UNITY, as in the tsan
+# configuration, which builds it alone, it is test_crowd.
+set(ENVMOTION_TEST_GROUPS "dataset,train,io,math,cli;runtime,nn,input,sensor,skeleton,crowd;runtime_alloc,nn_alloc" CACHE STRING
   "With ENVMOTION_UNITY: groups (;) of test folders (,) that share one test binary each")
 set(ENVMOTION_SKIP_TEST_FOLDERS "" CACHE STRING
   "Test folders (;) this tree does not build or run (the CI's sanitizer configuration: runtime_alloc;nn_alloc, whose allocation counts the gcc configuration checks)")
@@ -153,6 +164,9 @@ target_compile_features(test_single_header PRIVATE cxx_std_20)
 get_target_property(_em_defs envmotion INTERFACE_COMPILE_DEFINITIONS)
 target_compile_definitions(test_single_header PRIVATE ${_em_defs} ENVMOTION_SINGLE_HEADER_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(test_single_header PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json doctest::doctest envmotion_project_options)
+if(ENVMOTION_TEST_FAST_ASSERTS)
+  target_compile_definitions(test_single_header PRIVATE DOCTEST_CONFIG_SUPER_FAST_ASSERTS)
+endif()
 if(ENVMOTION_USE_XSIMD)
   target_link_libraries(test_single_header PRIVATE xsimd)
 endif()
