@@ -52,16 +52,37 @@ set(_em_dict_scene_json scene_json.dict)
 set(_em_dict_model model.dict)
 set(_em_dict_dataset dataset.dict)
 
+# The harnesses themselves: one static library, whose files are one translation unit with
+# ENVMOTION_UNITY (CI; clang-asan: the seven took 80 s of build apart, they parse and instantiate
+# the same readers). Each fuzz_<name> binary links it with fuzz_entry.cpp, which defines
+# LLVMFuzzerTestOneInput (and LLVMFuzzerInitialize where the harness has one) for that harness.
+set(_em_harness_srcs "")
+foreach(_name IN LISTS _em_harnesses)
+  list(APPEND _em_harness_srcs "fuzz_${_name}.cpp")
+endforeach()
+add_library(fuzz_harnesses STATIC ${_em_harness_srcs})
+target_link_libraries(fuzz_harnesses PRIVATE envmotion::envmotion envmotion_project_options)
+target_compile_definitions(fuzz_harnesses PRIVATE ENVMOTION_FUZZ_DATA_DIR="${ENVMOTION_DATA_DIR}")
+# fuzzer-no-link: libFuzzer's coverage instrumentation without its main, which the binaries link.
+target_compile_options(fuzz_harnesses PRIVATE -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+  -fno-omit-frame-pointer -g)
+if(NOT CMAKE_BUILD_TYPE)
+  target_compile_options(fuzz_harnesses PRIVATE -O1)
+endif()
+envmotion_build_speed(fuzz_harnesses UNITY BATCH 0)
+set(_em_init_pose_csv 1)
+
 foreach(_name IN LISTS _em_harnesses)
   set(_exe "fuzz_${_name}")
-  add_executable(${_exe} "fuzz_${_name}.cpp")
-  target_link_libraries(${_exe} PRIVATE envmotion::envmotion envmotion_project_options)
-  target_compile_definitions(${_exe} PRIVATE ENVMOTION_FUZZ_DATA_DIR="${ENVMOTION_DATA_DIR}")
+  add_executable(${_exe} fuzz_entry.cpp)
+  target_link_libraries(${_exe} PRIVATE fuzz_harnesses envmotion_project_options)
+  if(_em_init_${_name})
+    target_compile_definitions(${_exe} PRIVATE ENVMOTION_FUZZ_NAME=${_name} ENVMOTION_FUZZ_HAS_INIT=1)
+  else()
+    target_compile_definitions(${_exe} PRIVATE ENVMOTION_FUZZ_NAME=${_name} ENVMOTION_FUZZ_HAS_INIT=0)
+  endif()
   target_compile_options(${_exe} PRIVATE ${_em_fuzz_flags})
   target_link_options(${_exe} PRIVATE -fsanitize=fuzzer,address,undefined)
-  if(NOT CMAKE_BUILD_TYPE)
-    target_compile_options(${_exe} PRIVATE -O1)
-  endif()
   add_dependencies(${_exe} fuzz_seeds)
 
   set(_corpora "")

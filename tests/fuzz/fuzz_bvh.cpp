@@ -4,7 +4,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+ENVMOTION_FUZZ_TEST_ONE_INPUT(bvh) {
     const auto text = envmotion_fuzz::as_text(data, size);
     envmotion_fuzz::guarded([&] {
         if (envmotion_fuzz::use_float(size)) {

@@ -11,6 +11,14 @@
 #include <string>
 #include <string_view>
 
+// Every harness names its libFuzzer entry points through these two macros. They become plain
+// functions, envmotion_fuzz_test_<name> and envmotion_fuzz_init_<name>, which fuzz_entry.cpp
+// forwards LLVMFuzzerTestOneInput and LLVMFuzzerInitialize to: the harnesses are then one static
+// library (one translation unit with ENVMOTION_UNITY, where the seven compile in about half the
+// time they take apart) and each fuzz_<name> binary is that library plus its own small entry file.
+#define ENVMOTION_FUZZ_TEST_ONE_INPUT(name) int envmotion_fuzz_test_##name(const std::uint8_t* data, std::size_t size)
+#define ENVMOTION_FUZZ_INITIALIZE(name) int envmotion_fuzz_init_##name([[maybe_unused]] int* argc, [[maybe_unused]] char*** argv)
+
 namespace envmotion_fuzz {
 
 /// Runs one parse. Only envmotion::error (the documented exception type) may leave a parser;

@@ -7,7 +7,7 @@
 
 #include "fuzz_common.hpp"
 
-extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+ENVMOTION_FUZZ_TEST_ONE_INPUT(model) {
     const std::span<const unsigned char> bytes(data, size);
     envmotion_fuzz::guarded([&] {
         const auto mf = envmotion::io::parse_model_file(bytes, "fuzz.emw");

@@ -14,7 +14,7 @@ std::shared_ptr<const envmotion::skeleton::Skeleton<double>> g_skel;
 std::shared_ptr<const envmotion::skeleton::Skeleton<float>> g_skel_f;
 }  // namespace
 
-extern "C" int LLVMFuzzerInitialize(int*, char***) {
+ENVMOTION_FUZZ_INITIALIZE(pose_csv) {
     const std::string path = envmotion_fuzz::data_dir() + "/mocap/cmu/02_01.bvh";
     try {
         g_skel = envmotion::io::read_bvh<double>(path).skeleton_ptr();
@@ -26,7 +26,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
     return 0;
 }
 
-extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+ENVMOTION_FUZZ_TEST_ONE_INPUT(pose_csv) {
     const auto text = envmotion_fuzz::as_text(data, size);
     envmotion_fuzz::guarded([&] {
         const auto table = envmotion::io::parse_csv_table(text, "fuzz.csv");
