@@ -32,13 +32,17 @@ endif()
 # A doctest binary of test sources. With ENVMOTION_UNITY (CI) its files compile as one translation
 # unit: it parses the library and generates its inline code once instead of once per file or batch
 # (clang-asan, runtime + dataset + nn + sensor: 495 CPU s in batches of 4, 344 s as one each;
-# docs/DEVELOPING.md). The CLI tests start bin/envmotion, so it is built first.
+# docs/DEVELOPING.md). The CLI tests start bin/envmotion, so it is built before the binary is linked.
 function(_em_test_binary exe)
   add_executable(${exe} ${ARGN})
   target_link_libraries(${exe} PRIVATE envmotion_test_main)
   envmotion_build_speed(${exe} UNITY BATCH 0 PCH_FROM envmotion_test_pch)
   if(TARGET envmotion_cli)
-    add_dependencies(${exe} envmotion_cli)
+    # Only the link waits for bin/envmotion (so that building one test target builds the CLI its
+    # tests start), not the compile: with add_dependencies the test groups' units, the longest of
+    # the build, could not start before the CLI's own unit had finished (clang-asan: 64 s of the
+    # build's end on one core).
+    set_property(TARGET ${exe} APPEND PROPERTY LINK_DEPENDS "$<TARGET_FILE:envmotion_cli>")
   endif()
 endfunction()
 
@@ -166,6 +170,9 @@ target_compile_definitions(test_single_header PRIVATE ${_em_defs} ENVMOTION_SING
 target_link_libraries(test_single_header PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json doctest::doctest envmotion_project_options)
 if(ENVMOTION_TEST_FAST_ASSERTS)
   target_compile_definitions(test_single_header PRIVATE DOCTEST_CONFIG_SUPER_FAST_ASSERTS)
+endif()
+if(ENVMOTION_BUILD_CHECKS_O0)
+  target_compile_options(test_single_header PRIVATE -O0)
 endif()
 if(ENVMOTION_USE_XSIMD)
   target_link_libraries(test_single_header PRIVATE xsimd)

@@ -7,7 +7,8 @@
 #              tests again under -fno-exceptions -fno-rtti, and error paths that must abort with
 #              their message) and the source checks (arm64 cross build, clang-format), except the
 #              header checks (clang-asan runs those: clang parses the headers 30 % faster); the
-#              benchmarks are built at -O0 (ENVMOTION_BENCHMARKS_BUILD_ONLY: built, not run); g++'s
+#              benchmarks are built at -O0 (ENVMOTION_BENCHMARKS_BUILD_ONLY: built, not run), so are the
+#              small examples and the single-header test (ENVMOTION_BUILD_CHECKS_O0); g++'s
 #              garbage collector waits for a 4 GB heap (ENVMOTION_GCC_GC_HEAP_MB: big units 12-16 % faster)
 #   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors, built with
 #              AddressSanitizer + LeakSanitizer + UndefinedBehaviorSanitizer at -O1 with
@@ -93,7 +94,7 @@ asan_flags="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-om
 for c in "${configs[@]}"; do
   case "$c" in
     gcc)   targets="" tests="" sanitize="" run_config gcc -DCMAKE_CXX_COMPILER=g++-12 -DCMAKE_CXX_FLAGS=-march=native -DENVMOTION_UNITY=ON \
-             -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BENCHMARKS_BUILD_ONLY=ON -DENVMOTION_GCC_GC_HEAP_MB=4096 ;;
+             -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BENCHMARKS_BUILD_ONLY=ON -DENVMOTION_BUILD_CHECKS_O0=ON -DENVMOTION_GCC_GC_HEAP_MB=4096 ;;
     clang|clang-asan)
            targets="" tests="" sanitize=1 run_config clang-asan -DCMAKE_CXX_COMPILER=clang++-14 -DENVMOTION_UNITY=ON \
              -DENVMOTION_SOURCE_CHECKS=OFF "-DENVMOTION_SKIP_TEST_FOLDERS=runtime_alloc;nn_alloc" "-DCMAKE_CXX_FLAGS=$asan_flags" \

@@ -10,15 +10,12 @@ set(_em_seed_dir "${CMAKE_CURRENT_BINARY_DIR}/seeds")
 # Seeds from the real data: short excerpts and tiny model / dataset files (never committed).
 # A build tool, not a check: built without the fuzzer runtime (it has its own main) and without
 # sanitizers (-fno-sanitize=all also undoes a sanitizer configuration's CMAKE_CXX_FLAGS; clang-asan:
-# 54 -> 25 CPU s). The parsers it calls are fuzzed by the harnesses below and run instrumented in
-# the test binaries.
+# 54 -> 25 CPU s), and at -O0 (22 -> 11 CPU s; it reads a few short excerpts). The parsers it
+# calls are fuzzed by the harnesses below and run instrumented in the test binaries.
 add_executable(fuzz_make_seeds make_seeds.cpp)
 target_link_libraries(fuzz_make_seeds PRIVATE envmotion::envmotion envmotion_project_options)
-target_compile_options(fuzz_make_seeds PRIVATE -fno-sanitize=all)
+target_compile_options(fuzz_make_seeds PRIVATE -fno-sanitize=all -O0)
 target_link_options(fuzz_make_seeds PRIVATE -fno-sanitize=all)
-if(NOT CMAKE_BUILD_TYPE)
-  target_compile_options(fuzz_make_seeds PRIVATE -O1)
-endif()
 add_custom_command(
   OUTPUT "${_em_seed_dir}/stamp"
   COMMAND fuzz_make_seeds "${ENVMOTION_DATA_DIR}" "${_em_seed_dir}"
