@@ -38,7 +38,8 @@ endif()
 #                    (anonymous-namespace helpers, `using V = ...` aliases) must not clash between
 #                    them: give them distinct names or move shared helpers to tests/support/
 #                    (CI builds with ENVMOTION_UNITY=ON and fails on a clash).
-#   PCH <header>...  precompile Eigen, nlohmann/json and these headers for this target
+#   PCH <header>...  precompile Eigen, nlohmann/json and these headers for this target (not with
+#                    ENVMOTION_UNITY and BATCH 0: one translation unit gains nothing from it)
 #   PCH_FROM <tgt>   use <tgt>'s precompiled header instead (same compile flags required: the test
 #                    binaries share one, built once, since compiling it costs about what it saves
 #                    in three translation units)
@@ -52,7 +53,14 @@ function(envmotion_build_speed target)
     endif()
     set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE ${ARG_BATCH})
   endif()
-  if(ENVMOTION_PCH)
+  # A target compiled as one unity translation unit parses its headers once anyway: its own
+  # precompiled header would only add the time to build it (g++, CLI unit: 101.5 CPU s without,
+  # 102.5 s with, plus 6.8 s for the header). Only a header shared with other targets pays there.
+  set(_em_single_unit OFF)
+  if(ENVMOTION_UNITY AND ARG_UNITY AND ARG_BATCH EQUAL 0)
+    set(_em_single_unit ON)
+  endif()
+  if(ENVMOTION_PCH AND NOT (_em_single_unit AND NOT ARG_PCH_FROM))
     if(ARG_PCH_FROM)
       target_precompile_headers(${target} REUSE_FROM ${ARG_PCH_FROM})
     else()

@@ -51,7 +51,9 @@ if(ENVMOTION_NO_EXCEPTIONS_TESTS)
   # without the precompiled header.
   set_source_files_properties("${CMAKE_CURRENT_SOURCE_DIR}/../support/doctest_main.cpp" TARGET_DIRECTORY test_no_exceptions
     PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
-  envmotion_build_speed(test_no_exceptions PCH <doctest/doctest.h>)
+  if(NOT ENVMOTION_UNITY)  # one unity unit below (doctest_main.cpp goes without): no gain from a PCH
+    envmotion_build_speed(test_no_exceptions PCH <doctest/doctest.h>)
+  endif()
   # With ENVMOTION_UNITY (CI): all these files as one unity translation unit (file-local names are
   # unique across the six folders, as in the grouped test binaries of tests/CMakeLists.txt; gcc:
   # one unit per folder took 101 CPU s); doctest_main.cpp stays alone (no UNITY_GROUP).
