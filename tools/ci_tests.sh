@@ -26,8 +26,12 @@
 #              crowd on two threads, scenes replaced while it steps, the network step on two threads;
 #              c_api_reference: C ABI drivers on four threads, em_crowd with scene swaps) and runs
 #              crowd, c_api_threads and c_api_crowd; any report fails it. No CLI, no other test.
+#              With ENVMOTION_WITH_OPENNI2=ON it also builds and runs the OpenNI2 adapter's tests
+#              (test_openni2; clang-asan and tsan build without the adapter, as a default build does).
 #   openni2    g++ 12 with ENVMOTION_WITH_OPENNI2=ON: builds and runs only the OpenNI2 adapter's tests
-# Usage: tools/ci_tests.sh [gcc|clang-asan|tsan|openni2 ...]   (default: all four; `clang` is an alias of
+#              (not in the default list since stop 24: the gcc configuration runs them; a separate
+#              tree cost ~12 s of configure, kernels and test main for a 5 s test binary)
+# Usage: tools/ci_tests.sh [gcc|clang-asan|tsan|openni2 ...]   (default: gcc clang-asan tsan; `clang` is an alias of
 # clang-asan). Build trees go to build-ci/<name>. Ninja when it is installed (tools/install_deps.sh
 # installs it), unity builds and precompiled headers (cmake/envmotion_build_speed.cmake).
 # Each configuration's wall time is printed, and a table of all of them at the end: the whole of
@@ -40,7 +44,7 @@ generator=()
 if command -v ninja >/dev/null 2>&1; then generator=(-G Ninja); fi
 summary=()
 configs=("$@")
-[ ${#configs[@]} -eq 0 ] && configs=(gcc clang-asan tsan openni2)
+[ ${#configs[@]} -eq 0 ] && configs=(gcc clang-asan tsan)
 
 # Sanitizer runtime options for every instrumented process (test binaries and the CLI they start).
 # Reports go to files under the build tree, not to stderr: tests capture the CLI's stderr and some
@@ -94,7 +98,8 @@ asan_flags="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-om
 for c in "${configs[@]}"; do
   case "$c" in
     gcc)   targets="" tests="" sanitize="" run_config gcc -DCMAKE_CXX_COMPILER=g++-12 -DCMAKE_CXX_FLAGS=-march=native -DENVMOTION_UNITY=ON \
-             -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BENCHMARKS_BUILD_ONLY=ON -DENVMOTION_BUILD_CHECKS_O0=ON -DENVMOTION_GCC_GC_HEAP_MB=4096 ;;
+             -DENVMOTION_HEADER_TESTS=OFF -DENVMOTION_BENCHMARKS_BUILD_ONLY=ON -DENVMOTION_BUILD_CHECKS_O0=ON -DENVMOTION_GCC_GC_HEAP_MB=4096 \
+             -DENVMOTION_WITH_OPENNI2=ON ;;
     clang|clang-asan)
            targets="" tests="" sanitize=1 run_config clang-asan -DCMAKE_CXX_COMPILER=clang++-14 -DENVMOTION_UNITY=ON \
              -DENVMOTION_SOURCE_CHECKS=OFF "-DENVMOTION_SKIP_TEST_FOLDERS=runtime_alloc;nn_alloc" "-DCMAKE_CXX_FLAGS=$asan_flags" \
