@@ -56,14 +56,10 @@ function(envmotion_build_speed target)
   # A target compiled as one unity translation unit parses its headers once anyway: its own
   # precompiled header would only add the time to build it (g++, CLI unit: 101.5 CPU s without,
   # 102.5 s with, plus 6.8 s for the header). Only a header shared with other targets pays there.
-  set(_em_single_unit OFF)
-  if(ENVMOTION_UNITY AND ARG_UNITY AND ARG_BATCH EQUAL 0)
-    set(_em_single_unit ON)
-  endif()
-  if(ENVMOTION_PCH AND NOT (_em_single_unit AND NOT ARG_PCH_FROM))
+  if(ENVMOTION_PCH)
     if(ARG_PCH_FROM)
       target_precompile_headers(${target} REUSE_FROM ${ARG_PCH_FROM})
-    else()
+    elseif(NOT (ENVMOTION_UNITY AND ARG_UNITY AND ARG_BATCH EQUAL 0))
       target_precompile_headers(${target} PRIVATE <Eigen/Core> <Eigen/Geometry> <nlohmann/json.hpp> ${ARG_PCH})
     endif()
   endif()

@@ -9,7 +9,9 @@
 #              header checks (clang-asan runs those: clang parses the headers 30 % faster); the
 #              benchmarks are built at -O0 (ENVMOTION_BENCHMARKS_BUILD_ONLY: built, not run), so are the
 #              small examples and the single-header test (ENVMOTION_BUILD_CHECKS_O0); g++'s
-#              garbage collector waits for a 4 GB heap (ENVMOTION_GCC_GC_HEAP_MB: big units 12-16 % faster)
+#              garbage collector waits for a 4 GB heap (ENVMOTION_GCC_GC_HEAP_MB: big units 12-16 % faster).
+#              With ENVMOTION_WITH_OPENNI2=ON it also builds and runs the OpenNI2 adapter's tests
+#              (test_openni2; clang-asan and tsan build without the adapter, as a default build does).
 #   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors, built with
 #              AddressSanitizer + LeakSanitizer + UndefinedBehaviorSanitizer at -O1 with
 #              ENVMOTION_ASSERT on. It builds only what it runs instrumented: the library's test
@@ -26,8 +28,6 @@
 #              crowd on two threads, scenes replaced while it steps, the network step on two threads;
 #              c_api_reference: C ABI drivers on four threads, em_crowd with scene swaps) and runs
 #              crowd, c_api_threads and c_api_crowd; any report fails it. No CLI, no other test.
-#              With ENVMOTION_WITH_OPENNI2=ON it also builds and runs the OpenNI2 adapter's tests
-#              (test_openni2; clang-asan and tsan build without the adapter, as a default build does).
 #   openni2    g++ 12 with ENVMOTION_WITH_OPENNI2=ON: builds and runs only the OpenNI2 adapter's tests
 #              (not in the default list since stop 24: the gcc configuration runs them; a separate
 #              tree cost ~12 s of configure, kernels and test main for a 5 s test binary)

@@ -4,7 +4,9 @@
 
 set(ENVMOTION_FUZZ_SMOKE_SECONDS 20 CACHE STRING "Seconds each fuzz_smoke_<name> ctest entry fuzzes after its seeds")
 
-set(_em_fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g)
+# The harness library is instrumented without libFuzzer's main (fuzzer-no-link); the binaries link it.
+set(_em_fuzz_common_flags -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g)
+set(_em_fuzz_flags -fsanitize=fuzzer,address,undefined ${_em_fuzz_common_flags})
 set(_em_seed_dir "${CMAKE_CURRENT_BINARY_DIR}/seeds")
 
 # Seeds from the real data: short excerpts and tiny model / dataset files (never committed).
@@ -60,9 +62,7 @@ endforeach()
 add_library(fuzz_harnesses STATIC ${_em_harness_srcs})
 target_link_libraries(fuzz_harnesses PRIVATE envmotion::envmotion envmotion_project_options)
 target_compile_definitions(fuzz_harnesses PRIVATE ENVMOTION_FUZZ_DATA_DIR="${ENVMOTION_DATA_DIR}")
-# fuzzer-no-link: libFuzzer's coverage instrumentation without its main, which the binaries link.
-target_compile_options(fuzz_harnesses PRIVATE -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
-  -fno-omit-frame-pointer -g)
+target_compile_options(fuzz_harnesses PRIVATE -fsanitize=fuzzer-no-link,address,undefined ${_em_fuzz_common_flags})
 if(NOT CMAKE_BUILD_TYPE)
   target_compile_options(fuzz_harnesses PRIVATE -O1)
 endif()
@@ -73,11 +73,7 @@ foreach(_name IN LISTS _em_harnesses)
   set(_exe "fuzz_${_name}")
   add_executable(${_exe} fuzz_entry.cpp)
   target_link_libraries(${_exe} PRIVATE fuzz_harnesses envmotion_project_options)
-  if(_em_init_${_name})
-    target_compile_definitions(${_exe} PRIVATE ENVMOTION_FUZZ_NAME=${_name} ENVMOTION_FUZZ_HAS_INIT=1)
-  else()
-    target_compile_definitions(${_exe} PRIVATE ENVMOTION_FUZZ_NAME=${_name} ENVMOTION_FUZZ_HAS_INIT=0)
-  endif()
+  target_compile_definitions(${_exe} PRIVATE ENVMOTION_FUZZ_NAME=${_name} ENVMOTION_FUZZ_HAS_INIT=$<BOOL:${_em_init_${_name}}>)
   target_compile_options(${_exe} PRIVATE ${_em_fuzz_flags})
   target_link_options(${_exe} PRIVATE -fsanitize=fuzzer,address,undefined)
   add_dependencies(${_exe} fuzz_seeds)
