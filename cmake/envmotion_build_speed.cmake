@@ -5,11 +5,16 @@
 # its whole batch), so they are off by default and tools/ci_tests.sh turns them on.
 option(ENVMOTION_UNITY "Compile the CLI, the benchmarks and the test binaries as unity translation units (CI)" OFF)
 # Targets that only show that code compiles alone and works at all, whose optimised code the other
-# binaries already test: the standalone examples (built, never run) and the single-header test (the
-# one file alone; it runs in well under a second even so). At -O0 they compile in 60-75 % of -O3's
-# time (g++ 12: test_single_header 51 -> 31 CPU s, example_clip_positions 24 -> 18 s). The CI's
-# gcc configuration turns it on; the benchmarks have their own ENVMOTION_BENCHMARKS_BUILD_ONLY.
-option(ENVMOTION_BUILD_CHECKS_O0 "Compile the standalone examples and the single-header test at -O0 (CI)" OFF)
+# binaries already test: the standalone examples (built, never run), the single-header test (the
+# one file alone; it runs in well under a second even so), the Python module (the library code the
+# CLI runs, with the CLI's dispatched network kernels; its test compares it with the CLI bit for
+# bit), the two error-path programs (a parser on one bad file) and the consumer projects ctest
+# builds (they check add_subdirectory / find_package / FetchContent, still as Release, i.e. with
+# NDEBUG). At -O0 they compile in 50-75 % of -O3's time (g++ 12: test_single_header 51 -> 31 CPU s,
+# example_clip_positions 24 -> 18 s, the Python module 55 -> 28 s, the add_subdirectory consumer's
+# umbrella unit 31 -> 18 s). The CI's gcc and clang-asan configurations turn it on; the benchmarks
+# have their own ENVMOTION_BENCHMARKS_BUILD_ONLY.
+option(ENVMOTION_BUILD_CHECKS_O0 "Compile what only has to compile and work (standalone examples, single-header test, Python module, error-path programs, consumer projects) at -O0 (CI)" OFF)
 option(ENVMOTION_PCH "Precompile the heavy dependency headers (Eigen, nlohmann/json, doctest, benchmark) for the project's own binaries" ON)
 
 # g++ collects its garbage from a 128 MB heap on (its default on a machine with more than 1 GB); a

@@ -9,6 +9,9 @@ set_target_properties(envmotion_python PROPERTIES
   CXX_VISIBILITY_PRESET hidden
   VISIBILITY_INLINES_HIDDEN ON)
 target_link_libraries(envmotion_python PRIVATE envmotion::envmotion envmotion_project_options)
+if(ENVMOTION_BUILD_CHECKS_O0)  # cmake/envmotion_build_speed.cmake; the network kernels stay optimised (dispatch)
+  target_compile_options(envmotion_python PRIVATE -O0)
+endif()
 if(TARGET envmotion_dispatch)
   envmotion_use_dispatch(envmotion_python)  # the network kernels chosen from CPUID, as in the CLI (nn/dispatch.hpp)
 endif()

@@ -8,14 +8,15 @@
 #              their message) and the source checks (arm64 cross build, clang-format), except the
 #              header checks (clang-asan runs those: clang parses the headers 30 % faster); the
 #              benchmarks are built at -O0 (ENVMOTION_BENCHMARKS_BUILD_ONLY: built, not run), so are the
-#              small examples and the single-header test (ENVMOTION_BUILD_CHECKS_O0); g++'s
+#              small examples, the single-header test, the Python module, the error-path programs and
+#              the consumer projects (ENVMOTION_BUILD_CHECKS_O0: they only have to compile and work); g++'s
 #              garbage collector waits for a 4 GB heap (ENVMOTION_GCC_GC_HEAP_MB: big units 12-16 % faster).
 #              With ENVMOTION_WITH_OPENNI2=ON it also builds and runs the OpenNI2 adapter's tests
 #              (test_openni2; clang-asan and tsan build without the adapter, as a default build does).
 #   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors, built with
 #              AddressSanitizer + LeakSanitizer + UndefinedBehaviorSanitizer at -O1 with
-#              ENVMOTION_ASSERT on. It builds only what it runs instrumented: the library's test
-#              binaries, the CLI and the tests that start it, the C ABI tests, the error_path_*
+#              ENVMOTION_ASSERT on (the error-path programs at -O0: ENVMOTION_BUILD_CHECKS_O0). It
+#              builds only what it runs instrumented: the library's test binaries, the CLI and the tests that start it, the C ABI tests, the error_path_*
 #              checks and ENVMOTION_FUZZ's fuzz_smoke_* (each libFuzzer harness over its seeds, then
 #              10 s of fuzzing). Any sanitizer report from any process fails the configuration.
 #              It also runs the header checks (-fsyntax-only: nothing instrumented).
@@ -104,7 +105,7 @@ for c in "${configs[@]}"; do
            targets="" tests="" sanitize=1 run_config clang-asan -DCMAKE_CXX_COMPILER=clang++-14 -DENVMOTION_UNITY=ON \
              -DENVMOTION_SOURCE_CHECKS=OFF "-DENVMOTION_SKIP_TEST_FOLDERS=runtime_alloc;nn_alloc" "-DCMAKE_CXX_FLAGS=$asan_flags" \
              "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG -DENVMOTION_ENABLE_ASSERTS" \
-             -DENVMOTION_FUZZ=ON -DENVMOTION_FUZZ_SMOKE_SECONDS=10 -DENVMOTION_NO_EXCEPTIONS_TESTS=OFF \
+             -DENVMOTION_FUZZ=ON -DENVMOTION_FUZZ_SMOKE_SECONDS=10 -DENVMOTION_NO_EXCEPTIONS_TESTS=OFF -DENVMOTION_BUILD_CHECKS_O0=ON \
              -DENVMOTION_BUILD_BENCHMARKS=OFF -DENVMOTION_SINGLE_HEADER_TESTS=OFF -DENVMOTION_CONSUMER_TESTS=OFF \
              -DENVMOTION_OUTSIDE_TESTS=OFF -DENVMOTION_BUILD_SMALL_EXAMPLES=OFF \
              -DENVMOTION_BUILD_PYTHON=OFF -DENVMOTION_PYTHON_TESTS=OFF ;;

@@ -6,6 +6,11 @@ set(_em_consumer_args
     "-DCMAKE_BUILD_TYPE=Release"
     "-DENVMOTION_SOURCE_DIR=${PROJECT_SOURCE_DIR}"
     "-Denvmotion_DIR=${PROJECT_BINARY_DIR}")
+# ENVMOTION_BUILD_CHECKS_O0 (cmake/envmotion_build_speed.cmake): still Release (NDEBUG), without the
+# optimiser; they check the integration, not the code generation (umbrella unit 31 -> 18 CPU s).
+if(ENVMOTION_BUILD_CHECKS_O0)
+  list(APPEND _em_consumer_args "-DCMAKE_CXX_FLAGS_RELEASE=-O0 -DNDEBUG")
+endif()
 foreach(_kind add_subdirectory find_package fetchcontent)
   add_test(NAME consumer_${_kind}
     COMMAND ${CMAKE_CTEST_COMMAND} --build-and-test
