@@ -66,6 +66,7 @@
 #include <envmotion/train/loss_curve.hpp>
 #include <envmotion/train/lstm_dense_net.hpp>
 #include <envmotion/train/progress.hpp>
+#include <envmotion/train/reports.hpp>
 #include <envmotion/train/tbptt.hpp>
 #include <envmotion/train/trainer.hpp>
 #include <envmotion/runtime/network.hpp>

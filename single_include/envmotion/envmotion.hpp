@@ -11879,17 +11879,155 @@ inline std::vector<double> velocity_channel_weights(std::span<const double> w, c
 #ifndef ENVMOTION_TRAIN_LOSS_CURVE_HPP
 #define ENVMOTION_TRAIN_LOSS_CURVE_HPP
 
-ENVMOTION_GCC12_AVX512_GUARD_BEGIN
-#include <Eigen/Core>  // first, inside the guard (see detail/gcc12_avx512_guard.hpp)
-ENVMOTION_GCC12_AVX512_GUARD_END
-// ---- begin include/envmotion/train/trainer.hpp ----
-// train::Trainer: epochs of truncated BPTT over a dataset's takes, dev loss, early stopping, checkpoints, model file.
-#ifndef ENVMOTION_TRAIN_TRAINER_HPP
-#define ENVMOTION_TRAIN_TRAINER_HPP
+// ---- begin include/envmotion/train/reports.hpp ----
+// train reports: what the trainer reports after every update and every epoch (StepReport, EpochReport).
+#ifndef ENVMOTION_TRAIN_REPORTS_HPP
+#define ENVMOTION_TRAIN_REPORTS_HPP
 
-ENVMOTION_GCC12_AVX512_GUARD_BEGIN
-#include <Eigen/Core>  // first, inside the guard (see detail/gcc12_avx512_guard.hpp)
-ENVMOTION_GCC12_AVX512_GUARD_END
+// Apart from trainer.hpp so that what only reads them (progress.hpp, loss_curve.hpp) does not pull in
+// the trainer, the dataset builder and the network code (the header check of each went 11 -> 1 CPU s).
+#include <cstddef>
+#include <limits>
+
+namespace envmotion::train {
+
+/// Reported after every update.
+struct StepReport {
+    std::size_t epoch = 0, epochs = 0;            ///< 0-based epoch, total
+    std::size_t step = 0;                          ///< global update count (1-based, after this one)
+    std::size_t step_in_epoch = 0, steps_in_epoch = 0;
+    double loss = 0.0;                             ///< this window's loss
+    double epoch_loss = 0.0;                       ///< running mean over the epoch so far
+    double dev_loss = std::numeric_limits<double>::quiet_NaN();  ///< last epoch's (NaN before the first)
+    double lr = 0.0, grad_norm = 0.0;
+    double frames_per_second = 0.0;                ///< training frames (mask > 0) per wall second, this epoch
+    double eta_seconds = 0.0;                      ///< estimate for the remaining epochs
+};
+
+/// Reported after every epoch (also the checkpointed history).
+struct EpochReport {
+    std::size_t epoch = 0;  ///< 0-based
+    double train_loss = 0.0;
+    double dev_loss = std::numeric_limits<double>::quiet_NaN();
+    double lr = 0.0;        ///< at the epoch's last update
+    double seconds = 0.0;
+    std::size_t frames = 0, steps = 0;
+    bool best = false;      ///< best dev loss so far
+};
+
+}  // namespace envmotion::train
+
+#endif
+// ---- end include/envmotion/train/reports.hpp ----
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace envmotion::train {
+
+/// The loss curve as an SVG document: x = epoch (1-based), y = loss (log10 scale when the
+/// losses span more than a factor 10); train in blue (id "train"), dev in orange (id "dev"),
+/// the best dev epoch marked. An empty history gives a plot with a "no epochs" note.
+inline std::string loss_curve_svg(const std::vector<EpochReport>& history, const std::string& title = "envmotion train") {
+    const double W = 720, H = 420, left = 80, right = 20, top = 40, bottom = 50;
+    io::SvgWriter svg(W, H);
+    svg.title(title);
+    svg.text(W / 2, 24, title, 15, "middle");
+    const io::SvgStyle axis{"none", "#444444", 1.0, 1.0, 1.0, ""};
+    svg.line(left, H - bottom, W - right, H - bottom, axis);
+    svg.line(left, top, left, H - bottom, axis);
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (const auto& e : history)
+        for (double v : {e.train_loss, e.dev_loss})
+            if (std::isfinite(v) && v > 0) {
+                lo = std::min(lo, v);
+                hi = std::max(hi, v);
+            }
+    if (history.empty() || !(hi >= lo)) {
+        svg.text(W / 2, H / 2, "no epochs", 13, "middle");
+        return svg.str();
+    }
+    const bool logy = hi / lo > 10.0;
+    auto fy = [&](double v) { return logy ? std::log10(v) : v; };
+    double y0 = fy(lo), y1 = fy(hi);
+    if (y1 - y0 < 1e-12) {
+        y0 -= 0.5 * std::abs(y0) + 1e-3;
+        y1 += 0.5 * std::abs(y1) + 1e-3;
+    }
+    const double pad = 0.05 * (y1 - y0);
+    y0 -= pad;
+    y1 += pad;
+    const double n = static_cast<double>(history.back().epoch + 1);
+    const double x_lo = history.size() > 1 ? static_cast<double>(history.front().epoch + 1) : 0.5;
+    const double x_hi = history.size() > 1 ? n : 1.5;
+    auto px = [&](double epoch1) { return left + (epoch1 - x_lo) / (x_hi - x_lo) * (W - left - right); };
+    auto py = [&](double v) { return H - bottom - (fy(v) - y0) / (y1 - y0) * (H - top - bottom); };
+    // Ticks: 5 on y, up to 10 on x.
+    const io::SvgStyle grid{"none", "#dddddd", 1.0, 1.0, 1.0, ""};
+    for (int i = 0; i <= 4; ++i) {
+        const double yv = y0 + (y1 - y0) * i / 4.0;
+        const double v = logy ? std::pow(10.0, yv) : yv;
+        const double y = H - bottom - (yv - y0) / (y1 - y0) * (H - top - bottom);
+        svg.line(left, y, W - right, y, grid);
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.3g", v);
+        svg.text(left - 6, y + 4, buf, 11, "end");
+    }
+    const std::size_t count = history.size();
+    const std::size_t every = std::max<std::size_t>(1, (count + 9) / 10);
+    for (std::size_t i = 0; i < count; i += every) {
+        const double e1 = static_cast<double>(history[i].epoch + 1);
+        svg.text(px(e1), H - bottom + 16, std::to_string(history[i].epoch + 1), 11, "middle");
+    }
+    svg.text((left + W - right) / 2, H - 12, "epoch", 12, "middle");
+    svg.text(16, top - 14, logy ? "loss (log scale)" : "loss", 12, "start");
+    auto series = [&](const char* id, const char* colour, bool dev) {
+        std::vector<std::array<double, 2>> pts;
+        for (const auto& e : history) {
+            const double v = dev ? e.dev_loss : e.train_loss;
+            if (std::isfinite(v) && v > 0) pts.push_back({px(static_cast<double>(e.epoch + 1)), py(v)});
+        }
+        if (pts.empty()) return false;
+        svg.begin_group(id);
+        svg.polyline(pts, io::SvgStyle{"none", colour, 2.0, 1.0, 1.0, ""});
+        for (const auto& p : pts) svg.circle(p[0], p[1], 2.5, io::SvgStyle{colour, "none", 0.0, 1.0, 1.0, ""});
+        svg.end_group();
+        return true;
+    };
+    series("train", "#1f77b4", false);
+    const bool has_dev = series("dev", "#ff7f0e", true);
+    for (const auto& e : history)
+        if (e.best && std::isfinite(e.dev_loss) && e.dev_loss > 0)
+            svg.circle(px(static_cast<double>(e.epoch + 1)), py(e.dev_loss), 5.0, io::SvgStyle{"none", "#d62728", 1.5, 1.0, 1.0, ""});
+    svg.line(W - 170, top + 8, W - 150, top + 8, io::SvgStyle{"none", "#1f77b4", 2.0, 1.0, 1.0, ""});
+    svg.text(W - 145, top + 12, "train loss", 11);
+    if (has_dev) {
+        svg.line(W - 170, top + 26, W - 150, top + 26, io::SvgStyle{"none", "#ff7f0e", 2.0, 1.0, 1.0, ""});
+        svg.text(W - 145, top + 30, "dev loss (o best)", 11);
+    }
+    return svg.str();
+}
+
+/// Writes loss_curve_svg to a file (io_error when it cannot be written).
+inline void write_loss_curve(const std::filesystem::path& path, const std::vector<EpochReport>& history,
+                             const std::string& title = "envmotion train") {
+    std::ofstream f(path, std::ios::binary);
+    if (!f) ENVMOTION_THROW(io_error, "cannot open SVG file '" + path.string() + "' for writing");
+    f << loss_curve_svg(history, title);
+    if (!f) ENVMOTION_THROW(io_error, "failed writing SVG file '" + path.string() + "'");
+}
+
+}  // namespace envmotion::train
+
+#endif
+// ---- end include/envmotion/train/loss_curve.hpp ----
 // ---- begin include/envmotion/train/lstm_dense_net.hpp ----
 // train::LstmDenseNet: the trainable LSTM + Dense parameters in one flat vector, and conversion to/from PyTorch layout.
 #ifndef ENVMOTION_TRAIN_LSTM_DENSE_NET_HPP
@@ -12095,6 +12233,120 @@ private:
 
 #endif
 // ---- end include/envmotion/train/lstm_dense_net.hpp ----
+// ---- begin include/envmotion/train/progress.hpp ----
+// train::ProgressDisplay: a live single-line progress display on a terminal, plain lines otherwise.
+#ifndef ENVMOTION_TRAIN_PROGRESS_HPP
+#define ENVMOTION_TRAIN_PROGRESS_HPP
+
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#if defined(__unix__) || defined(__APPLE__)
+#include <unistd.h>
+#endif
+
+namespace envmotion::train {
+
+/// True when `f` is an interactive terminal (POSIX isatty; false elsewhere).
+inline bool is_terminal(std::FILE* f) noexcept {
+#if defined(__unix__) || defined(__APPLE__)
+    return f != nullptr && ::isatty(::fileno(f)) == 1;
+#else
+    static_cast<void>(f);
+    return false;
+#endif
+}
+
+/// "1:02:03" / "2:03" / "7s".
+inline std::string format_duration(double seconds) {
+    if (!std::isfinite(seconds) || seconds < 0) return "?";
+    const auto s = static_cast<long long>(seconds + 0.5);
+    char buf[32];
+    if (s >= 3600) std::snprintf(buf, sizeof buf, "%lld:%02lld:%02lld", s / 3600, (s / 60) % 60, s % 60);
+    else if (s >= 60) std::snprintf(buf, sizeof buf, "%lld:%02lld", s / 60, s % 60);
+    else std::snprintf(buf, sizeof buf, "%llds", s);
+    return buf;
+}
+
+/// Shows training progress on `out`. Live mode (a terminal): one line rewritten in place at most
+/// every `interval` seconds: epoch, step, loss, dev loss, frames/s, ETA; each finished epoch
+/// leaves a permanent line. Plain mode (a file or pipe): one line per epoch, plus a step line
+/// at most every `plain_interval` seconds, no control characters.
+class ProgressDisplay {
+public:
+    explicit ProgressDisplay(std::FILE* out, bool live, double interval = 0.1, double plain_interval = 30.0)
+        : out_(out), live_(live), interval_(interval), plain_interval_(plain_interval) {}
+    /// Live exactly when `out` is a terminal.
+    explicit ProgressDisplay(std::FILE* out) : ProgressDisplay(out, is_terminal(out)) {}
+
+    bool live() const noexcept { return live_; }
+
+    static std::string step_line(const StepReport& r) {
+        char buf[256];
+        char dev[32];
+        if (std::isfinite(r.dev_loss)) std::snprintf(dev, sizeof dev, "%.5g", r.dev_loss);
+        else std::snprintf(dev, sizeof dev, "-");
+        std::snprintf(buf, sizeof buf, "epoch %zu/%zu  step %zu/%zu  loss %.5g  dev %s  %.0f frames/s  ETA %s", r.epoch + 1, r.epochs,
+                      r.step_in_epoch, r.steps_in_epoch, r.epoch_loss, dev, r.frames_per_second, format_duration(r.eta_seconds).c_str());
+        return buf;
+    }
+
+    static std::string epoch_line(const EpochReport& e, std::size_t epochs) {
+        char buf[256];
+        char dev[48];
+        if (std::isfinite(e.dev_loss)) std::snprintf(dev, sizeof dev, "%.5g%s", e.dev_loss, e.best ? " (best)" : "");
+        else std::snprintf(dev, sizeof dev, "-");
+        const double fps = e.seconds > 0 ? static_cast<double>(e.frames) / e.seconds : 0.0;
+        std::snprintf(buf, sizeof buf, "epoch %zu/%zu  train loss %.5g  dev %s  lr %.3g  %zu steps  %.0f frames/s  %s", e.epoch + 1, epochs,
+                      e.train_loss, dev, e.lr, e.steps, fps, format_duration(e.seconds).c_str());
+        return buf;
+    }
+
+    void step(const StepReport& r) {
+        epochs_ = r.epochs;
+        const auto now = std::chrono::steady_clock::now();
+        const double since = std::chrono::duration<double>(now - last_).count();
+        if (live_) {
+            if (since < interval_ && r.step_in_epoch != r.steps_in_epoch) return;
+            std::fprintf(out_, "\r\033[K%s", step_line(r).c_str());
+            std::fflush(out_);
+            pending_ = true;
+        } else {
+            if (!started_) {
+                started_ = true;
+                last_ = now;
+                return;
+            }
+            if (since < plain_interval_) return;
+            std::fprintf(out_, "%s\n", step_line(r).c_str());
+            std::fflush(out_);
+        }
+        last_ = now;
+    }
+
+    void epoch(const EpochReport& e) {
+        if (live_ && pending_) std::fprintf(out_, "\r\033[K");
+        pending_ = false;
+        std::fprintf(out_, "%s\n", epoch_line(e, epochs_).c_str());
+        std::fflush(out_);
+    }
+
+private:
+    std::FILE* out_;
+    bool live_;
+    double interval_, plain_interval_;
+    std::size_t epochs_ = 0;
+    bool pending_ = false, started_ = false;
+    std::chrono::steady_clock::time_point last_{};
+};
+
+}  // namespace envmotion::train
+
+#endif
+// ---- end include/envmotion/train/progress.hpp ----
 // ---- begin include/envmotion/train/tbptt.hpp ----
 // train::TbpttEngine: forward and backward of LSTM + Dense over one truncated-BPTT window of a batch of streams.
 #ifndef ENVMOTION_TRAIN_TBPTT_HPP
@@ -12402,6 +12654,14 @@ private:
 
 #endif
 // ---- end include/envmotion/train/tbptt.hpp ----
+// ---- begin include/envmotion/train/trainer.hpp ----
+// train::Trainer: epochs of truncated BPTT over a dataset's takes, dev loss, early stopping, checkpoints, model file.
+#ifndef ENVMOTION_TRAIN_TRAINER_HPP
+#define ENVMOTION_TRAIN_TRAINER_HPP
+
+ENVMOTION_GCC12_AVX512_GUARD_BEGIN
+#include <Eigen/Core>  // first, inside the guard (see detail/gcc12_avx512_guard.hpp)
+ENVMOTION_GCC12_AVX512_GUARD_END
 
 #include <nlohmann/json.hpp>
 
@@ -12444,30 +12704,6 @@ struct TrainOptions {
     /// Stop after this many updates in total (0 = no cap; tests and benchmarks).
     std::size_t max_steps = 0;
     nn::RandomInit init = nn::RandomInit::pytorch_default;
-};
-
-/// Reported after every update.
-struct StepReport {
-    std::size_t epoch = 0, epochs = 0;            ///< 0-based epoch, total
-    std::size_t step = 0;                          ///< global update count (1-based, after this one)
-    std::size_t step_in_epoch = 0, steps_in_epoch = 0;
-    double loss = 0.0;                             ///< this window's loss
-    double epoch_loss = 0.0;                       ///< running mean over the epoch so far
-    double dev_loss = std::numeric_limits<double>::quiet_NaN();  ///< last epoch's (NaN before the first)
-    double lr = 0.0, grad_norm = 0.0;
-    double frames_per_second = 0.0;                ///< training frames (mask > 0) per wall second, this epoch
-    double eta_seconds = 0.0;                      ///< estimate for the remaining epochs
-};
-
-/// Reported after every epoch (also the checkpointed history).
-struct EpochReport {
-    std::size_t epoch = 0;  ///< 0-based
-    double train_loss = 0.0;
-    double dev_loss = std::numeric_limits<double>::quiet_NaN();
-    double lr = 0.0;        ///< at the epoch's last update
-    double seconds = 0.0;
-    std::size_t frames = 0, steps = 0;
-    bool best = false;      ///< best dev loss so far
 };
 
 /// Trains an LSTM + Dense on a dataset::Dataset: inputs and targets are normalised with the
@@ -13026,232 +13262,6 @@ private:
 
 #endif
 // ---- end include/envmotion/train/trainer.hpp ----
-
-#include <algorithm>
-#include <array>
-#include <cmath>
-#include <cstdio>
-#include <filesystem>
-#include <fstream>
-#include <limits>
-#include <string>
-#include <vector>
-
-namespace envmotion::train {
-
-/// The loss curve as an SVG document: x = epoch (1-based), y = loss (log10 scale when the
-/// losses span more than a factor 10); train in blue (id "train"), dev in orange (id "dev"),
-/// the best dev epoch marked. An empty history gives a plot with a "no epochs" note.
-inline std::string loss_curve_svg(const std::vector<EpochReport>& history, const std::string& title = "envmotion train") {
-    const double W = 720, H = 420, left = 80, right = 20, top = 40, bottom = 50;
-    io::SvgWriter svg(W, H);
-    svg.title(title);
-    svg.text(W / 2, 24, title, 15, "middle");
-    const io::SvgStyle axis{"none", "#444444", 1.0, 1.0, 1.0, ""};
-    svg.line(left, H - bottom, W - right, H - bottom, axis);
-    svg.line(left, top, left, H - bottom, axis);
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    for (const auto& e : history)
-        for (double v : {e.train_loss, e.dev_loss})
-            if (std::isfinite(v) && v > 0) {
-                lo = std::min(lo, v);
-                hi = std::max(hi, v);
-            }
-    if (history.empty() || !(hi >= lo)) {
-        svg.text(W / 2, H / 2, "no epochs", 13, "middle");
-        return svg.str();
-    }
-    const bool logy = hi / lo > 10.0;
-    auto fy = [&](double v) { return logy ? std::log10(v) : v; };
-    double y0 = fy(lo), y1 = fy(hi);
-    if (y1 - y0 < 1e-12) {
-        y0 -= 0.5 * std::abs(y0) + 1e-3;
-        y1 += 0.5 * std::abs(y1) + 1e-3;
-    }
-    const double pad = 0.05 * (y1 - y0);
-    y0 -= pad;
-    y1 += pad;
-    const double n = static_cast<double>(history.back().epoch + 1);
-    const double x_lo = history.size() > 1 ? static_cast<double>(history.front().epoch + 1) : 0.5;
-    const double x_hi = history.size() > 1 ? n : 1.5;
-    auto px = [&](double epoch1) { return left + (epoch1 - x_lo) / (x_hi - x_lo) * (W - left - right); };
-    auto py = [&](double v) { return H - bottom - (fy(v) - y0) / (y1 - y0) * (H - top - bottom); };
-    // Ticks: 5 on y, up to 10 on x.
-    const io::SvgStyle grid{"none", "#dddddd", 1.0, 1.0, 1.0, ""};
-    for (int i = 0; i <= 4; ++i) {
-        const double yv = y0 + (y1 - y0) * i / 4.0;
-        const double v = logy ? std::pow(10.0, yv) : yv;
-        const double y = H - bottom - (yv - y0) / (y1 - y0) * (H - top - bottom);
-        svg.line(left, y, W - right, y, grid);
-        char buf[32];
-        std::snprintf(buf, sizeof buf, "%.3g", v);
-        svg.text(left - 6, y + 4, buf, 11, "end");
-    }
-    const std::size_t count = history.size();
-    const std::size_t every = std::max<std::size_t>(1, (count + 9) / 10);
-    for (std::size_t i = 0; i < count; i += every) {
-        const double e1 = static_cast<double>(history[i].epoch + 1);
-        svg.text(px(e1), H - bottom + 16, std::to_string(history[i].epoch + 1), 11, "middle");
-    }
-    svg.text((left + W - right) / 2, H - 12, "epoch", 12, "middle");
-    svg.text(16, top - 14, logy ? "loss (log scale)" : "loss", 12, "start");
-    auto series = [&](const char* id, const char* colour, bool dev) {
-        std::vector<std::array<double, 2>> pts;
-        for (const auto& e : history) {
-            const double v = dev ? e.dev_loss : e.train_loss;
-            if (std::isfinite(v) && v > 0) pts.push_back({px(static_cast<double>(e.epoch + 1)), py(v)});
-        }
-        if (pts.empty()) return false;
-        svg.begin_group(id);
-        svg.polyline(pts, io::SvgStyle{"none", colour, 2.0, 1.0, 1.0, ""});
-        for (const auto& p : pts) svg.circle(p[0], p[1], 2.5, io::SvgStyle{colour, "none", 0.0, 1.0, 1.0, ""});
-        svg.end_group();
-        return true;
-    };
-    series("train", "#1f77b4", false);
-    const bool has_dev = series("dev", "#ff7f0e", true);
-    for (const auto& e : history)
-        if (e.best && std::isfinite(e.dev_loss) && e.dev_loss > 0)
-            svg.circle(px(static_cast<double>(e.epoch + 1)), py(e.dev_loss), 5.0, io::SvgStyle{"none", "#d62728", 1.5, 1.0, 1.0, ""});
-    svg.line(W - 170, top + 8, W - 150, top + 8, io::SvgStyle{"none", "#1f77b4", 2.0, 1.0, 1.0, ""});
-    svg.text(W - 145, top + 12, "train loss", 11);
-    if (has_dev) {
-        svg.line(W - 170, top + 26, W - 150, top + 26, io::SvgStyle{"none", "#ff7f0e", 2.0, 1.0, 1.0, ""});
-        svg.text(W - 145, top + 30, "dev loss (o best)", 11);
-    }
-    return svg.str();
-}
-
-/// Writes loss_curve_svg to a file (io_error when it cannot be written).
-inline void write_loss_curve(const std::filesystem::path& path, const std::vector<EpochReport>& history,
-                             const std::string& title = "envmotion train") {
-    std::ofstream f(path, std::ios::binary);
-    if (!f) ENVMOTION_THROW(io_error, "cannot open SVG file '" + path.string() + "' for writing");
-    f << loss_curve_svg(history, title);
-    if (!f) ENVMOTION_THROW(io_error, "failed writing SVG file '" + path.string() + "'");
-}
-
-}  // namespace envmotion::train
-
-#endif
-// ---- end include/envmotion/train/loss_curve.hpp ----
-// ---- begin include/envmotion/train/progress.hpp ----
-// train::ProgressDisplay: a live single-line progress display on a terminal, plain lines otherwise.
-#ifndef ENVMOTION_TRAIN_PROGRESS_HPP
-#define ENVMOTION_TRAIN_PROGRESS_HPP
-
-ENVMOTION_GCC12_AVX512_GUARD_BEGIN
-#include <Eigen/Core>  // first, inside the guard (see detail/gcc12_avx512_guard.hpp)
-ENVMOTION_GCC12_AVX512_GUARD_END
-
-#include <chrono>
-#include <cmath>
-#include <cstdio>
-#include <string>
-
-#if defined(__unix__) || defined(__APPLE__)
-#include <unistd.h>
-#endif
-
-namespace envmotion::train {
-
-/// True when `f` is an interactive terminal (POSIX isatty; false elsewhere).
-inline bool is_terminal(std::FILE* f) noexcept {
-#if defined(__unix__) || defined(__APPLE__)
-    return f != nullptr && ::isatty(::fileno(f)) == 1;
-#else
-    static_cast<void>(f);
-    return false;
-#endif
-}
-
-/// "1:02:03" / "2:03" / "7s".
-inline std::string format_duration(double seconds) {
-    if (!std::isfinite(seconds) || seconds < 0) return "?";
-    const auto s = static_cast<long long>(seconds + 0.5);
-    char buf[32];
-    if (s >= 3600) std::snprintf(buf, sizeof buf, "%lld:%02lld:%02lld", s / 3600, (s / 60) % 60, s % 60);
-    else if (s >= 60) std::snprintf(buf, sizeof buf, "%lld:%02lld", s / 60, s % 60);
-    else std::snprintf(buf, sizeof buf, "%llds", s);
-    return buf;
-}
-
-/// Shows training progress on `out`. Live mode (a terminal): one line rewritten in place at most
-/// every `interval` seconds: epoch, step, loss, dev loss, frames/s, ETA; each finished epoch
-/// leaves a permanent line. Plain mode (a file or pipe): one line per epoch, plus a step line
-/// at most every `plain_interval` seconds, no control characters.
-class ProgressDisplay {
-public:
-    explicit ProgressDisplay(std::FILE* out, bool live, double interval = 0.1, double plain_interval = 30.0)
-        : out_(out), live_(live), interval_(interval), plain_interval_(plain_interval) {}
-    /// Live exactly when `out` is a terminal.
-    explicit ProgressDisplay(std::FILE* out) : ProgressDisplay(out, is_terminal(out)) {}
-
-    bool live() const noexcept { return live_; }
-
-    static std::string step_line(const StepReport& r) {
-        char buf[256];
-        char dev[32];
-        if (std::isfinite(r.dev_loss)) std::snprintf(dev, sizeof dev, "%.5g", r.dev_loss);
-        else std::snprintf(dev, sizeof dev, "-");
-        std::snprintf(buf, sizeof buf, "epoch %zu/%zu  step %zu/%zu  loss %.5g  dev %s  %.0f frames/s  ETA %s", r.epoch + 1, r.epochs,
-                      r.step_in_epoch, r.steps_in_epoch, r.epoch_loss, dev, r.frames_per_second, format_duration(r.eta_seconds).c_str());
-        return buf;
-    }
-
-    static std::string epoch_line(const EpochReport& e, std::size_t epochs) {
-        char buf[256];
-        char dev[48];
-        if (std::isfinite(e.dev_loss)) std::snprintf(dev, sizeof dev, "%.5g%s", e.dev_loss, e.best ? " (best)" : "");
-        else std::snprintf(dev, sizeof dev, "-");
-        const double fps = e.seconds > 0 ? static_cast<double>(e.frames) / e.seconds : 0.0;
-        std::snprintf(buf, sizeof buf, "epoch %zu/%zu  train loss %.5g  dev %s  lr %.3g  %zu steps  %.0f frames/s  %s", e.epoch + 1, epochs,
-                      e.train_loss, dev, e.lr, e.steps, fps, format_duration(e.seconds).c_str());
-        return buf;
-    }
-
-    void step(const StepReport& r) {
-        epochs_ = r.epochs;
-        const auto now = std::chrono::steady_clock::now();
-        const double since = std::chrono::duration<double>(now - last_).count();
-        if (live_) {
-            if (since < interval_ && r.step_in_epoch != r.steps_in_epoch) return;
-            std::fprintf(out_, "\r\033[K%s", step_line(r).c_str());
-            std::fflush(out_);
-            pending_ = true;
-        } else {
-            if (!started_) {
-                started_ = true;
-                last_ = now;
-                return;
-            }
-            if (since < plain_interval_) return;
-            std::fprintf(out_, "%s\n", step_line(r).c_str());
-            std::fflush(out_);
-        }
-        last_ = now;
-    }
-
-    void epoch(const EpochReport& e) {
-        if (live_ && pending_) std::fprintf(out_, "\r\033[K");
-        pending_ = false;
-        std::fprintf(out_, "%s\n", epoch_line(e, epochs_).c_str());
-        std::fflush(out_);
-    }
-
-private:
-    std::FILE* out_;
-    bool live_;
-    double interval_, plain_interval_;
-    std::size_t epochs_ = 0;
-    bool pending_ = false, started_ = false;
-    std::chrono::steady_clock::time_point last_{};
-};
-
-}  // namespace envmotion::train
-
-#endif
-// ---- end include/envmotion/train/progress.hpp ----
 // ---- begin include/envmotion/runtime/network.hpp ----
 // runtime::Network: the model's LSTM + Dense behind one interface, compile-time sized where a
 // shape is known at build time, run-time sized otherwise; weights shared by every avatar.

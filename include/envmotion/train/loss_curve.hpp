@@ -3,12 +3,8 @@
 #ifndef ENVMOTION_TRAIN_LOSS_CURVE_HPP
 #define ENVMOTION_TRAIN_LOSS_CURVE_HPP
 
-#include <envmotion/detail/gcc12_avx512_guard.hpp>
-ENVMOTION_GCC12_AVX512_GUARD_BEGIN
-#include <Eigen/Core>  // first, inside the guard (see detail/gcc12_avx512_guard.hpp)
-ENVMOTION_GCC12_AVX512_GUARD_END
 #include <envmotion/io/svg.hpp>
-#include <envmotion/train/trainer.hpp>
+#include <envmotion/train/reports.hpp>
 
 #include <algorithm>
 #include <array>

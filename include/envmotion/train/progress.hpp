@@ -3,11 +3,7 @@
 #ifndef ENVMOTION_TRAIN_PROGRESS_HPP
 #define ENVMOTION_TRAIN_PROGRESS_HPP
 
-#include <envmotion/detail/gcc12_avx512_guard.hpp>
-ENVMOTION_GCC12_AVX512_GUARD_BEGIN
-#include <Eigen/Core>  // first, inside the guard (see detail/gcc12_avx512_guard.hpp)
-ENVMOTION_GCC12_AVX512_GUARD_END
-#include <envmotion/train/trainer.hpp>
+#include <envmotion/train/reports.hpp>
 
 #include <chrono>
 #include <cmath>

@@ -16,6 +16,7 @@ ENVMOTION_GCC12_AVX512_GUARD_END
 #include <envmotion/train/detail/worker_pool.hpp>
 #include <envmotion/train/loss.hpp>
 #include <envmotion/train/lstm_dense_net.hpp>
+#include <envmotion/train/reports.hpp>
 #include <envmotion/train/tbptt.hpp>
 
 #include <nlohmann/json.hpp>
@@ -59,30 +60,6 @@ struct TrainOptions {
     /// Stop after this many updates in total (0 = no cap; tests and benchmarks).
     std::size_t max_steps = 0;
     nn::RandomInit init = nn::RandomInit::pytorch_default;
-};
-
-/// Reported after every update.
-struct StepReport {
-    std::size_t epoch = 0, epochs = 0;            ///< 0-based epoch, total
-    std::size_t step = 0;                          ///< global update count (1-based, after this one)
-    std::size_t step_in_epoch = 0, steps_in_epoch = 0;
-    double loss = 0.0;                             ///< this window's loss
-    double epoch_loss = 0.0;                       ///< running mean over the epoch so far
-    double dev_loss = std::numeric_limits<double>::quiet_NaN();  ///< last epoch's (NaN before the first)
-    double lr = 0.0, grad_norm = 0.0;
-    double frames_per_second = 0.0;                ///< training frames (mask > 0) per wall second, this epoch
-    double eta_seconds = 0.0;                      ///< estimate for the remaining epochs
-};
-
-/// Reported after every epoch (also the checkpointed history).
-struct EpochReport {
-    std::size_t epoch = 0;  ///< 0-based
-    double train_loss = 0.0;
-    double dev_loss = std::numeric_limits<double>::quiet_NaN();
-    double lr = 0.0;        ///< at the epoch's last update
-    double seconds = 0.0;
-    std::size_t frames = 0, steps = 0;
-    bool best = false;      ///< best dev loss so far
 };
 
 /// Trains an LSTM + Dense on a dataset::Dataset: inputs and targets are normalised with the
