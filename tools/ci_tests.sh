@@ -16,9 +16,10 @@
 #   clang-asan clang 14, no arch flags (SSE2: 4 floats per batch), warnings as errors, built with
 #              AddressSanitizer + LeakSanitizer + UndefinedBehaviorSanitizer at -O1 with
 #              ENVMOTION_ASSERT on (the error-path programs at -O0: ENVMOTION_BUILD_CHECKS_O0). It
-#              builds only what it runs instrumented: the library's test binaries, the CLI and the tests that start it, the C ABI tests, the error_path_*
-#              checks and ENVMOTION_FUZZ's fuzz_smoke_* (each libFuzzer harness over its seeds, then
-#              10 s of fuzzing). Any sanitizer report from any process fails the configuration.
+#              builds only what it runs instrumented: the library's test binaries, the CLI and the
+#              tests that start it, the C ABI tests, the error_path_* checks and ENVMOTION_FUZZ's
+#              fuzz_smoke_* (each libFuzzer harness over its seeds, then 10 s of fuzzing). Any
+#              sanitizer report from any process fails the configuration.
 #              It also runs the header checks (-fsyntax-only: nothing instrumented).
 #              Built by gcc only, where a second instrumented copy would check nothing new: the
 #              allocation-count tests (runtime_alloc, nn_alloc: ENVMOTION_SKIP_TEST_FOLDERS), the
