@@ -75,6 +75,7 @@
 #include <envmotion/runtime/clearance.hpp>
 #include <envmotion/runtime/avatar_driver.hpp>
 #include <envmotion/runtime/crowd.hpp>
+#include <envmotion/runtime/root_motion.hpp>
 #include <envmotion/runtime/root_path.hpp>
 #include <envmotion/runtime/pose_source.hpp>
 #include <envmotion/runtime/drive.hpp>

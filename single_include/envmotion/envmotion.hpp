@@ -11893,15 +11893,15 @@ namespace envmotion::train {
 
 /// Reported after every update.
 struct StepReport {
-    std::size_t epoch = 0, epochs = 0;            ///< 0-based epoch, total
-    std::size_t step = 0;                          ///< global update count (1-based, after this one)
+    std::size_t epoch = 0, epochs = 0;  ///< 0-based epoch, total
+    std::size_t step = 0;               ///< global update count (1-based, after this one)
     std::size_t step_in_epoch = 0, steps_in_epoch = 0;
-    double loss = 0.0;                             ///< this window's loss
-    double epoch_loss = 0.0;                       ///< running mean over the epoch so far
+    double loss = 0.0;                                           ///< this window's loss
+    double epoch_loss = 0.0;                                     ///< running mean over the epoch so far
     double dev_loss = std::numeric_limits<double>::quiet_NaN();  ///< last epoch's (NaN before the first)
     double lr = 0.0, grad_norm = 0.0;
-    double frames_per_second = 0.0;                ///< training frames (mask > 0) per wall second, this epoch
-    double eta_seconds = 0.0;                      ///< estimate for the remaining epochs
+    double frames_per_second = 0.0;  ///< training frames (mask > 0) per wall second, this epoch
+    double eta_seconds = 0.0;        ///< estimate for the remaining epochs
 };
 
 /// Reported after every epoch (also the checkpointed history).
@@ -11909,10 +11909,10 @@ struct EpochReport {
     std::size_t epoch = 0;  ///< 0-based
     double train_loss = 0.0;
     double dev_loss = std::numeric_limits<double>::quiet_NaN();
-    double lr = 0.0;        ///< at the epoch's last update
+    double lr = 0.0;  ///< at the epoch's last update
     double seconds = 0.0;
     std::size_t frames = 0, steps = 0;
-    bool best = false;      ///< best dev loss so far
+    bool best = false;  ///< best dev loss so far
 };
 
 }  // namespace envmotion::train
@@ -15057,6 +15057,41 @@ private:
 #ifndef ENVMOTION_RUNTIME_AVATAR_DRIVER_HPP
 #define ENVMOTION_RUNTIME_AVATAR_DRIVER_HPP
 
+// ---- begin include/envmotion/runtime/root_motion.hpp ----
+// runtime::RootMotion: where the avatar is in one frame (path point, heading, optional velocity and look-ahead).
+#ifndef ENVMOTION_RUNTIME_ROOT_MOTION_HPP
+#define ENVMOTION_RUNTIME_ROOT_MOTION_HPP
+
+// Apart from avatar_driver.hpp so that what only produces root motion (root_path.hpp) does not
+// pull in the driver, the network and the sensor (the header check of root_path.hpp went 7.1 -> 1.6 CPU s).
+
+#include <array>
+#include <optional>
+
+namespace envmotion::runtime {
+
+/// Where the avatar is this frame: a point of its path on the floor (y is ignored: the floor
+/// height comes from the scene / options) and its heading (radians about +Y, 0 = facing +Z,
+/// pi/2 = facing +X). World frame: metres, +Y up, right-handed.
+struct RootMotion {
+    math::Vec3<float> position = math::Vec3<float>::Zero();
+    float heading = 0.0f;
+    /// Optional, read by models with locomotion inputs (DriverModel::locomotion_inputs): the
+    /// caller's own root velocity (world frame, m/s; y ignored) and turn rate (rad/s about +Y,
+    /// positive turns toward +X). Absent (or not finite) = finite differences of the position
+    /// and heading stream over runtime::velocity_window_seconds, as the training data.
+    std::optional<math::Vec3<float>> velocity;
+    std::optional<float> turn_rate;
+    /// Optional: the path's floor points runtime::lookahead_seconds (0.25, 0.5, 1 s) ahead,
+    /// world frame (y ignored). Absent (or not finite) = extrapolated from the velocity and
+    /// turn rate along a circular arc (runtime::extrapolate_arc).
+    std::optional<std::array<math::Vec3<float>, 3>> ahead;
+};
+
+}  // namespace envmotion::runtime
+
+#endif
+// ---- end include/envmotion/runtime/root_motion.hpp ----
 
 #include <nlohmann/json.hpp>
 
@@ -15091,24 +15126,6 @@ struct UpperBodyFrame {
         rotations.fill(math::Quat<float>::Identity());
         confidence.fill(1.0f);
     }
-};
-
-/// Where the avatar is this frame: a point of its path on the floor (y is ignored: the floor
-/// height comes from the scene / options) and its heading (radians about +Y, 0 = facing +Z,
-/// pi/2 = facing +X). World frame: metres, +Y up, right-handed.
-struct RootMotion {
-    math::Vec3<float> position = math::Vec3<float>::Zero();
-    float heading = 0.0f;
-    /// Optional, read by models with locomotion inputs (DriverModel::locomotion_inputs): the
-    /// caller's own root velocity (world frame, m/s; y ignored) and turn rate (rad/s about +Y,
-    /// positive turns toward +X). Absent (or not finite) = finite differences of the position
-    /// and heading stream over runtime::velocity_window_seconds, as the training data.
-    std::optional<math::Vec3<float>> velocity;
-    std::optional<float> turn_rate;
-    /// Optional: the path's floor points runtime::lookahead_seconds (0.25, 0.5, 1 s) ahead,
-    /// world frame (y ignored). Absent (or not finite) = extrapolated from the velocity and
-    /// turn rate along a circular arc (runtime::extrapolate_arc).
-    std::optional<std::array<math::Vec3<float>, 3>> ahead;
 };
 
 /// The scene as the sensor queries it: boxes in a bounding-volume hierarchy plus the floor

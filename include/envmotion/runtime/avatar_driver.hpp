@@ -12,6 +12,7 @@
 #include <envmotion/runtime/foot_lock.hpp>
 #include <envmotion/runtime/locomotion.hpp>
 #include <envmotion/runtime/network.hpp>
+#include <envmotion/runtime/root_motion.hpp>
 #include <envmotion/runtime/smoothing.hpp>
 #include <envmotion/sensor/broad_phase.hpp>
 #include <envmotion/sensor/cube_grid.hpp>
@@ -53,24 +54,6 @@ struct UpperBodyFrame {
         rotations.fill(math::Quat<float>::Identity());
         confidence.fill(1.0f);
     }
-};
-
-/// Where the avatar is this frame: a point of its path on the floor (y is ignored: the floor
-/// height comes from the scene / options) and its heading (radians about +Y, 0 = facing +Z,
-/// pi/2 = facing +X). World frame: metres, +Y up, right-handed.
-struct RootMotion {
-    math::Vec3<float> position = math::Vec3<float>::Zero();
-    float heading = 0.0f;
-    /// Optional, read by models with locomotion inputs (DriverModel::locomotion_inputs): the
-    /// caller's own root velocity (world frame, m/s; y ignored) and turn rate (rad/s about +Y,
-    /// positive turns toward +X). Absent (or not finite) = finite differences of the position
-    /// and heading stream over runtime::velocity_window_seconds, as the training data.
-    std::optional<math::Vec3<float>> velocity;
-    std::optional<float> turn_rate;
-    /// Optional: the path's floor points runtime::lookahead_seconds (0.25, 0.5, 1 s) ahead,
-    /// world frame (y ignored). Absent (or not finite) = extrapolated from the velocity and
-    /// turn rate along a circular arc (runtime::extrapolate_arc).
-    std::optional<std::array<math::Vec3<float>, 3>> ahead;
 };
 
 /// The scene as the sensor queries it: boxes in a bounding-volume hierarchy plus the floor

@@ -6,8 +6,8 @@
 
 #include <envmotion/error.hpp>
 #include <envmotion/math/vec3.hpp>
-#include <envmotion/runtime/avatar_driver.hpp>
 #include <envmotion/runtime/locomotion.hpp>
+#include <envmotion/runtime/root_motion.hpp>
 
 #include <algorithm>
 #include <array>
