@@ -58,6 +58,17 @@ int dataset_build(Args& a) {
     if (!(o.crouch_fraction >= 0.0 && o.crouch_fraction <= 1.0)) throw usage_error("--crouch-fraction: expected a number in [0, 1]");
     o.dev_fraction = a.number("dev-fraction", o.dev_fraction);
     o.mirror = a.flag("mirror");
+    if (auto w = a.option("time-warp")) {  // e.g. 0.85,1.2
+        std::size_t start = 0;
+        while (start <= w->size()) {
+            const std::size_t comma = std::min(w->find(',', start), w->size());
+            const double f = Args::to_number(w->substr(start, comma - start), "--time-warp");
+            if (!(f >= 0.5 && f <= 2.0) || f == 1.0)
+                throw usage_error("--time-warp: expected comma-separated factors in [0.5, 2] other than 1, found '" + *w + "'");
+            o.time_warps.push_back(f);
+            start = comma + 1;
+        }
+    }
     o.with_sensor = !a.flag("no-sensor");
     o.locomotion = a.flag("locomotion");
     o.contacts = a.flag("contacts");
@@ -134,7 +145,7 @@ int dataset_info(Args& a) {
 
 const Register r_build{{"dataset build", "build training data (.emds) from a folder of BVH clips",
                         "usage: envmotion dataset build --bvh DIR --out data.emds [--scale 0.056444] [--fps 30]\n"
-                        "         [--crouch-fraction 0.5] [--mirror] [--seed 1] [--report report.json] [--dev-fraction 0.2]\n"
+                        "         [--crouch-fraction 0.5] [--mirror] [--time-warp F,F,...] [--seed 1] [--report report.json] [--dev-fraction 0.2]\n"
                         "         [--seated-spine upright|follow] [--encoding expmap|euler|rot6d] [--no-sensor] [--sensor-mode binary|graded]\n"
                         "         [--locomotion] [--contacts] [--threads N] [--shard-frames N]\n\n"
                         "Reads every .bvh in DIR, drops T-pose/zero frames, scales to metres, resamples, adds crouched copies with a\n"
@@ -145,6 +156,8 @@ const Register r_build{{"dataset build", "build training data (.emds) from a fol
                         "--locomotion appends 12 path inputs (speed forward / sideways and turn rate over 0.2 s, root positions\n"
                         "0.25 / 0.5 / 1 s ahead in the heading frame, ceiling ahead at those points); --contacts appends two foot-contact\n"
                         "targets (ankle or toe within 5 cm of its floor and slower than 0.3 m/s, 5-frame majority vote).\n"
+                        "--time-warp 0.85,1.2: one more copy of every take (and mirror) per factor, played that many times as fast\n"
+                        "(cadence, speed and arm swing scale together; factors in [0.5, 2], not 1), named e.g. 07_01/speed0.85.\n"
                         "--threads N: threads over source files (default: every core); the output is the same bytes for any N.\n"
                         "Takes are streamed to disk as they are made (part files beside the output, removed at the end), so memory\n"
                         "holds about 2 x N source files, not the dataset. --shard-frames N: write shards data-00000.emds,\n"

@@ -10000,6 +10000,7 @@ private:
 #include <condition_variable>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <exception>
 #include <limits>
@@ -10104,6 +10105,23 @@ skeleton::Clip<T> align_path_to_z(const skeleton::Clip<T>& clip) {
     return out;
 }
 
+/// The clip played `factor` times as fast, at `fps` again: the same poses over 1 / factor of the
+/// time (slerp between frames, skeleton::resample), so cadence, speed and the arm swing all scale
+/// together and the stride stays. The speed augmentation of DatasetOptions::time_warps.
+/// invalid_argument when factor is not a finite number > 0.
+template <class T>
+skeleton::Clip<T> time_warped(const skeleton::Clip<T>& clip, T factor, T fps) {
+    if (!(factor > T(0)) || !std::isfinite(factor))
+        ENVMOTION_THROW(invalid_argument, "time_warped: factor must be a finite number > 0, found " + std::to_string(factor));
+    skeleton::Clip<T> fast(clip.skeleton_ptr(), clip.frame_time() / factor, clip.frames());
+    for (std::size_t f = 0; f < clip.frames(); ++f)
+        for (std::size_t j = 0; j < clip.joints(); ++j) {
+            fast.rotations(f)[j] = clip.rotations(f)[j];
+            fast.translations(f)[j] = clip.translations(f)[j];
+        }
+    return skeleton::resample(fast, fps);
+}
+
 /// Mirror image of a CMU-31 clip across the avatar's sagittal plane (x -> -x): the motion of
 /// every Left* / L* joint moves to its Right* / R* partner and vice versa, rotations reflected
 /// as (w, x, y, z) -> (w, x, -y, -z), translations as x -> -x. The skeleton (bone offsets, which
@@ -10190,6 +10208,11 @@ struct DatasetOptions {
     /// Share of takes that also get a crouched copy (crouch segment in the middle of its walking part).
     double crouch_fraction = 0.5;
     bool mirror = false;  ///< add a mirrored copy of every take (same split as the source)
+    /// Speed augmentation: for each factor, one more copy of every take (and of its mirror) played
+    /// that many times as fast (time_warped: cadence, speed and arm swing scale together), same
+    /// split as the source, its own random draws; named e.g. "07_01/speed0.85". Each factor in
+    /// [0.5, 2] and not 1. Empty (default) = none.
+    std::vector<double> time_warps;
     std::uint64_t seed = 1;
     double dev_fraction = 0.2;  ///< share of source files held out (all their copies), at least one
     math::RotationEncoding encoding = math::RotationEncoding::expmap;
@@ -10521,7 +10544,17 @@ struct TakeSource {
     Channels<double> ideal_channels;
 };
 
-/// Stage 2a: the takes of one source file (the clip, then its mirror with DatasetOptions::mirror):
+namespace detail {
+/// "0.85", "1.2": a time-warp factor as the take names show it (shortest round-trip text).
+inline std::string warp_label(double w) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g", w);
+    return buf;
+}
+}  // namespace detail
+
+/// Stage 2a: the takes of one source file (the clip, then its mirror with DatasetOptions::mirror;
+/// then the same for each DatasetOptions::time_warps factor):
 /// real low postures (head top >= low_posture_below_head under `head_top` for >= 0.3 s, e.g.
 /// 01_05 / 01_13 going under the playground equipment) get a ceiling 5 cm above the head, so the
 /// sensor explains them; and the delay reference. No random draw.
@@ -10568,13 +10601,19 @@ inline std::vector<TakeSource> prepare_takes(skeleton::Clip<double> clip, const 
         }
         out.push_back(std::move(s));
     };
-    if (o.mirror) {
-        auto m = mirror_clip(clip);
-        add(std::move(clip), name, false);
-        add(std::move(m), name + "/mirror", true);
-    } else {
-        add(std::move(clip), name, false);
-    }
+    std::vector<std::pair<skeleton::Clip<T>, std::string>> warped;
+    for (const double w : o.time_warps) warped.emplace_back(time_warped(clip, w, o.fps), name + "/speed" + detail::warp_label(w));
+    auto add_with_mirror = [&](skeleton::Clip<T>&& c, const std::string& take_name) {
+        if (o.mirror) {
+            auto m = mirror_clip(c);
+            add(std::move(c), take_name, false);
+            add(std::move(m), take_name + "/mirror", true);
+        } else {
+            add(std::move(c), take_name, false);
+        }
+    };
+    add_with_mirror(std::move(clip), name);
+    for (auto& [c, n] : warped) add_with_mirror(std::move(c), n);
     return out;
 }
 
@@ -10893,6 +10932,9 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
     if (!(o.delay_min_ms >= 0.0 && o.delay_max_ms >= o.delay_min_ms))
         ENVMOTION_THROW(invalid_argument, "build_dataset: expected 0 <= delay_min_ms <= delay_max_ms");
     if (o.threads == 0) ENVMOTION_THROW(invalid_argument, "build_dataset: threads: expected at least 1, found 0");
+    for (const double w : o.time_warps)
+        if (!(w >= 0.5 && w <= 2.0) || w == 1.0)
+            ENVMOTION_THROW(invalid_argument, "build_dataset: time_warps: expected factors in [0.5, 2] other than 1, found " + std::to_string(w));
     const std::size_t n = files.size();
     const std::size_t threads = std::min(o.threads, n);
     std::mutex mutex;
@@ -11080,6 +11122,7 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
                      {"scale", o.scale},
                      {"crouch_fraction", o.crouch_fraction},
                      {"mirror", o.mirror},
+                     {"time_warps", o.time_warps},
                      {"locomotion", o.locomotion},
                      {"contacts", o.contacts},
                      {"contact_thresholds", {{"height_m", o.contact_height}, {"speed_m_s", o.contact_speed}, {"smooth_radius_frames", o.contact_smooth_radius}}},

@@ -207,6 +207,54 @@ TEST_CASE("dataset: mirror swaps sides (left hand motion becomes right hand moti
     CHECK(worst < 0.05);  // bone lengths differ a little between the sides of a CMU subject
 }
 
+TEST_CASE("dataset: time warp plays a clip faster or slower at the same fps; time_warps adds one take per factor and side") {
+    auto p = test::data_file("mocap/cmu/07_01.bvh");
+    if (!p) return;
+    const auto clip = dataset::prepare_clip<double>(*p, 0.056444, 30.0);
+    REQUIRE(clip.frames() > 60);  // 79 frames at 30 fps
+    // 1.25 x as fast: frame k of the warp is the source's time 1.25 k, slerped between frames.
+    const auto fast = dataset::time_warped(clip, 1.25, 30.0);
+    CHECK(fast.fps() == doctest::Approx(30.0));
+    CHECK(fast.frames() == static_cast<std::size_t>(std::floor((clip.frames() - 1) / 1.25 + 1e-6)) + 1);
+    const std::size_t k = 40;  // source time 50 frames: exactly a source frame
+    CHECK((fast.translations(k)[0] - clip.translations(50)[0]).norm() < 1e-12);
+    CHECK(fast.rotations(k)[3].angularDistance(clip.rotations(50)[3]) < 1e-12);
+    const std::size_t k2 = 41;  // source time 51.25: a quarter of the way from frame 51 to 52
+    const math::Vec3<double> mid = clip.translations(51)[0] * 0.75 + clip.translations(52)[0] * 0.25;
+    CHECK((fast.translations(k2)[0] - mid).norm() < 1e-9);
+    CHECK(fast.rotations(k2)[3].angularDistance(clip.rotations(51)[3].slerp(0.25, clip.rotations(52)[3])) < 1e-9);
+    // Slower: 0.8 x has 1 / 0.8 as many frames.
+    CHECK(dataset::time_warped(clip, 0.8, 30.0).frames() == static_cast<std::size_t>(std::floor((clip.frames() - 1) / 0.8 + 1e-6)) + 1);
+    CHECK_THROWS_AS(dataset::time_warped(clip, 0.0, 30.0), invalid_argument);
+
+    // In a build: the source, its mirror, and per factor one copy of each, same split.
+    dataset::DatasetOptions o;
+    o.mirror = true;
+    o.crouch_fraction = 0.0;
+    o.time_warps = {0.85, 1.2};
+    const auto ds = dataset::build_dataset({*p}, o);
+    std::set<std::string> names;
+    for (const auto& t : ds.takes) names.insert(t.name);
+    CHECK(names == std::set<std::string>{"07_01", "07_01/mirror", "07_01/speed0.85", "07_01/speed0.85/mirror", "07_01/speed1.2",
+                                         "07_01/speed1.2/mirror"});
+    std::size_t base_frames = 0, fast_frames = 0;
+    for (const auto& t : ds.takes) {
+        CHECK(t.split == ds.takes.front().split);
+        if (t.name == "07_01") base_frames = t.frames;
+        if (t.name == "07_01/speed1.2") fast_frames = t.frames;
+    }
+    // The delay correction trims each take by its own drawn delay (100-400 ms: up to 12 frames).
+    const std::size_t fast_clip = dataset::time_warped(clip, 1.2, 30.0).frames();
+    CHECK(fast_clip == 66);  // (79 - 1) / 1.2 + 1
+    CHECK(fast_frames <= fast_clip);
+    CHECK(fast_frames + 13 >= fast_clip);
+    CHECK(base_frames <= clip.frames());
+    CHECK(base_frames + 13 >= clip.frames());
+    CHECK(ds.build_info.at("time_warps") == nlohmann::ordered_json({0.85, 1.2}));
+    o.time_warps = {1.0};
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::build_dataset({*p}, o), "time_warps: expected factors in [0.5, 2] other than 1, found 1");
+}
+
 TEST_CASE("dataset: .emds round trip and malformed files with exact messages") {
     const auto files = some_clips();
     if (files.empty()) return;
