@@ -574,7 +574,7 @@ struct TakeSource {
 };
 
 namespace detail {
-/// "0.85", "1.2": a time-warp factor as the take names show it (shortest round-trip text).
+/// "0.85", "1.2": a time-warp factor as the take names show it (%g: up to 6 significant digits).
 inline std::string warp_label(double w) {
     char buf[32];
     std::snprintf(buf, sizeof buf, "%g", w);
