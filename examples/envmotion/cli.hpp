@@ -92,6 +92,21 @@ public:
             throw usage_error(what + ": expected a number, found '" + text + "'");
         return d;
     }
+    /// `text` as numbers separated by `sep` ("0.85,1.2"); usage error naming `what` when a part is
+    /// not a number or not finite.
+    static std::vector<double> to_numbers(const std::string& text, const std::string& what, char sep = ',') {
+        std::vector<double> v;
+        std::size_t b = 0;
+        while (true) {
+            const std::size_t e = text.find(sep, b);
+            v.push_back(to_number(text.substr(b, e == std::string::npos ? std::string::npos : e - b), what));
+            if (e == std::string::npos) break;
+            b = e + 1;
+        }
+        for (double d : v)
+            if (!std::isfinite(d)) throw usage_error(what + ": expected finite numbers, found '" + text + "'");
+        return v;
+    }
     /// Fails on options nobody asked for and on extra positional arguments.
     void finish() const {
         for (const auto& [name, values] : options_)

@@ -59,15 +59,10 @@ int dataset_build(Args& a) {
     o.dev_fraction = a.number("dev-fraction", o.dev_fraction);
     o.mirror = a.flag("mirror");
     if (auto w = a.option("time-warp")) {  // e.g. 0.85,1.2
-        std::size_t start = 0;
-        while (start <= w->size()) {
-            const std::size_t comma = std::min(w->find(',', start), w->size());
-            const double f = Args::to_number(w->substr(start, comma - start), "--time-warp");
-            if (!(f >= 0.5 && f <= 2.0) || f == 1.0)
+        o.time_warps = Args::to_numbers(*w, "--time-warp");
+        for (const double f : o.time_warps)
+            if (!em::dataset::is_time_warp_factor(f))
                 throw usage_error("--time-warp: expected comma-separated factors in [0.5, 2] other than 1, found '" + *w + "'");
-            o.time_warps.push_back(f);
-            start = comma + 1;
-        }
     }
     o.with_sensor = !a.flag("no-sensor");
     o.locomotion = a.flag("locomotion");

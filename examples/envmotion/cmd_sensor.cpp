@@ -27,22 +27,8 @@ namespace {
 using Grid = em::sensor::DefaultGrid;
 using V = em::math::Vec3<float>;
 
-std::vector<double> number_list(const std::string& text, const std::string& what, char sep = ',') {
-    std::vector<double> v;
-    std::size_t b = 0;
-    while (true) {
-        const std::size_t e = text.find(sep, b);
-        v.push_back(Args::to_number(text.substr(b, e == std::string::npos ? std::string::npos : e - b), what));
-        if (e == std::string::npos) break;
-        b = e + 1;
-    }
-    for (double d : v)
-        if (!std::isfinite(d)) throw usage_error(what + ": expected finite numbers, found '" + text + "'");
-    return v;
-}
-
 V parse_vec3(const std::string& text, const std::string& name) {
-    const auto v = number_list(text, "--" + name);
+    const auto v = Args::to_numbers(text, "--" + name);
     if (v.size() != 3) throw usage_error("--" + name + ": expected x,y,z, found '" + text + "'");
     return V(float(v[0]), float(v[1]), float(v[2]));
 }
@@ -68,7 +54,7 @@ Grid::Layout layout_options(Args& a) {
         if (parts.size() != Grid::layers)
             throw usage_error("--layers: expected " + std::to_string(Grid::layers) + " ranges BOTTOM:TOP, found '" + *o + "'");
         for (std::size_t i = 0; i < parts.size(); ++i) {
-            const auto r = number_list(parts[i], "--layers", ':');
+            const auto r = Args::to_numbers(parts[i], "--layers", ':');
             if (r.size() != 2) throw usage_error("--layers: expected BOTTOM:TOP, found '" + parts[i] + "'");
             l.layers[i] = {float(r[0]), float(r[1])};
         }

@@ -151,6 +151,9 @@ skeleton::Clip<T> time_warped(const skeleton::Clip<T>& clip, T factor, T fps) {
     return skeleton::resample(fast, fps);
 }
 
+/// A factor DatasetOptions::time_warps accepts: in [0.5, 2] and not 1.
+inline bool is_time_warp_factor(double w) noexcept { return w >= 0.5 && w <= 2.0 && w != 1.0; }
+
 /// Mirror image of a CMU-31 clip across the avatar's sagittal plane (x -> -x): the motion of
 /// every Left* / L* joint moves to its Right* / R* partner and vice versa, rotations reflected
 /// as (w, x, y, z) -> (w, x, -y, -z), translations as x -> -x. The skeleton (bone offsets, which
@@ -962,7 +965,7 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
         ENVMOTION_THROW(invalid_argument, "build_dataset: expected 0 <= delay_min_ms <= delay_max_ms");
     if (o.threads == 0) ENVMOTION_THROW(invalid_argument, "build_dataset: threads: expected at least 1, found 0");
     for (const double w : o.time_warps)
-        if (!(w >= 0.5 && w <= 2.0) || w == 1.0)
+        if (!is_time_warp_factor(w))
             ENVMOTION_THROW(invalid_argument, "build_dataset: time_warps: expected factors in [0.5, 2] other than 1, found " + std::to_string(w));
     const std::size_t n = files.size();
     const std::size_t threads = std::min(o.threads, n);
