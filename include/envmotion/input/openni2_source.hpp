@@ -182,6 +182,12 @@ public:
     OpenNI2Source& operator=(const OpenNI2Source&) = delete;
 
     ~OpenNI2Source() {
+        // A playing file's reader thread keeps pushing frames until close() joins it; Debian's
+        // OniFile driver gives that join a timeout and frees the player anyway, so a busy machine
+        // crashed inside the thread (1 run in 7-20 under load). Manual speed first: the thread
+        // then waits for requests instead of reading.
+        if (device_.isValid() && device_.isFile() && device_.getPlaybackControl() != nullptr)
+            device_.getPlaybackControl()->setSpeed(-1.0f);
         if (depth_started_) depth_.stop();
         if (depth_.isValid()) depth_.destroy();
         device_.close();
