@@ -108,6 +108,11 @@ foreach(_dir IN LISTS _em_test_dirs)
   add_test(NAME ${_dir} COMMAND ${_exe})
   set_tests_properties(${_dir} PROPERTIES LABELS "unit;${_dir}")
 endforeach()
+# Debian's OpenNI2 file driver can crash in its own playback thread when the machine is busy
+# while other tests run beside it (twice in stop 25's CI); alone (0.6 s) it has not in 40 runs.
+if(TEST openni2)
+  set_tests_properties(openni2 PROPERTIES RUN_SERIAL TRUE)
+endif()
 
 # The run-time dispatched kernels (tests/dispatch): linked with envmotion::dispatch, plus a check of
 # the per-level objects' symbols and instructions (nm / objdump, well under a second).
