@@ -1,9 +1,14 @@
 // Example: load a CMU BVH clip, clean it, resample to 30 fps, and print the head's height per second.
 // SPDX-License-Identifier: MIT
-#include <envmotion/envmotion.hpp>
+// Only the headers it uses (the umbrella <envmotion/envmotion.hpp> has everything, and costs
+// every unit that includes it the whole library's compile time).
+#include <envmotion/error.hpp>
+#include <envmotion/io/bvh.hpp>
+#include <envmotion/skeleton/clip_ops.hpp>
+#include <envmotion/skeleton/forward_kinematics.hpp>
 
 #include <cstdio>
-#include <exception>
+#include <span>
 #include <vector>
 
 int main(int argc, char** argv) {
