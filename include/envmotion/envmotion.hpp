@@ -55,6 +55,7 @@
 #include <envmotion/input/camera_to_avatar.hpp>
 #include <envmotion/input/kinect_adapter.hpp>
 
+#include <envmotion/dataset/clip_prep.hpp>
 #include <envmotion/dataset/crouch.hpp>
 #include <envmotion/dataset/dataset.hpp>
 #include <envmotion/dataset/delay.hpp>

@@ -5,7 +5,7 @@
 #ifndef ENVMOTION_RUNTIME_POSE_SOURCE_HPP
 #define ENVMOTION_RUNTIME_POSE_SOURCE_HPP
 
-#include <envmotion/dataset/dataset.hpp>
+#include <envmotion/dataset/clip_prep.hpp>
 #include <envmotion/dataset/operator_sim.hpp>
 #include <envmotion/error.hpp>
 #include <envmotion/input/camera_to_avatar.hpp>
