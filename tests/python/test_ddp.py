@@ -6,7 +6,7 @@ import socket
 import numpy as np
 import pytest
 
-from conftest import python_env, run
+from conftest import python_env, require, run
 import synth
 from envmotion import emw
 
@@ -20,15 +20,30 @@ def free_port():
         return s.getsockname()[1]
 
 
-def test_two_gloo_processes_equal_one_process(tmp_path, torch):
-    d = synth.make_dataset(str(tmp_path / "s.emds"))
-    one, two = str(tmp_path / "one.emw"), str(tmp_path / "two.emw")
-    run(["/usr/bin/python3", "-m", "envmotion.train", "--data", d, "--out", one, "--step-log", str(tmp_path / "one.jsonl")] + ARGS,
-        env=python_env())
+def torchrun(d, extra):
     # envmotion.run = torchrun (with the Python 3.11 fix for Debian's torch 1.13); static rendezvous on loopback.
     run(["/usr/bin/python3", "-m", "envmotion.run", "--nproc_per_node", "2", "--monitor_interval", "0.2",
-         "--master_addr", "127.0.0.1", "--master_port", str(free_port()), "-m", "envmotion.train",
-         "--data", d, "--out", two, "--step-log", str(tmp_path / "two.jsonl")] + ARGS, env=python_env())
+         "--master_addr", "127.0.0.1", "--master_port", str(free_port()), "-m", "envmotion.train", "--data", d] + ARGS + extra,
+        env=python_env())
+
+
+@pytest.fixture(scope="module")
+def two_processes(tmp_path_factory):
+    """One uninterrupted run of 2 gloo processes (both epochs): what both tests compare against,
+    started once (each torchrun launch imports torch in three processes)."""
+    require("torch", "the PyTorch trainer and its parity tests need it")
+    tmp = tmp_path_factory.mktemp("ddp")
+    d = synth.make_dataset(str(tmp / "s.emds"))
+    out, log = str(tmp / "two.emw"), str(tmp / "two.jsonl")
+    torchrun(d, ["--out", out, "--step-log", log])
+    return d, out, log
+
+
+def test_two_gloo_processes_equal_one_process(tmp_path, two_processes):
+    d, two, two_log = two_processes
+    one = str(tmp_path / "one.emw")
+    run(["/usr/bin/python3", "-m", "envmotion.train", "--data", d, "--out", one, "--step-log", str(tmp_path / "one.jsonl")] + ARGS,
+        env=python_env())
     a, _, _, _ = emw.read_model(one)
     b, mb, _, _ = emw.read_model(two)
     assert mb["training"]["processes"] == 2
@@ -37,7 +52,7 @@ def test_two_gloo_processes_equal_one_process(tmp_path, torch):
         worst = max(worst, float((np.abs(a[k] - b[k]) / np.maximum(1.0, np.abs(a[k]))).max()))
     assert worst < 1e-5, worst
     la = [json.loads(x) for x in open(tmp_path / "one.jsonl")]
-    lb = [json.loads(x) for x in open(tmp_path / "two.jsonl")]
+    lb = [json.loads(x) for x in open(two_log)]
     assert len(la) == len(lb) == 42
     assert max(abs(x["loss"] - y["loss"]) / x["loss"] for x, y in zip(la, lb)) < 1e-5
     # The dev loss (dev streams split over the processes, sums all-reduced) too.
@@ -47,22 +62,14 @@ def test_two_gloo_processes_equal_one_process(tmp_path, torch):
     print("largest weight difference after 42 updates: %.2e" % worst)
 
 
-
-def test_resume_under_torchrun_equals_an_uninterrupted_run(tmp_path, torch):
+def test_resume_under_torchrun_equals_an_uninterrupted_run(tmp_path, two_processes):
     """2 gloo processes stopped after the first epoch and resumed from rank 0's checkpoint (every
     rank loads it) give the weights of 2 processes that ran both epochs at once."""
-    d = synth.make_dataset(str(tmp_path / "s.emds"))
-
-    def torchrun(extra):
-        run(["/usr/bin/python3", "-m", "envmotion.run", "--nproc_per_node", "2", "--monitor_interval", "0.2",
-             "--master_addr", "127.0.0.1", "--master_port", str(free_port()), "-m", "envmotion.train", "--data", d] + ARGS + extra,
-            env=python_env())
-
-    full, half, resumed = (str(tmp_path / n) for n in ("full.emw", "half.emw", "resumed.emw"))
-    torchrun(["--out", full])
+    d, full, _ = two_processes
+    half, resumed = (str(tmp_path / n) for n in ("half.emw", "resumed.emw"))
     # The first epoch's 21 updates (same --epochs, so the same cosine schedule), then the rest.
-    torchrun(["--max-steps", "21", "--out", half])
-    torchrun(["--resume", half + ".ckpt", "--out", resumed, "--step-log", str(tmp_path / "resumed.jsonl")])
+    torchrun(d, ["--max-steps", "21", "--out", half])
+    torchrun(d, ["--resume", half + ".ckpt", "--out", resumed, "--step-log", str(tmp_path / "resumed.jsonl")])
     steps = [json.loads(x)["step"] for x in open(tmp_path / "resumed.jsonl")]
     assert len(steps) == 21 and min(steps) > 21, steps  # it continued; it did not train from the start
     a, ma, _, _ = emw.read_model(full)
