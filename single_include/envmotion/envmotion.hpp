@@ -5551,6 +5551,19 @@ inline vfloat vload_i8(const std::int8_t* p) noexcept { return cs::load_i8_as_f3
 inline void vload_bf16_pairs(const std::uint32_t* p, vfloat& lo, vfloat& hi) noexcept {
     cs::load_bf16_pairs(p, lo, hi);
 }
+/// Makes v opaque to the optimiser, so that it stays in a register: the load that produced it can
+/// no longer be folded into every instruction that uses it as a memory operand (one load per use).
+/// No code of its own; a no-op off x86.
+inline void vkeep(vfloat& v) noexcept {
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+    typename vfloat::register_type r = v;
+    __asm__(""
+            : "+v"(r));
+    v = vfloat(r);
+#else
+    static_cast<void>(v);
+#endif
+}
 #else
 /// One float lane with the operators the kernels use (ENVMOTION_HAS_XSIMD=0).
 struct vfloat {
@@ -5575,6 +5588,7 @@ inline void vload_bf16_pairs(const std::uint32_t* p, vfloat& lo, vfloat& hi) noe
     lo.v = to_float(bf16{static_cast<std::uint16_t>(*p & 0xFFFFu)});
     hi.v = to_float(bf16{static_cast<std::uint16_t>(*p >> 16)});
 }
+inline void vkeep(vfloat&) noexcept {}
 #endif
 
 inline vfloat vsigmoid(const vfloat& a) noexcept {
@@ -5705,7 +5719,14 @@ inline void accumulate_panel(const stored_element_t<W, Layout::panels>* panel, s
             prefetch(wa);
             prefetch(wb);
             for (std::size_t v = 0; v < V; ++v) {
-                const vfloat w0 = load(wa + v * w), w1 = load(wb + v * w);
+                vfloat w0 = load(wa + v * w), w1 = load(wb + v * w);
+                if constexpr (NB > 1) {
+                    // Each weight vector feeds NB avatars: load it once. Left alone, g++ folds the
+                    // load into all NB FMAs (a memory operand each), and a tile of 3 avatars then
+                    // issues 30 loads per 24 FMAs: load-bound.
+                    vkeep(w0);
+                    vkeep(w1);
+                }
                 for (std::size_t b = 0; b < NB; ++b) {
                     acc[b][v] = vfma(w0, vbroadcast(x[b][j]), acc[b][v]);
                     odd[b][v] = vfma(w1, vbroadcast(x[b][h + j]), odd[b][v]);

@@ -124,7 +124,14 @@ inline void accumulate_panel(const stored_element_t<W, Layout::panels>* panel, s
             prefetch(wa);
             prefetch(wb);
             for (std::size_t v = 0; v < V; ++v) {
-                const vfloat w0 = load(wa + v * w), w1 = load(wb + v * w);
+                vfloat w0 = load(wa + v * w), w1 = load(wb + v * w);
+                if constexpr (NB > 1) {
+                    // Each weight vector feeds NB avatars: load it once. Left alone, g++ folds the
+                    // load into all NB FMAs (a memory operand each), and a tile of 3 avatars then
+                    // issues 30 loads per 24 FMAs: load-bound.
+                    vkeep(w0);
+                    vkeep(w1);
+                }
                 for (std::size_t b = 0; b < NB; ++b) {
                     acc[b][v] = vfma(w0, vbroadcast(x[b][j]), acc[b][v]);
                     odd[b][v] = vfma(w1, vbroadcast(x[b][h + j]), odd[b][v]);
