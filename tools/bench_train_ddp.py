@@ -6,7 +6,10 @@
 
 Runs, one after the other on the same dataset (window 30, batch 32): `envmotion train` with 1 and
 2 threads, `python3 -m envmotion.train` in one process with 1 and 2 torch threads, and K processes
-with 1 thread each under torchrun (python3 -m envmotion.run, gloo). Each run trains 2 epochs; the figure
+with 1 thread each under torchrun (python3 -m envmotion.run, gloo); then the machine's own ceiling for K
+processes: K independent single-thread processes started together, no DDP (nothing exchanged), with
+batch 32 each (how K processes scale on these cores at all) and with batch 32 / K each (the same work
+per process as the DDP run: what DDP could reach with a free all-reduce). Each run trains 2 epochs; the figure
 is training frames per second over the second epoch's updates (the step log's last
 frames_per_second: no warm-up, no dev evaluation). Prints one JSON object with
 the CPU, the load average before each run and the ratios. Used for the table in docs/python.md.
@@ -65,6 +68,11 @@ def main():
           "--master_addr", "127.0.0.1", "--master_port", str(port + 1), "-m", "envmotion.train", "--threads", "1",
           "--batch", str(32 * a.processes)]),
     ]
+    torch_1 = [sys.executable, "-m", "envmotion.train", "--threads", "1"]
+    # K processes at once, no DDP: (name, per-process command, K); frames/s = the sum of theirs.
+    ceilings = [("torch_%dindependent_1thread" % a.processes, torch_1, a.processes),
+                ("torch_%dindependent_1thread_batch%d" % (a.processes, 32 // a.processes),
+                 torch_1 + ["--batch", str(32 // a.processes)], a.processes)]
     out = {"cpu": cpu_name(), "cores": os.cpu_count(), "hidden": a.hidden, "window": 30, "batch": 32, "epochs": 2,
            "data": a.data, "runs": {}}
     for name, cmd in runs:
@@ -78,7 +86,27 @@ def main():
         out["runs"][name] = {"frames_per_second": round(fps, 1), "updates": n, "load_before": round(load, 2),
                              "load_after": round(os.getloadavg()[0], 2)}
         print(name, out["runs"][name], file=sys.stderr, flush=True)
+    for name, cmd, k in ceilings:
+        if name in a.skip:
+            continue
+        load = os.getloadavg()[0]
+        logs = [os.path.join(tmp, "%s_%d.jsonl" % (name, i)) for i in range(k)]
+        procs = [subprocess.Popen(cmd + common + ["--out", os.path.join(tmp, "%s_%d.emw" % (name, i)), "--step-log", logs[i]],
+                                  env=env, stdout=subprocess.DEVNULL) for i in range(k)]
+        for p in procs:
+            if p.wait() != 0:
+                raise SystemExit("%s: a process failed (%d)" % (name, p.returncode))
+        each = [last_fps(log) for log in logs]
+        out["runs"][name] = {"frames_per_second": round(sum(f for f, _ in each), 1),
+                             "per_process": [round(f, 1) for f, _ in each], "updates": each[0][1],
+                             "load_before": round(load, 2), "load_after": round(os.getloadavg()[0], 2)}
+        print(name, out["runs"][name], file=sys.stderr, flush=True)
     r = out["runs"]
+    if "torch_1process_1thread" in r:
+        for name, _, _ in ceilings:
+            if name in r:
+                out[name + "_vs_1process_1thread"] = round(
+                    r[name]["frames_per_second"] / r["torch_1process_1thread"]["frames_per_second"], 2)
     k = "torch_%dprocesses_1thread" % a.processes
     if k in r and "torch_1process_1thread" in r:
         out["ddp_speedup_vs_1process_1thread"] = round(r[k]["frames_per_second"] / r["torch_1process_1thread"]["frames_per_second"], 2)

@@ -470,6 +470,24 @@ def _positive(ap, name, v, lo=1):
         ap.error("--%s: expected a whole number >= %d, found %s" % (name, lo, v))
 
 
+def limit_blas_threads(n):
+    """Sets the thread count of an OpenBLAS that is already loaded (numpy loads the system BLAS when
+    it is imported, and OpenBLAS reads OPENBLAS_NUM_THREADS only then: without this a "1 thread"
+    process ran 2 OpenBLAS threads on a 2-core machine, and 2 DDP processes 4). Returns whether an
+    OpenBLAS was found; other BLAS libraries are left alone."""
+    import ctypes
+    for name in ("libblas.so.3", "libopenblas.so.0"):
+        try:
+            lib = ctypes.CDLL(name, mode=os.RTLD_NOLOAD | os.RTLD_GLOBAL)
+        except (OSError, AttributeError):
+            continue
+        setter = getattr(lib, "openblas_set_num_threads", None)
+        if setter is not None:
+            setter(int(n))
+            return True
+    return False
+
+
 def main(argv=None):
     ap = parser()
     a = ap.parse_args(argv)
@@ -494,6 +512,9 @@ def main(argv=None):
     # is loaded: set it before importing torch, so K processes on K cores do not oversubscribe.
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = str(threads)
+    # numpy, imported with this module, has loaded that BLAS already and it sized its thread pool
+    # then (one per core): tell it directly too.
+    limit_blas_threads(threads)
     import torch
     import torch.distributed as dist
     dev = a.device

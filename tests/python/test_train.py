@@ -7,7 +7,7 @@ import os
 import numpy as np
 import pytest
 
-from conftest import SOURCE, python_env, run
+from conftest import SOURCE, in_ci, python_env, run
 import synth
 from envmotion import emw
 
@@ -123,3 +123,29 @@ def test_shards_train_as_the_whole_file(tmp_path, cli, data_dir, torch):
     py_train(["--data", str(tmp_path / "s.shards.json"), "--out", str(tmp_path / "b.emw"), "--step-log", str(tmp_path / "b.jsonl")] + base)
     a, b = steps(tmp_path / "a.jsonl"), steps(tmp_path / "b.jsonl")
     assert len(a) == 6 and len({s["epoch"] for s in a}) == 2 and [s["loss"] for s in a] == [s["loss"] for s in b]
+
+
+def test_blas_threads_follow_the_threads_option():
+    """numpy loads the system BLAS when envmotion.train is imported, and OpenBLAS sizes its thread
+    pool from OPENBLAS_NUM_THREADS only then (one thread per core by default): setting the variable
+    in main() came too late, and a "1 thread" process ran 2 OpenBLAS threads (2 DDP processes: 4 on
+    2 cores). limit_blas_threads tells the loaded library directly."""
+    import ctypes
+    from envmotion import train
+    try:
+        lib = ctypes.CDLL("libblas.so.3", mode=os.RTLD_NOLOAD)
+        get = lib.openblas_get_num_threads
+    except (OSError, AttributeError):
+        msg = "the loaded libblas.so.3 is not OpenBLAS (Debian: libopenblas0-pthread, tools/install_deps.sh)"
+        if in_ci():
+            pytest.fail("CI=true: " + msg)
+        pytest.skip(msg)
+    before = get()
+    try:
+        assert train.limit_blas_threads(1)
+        assert get() == 1
+        if (os.cpu_count() or 1) >= 2:
+            assert train.limit_blas_threads(2)
+            assert get() == 2
+    finally:
+        lib.openblas_set_num_threads(before)
