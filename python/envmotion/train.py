@@ -609,7 +609,7 @@ def main(argv=None):
         # Leave without tearing DDP down: torch 1.13 can deadlock there. The trainer's
         # DistributedDataParallel holds the gloo process group; destroying it (when `tr` goes out of
         # scope) joins gloo's worker threads with the GIL held, and a worker that is still freeing a
-        # tensor with a Python object waits for the GIL (seen in CI: rank 1 hung after writing
+        # tensor with a Python object waits for the GIL (seen in CI: one worker hung after writing
         # everything, main thread in ~ProcessGroupGloo -> std::thread::join, worker in
         # TensorImpl::destroy_pyobj_if_needed -> PyEval_AcquireThread). All output is written and
         # both ranks have passed the barrier.
