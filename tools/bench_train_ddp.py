@@ -54,57 +54,47 @@ def main():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
+    torch_1 = [sys.executable, "-m", "envmotion.train", "--threads", "1"]
+    ddp = [sys.executable, "-m", "envmotion.run", "--nproc_per_node", str(a.processes), "--monitor_interval", "0.2",
+           "--master_addr", "127.0.0.1"]
+    # (name, command, K): K copies of the command start together; frames/s = the sum of theirs.
     runs = [
-        ("cpp_1thread", [a.cli, "train", "--threads", "1"]),
-        ("cpp_2threads", [a.cli, "train", "--threads", "2"]),
-        ("torch_1process_1thread", [sys.executable, "-m", "envmotion.train", "--threads", "1"]),
-        ("torch_1process_2threads", [sys.executable, "-m", "envmotion.train", "--threads", "2"]),
-        ("torch_%dprocesses_1thread" % a.processes,
-         [sys.executable, "-m", "envmotion.run", "--nproc_per_node", str(a.processes), "--monitor_interval", "0.2",
-          "--master_addr", "127.0.0.1", "--master_port", str(port), "-m", "envmotion.train", "--threads", "1"]),
+        ("cpp_1thread", [a.cli, "train", "--threads", "1"], 1),
+        ("cpp_2threads", [a.cli, "train", "--threads", "2"], 1),
+        ("torch_1process_1thread", torch_1, 1),
+        ("torch_1process_2threads", [sys.executable, "-m", "envmotion.train", "--threads", "2"], 1),
+        ("torch_%dprocesses_1thread" % a.processes, ddp + ["--master_port", str(port), "-m"] + torch_1[2:], 1),
         # The same per-process batch (32 each, global 64): how DDP is used to go faster.
         ("torch_%dprocesses_1thread_batch%d" % (a.processes, 32 * a.processes),
-         [sys.executable, "-m", "envmotion.run", "--nproc_per_node", str(a.processes), "--monitor_interval", "0.2",
-          "--master_addr", "127.0.0.1", "--master_port", str(port + 1), "-m", "envmotion.train", "--threads", "1",
-          "--batch", str(32 * a.processes)]),
+         ddp + ["--master_port", str(port + 1), "-m"] + torch_1[2:] + ["--batch", str(32 * a.processes)], 1),
+        # K processes at once, no DDP: the machine's own ceiling for K processes.
+        ("torch_%dindependent_1thread" % a.processes, torch_1, a.processes),
+        ("torch_%dindependent_1thread_batch%d" % (a.processes, 32 // a.processes),
+         torch_1 + ["--batch", str(32 // a.processes)], a.processes),
     ]
-    torch_1 = [sys.executable, "-m", "envmotion.train", "--threads", "1"]
-    # K processes at once, no DDP: (name, per-process command, K); frames/s = the sum of theirs.
-    ceilings = [("torch_%dindependent_1thread" % a.processes, torch_1, a.processes),
-                ("torch_%dindependent_1thread_batch%d" % (a.processes, 32 // a.processes),
-                 torch_1 + ["--batch", str(32 // a.processes)], a.processes)]
     out = {"cpu": cpu_name(), "cores": os.cpu_count(), "hidden": a.hidden, "window": 30, "batch": 32, "epochs": 2,
            "data": a.data, "runs": {}}
-    for name, cmd in runs:
-        if name in a.skip:
-            continue
-        log = os.path.join(tmp, name + ".jsonl")
-        load = os.getloadavg()[0]
-        subprocess.run(cmd + common + ["--out", os.path.join(tmp, name + ".emw"), "--step-log", log], check=True, env=env,
-                       stdout=subprocess.DEVNULL)
-        fps, n = last_fps(log)
-        out["runs"][name] = {"frames_per_second": round(fps, 1), "updates": n, "load_before": round(load, 2),
-                             "load_after": round(os.getloadavg()[0], 2)}
-        print(name, out["runs"][name], file=sys.stderr, flush=True)
-    for name, cmd, k in ceilings:
+    for name, cmd, k in runs:
         if name in a.skip:
             continue
         load = os.getloadavg()[0]
-        logs = [os.path.join(tmp, "%s_%d.jsonl" % (name, i)) for i in range(k)]
-        procs = [subprocess.Popen(cmd + common + ["--out", os.path.join(tmp, "%s_%d.emw" % (name, i)), "--step-log", logs[i]],
-                                  env=env, stdout=subprocess.DEVNULL) for i in range(k)]
+        tags = [name] if k == 1 else ["%s_%d" % (name, i) for i in range(k)]
+        logs = [os.path.join(tmp, t + ".jsonl") for t in tags]
+        procs = [subprocess.Popen(cmd + common + ["--out", os.path.join(tmp, t + ".emw"), "--step-log", log], env=env,
+                                  stdout=subprocess.DEVNULL) for t, log in zip(tags, logs)]
         for p in procs:
             if p.wait() != 0:
                 raise SystemExit("%s: a process failed (%d)" % (name, p.returncode))
         each = [last_fps(log) for log in logs]
-        out["runs"][name] = {"frames_per_second": round(sum(f for f, _ in each), 1),
-                             "per_process": [round(f, 1) for f, _ in each], "updates": each[0][1],
+        out["runs"][name] = {"frames_per_second": round(sum(f for f, _ in each), 1), "updates": each[0][1],
                              "load_before": round(load, 2), "load_after": round(os.getloadavg()[0], 2)}
+        if k > 1:
+            out["runs"][name]["per_process"] = [round(f, 1) for f, _ in each]
         print(name, out["runs"][name], file=sys.stderr, flush=True)
     r = out["runs"]
     if "torch_1process_1thread" in r:
-        for name, _, _ in ceilings:
-            if name in r:
+        for name, _, k in runs:
+            if k > 1 and name in r:
                 out[name + "_vs_1process_1thread"] = round(
                     r[name]["frames_per_second"] / r["torch_1process_1thread"]["frames_per_second"], 2)
     k = "torch_%dprocesses_1thread" % a.processes
