@@ -182,6 +182,63 @@ TEST_CASE("an unreachable lock is released (over-stretch); the foot steps on an 
     MESSAGE("released at frames " << releases[0] << ", " << releases[1] << "; step lift " << max_lift << " m");
 }
 
+TEST_CASE("a forced release's step lifts before it travels and lands vertically (step_lift_share); 0 gives the earlier step") {
+    // The release setup of the test above; the step's frames after the release, for step_lift_share
+    // 0.2 (the default) and 0 (travel and lift by the lock weight). Known answers, blend-out 5
+    // frames, u = 0.2 k in the step's k-th frame (k = 1: the release frame): travel towards the
+    // prediction 1 - smoothstep((u - 0.2) / 0.6) = 1, 0.741, 0.259, 0 and lift 4 u (1 - u) h.
+    const auto s = fl_biped();
+    const float knee = 0.3f;
+    const float h = 0.08f + 0.84f * std::cos(0.5f * knee) + 0.05f;
+    std::array<float, 2> first_move{}, gap{};
+    for (int variant = 0; variant < 2; ++variant) {
+        FlBipedPose p(s);
+        rt::FootLock lock(s);
+        rt::FootLockOptions o;
+        o.max_root_distance = 10.0f;
+        o.speed_on = o.speed_off = 100.0f;
+        o.heel_off = false;
+        o.step_lift_share = variant == 0 ? 0.2f : 0.0f;
+        int release = -1;
+        Vec3<float> held = Vec3<float>::Zero(), before = Vec3<float>::Zero();
+        for (int t = 0; t < 14; ++t) {
+            p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);
+            const Vec3<float> pred = p.pos("LeftFoot");
+            if (release < 0) held = lock.lock_position(0);
+            const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f, {}, 30.0f, o);
+            const Vec3<float> ankle = p.pos("LeftFoot");
+            if (r.released & 1u) release = t;
+            if (release < 0) {
+                before = ankle;
+                continue;
+            }
+            const int k = t - release + 1;
+            const float u = 0.2f * static_cast<float>(k);
+            if (k == 1) {
+                first_move[static_cast<std::size_t>(variant)] = std::hypot(ankle.x() - before.x(), ankle.z() - before.z());
+                gap[static_cast<std::size_t>(variant)] = std::hypot(held.x() - pred.x(), held.z() - pred.z());
+            }
+            if (variant == 0 && k == 4) {  // travel 0: above the prediction by the arc, exactly (reachable)
+                CHECK(std::hypot(ankle.x() - pred.x(), ankle.z() - pred.z()) < 1e-3f);
+                CHECK(ankle.y() - pred.y() == doctest::Approx(4.0f * u * (1.0f - u) * o.step_height).epsilon(1e-2));
+            }
+            if (variant == 0 && k == 2) {  // travel 0.741 of the way from the prediction to the lock, horizontally
+                const Vec3<float> want = pred + (held - pred) * (1.0f - 0.2592593f);
+                CHECK(std::hypot(ankle.x() - want.x(), ankle.z() - want.z()) < 2e-3f);
+            }
+            if (k == 5) break;
+        }
+        REQUIRE(release == 7);
+    }
+    // In the release frame the lifted step leaves vertically; the earlier one already travels
+    // 1 - smoothstep(0.8) = 10.4 % of the lock-to-prediction gap along the ground.
+    MESSAGE("first step frame moves the ankle " << first_move[0] << " m (lift share 0.2) vs " << first_move[1] << " m (0) of a "
+                                                << gap[1] << " m gap");
+    CHECK(gap[0] == doctest::Approx(gap[1]));
+    CHECK(first_move[0] < 1e-3f);
+    CHECK(first_move[1] == doctest::Approx(0.104f * gap[1]).epsilon(0.1));
+}
+
 TEST_CASE("heel-off: an over-stretched locked foot pivots about its locked toe (toe within 1 mm, hip at 0.97 x leg length) before any release") {
     const auto s = fl_biped();
     const float knee = 0.6f, L = 0.84f;

@@ -149,12 +149,18 @@ struct FootLockOptions {
     int blend_out_frames = 5;
     /// Release early when the hip is farther than max_stretch x (thigh + shin) from the locked
     /// ankle, or the root (horizontally) farther than max_root_distance from it: the foot then
-    /// steps to the predicted position over blend_out_frames, lifted on an arc of step_height
-    /// (4 w (1 - w) x step_height, w the lock weight), and plants again there if it is still in
-    /// contact (the network's stride is shorter than the path's: the foot keeps up by stepping
-    /// rather than sliding).
+    /// steps to the predicted position and plants again there if it is still in contact (the
+    /// network's stride is shorter than the path's: the foot keeps up by stepping rather than
+    /// sliding). The step takes step_frames frames (0: blend_out_frames); with u its progress
+    /// (0 -> 1), the ankle rises on the arc 4 u (1 - u) x step_height and travels towards the
+    /// predicted position along a smoothstep over u in [step_lift_share, 1 - step_lift_share]
+    /// (at most 0.45): it leaves the ground and lands vertically, as a foot does at toe-off and
+    /// heel strike, instead of setting off along the ground. step_lift_share 0 = the earlier
+    /// step: travel = 1 - w and lift 4 w (1 - w) x step_height, w the lock weight.
     float max_stretch = 1.0f;
     float max_root_distance = 0.6f;
+    int step_frames = 0;
+    float step_lift_share = 0.2f;
     /// Heel-off: a locked foot whose leg would be stretched beyond heel_off_stretch x (thigh +
     /// shin) pivots about its locked toe joint (the heel rises, the ball of the foot stays where
     /// it landed, as at the end of a real stance), by the smallest angle up to heel_off_max_angle
@@ -294,14 +300,23 @@ public:
             // 3. Weight = smoothstep(phase); the phase rises by 1 / blend_in_frames per locked frame
             // and falls by 1 / blend_out_frames per released one (continuous when contact toggles).
             if (st.locked) st.phase = o.blend_in_frames > 0 ? std::min(1.0f, st.phase + 1.0f / static_cast<float>(o.blend_in_frames)) : 1.0f;
-            else st.phase = o.blend_out_frames > 0 ? st.phase - 1.0f / static_cast<float>(o.blend_out_frames) : 0.0f;
+            else {
+                const int k = st.stepping && o.step_frames > 0 ? o.step_frames : o.blend_out_frames;
+                st.phase = k > 0 ? st.phase - 1.0f / static_cast<float>(k) : 0.0f;
+            }
             if (st.phase < 1e-4f) st.phase = 0.0f;  // k steps of 1 / k do not sum to exactly 1 in float
             st.w = detail::smoothstep01(st.phase);
             out.weight[side] = st.w;
             if (st.w <= 0.0f) continue;
             // 4. Solve the leg towards the (blended) lock; a forced release steps on an arc.
             math::Vec3<float> target = ankle + (st.eff_pos - ankle) * st.w;
-            if (st.stepping) target.y() += 4.0f * st.w * (1.0f - st.w) * o.step_height;
+            if (st.stepping) {
+                const float u = 1.0f - st.phase, a = std::clamp(o.step_lift_share, 0.0f, 0.45f);
+                const float travel = a > 0.0f ? 1.0f - detail::smoothstep01((u - a) / (1.0f - 2.0f * a)) : st.w;
+                target = ankle + (st.eff_pos - ankle) * travel;
+                const float arc = a > 0.0f ? u : st.w;
+                target.y() += 4.0f * arc * (1.0f - arc) * o.step_height;
+            }
             const math::Quat<float> foot_w = foot_rot.slerp(st.w, st.eff_foot).normalized();
             const math::Quat<float> toe_w = toe_rot.slerp(st.w, st.lock_toe).normalized();
             const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
