@@ -14469,13 +14469,13 @@ struct FootLockOptions {
     float speed_off = 1.6f;
     /// Frames over which a lock blends in after contact starts and out after it ends (the lock
     /// weight follows a smoothstep over k / frames; 0 = switch at once).
-    int blend_in_frames = 3;
+    int blend_in_frames = 2;
     int blend_out_frames = 5;
     /// Release early when the hip is farther than max_stretch x (thigh + shin) from the locked
     /// ankle, or the root (horizontally) farther than max_root_distance from it: the foot then
     /// steps to the predicted position and plants again there if it is still in contact (the
     /// network's stride is shorter than the path's: the foot keeps up by stepping rather than
-    /// sliding). The step takes step_frames frames (0: blend_out_frames); with u its progress
+    /// sliding). The step takes step_frames frames (0.2 s at 30 fps; 0: blend_out_frames); with u its progress
     /// (0 -> 1), the ankle rises on the arc 4 u (1 - u) x step_height and travels towards the
     /// predicted position along a smoothstep over u in [step_lift_share, 1 - step_lift_share]
     /// (at most 0.45): it leaves the ground and lands vertically, as a foot does at toe-off and
@@ -14483,8 +14483,8 @@ struct FootLockOptions {
     /// step: travel = 1 - w and lift 4 w (1 - w) x step_height, w the lock weight.
     float max_stretch = 1.0f;
     float max_root_distance = 0.6f;
-    int step_frames = 0;
-    float step_lift_share = 0.2f;
+    int step_frames = 6;
+    float step_lift_share = 0.15f;
     /// Heel-off: a locked foot whose leg would be stretched beyond heel_off_stretch x (thigh +
     /// shin) pivots about its locked toe joint (the heel rises, the ball of the foot stays where
     /// it landed, as at the end of a real stance), by the smallest angle up to heel_off_max_angle
@@ -14496,10 +14496,21 @@ struct FootLockOptions {
     float heel_off_max_angle = 1.0f;
     float step_height = 0.06f;
     /// With the model's contact values: when neither foot is in contact by them, the lower foot
-    /// counts as planted if the kinematic estimate above finds it so (on the ground reference,
-    /// slower than speed_on). A walking body is always supported; a model that misses a contact
-    /// (both values low while a foot rests on the ground) would let that foot slide.
+    /// counts as planted if it rests on the ground: the kinematic estimate above finds it so, or
+    /// it is within height_on of the ground reference and slower than support_fallback_speed. A
+    /// walking body is always supported; a model that misses a contact (both values low while a
+    /// foot rests on the ground) would let that foot slide.
     bool support_fallback = true;
+    /// The fallback also takes the lower foot when it is within height_on of the ground
+    /// reference and slower than this (m/s), although the kinematic estimate's speed_on says it
+    /// moves: a foot that glides along the ground with the root is not swinging (a swing foot
+    /// passes the ground at 2-3x the walking speed, and the other foot then stands).
+    float support_fallback_speed = 2.0f;
+    /// A foot in a catch-up step (after a forced release) supports nothing, whatever the model's
+    /// contact value says: the fallback then plants the other foot if it rests on the ground.
+    /// (Recorded input: the network often keeps one foot "in contact" and lets the other glide
+    /// with the root; without this the body stood on neither while the first one stepped.)
+    bool support_during_step = true;
     /// A foot that is not planted is kept at least swing_clearance above the lowest point (ankle
     /// or toe) of a planted one, in proportion to the planted foot's lock weight: the ground is
     /// where the stance foot stands, and the network's swing foot, whose height it does not
@@ -14569,6 +14580,7 @@ public:
             const float h = low.y() - floor - ground_ref_;
             st.kinematic = st.kinematic ? !(h > o.height_off || speed > o.speed_off) : (h < o.height_on && speed < o.speed_on);
             st.low_height = low.y();
+            st.resting = st.kinematic || (h < o.height_on && speed < o.support_fallback_speed);
             bool contact;
             if (model_contact.size() >= 2) {
                 const float v = model_contact[side];
@@ -14581,12 +14593,16 @@ public:
             }
             st.contact = contact;
         }
-        if (model_contact.size() >= 2 && o.support_fallback && !state_[0].contact && !state_[1].contact) {
-            // No support by the model's values: the lower foot, if it rests on the ground.
-            const std::size_t lower = state_[0].low_height <= state_[1].low_height ? 0 : 1;
-            if (state_[lower].kinematic) {
-                state_[lower].contact = true;
-                out.contact[lower] = 1.0f;
+        // A foot in a catch-up step (support_during_step) stands on nothing, whatever its contact says.
+        const auto in_step = [&](std::size_t side) { return o.support_during_step && state_[side].stepping && state_[side].phase > 0.0f; };
+        const auto supports = [&](std::size_t side) { return state_[side].contact && !in_step(side); };
+        if (model_contact.size() >= 2 && o.support_fallback && !supports(0) && !supports(1)) {
+            // No support by the model's values: the lower foot (the other one while that steps), if it rests on the ground.
+            std::size_t foot = state_[0].low_height <= state_[1].low_height ? 0 : 1;
+            if (in_step(foot)) foot = 1 - foot;
+            if (!in_step(foot) && state_[foot].resting) {
+                state_[foot].contact = true;
+                out.contact[foot] = 1.0f;
             }
         }
         for (std::size_t side = 0; side < 2; ++side) {
@@ -14716,7 +14732,7 @@ private:
     }
 
     struct Leg {
-        bool contact = false, contact_model = false, kinematic = false, locked = false, stepping = false, have_prev = false;
+        bool contact = false, contact_model = false, kinematic = false, resting = false, locked = false, stepping = false, have_prev = false;
         float low_height = 0.0f;  ///< world height of the lower of ankle and toe this frame (before the lock)
         float phase = 0.0f;  ///< blend phase in [0, 1]
         float w = 0.0f;      ///< lock weight = smoothstep(phase)

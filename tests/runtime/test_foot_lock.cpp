@@ -75,7 +75,8 @@ TEST_CASE("a planted foot stays put (< 1 mm) while the pelvis moves; the knee ke
     const auto s = fl_biped();
     FlBipedPose p(s);
     rt::FootLock lock(s);
-    rt::FootLockOptions o;  // blend in 3, out 5
+    rt::FootLockOptions o;
+    o.blend_in_frames = 3;  // the known answers below are for 3 (default 2); out 5 (the default)
     // The network's pose slides with the root at 0.3 m/s (1 cm per frame): the predicted feet
     // skate. Knees bent 0.6 rad; the ankle 0.08 m and the toe 0.02 m above the floor (contact).
     const float knee = 0.6f;
@@ -148,6 +149,7 @@ TEST_CASE("an unreachable lock is released (over-stretch); the foot steps on an 
     o.max_root_distance = 10.0f;  // only the stretch test
     o.speed_on = o.speed_off = 100.0f;
     o.heel_off = false;  // the flat foot's release (heel-off: the next test)
+    o.step_frames = 5;   // the step's frames below
     const float knee = 0.3f;
     const float h = 0.08f + 0.84f * std::cos(0.5f * knee) + 0.05f;
     std::vector<int> releases;
@@ -184,8 +186,8 @@ TEST_CASE("an unreachable lock is released (over-stretch); the foot steps on an 
 
 TEST_CASE("a forced release's step lifts before it travels and lands vertically (step_lift_share); 0 gives the earlier step") {
     // The release setup of the test above; the step's frames after the release, for step_lift_share
-    // 0.2 (the default) and 0 (travel and lift by the lock weight). Known answers, blend-out 5
-    // frames, u = 0.2 k in the step's k-th frame (k = 1: the release frame): travel towards the
+    // 0.2 (default 0.15) and 0 (travel and lift by the lock weight). Known answers, a step of 5
+    // frames (default 6), u = 0.2 k in the step's k-th frame (k = 1: the release frame): travel towards the
     // prediction 1 - smoothstep((u - 0.2) / 0.6) = 1, 0.741, 0.259, 0 and lift 4 u (1 - u) h.
     const auto s = fl_biped();
     const float knee = 0.3f;
@@ -199,6 +201,7 @@ TEST_CASE("a forced release's step lifts before it travels and lands vertically 
         o.speed_on = o.speed_off = 100.0f;
         o.heel_off = false;
         o.step_lift_share = variant == 0 ? 0.2f : 0.0f;
+        o.step_frames = 5;
         int release = -1;
         Vec3<float> held = Vec3<float>::Zero(), before = Vec3<float>::Zero();
         for (int t = 0; t < 14; ++t) {
@@ -397,6 +400,71 @@ TEST_CASE("support fallback: with the model's contacts both off, the lower foot 
             if (t == 0) first = p.pos("LeftFoot");
             if (t >= 2) CHECK((p.pos("LeftFoot") - first).norm() < 1e-3f);
         }
+    }
+}
+
+TEST_CASE("support fallback speed: a low foot gliding with the root at 1.8 m/s is planted (below support_fallback_speed 2), not at 0.8") {
+    const auto s = fl_biped();
+    const float knee = 0.6f;
+    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);  // toe 2 cm above the floor
+    for (float limit : {2.0f, 0.8f}) {
+        CAPTURE(limit);
+        FlBipedPose p(s);
+        rt::FootLock lock(s);
+        rt::FootLockOptions o;
+        o.support_fallback_speed = limit;
+        o.max_stretch = o.max_root_distance = 100.0f;  // no release: only the choice of support
+        const std::array<float, 2> model{0.1f, 0.2f};  // the model misses both contacts
+        int planted = 0;
+        for (int t = 0; t < 10; ++t) {
+            // The whole pose glides forward 6 cm per frame (1.8 m/s, faster than the kinematic
+            // estimate's speed_off 1.6), the left foot 2 mm lower.
+            p.set(Vec3<float>(0, h, 0.06f * static_cast<float>(t)), knee);
+            p.trans[*s.find("LeftUpLeg")].y() -= 0.002f;
+            em::skeleton::forward_kinematics(s, std::span<const Quat<float>>(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world));
+            const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f,
+                                      std::span<const float>(model), 30.0f, o);
+            CHECK((r.locked & 2u) == 0u);  // the higher foot never
+            // From the 2nd frame (the first has no speed yet and the estimate plants any low foot).
+            if (t >= 1 && r.contact[0] == 1.0f) ++planted;
+        }
+        if (limit > 1.9f) CHECK(planted == 9);  // 1.8 m/s < 2: the gliding foot is held, frame after frame
+        else CHECK(planted == 0);               // faster than the estimate's limits and this one: swinging, left alone
+    }
+}
+
+TEST_CASE("support during a catch-up step: the model keeps the right foot in contact while it steps; the left, resting, is planted meanwhile") {
+    // The right foot's contact stays on (1.0) while the pelvis drags it until a forced release; the
+    // left one's stays off (0.0) while it glides along with the pelvis at 0.6 m/s, 2 cm above the floor.
+    const auto s = fl_biped();
+    const float knee = 0.6f;
+    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);
+    for (bool rule : {true, false}) {
+        CAPTURE(rule);
+        FlBipedPose p(s);
+        rt::FootLock lock(s);
+        rt::FootLockOptions o;
+        o.support_during_step = rule;
+        o.heel_off = false;
+        o.max_root_distance = 0.3f;
+        o.step_frames = 5;  // the step's frames counted below
+        o.speed_on = 0.5f;  // the gliding left foot is not planted by the kinematic estimate itself
+        const std::array<float, 2> model{0.0f, 1.0f};
+        int release = -1, left_planted_in_step = 0, left_planted_outside = 0;
+        for (int t = 0; t < 40; ++t) {
+            p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);
+            em::skeleton::forward_kinematics(s, std::span<const Quat<float>>(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world));
+            const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f,
+                                      std::span<const float>(model), 30.0f, o);
+            if ((r.released & 2u) && release < 0) release = t;
+            const bool stepping = release >= 0 && t > release && t < release + 5;  // phases 0.6 .. 0 after the release frame
+            if (r.contact[0] == 1.0f) ++(stepping ? left_planted_in_step : left_planted_outside);
+            if (release >= 0 && t == release + 5) break;
+        }
+        REQUIRE(release > 0);
+        CHECK(left_planted_outside == 0);  // the right foot supports the body before and after its step
+        if (rule) CHECK(left_planted_in_step == 4);
+        else CHECK(left_planted_in_step == 0);
     }
 }
 
