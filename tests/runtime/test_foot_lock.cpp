@@ -40,11 +40,17 @@ struct FlBipedPose {
         for (auto& q : rot) q = Quat<float>::Identity();
         for (const char* side : {"Left", "Right"}) {
             rot[*s.find(std::string(side) + "UpLeg")] = fl_about_x(-0.5f * knee);  // thigh forward (+Z)
-            rot[*s.find(std::string(side) + "Leg")] = fl_about_x(knee);           // shin back
+            rot[*s.find(std::string(side) + "Leg")] = fl_about_x(knee);            // shin back
             rot[*s.find(std::string(side) + "Foot")] = fl_about_x(-0.5f * knee);
         }
         trans[0] = hips;
-        em::skeleton::forward_kinematics(s, std::span<const Quat<float>>(rot), std::span<const Vec3<float>>(trans), std::span(world));
+        update();
+    }
+    /// Forward kinematics again (after editing rot / trans by hand).
+    void update() { em::skeleton::forward_kinematics(s, std::span<const Quat<float>>(rot), std::span<const Vec3<float>>(trans), std::span(world)); }
+    /// One foot-lock frame on this pose (floor at 0, 30 fps); model: the model's contact values (none: the kinematic estimate).
+    rt::FootLockFrame lock_frame(rt::FootLock& lock, const rt::FootLockOptions& o, std::span<const float> model = {}) {
+        return lock.apply(s, std::span(rot), std::span<const Vec3<float>>(trans), std::span(world), 0.0f, model, 30.0f, o);
     }
     Vec3<float> pos(const char* j) const { return world[*s.find(j)].translation; }
 };
@@ -88,7 +94,7 @@ TEST_CASE("a planted foot stays put (< 1 mm) while the pelvis moves; the knee ke
     for (int t = 0; t < 25; ++t) {
         p.set(Vec3<float>(0, h, 0.01f * static_cast<float>(t)), knee);
         const Vec3<float> pred_ankle = p.pos("LeftFoot"), pred_knee = p.pos("LeftLeg"), pred_hip = p.pos("LeftUpLeg");
-        const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f, {}, 30.0f, o);
+        const auto r = p.lock_frame(lock, o);
         wl.push_back(r.weight[0]);
         const Vec3<float> ankle = p.pos("LeftFoot");
         if (t == 0) {
@@ -130,7 +136,7 @@ TEST_CASE("a planted foot stays put (< 1 mm) while the pelvis moves; the knee ke
     for (int k = 1; k <= 6; ++k) {
         p.set(Vec3<float>(0, h, 0.24f + 0.01f * static_cast<float>(k)), 1.2f);
         const Vec3<float> pred = p.pos("LeftFoot");
-        const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f, {}, 30.0f, o);
+        const auto r = p.lock_frame(lock, o);
         const double x = std::max(0.0, 1.0 - k / 5.0);
         const double w = x * x * (3 - 2 * x);
         CHECK(r.weight[0] == doctest::Approx(w).epsilon(1e-5));
@@ -159,7 +165,7 @@ TEST_CASE("an unreachable lock is released (over-stretch); the foot steps on an 
         const Vec3<float> hip = p.pos("LeftUpLeg");
         const Vec3<float> pred = p.pos("LeftFoot");
         const Vec3<float> held = lock.lock_position(0);
-        const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f, {}, 30.0f, o);
+        const auto r = p.lock_frame(lock, o);
         if (r.released & 1u) {
             releases.push_back(t);
             // Released in the first frame where the hip is farther than the leg's length from the lock.
@@ -169,7 +175,7 @@ TEST_CASE("an unreachable lock is released (over-stretch); the foot steps on an 
             p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);
         }
         if (!releases.empty() && t > releases.back() && t < releases.back() + 5) {
-            CHECK_FALSE(lock.locked(0));                                    // stepping
+            CHECK_FALSE(lock.locked(0));                                      // stepping
             max_lift = std::max(max_lift, p.pos("LeftFoot").y() - pred.y());  // on an arc above the prediction
         }
         if (!releases.empty() && t == releases.back() + 5) {
@@ -208,7 +214,7 @@ TEST_CASE("a forced release's step lifts before it travels and lands vertically 
             p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);
             const Vec3<float> pred = p.pos("LeftFoot");
             if (release < 0) held = lock.lock_position(0);
-            const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f, {}, 30.0f, o);
+            const auto r = p.lock_frame(lock, o);
             const Vec3<float> ankle = p.pos("LeftFoot");
             if (r.released & 1u) release = t;
             if (release < 0) {
@@ -259,7 +265,7 @@ TEST_CASE("heel-off: an over-stretched locked foot pivots about its locked toe (
         Vec3<float> landed_toe = Vec3<float>::Zero(), landed_ankle = Vec3<float>::Zero();
         for (int t = 0; t < 40; ++t) {
             p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);
-            const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f, {}, 30.0f, o);
+            const auto r = p.lock_frame(lock, o);
             if (t == 0) {
                 landed_toe = p.pos("LeftToeBase");
                 landed_ankle = p.pos("LeftFoot");
@@ -314,8 +320,7 @@ TEST_CASE("model contact values: hysteresis between contact_off and contact_on")
     for (int t = 0; t < 7; ++t) {
         p.set(Vec3<float>(0, h, 0), 0.4f);
         const float c[2] = {seq[t], 0.0f};
-        const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f,
-                                  std::span<const float>(c, 2), 30.0f, o);
+        const auto r = p.lock_frame(lock, o, std::span<const float>(c, 2));
         CHECK(lock.locked(0) == want[t]);
         CHECK_FALSE(lock.locked(1));
         CHECK(r.contact[0] == seq[t]);
@@ -384,9 +389,8 @@ TEST_CASE("support fallback: with the model's contacts both off, the lower foot 
             // network's left foot stays 2 mm lower than its right (the pose slides with the pelvis).
             p.set(Vec3<float>(0, h, t < 4 ? 0.0f : 0.01f * static_cast<float>(t - 3)), knee);
             p.trans[*s.find("LeftUpLeg")].y() -= 0.002f;
-            em::skeleton::forward_kinematics(s, std::span<const Quat<float>>(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world));
-            const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f,
-                                      std::span<const float>(model), 30.0f, o);
+            p.update();
+            const auto r = p.lock_frame(lock, o, model);
             if (!fallback) {
                 CHECK(r.locked == 0u);
                 CHECK(r.contact[0] == doctest::Approx(0.1f));
@@ -421,9 +425,8 @@ TEST_CASE("support fallback speed: a low foot gliding with the root at 1.8 m/s i
             // estimate's speed_off 1.6), the left foot 2 mm lower.
             p.set(Vec3<float>(0, h, 0.06f * static_cast<float>(t)), knee);
             p.trans[*s.find("LeftUpLeg")].y() -= 0.002f;
-            em::skeleton::forward_kinematics(s, std::span<const Quat<float>>(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world));
-            const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f,
-                                      std::span<const float>(model), 30.0f, o);
+            p.update();
+            const auto r = p.lock_frame(lock, o, model);
             CHECK((r.locked & 2u) == 0u);  // the higher foot never
             // From the 2nd frame (the first has no speed yet and the estimate plants any low foot).
             if (t >= 1 && r.contact[0] == 1.0f) ++planted;
@@ -453,9 +456,8 @@ TEST_CASE("support during a catch-up step: the model keeps the right foot in con
         int release = -1, left_planted_in_step = 0, left_planted_outside = 0;
         for (int t = 0; t < 40; ++t) {
             p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);
-            em::skeleton::forward_kinematics(s, std::span<const Quat<float>>(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world));
-            const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f,
-                                      std::span<const float>(model), 30.0f, o);
+            p.update();
+            const auto r = p.lock_frame(lock, o, model);
             if ((r.released & 2u) && release < 0) release = t;
             const bool stepping = release >= 0 && t > release && t < release + 5;  // phases 0.6 .. 0 after the release frame
             if (r.contact[0] == 1.0f) ++(stepping ? left_planted_in_step : left_planted_outside);
@@ -484,10 +486,9 @@ TEST_CASE("swing clearance: a foot less planted than the other is kept swing_cle
             // The network puts the swing foot 1.5 cm lower than the planted one (its right hip lower).
             p.set(Vec3<float>(0, h, 0.005f * static_cast<float>(t)), knee);
             p.trans[*s.find("RightUpLeg")].y() -= 0.015f;
-            em::skeleton::forward_kinematics(s, std::span<const Quat<float>>(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world));
+            p.update();
             const float pred_low = std::min(p.pos("RightFoot").y(), p.pos("RightToeBase").y());
-            const auto r = lock.apply(s, std::span(p.rot), std::span<const Vec3<float>>(p.trans), std::span(p.world), 0.0f,
-                                      std::span<const float>(model), 30.0f, o);
+            const auto r = p.lock_frame(lock, o, model);
             const float planted_low = std::min(p.pos("LeftFoot").y(), p.pos("LeftToeBase").y());
             const float swing_low = std::min(p.pos("RightFoot").y(), p.pos("RightToeBase").y());
             if (clearance == 0.0f) {
