@@ -55,6 +55,16 @@ struct FlBipedPose {
     Vec3<float> pos(const char* j) const { return world[*s.find(j)].translation; }
 };
 
+/// Options of the release tests: only the over-stretch test releases (no root-distance limit),
+/// and the kinematic estimate finds the low foot planted at any speed.
+rt::FootLockOptions stretch_release_options(bool heel_off) {
+    rt::FootLockOptions o;
+    o.max_root_distance = 10.0f;
+    o.speed_on = o.speed_off = 100.0f;
+    o.heel_off = heel_off;
+    return o;
+}
+
 float fl_knee_side(const Vec3<float>& hip, const Vec3<float>& knee, const Vec3<float>& ankle, const Vec3<float>& ref) {
     const Vec3<float> u = (ankle - hip).normalized();
     const Vec3<float> v = (knee - hip) - u * (knee - hip).dot(u);
@@ -151,11 +161,8 @@ TEST_CASE("an unreachable lock is released (over-stretch); the foot steps on an 
     const auto s = fl_biped();
     FlBipedPose p(s);
     rt::FootLock lock(s);
-    rt::FootLockOptions o;
-    o.max_root_distance = 10.0f;  // only the stretch test
-    o.speed_on = o.speed_off = 100.0f;
-    o.heel_off = false;  // the flat foot's release (heel-off: the next test)
-    o.step_frames = 5;   // the step's frames below
+    rt::FootLockOptions o = stretch_release_options(false);  // the flat foot's release (heel-off: the next test)
+    o.step_frames = 5;                                       // the step's frames below
     const float knee = 0.3f;
     const float h = 0.08f + 0.84f * std::cos(0.5f * knee) + 0.05f;
     std::vector<int> releases;
@@ -202,10 +209,7 @@ TEST_CASE("a forced release's step lifts before it travels and lands vertically 
     for (int variant = 0; variant < 2; ++variant) {
         FlBipedPose p(s);
         rt::FootLock lock(s);
-        rt::FootLockOptions o;
-        o.max_root_distance = 10.0f;
-        o.speed_on = o.speed_off = 100.0f;
-        o.heel_off = false;
+        rt::FootLockOptions o = stretch_release_options(false);
         o.step_lift_share = variant == 0 ? 0.2f : 0.0f;
         o.step_frames = 5;
         int release = -1;
@@ -258,10 +262,7 @@ TEST_CASE("heel-off: an over-stretched locked foot pivots about its locked toe (
     for (bool heel : {false, true}) {
         FlBipedPose p(s);
         rt::FootLock lock(s);
-        rt::FootLockOptions o;
-        o.max_root_distance = 10.0f;
-        o.speed_on = o.speed_off = 100.0f;
-        o.heel_off = heel;
+        rt::FootLockOptions o = stretch_release_options(heel);
         Vec3<float> landed_toe = Vec3<float>::Zero(), landed_ankle = Vec3<float>::Zero();
         for (int t = 0; t < 40; ++t) {
             p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);
