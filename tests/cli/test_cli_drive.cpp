@@ -10,6 +10,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <array>
+#include <cstdint>
 #include <cstdlib>
 #include <fstream>
 #include <string>
@@ -66,6 +68,30 @@ TEST_CASE("drive: a real clip through the bundled corridor; the BVH, CSV, SVG an
     CHECK(summary["per_frame"]["head_height_m"].size() == frames);
     CHECK(summary["sensor_on_frames"].get<std::size_t>() > 30);
     CHECK(summary["crouch_frames"].get<std::size_t>() > 5);  // the low ceiling makes the seated input crouch
+    // Every flag bit a frame can carry is named (values as runtime::DriverFlag); the lock weights
+    // agree with the foot_locked bits frame by frame, and a walk locks both feet at some point.
+    const auto& bits = summary["flag_bits"];
+    CHECK(bits["foot_locked_left"] == 512);
+    CHECK(bits["foot_locked_right"] == 1024);
+    CHECK(bits["smoothed"] == 256);
+    std::uint32_t named = 0;
+    for (const auto& [k, v] : bits.items()) named |= v.get<std::uint32_t>();
+    const auto& lock = summary["per_frame"]["foot_lock_weight"];
+    REQUIRE(lock.size() == frames);
+    std::array<std::size_t, 2> locked{};
+    for (std::size_t f = 0; f < frames; ++f) {
+        const auto fl = summary["per_frame"]["flags"][f].get<std::uint32_t>();
+        CHECK((fl & ~named) == 0u);
+        for (std::size_t side = 0; side < 2; ++side) {
+            const double w = lock[f][side];
+            CHECK(w >= 0.0);
+            CHECK(w <= 1.0);
+            CHECK((w > 0.0) == ((fl & (side == 0 ? 512u : 1024u)) != 0u));
+            locked[side] += w > 0.0 ? 1 : 0;
+        }
+    }
+    CHECK(locked[0] > 0);
+    CHECK(locked[1] > 0);
     // BVH read back: the model's joints, metres, the frames of the summary, FK = motion.csv positions.
     const auto clip = em::io::read_bvh<double>(dir / "run" / "motion.bvh");
     CHECK(clip.frames() == frames);

@@ -117,7 +117,8 @@ inline DriveResult drive(AvatarDriver& driver, PoseSource& source, const RootPat
 }
 
 /// summary.json of a driven sequence: frames, fps, kernel, per-frame head height, posture label,
-/// sensor state and step time, and their aggregates.
+/// sensor state, step time, status flags (every DriverFlag, named in flag_bits) and the foot
+/// lock's weights [left, right], and their aggregates.
 inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverModel& m) {
     nlohmann::ordered_json j;
     const std::size_t n = r.frames.size();
@@ -131,7 +132,7 @@ inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverMo
     us.reserve(n);
     nlohmann::ordered_json head = nlohmann::ordered_json::array(), posture = nlohmann::ordered_json::array(),
                            sensor = nlohmann::ordered_json::array(), timing = nlohmann::ordered_json::array(),
-                           flags = nlohmann::ordered_json::array();
+                           flags = nlohmann::ordered_json::array(), lock = nlohmann::ordered_json::array();
     for (const auto& f : r.frames) {
         crouched += f.crouched ? 1 : 0;
         sensor_frames += f.sensor_on ? 1 : 0;
@@ -141,6 +142,7 @@ inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverMo
         sensor.push_back(f.sensor_on);
         timing.push_back(std::round(f.step_seconds * 1e8) / 1e2);
         flags.push_back(f.flags);
+        lock.push_back({std::round(f.foot_lock_weight[0] * 1e4) / 1e4, std::round(f.foot_lock_weight[1] * 1e4) / 1e4});
         us.push_back(f.step_seconds * 1e6);
     }
     std::sort(us.begin(), us.end());
@@ -148,8 +150,18 @@ inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverMo
     j["sensor_on_frames"] = sensor_frames;
     j["frames_with_held_values"] = held;
     j["step_us"] = {{"median", us[us.size() / 2]}, {"p99", us[std::min(us.size() - 1, us.size() * 99 / 100)]}, {"max", us.back()}};
-    j["per_frame"] = {{"head_height_m", head}, {"posture", posture}, {"sensor_on", sensor}, {"step_us", timing}, {"flags", flags}};
-    j["flag_bits"] = {{"input_held", 1}, {"root_held", 2}, {"output_held", 4}, {"sensor_on", 8}, {"ground_adjusted", 16}};
+    j["per_frame"] = {{"head_height_m", head}, {"posture", posture}, {"sensor_on", sensor}, {"step_us", timing}, {"flags", flags}, {"foot_lock_weight", lock}};
+    j["flag_bits"] = {{"input_held", input_held},
+                      {"root_held", root_held},
+                      {"output_held", output_held},
+                      {"sensor_on", sensor_on},
+                      {"ground_adjusted", ground_adjusted},
+                      {"smoothed", smoothed},
+                      {"foot_locked_left", foot_locked_left},
+                      {"foot_locked_right", foot_locked_right},
+                      {"foot_lock_released", foot_lock_released},
+                      {"clearance_active", clearance_active},
+                      {"clearance_limited", clearance_limited}};
     return j;
 }
 
