@@ -14649,14 +14649,15 @@ public:
             out.weight[side] = st.w;
             if (st.w <= 0.0f) continue;
             // 4. Solve the leg towards the (blended) lock; a forced release steps on an arc.
-            math::Vec3<float> target = ankle + (st.eff_pos - ankle) * st.w;
+            float travel = st.w, lift = 0.0f;  // share of the way to the lock; the step's arc
             if (st.stepping) {
                 const float u = 1.0f - st.phase, a = std::clamp(o.step_lift_share, 0.0f, 0.45f);
-                const float travel = a > 0.0f ? 1.0f - detail::smoothstep01((u - a) / (1.0f - 2.0f * a)) : st.w;
-                target = ankle + (st.eff_pos - ankle) * travel;
+                if (a > 0.0f) travel = 1.0f - detail::smoothstep01((u - a) / (1.0f - 2.0f * a));
                 const float arc = a > 0.0f ? u : st.w;
-                target.y() += 4.0f * arc * (1.0f - arc) * o.step_height;
+                lift = 4.0f * arc * (1.0f - arc) * o.step_height;
             }
+            math::Vec3<float> target = ankle + (st.eff_pos - ankle) * travel;
+            target.y() += lift;
             const math::Quat<float> foot_w = foot_rot.slerp(st.w, st.eff_foot).normalized();
             const math::Quat<float> toe_w = toe_rot.slerp(st.w, st.lock_toe).normalized();
             const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
