@@ -14284,16 +14284,18 @@ private:
 /// Options of the driver's output smoothing (DriverOptions::smoothing).
 struct SmoothingOptions {
     bool enabled = true;
-    /// Every joint's local rotation (root: in the heading frame). 10 Hz at rest, no lag
-    /// compensation: the shipped default.emw is trained with the velocity term
-    /// (docs/training.md), its remaining flicker lies near 15 Hz (the two-tap zero), and the gait's
-    /// own 1-6 Hz must pass. The compensation's 1 Hz speed estimate trails a periodic swing by most
-    /// of a quarter cycle, so it added wrongly phased corrections (4 Hz with full compensation,
-    /// the earlier default, cost 2.4 cm of lower-body MPJPE on a brisk walk). Steady-state ramp
-    /// lag (1 - a) / a + 1/2 = 0.98 frames at 30 fps, less as the cutoff rises with speed
-    /// (docs/runtime.md). A model trained without the velocity term flickers more (paper.emw:
-    /// network alone 7.5x the mocap's jitter) and may want 1-2 Hz.
-    OneEuroOptions rotations{10.0f, 0.3f, 1.0f, 0.0f, true};
+    /// Every joint's local rotation (root: in the heading frame). 10 Hz at rest, two-tap, half
+    /// lag compensation from a 5 Hz speed estimate: the shipped default.emw is trained with the
+    /// velocity term (docs/training.md), its remaining flicker lies near 15 Hz (the two-tap zero),
+    /// and the gait's own 1-6 Hz must pass. Steady-state ramp lag 0.5 x ((1 - a) / a + 1/2) = 0.49
+    /// frames at 30 fps (0.98 without compensation), less as the cutoff rises with speed. The
+    /// compensation's speed estimate must follow a periodic leg swing: low-passed at 1 Hz it
+    /// trails by most of a quarter cycle and adds wrongly phased corrections (4 Hz with full
+    /// compensation at 1 Hz, an earlier default, cost 2.4 cm of lower-body MPJPE on a brisk walk);
+    /// at 5 Hz, half of it brings default.emw's jitter to the mocap's on the dev takes
+    /// (docs/runtime.md). A model that flickers more wants less: fast.emw 1.5x the mocap's jitter
+    /// with these values (lag_compensation 0: 1.2x), paper.emw (network alone 7.5x) 1-2 Hz.
+    OneEuroOptions rotations{10.0f, 0.3f, 5.0f, 0.5f, true};
     OneEuroOptions root_height{1.0f, 2.0f, 1.0f, 1.0f};  ///< the network's root-height channel, metres
 };
 

@@ -96,9 +96,9 @@ TEST_CASE("two-tap: the mean of the last two filtered samples; ramp lag still 0 
         CHECK(f.filter(1.0f, sm_fps, o) == doctest::Approx(0.5 * (y + y_prev)).epsilon(1e-5));
     }
     // Ramp: compensated, no steady-state lag (the half frame included); uncompensated, half a
-    // frame more than the plain filter's fps / (2 pi fc).
+    // frame more than the plain filter's fps / (2 pi fc); in between, that lag times (1 - lag).
     const double v = 0.9;
-    for (float lag : {0.0f, 1.0f}) {
+    for (float lag : {0.0f, 0.5f, 1.0f}) {
         rt::OneEuroOptions r = sm_plain(1.0f, 0.5f);
         r.two_tap = true;
         r.lag_compensation = lag;
@@ -106,7 +106,7 @@ TEST_CASE("two-tap: the mean of the last two filtered samples; ramp lag still 0 
         double x = 0, y = 0;
         for (int n = 0; n < 600; ++n) y = g.filter(static_cast<float>(x = v * n / sm_fps), sm_fps, r);
         const double plain_lag = sm_fps / (2.0 * 3.14159265358979 * (1.0 + 0.5 * v));
-        CHECK((x - y) * sm_fps / v == doctest::Approx(lag == 0.0f ? plain_lag + 0.5 : 0.0).epsilon(2e-3).scale(1.0));
+        CHECK((x - y) * sm_fps / v == doctest::Approx((1.0 - lag) * (plain_lag + 0.5)).epsilon(2e-3).scale(1.0));
     }
     // White noise (sigma 1): var((y_n + y_{n-1}) / 2) = var(y) (2 - alpha) / 2 = alpha / 2, against
     // the plain filter's alpha / (2 - alpha). The frame-to-frame difference, where flicker shows:
@@ -155,6 +155,26 @@ TEST_CASE("rotation filter about a fixed axis equals the scalar filter on the an
             worst = std::max(worst, static_cast<double>(em::math::geodesic_angle(y, want)));
         }
         CHECK(worst < 2e-5);
+    }
+}
+
+TEST_CASE("the driver's default rotation filter trails a constant turn by half the two-tap filter's lag: 0.5 x (fps / (2 pi fc) + 1/2) frames") {
+    const rt::OneEuroOptions o = rt::SmoothingOptions{}.rotations;
+    CHECK(o.two_tap);
+    for (double w : {0.5, 2.0, 6.0}) {  // rad/s about a fixed axis
+        rt::OneEuroRotation r;
+        Quat<float> y;
+        double angle = 0;
+        for (int n = 0; n < 300; ++n) y = r.filter(sm_about_x(angle = w * n / sm_fps), sm_fps, o);
+        const double fc = o.min_cutoff + o.beta * w;
+        const double want = (1.0 - o.lag_compensation) * (sm_fps / (2.0 * 3.14159265358979 * fc) + 0.5);
+        INFO("w " << w << " rad/s, cutoff " << fc << " Hz");
+        CHECK(r.angular_velocity().x() == doctest::Approx(w).epsilon(1e-3));
+        // y lags the input about +X by `want` frames of the turn: the relative rotation y^-1 x.
+        const Quat<float> d = (y.conjugate() * sm_about_x(angle)).normalized();
+        const double lag_angle = 2.0 * std::atan2(static_cast<double>(d.x()), static_cast<double>(d.w()));
+        CHECK(lag_angle * sm_fps / w == doctest::Approx(want).epsilon(5e-3));
+        CHECK(want < 0.5);  // at most half a frame at any speed (0.98 frames without the compensation at rest)
     }
 }
 
