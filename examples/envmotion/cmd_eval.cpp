@@ -59,7 +59,7 @@ std::vector<std::string> split_list(const std::string& s, char sep = ',') {
 /// runtime::DriverOptions (avatar_driver.hpp) plus the row's own switches.
 const char* known_options() {
     return "foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing, no-smoothing, network-only (all three off), "
-           "ground=clamp|none (no-ground = none), min-confidence=X, crouch-below=M, smooth-cutoff=HZ, smooth-beta=B, smooth-lag=X, smooth-dcutoff=HZ, no-two-tap, height-cutoff=HZ, "
+           "ground=clamp|none (no-ground = none), min-confidence=X, crouch-below=M, smooth-cutoff=HZ, smooth-beta=B, smooth-lag=X, smooth-dcutoff=HZ, no-two-tap, height-cutoff=HZ, height-beta=B, height-dcutoff=HZ, "
            "lock-blend-in=N, lock-blend-out=N, swing-clearance=M, lock-max-stretch=X, lock-max-root-distance=M, step-frames=N, step-height=M, step-lift-share=X, support-speed=V, no-support-during-step, no-support-fallback, no-heel-off, sensor-off, no-counterfactual, no-recorded";
 }
 
@@ -124,6 +124,10 @@ void apply_option(Method& m, const std::string& token, const std::string& where)
         m.driver.smoothing.rotations.d_cutoff = static_cast<float>(bounded(1e-3, 1e3));
     } else if (key == "height-cutoff") {  // SmoothingOptions::root_height
         m.driver.smoothing.root_height.min_cutoff = static_cast<float>(bounded(1e-3, 1e3));
+    } else if (key == "height-beta") {
+        m.driver.smoothing.root_height.beta = static_cast<float>(bounded(0.0, 1e3));
+    } else if (key == "height-dcutoff") {
+        m.driver.smoothing.root_height.d_cutoff = static_cast<float>(bounded(1e-3, 1e3));
     } else if (key == "no-two-tap") {
         no_value();
         m.driver.smoothing.rotations.two_tap = m.driver.smoothing.root_height.two_tap = false;
@@ -816,7 +820,7 @@ const Register r_eval{
      "last ':', comma-separated: foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing,\n"
      "no-smoothing, network-only (the three post-network stages off; each is on by default), ground=clamp|none,\n"
      "no-ground, min-confidence=X, crouch-below=M, smooth-cutoff=HZ / smooth-beta=B / smooth-lag=X / smooth-dcutoff=HZ / no-two-tap (the One-Euro filter of the\n"
-     "rotations; height-cutoff=HZ the root height's), lock-blend-in=N / lock-blend-out=N / swing-clearance=M / lock-max-stretch=X /\n"
+     "rotations; height-cutoff=HZ / height-beta=B / height-dcutoff=HZ the root height's), lock-blend-in=N / lock-blend-out=N / swing-clearance=M / lock-max-stretch=X /\n"
      "lock-max-root-distance=M / step-frames=N / step-height=M / step-lift-share=X / support-speed=V / no-support-during-step / no-support-fallback / no-heel-off (the foot lock), sensor-off (every\n"
      "sensor cell 0), no-counterfactual, no-recorded);\n"
      "each --baseline M2.emw is a row without options (the driver's defaults). Or a config\n"

@@ -85,6 +85,12 @@ TEST_CASE("eval: errors name the row, the option and the field") {
     r = run_cli("eval --no-dev --model 'x=" + m + ":ground=maybe' --out /tmp/unused");
     CHECK(r.exit_code == 2);
     CHECK(r.err.find("driver option 'ground': expected ground=clamp or ground=none, found 'ground=maybe'") != std::string::npos);
+    r = run_cli("eval --no-dev --model 'x=" + m + ":height-dcutoff=0' --out /tmp/unused");
+    CHECK(r.exit_code == 2);
+    CHECK(r.err.find("driver option 'height-dcutoff': expected a number in [0.001, 1000], found '0'") != std::string::npos);
+    r = run_cli("eval --no-dev --model 'x=" + m + ":height-beta=-1' --out /tmp/unused");
+    CHECK(r.exit_code == 2);
+    CHECK(r.err.find("driver option 'height-beta': expected a number in [0, 1000], found '-1'") != std::string::npos);
     r = run_cli("eval --no-dev --model a=" + m + " --model a=" + m + " --out /tmp/unused");
     CHECK(r.exit_code == 2);
     CHECK(r.err.find("a second row named 'a'") != std::string::npos);
