@@ -133,16 +133,17 @@ inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverMo
     nlohmann::ordered_json head = nlohmann::ordered_json::array(), posture = nlohmann::ordered_json::array(),
                            sensor = nlohmann::ordered_json::array(), timing = nlohmann::ordered_json::array(),
                            flags = nlohmann::ordered_json::array(), lock = nlohmann::ordered_json::array();
+    const auto four_digits = [](double v) { return std::round(v * 1e4) / 1e4; };
     for (const auto& f : r.frames) {
         crouched += f.crouched ? 1 : 0;
         sensor_frames += f.sensor_on ? 1 : 0;
         held += f.flags & (input_held | root_held | output_held) ? 1 : 0;
-        head.push_back(std::round(f.head_height * 1e4) / 1e4);
+        head.push_back(four_digits(f.head_height));
         posture.push_back(f.crouched ? "crouch" : "upright");
         sensor.push_back(f.sensor_on);
         timing.push_back(std::round(f.step_seconds * 1e8) / 1e2);
         flags.push_back(f.flags);
-        lock.push_back({std::round(f.foot_lock_weight[0] * 1e4) / 1e4, std::round(f.foot_lock_weight[1] * 1e4) / 1e4});
+        lock.push_back({four_digits(f.foot_lock_weight[0]), four_digits(f.foot_lock_weight[1])});
         us.push_back(f.step_seconds * 1e6);
     }
     std::sort(us.begin(), us.end());
