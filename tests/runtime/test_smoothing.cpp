@@ -178,6 +178,43 @@ TEST_CASE("the driver's default rotation filter trails a constant turn by half t
     }
 }
 
+namespace {
+/// Frames by which `o` delays the midpoint of a 0.30 m smoothstep rise of the root height over
+/// `seconds` (standing up from a crouch), the crossing times interpolated between frames.
+double sm_rise_midpoint_delay(const rt::OneEuroOptions& o, double seconds) {
+    const int n = static_cast<int>(std::lround(seconds * sm_fps));
+    std::vector<double> in(30, 0.0);
+    for (int k = 0; k <= n; ++k) {
+        const double u = double(k) / n;
+        in.push_back(0.30 * u * u * (3.0 - 2.0 * u));
+    }
+    in.resize(in.size() + 30, 0.30);
+    rt::OneEuroScalar f;
+    std::vector<double> out;
+    for (double x : in) out.push_back(f.filter(static_cast<float>(x), sm_fps, o));
+    const auto crossing = [](const std::vector<double>& s, double level) {
+        for (std::size_t i = 1; i < s.size(); ++i)
+            if (s[i] >= level) return double(i - 1) + (level - s[i - 1]) / (s[i] - s[i - 1]);
+        return -1.0;
+    };
+    return crossing(out, 0.15) - crossing(in, 0.15);
+}
+}  // namespace
+
+TEST_CASE("the driver's default root-height filter lets a stand-up through at most one frame late (the earlier 1 Hz did not)") {
+    const rt::OneEuroOptions o = rt::SmoothingOptions{}.root_height;
+    rt::OneEuroOptions earlier = o;
+    earlier.min_cutoff = 1.0f;
+    for (double seconds : {1.0 / 3.0, 0.5, 1.0}) {
+        INFO("rise over " << seconds << " s");
+        const double d = sm_rise_midpoint_delay(o, seconds);
+        CHECK(d > 0.0);  // a causal filter cannot lead a rise that starts from rest
+        CHECK(d < 1.0);
+        CHECK(sm_rise_midpoint_delay(earlier, seconds) > d);
+    }
+    CHECK(sm_rise_midpoint_delay(earlier, 0.5) > 1.0);
+}
+
 TEST_CASE("PoseSmoother filters every joint and the root height; first frame passes unchanged") {
     rt::PoseSmoother sm(3);
     rt::SmoothingOptions o;

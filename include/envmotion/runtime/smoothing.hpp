@@ -162,10 +162,14 @@ struct SmoothingOptions {
     /// trails by most of a quarter cycle and adds wrongly phased corrections (4 Hz with full
     /// compensation at 1 Hz, an earlier default, cost 2.4 cm of lower-body MPJPE on a brisk walk);
     /// at 5 Hz, half of it brings default.emw's jitter to the mocap's on the dev takes
-    /// (docs/runtime.md). A model that flickers more wants less: fast.emw 1.5x the mocap's jitter
+    /// (docs/runtime.md). A model that flickers more wants less: fast.emw 1.5-1.55x the mocap's jitter
     /// with these values (lag_compensation 0: 1.2x), paper.emw (network alone 7.5x) 1-2 Hz.
     OneEuroOptions rotations{10.0f, 0.3f, 5.0f, 0.5f, true};
-    OneEuroOptions root_height{1.0f, 2.0f, 1.0f, 1.0f};  ///< the network's root-height channel, metres
+    /// The network's root-height channel, metres: 3 Hz at rest, beta 2, speed estimate at 1 Hz,
+    /// full lag compensation, two-tap. Standing up from a crouch (0.3 m in 0.33-1 s) passes its
+    /// midpoint 0.4-0.9 frames late (1.0-1.6 frames at the earlier 1 Hz, which delayed the
+    /// crouch exit at a ceiling's end; docs/runtime.md).
+    OneEuroOptions root_height{3.0f, 2.0f, 1.0f, 1.0f};
 };
 
 /// Smooths a pose's local rotations (one OneEuroRotation per joint) and the root height. Built
