@@ -60,7 +60,7 @@ std::vector<std::string> split_list(const std::string& s, char sep = ',') {
 const char* known_options() {
     return "foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing, no-smoothing, network-only (all three off), "
            "ground=clamp|none (no-ground = none), min-confidence=X, crouch-below=M, smooth-cutoff=HZ, smooth-beta=B, smooth-lag=X, smooth-dcutoff=HZ, no-two-tap, height-cutoff=HZ, height-beta=B, height-dcutoff=HZ, "
-           "lock-blend-in=N, lock-blend-out=N, swing-clearance=M, lock-max-stretch=X, lock-max-root-distance=M, step-frames=N, step-height=M, step-lift-share=X, support-speed=V, no-support-during-step, no-support-fallback, no-heel-off, sensor-off, no-counterfactual, no-recorded";
+           "lock-blend-in=N, lock-blend-out=N, swing-clearance=M, lock-max-stretch=X, lock-max-root-distance=M, step-frames=N, step-height=M, step-lift-share=X, no-step-land, support-speed=V, no-support-during-step, no-support-fallback, no-heel-off, sensor-off, no-counterfactual, no-recorded";
 }
 
 std::string fmt_number(double x) {
@@ -135,6 +135,9 @@ void apply_option(Method& m, const std::string& token, const std::string& where)
         m.driver.foot_lock.blend_in_frames = static_cast<int>(bounded(0.0, 60.0, true));
     } else if (key == "lock-blend-out") {
         m.driver.foot_lock.blend_out_frames = static_cast<int>(bounded(0.0, 60.0, true));
+    } else if (key == "no-step-land") {  // FootLockOptions::step_land
+        no_value();
+        m.driver.foot_lock.step_land = false;
     } else if (key == "support-speed") {
         m.driver.foot_lock.support_fallback_speed = static_cast<float>(bounded(0.0, 100.0));
     } else if (key == "no-support-during-step") {
@@ -821,7 +824,7 @@ const Register r_eval{
      "no-smoothing, network-only (the three post-network stages off; each is on by default), ground=clamp|none,\n"
      "no-ground, min-confidence=X, crouch-below=M, smooth-cutoff=HZ / smooth-beta=B / smooth-lag=X / smooth-dcutoff=HZ / no-two-tap (the One-Euro filter of the\n"
      "rotations; height-cutoff=HZ / height-beta=B / height-dcutoff=HZ the root height's), lock-blend-in=N / lock-blend-out=N / swing-clearance=M / lock-max-stretch=X /\n"
-     "lock-max-root-distance=M / step-frames=N / step-height=M / step-lift-share=X / support-speed=V / no-support-during-step / no-support-fallback / no-heel-off (the foot lock), sensor-off (every\n"
+     "lock-max-root-distance=M / step-frames=N / step-height=M / step-lift-share=X / no-step-land / support-speed=V / no-support-during-step / no-support-fallback / no-heel-off (the foot lock), sensor-off (every\n"
      "sensor cell 0), no-counterfactual, no-recorded);\n"
      "each --baseline M2.emw is a row without options (the driver's defaults). Or a config\n"
      "(examples/eval/ablation.json): {\"bvh\": DIR, \"manifest\": CSV, \"rows\": [{\"name\", \"model\", \"options\": [...], \"optional\": bool}],\n"

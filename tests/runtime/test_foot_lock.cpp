@@ -157,44 +157,67 @@ TEST_CASE("a planted foot stays put (< 1 mm) while the pelvis moves; the knee ke
     CHECK_FALSE(lock.locked(0));
 }
 
-TEST_CASE("an unreachable lock is released (over-stretch); the foot steps on an arc and plants again where the network has it") {
+TEST_CASE("an unreachable lock is released (over-stretch); the foot steps on an arc and plants again where it came down") {
+    // step_land (default): the step's last two frames (u = 0.8, 1 with step_lift_share 0.2 and 5
+    // frames) come down over the network's foot of the first of them, fixed in the world, and the
+    // foot is locked there at once; off: it follows the network's foot and plants where that is.
     const auto s = fl_biped();
-    FlBipedPose p(s);
-    rt::FootLock lock(s);
-    rt::FootLockOptions o = stretch_release_options(false);  // the flat foot's release (heel-off: the next test)
-    o.step_frames = 5;                                       // the step's frames below
-    const float knee = 0.3f;
-    const float h = 0.08f + 0.84f * std::cos(0.5f * knee) + 0.05f;
-    std::vector<int> releases;
-    float max_lift = 0.0f;
-    for (int t = 0; t < 60; ++t) {
-        p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);  // 0.6 m/s away from the lock
-        const Vec3<float> hip = p.pos("LeftUpLeg");
-        const Vec3<float> pred = p.pos("LeftFoot");
-        const Vec3<float> held = lock.lock_position(0);
-        const auto r = p.lock_frame(lock, o);
-        if (r.released & 1u) {
-            releases.push_back(t);
-            // Released in the first frame where the hip is farther than the leg's length from the lock.
-            CHECK((hip - held).norm() > 0.84f);
-            p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t - 1)), knee);
-            CHECK((p.pos("LeftUpLeg") - held).norm() <= 0.84f);
-            p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);
+    for (const bool land : {true, false}) {
+        INFO("step_land " << land);
+        FlBipedPose p(s);
+        rt::FootLock lock(s);
+        rt::FootLockOptions o = stretch_release_options(false);  // the flat foot's release (heel-off: the next test)
+        o.step_frames = 5;                                       // the step's frames below
+        o.step_land = land;
+        const float knee = 0.3f;
+        const float h = 0.08f + 0.84f * std::cos(0.5f * knee) + 0.05f;
+        std::vector<int> releases;
+        float max_lift = 0.0f;
+        Vec3<float> descent_start = Vec3<float>::Zero(), descent_pred = Vec3<float>::Zero();
+        for (int t = 0; t < 60; ++t) {
+            p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);  // 0.6 m/s away from the lock
+            const Vec3<float> hip = p.pos("LeftUpLeg");
+            const Vec3<float> pred = p.pos("LeftFoot");
+            const Vec3<float> held = lock.lock_position(0);
+            const auto r = p.lock_frame(lock, o);
+            if (r.released & 1u) {
+                releases.push_back(t);
+                // Released in the first frame where the hip is farther than the leg's length from the lock.
+                CHECK((hip - held).norm() > 0.84f);
+                p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t - 1)), knee);
+                CHECK((p.pos("LeftUpLeg") - held).norm() <= 0.84f);
+                p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);
+            }
+            if (releases.empty() || t <= releases.back()) continue;
+            const int k = t - releases.back() + 1;  // the step's k-th frame (k = 1: the release frame)
+            const Vec3<float> ankle = p.pos("LeftFoot");
+            if (k < 6) {
+                CHECK_FALSE(lock.locked(0));                          // stepping
+                max_lift = std::max(max_lift, ankle.y() - pred.y());  // on an arc above the prediction
+            }
+            if (k == 4) {
+                descent_start = ankle;
+                descent_pred = pred;
+            }
+            if (k == 5) {  // the last frame: still over the descent's start with step_land, else over the glide
+                const float dx = std::hypot(ankle.x() - descent_start.x(), ankle.z() - descent_start.z());
+                if (land) CHECK(dx < 1e-4f);
+                else CHECK(dx == doctest::Approx(0.02f).epsilon(0.05));  // the network's foot moved on with the hips
+            }
+            if (k == 6) {
+                CHECK(lock.locked(0));
+                CHECK(r.weight[0] == (land ? 1.0f : doctest::Approx(0.5f)));  // at once / blending in over 2 frames
+                const Vec3<float> at = land ? descent_pred : pred;
+                CHECK(std::hypot(lock.lock_position(0).x() - at.x(), lock.lock_position(0).z() - at.z()) < 1e-5f);
+                CHECK(lock.lock_position(0).y() == doctest::Approx(pred.y()).epsilon(1e-5));
+            }
         }
-        if (!releases.empty() && t > releases.back() && t < releases.back() + 5) {
-            CHECK_FALSE(lock.locked(0));                                      // stepping
-            max_lift = std::max(max_lift, p.pos("LeftFoot").y() - pred.y());  // on an arc above the prediction
-        }
-        if (!releases.empty() && t == releases.back() + 5) {
-            CHECK(lock.locked(0));  // planted again, where the network's foot is
-            CHECK((lock.lock_position(0) - pred).norm() < 1e-6f);
-        }
+        REQUIRE(releases.size() >= 2);
+        // The hip outruns the lock after sqrt(0.84^2 - (0.84 cos 0.15)^2) / 0.02 = 6.3 frames: first release at frame 7.
+        CHECK(releases[0] == 7);
+        CHECK(max_lift > 0.5f * o.step_height);
+        MESSAGE("released at frames " << releases[0] << ", " << releases[1] << "; step lift " << max_lift << " m");
     }
-    REQUIRE(releases.size() >= 2);
-    // The hip outruns the lock after sqrt(0.84^2 - (0.84 cos 0.15)^2) / 0.02 = 6.3 frames: first release at frame 7.
-    CHECK(releases[0] == 7);
-    CHECK(max_lift > 0.5f * o.step_height);
-    MESSAGE("released at frames " << releases[0] << ", " << releases[1] << "; step lift " << max_lift << " m");
 }
 
 TEST_CASE("a forced release's step lifts before it travels and lands vertically (step_lift_share); 0 gives the earlier step") {

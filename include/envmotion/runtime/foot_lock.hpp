@@ -157,10 +157,17 @@ struct FootLockOptions {
     /// (at most 0.45): it leaves the ground and lands vertically, as a foot does at toe-off and
     /// heel strike, instead of setting off along the ground. step_lift_share 0 = the earlier
     /// step: travel = 1 - w and lift 4 w (1 - w) x step_height, w the lock weight.
+    /// step_land: while the foot is in contact, the step's last frames (u >= 1 - step_lift_share,
+    /// where the travel is done) come down over the point the travel reached, fixed in the world,
+    /// and the foot is locked there at once (weight 1, no blend-in). Without it the descent and
+    /// the new lock's blend-in follow the network's foot, which glides along the ground at the
+    /// path's speed when the network's stride is short: the landing foot slid there (recorded
+    /// input, stop 29: skating 5.7 -> 3.0 % with step_land and step_lift_share 0.2, docs/runtime.md).
     float max_stretch = 1.0f;
     float max_root_distance = 0.6f;
     int step_frames = 6;
-    float step_lift_share = 0.15f;
+    float step_lift_share = 0.2f;
+    bool step_land = true;
     /// Heel-off: a locked foot whose leg would be stretched beyond heel_off_stretch x (thigh +
     /// shin) pivots about its locked toe joint (the heel rises, the ball of the foot stays where
     /// it landed, as at the end of a real stance), by the smallest angle up to heel_off_max_angle
@@ -291,6 +298,11 @@ public:
             if (contact && !st.locked && !st.stepping) {
                 // Where it landed: the output this frame would have had (the blend of an old lock, if any).
                 st.lock_pos = ankle + (st.eff_pos - ankle) * st.w;
+                if (st.landing) {
+                    // A step that came down over a fixed point is held there at once.
+                    st.lock_pos = math::Vec3<float>(st.land.x(), ankle.y(), st.land.z());
+                    st.phase = 1.0f;
+                }
                 st.lock_foot = foot_rot.slerp(st.w, st.eff_foot);
                 st.lock_toe = toe_rot.slerp(st.w, st.lock_toe);
                 st.eff_pos = st.lock_pos;
@@ -300,6 +312,7 @@ public:
             } else if (!contact && st.locked) {
                 st.locked = false;
             }
+            if (!st.stepping || !contact) st.landing = false;
             if (st.locked) {
                 st.heel_angle = 0.0f;
                 st.eff_pos = st.lock_pos;
@@ -323,23 +336,33 @@ public:
             if (st.phase < 1e-4f) st.phase = 0.0f;  // k steps of 1 / k do not sum to exactly 1 in float
             st.w = detail::smoothstep01(st.phase);
             out.weight[side] = st.w;
-            if (st.w <= 0.0f) continue;
+            const float step_a = std::clamp(o.step_lift_share, 0.0f, 0.45f), step_u = 1.0f - st.phase;
+            // A step in contact whose travel is done comes down over the point it reached (step_land).
+            const bool descend = st.stepping && o.step_land && step_a > 0.0f && contact && step_u >= 1.0f - step_a - 1e-4f;
+            if (st.w <= 0.0f && !descend) continue;
             // 4. Solve the leg towards the (blended) lock; a forced release steps on an arc.
             float travel = st.w, lift = 0.0f;  // share of the way to the lock; the step's arc
             if (st.stepping) {
-                const float u = 1.0f - st.phase, a = std::clamp(o.step_lift_share, 0.0f, 0.45f);
+                const float u = step_u, a = step_a;
                 if (a > 0.0f) travel = 1.0f - detail::smoothstep01((u - a) / (1.0f - 2.0f * a));
                 const float arc = a > 0.0f ? u : st.w;
                 lift = 4.0f * arc * (1.0f - arc) * o.step_height;
             }
             math::Vec3<float> target = ankle + (st.eff_pos - ankle) * travel;
+            if (descend) {
+                // Not along the network's glide: vertically over where the travel ended.
+                if (!st.landing) st.land = target;
+                st.landing = true;
+                target.x() = st.land.x();
+                target.z() = st.land.z();
+            }
             target.y() += lift;
             const math::Quat<float> foot_w = foot_rot.slerp(st.w, st.eff_foot).normalized();
             const math::Quat<float> toe_w = toe_rot.slerp(st.w, st.lock_toe).normalized();
             const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
                                                              s.offset(c.lower).norm());
             detail::solve_leg(s, c, rotations, translations, world, target, foot_w, toe_w, pole, o.ik);
-            out.locked |= 1u << side;
+            if (st.w > 0.0f) out.locked |= 1u << side;  // a step's last descent frame has weight 0
             if (st.heel_angle > 0.0f) out.heel_off |= 1u << side;
         }
         // 5. Swing clearance: a foot less planted than the other stays above the planted one.
@@ -410,6 +433,8 @@ private:
 
     struct Leg {
         bool contact = false, contact_model = false, kinematic = false, resting = false, locked = false, stepping = false, have_prev = false;
+        bool landing = false;  ///< a catch-up step's descent, over `land` (FootLockOptions::step_land)
+        math::Vec3<float> land = math::Vec3<float>::Zero();
         float low_height = 0.0f;  ///< world height of the lower of ankle and toe this frame (before the lock)
         float phase = 0.0f;  ///< blend phase in [0, 1]
         float w = 0.0f;      ///< lock weight = smoothstep(phase)
