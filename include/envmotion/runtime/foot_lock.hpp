@@ -296,13 +296,10 @@ public:
             if (st.stepping && st.phase <= 0.0f) st.stepping = false;  // the step after a forced release is done
             // 2. Lock state: start, hold, release.
             if (contact && !st.locked && !st.stepping) {
-                // Where it landed: the output this frame would have had (the blend of an old lock, if any).
-                st.lock_pos = ankle + (st.eff_pos - ankle) * st.w;
-                if (st.landing) {
-                    // A step that came down over a fixed point is held there at once.
-                    st.lock_pos = math::Vec3<float>(st.land.x(), ankle.y(), st.land.z());
-                    st.phase = 1.0f;
-                }
+                // Where it landed: the output this frame would have had (the blend of an old lock, if
+                // any); a step that came down over a fixed point (step_land) is held there at once.
+                st.lock_pos = st.landing ? math::Vec3<float>(st.land.x(), ankle.y(), st.land.z()) : ankle + (st.eff_pos - ankle) * st.w;
+                if (st.landing) st.phase = 1.0f;
                 st.lock_foot = foot_rot.slerp(st.w, st.eff_foot);
                 st.lock_toe = toe_rot.slerp(st.w, st.lock_toe);
                 st.eff_pos = st.lock_pos;
