@@ -449,14 +449,16 @@ inline std::vector<std::string> file_splits(std::size_t n, std::uint64_t seed = 
 }
 
 // ---- build_dataset, stage by stage -------------------------------------------------------------
-// Pass 1, threads over files: load_source, then head_top_above_feet; the median of every frame's
-// head top calibrates the sensor (dataset_frame). Pass 2, per source file, a pipeline:
+// Pass 1, threads over files (the largest first): load_source, then head_top_above_feet; the
+// median of every frame's head top calibrates the sensor (dataset_frame). Pass 2, per source
+// file, a pipeline:
 //   prepare_takes (threads)  the take sources of a file: aligned clip [+ mirror], real low
 //                            postures, the noise-free operator that is the delay reference
 //   plan_take (in order)     every random draw of the take: crouch copy, reaction delay, operator
 //                            noise seed, scene. One generator seeded by DatasetOptions::seed, drawn
 //                            file after file as before, so no draw depends on thread scheduling
-//   make_take_rows (threads) operator, delay estimate, consistency window, sensor, targets
+//   make_variant_rows        operator, delay estimate, consistency window, sensor, targets; one
+//     (threads over variants) task per variant (upright / crouch copy of the clip / its mirror)
 //   the sink (in order)      statistics accumulate and rows go to memory or to disk
 // The output is the same bytes for any thread count.
 
@@ -683,16 +685,18 @@ struct PlanRows {
     std::vector<std::string> notes;
 };
 
-/// Stage 2c: a planned take's rows. The virtual operator (noise from the plan's seed) and its
-/// delay estimate and correction; crouch copies whose path comes back near the slab keep a window
-/// around the ceiling or are dropped; then per kept frame the pose inputs, sensor cells [and
-/// locomotion inputs], and the targets. `frame`: dataset_frame's header (dimensions); `files`: the
-/// build's file list (take sources are named by file name). No random draw.
-inline PlanRows make_take_rows(const TakePlan& plan, const Dataset& frame, const std::vector<std::filesystem::path>& files,
-                               const std::vector<std::string>& split, const DatasetOptions& o) {
+/// Stage 2c for one variant of a planned take (plan.variants[variant]): its rows, or none and a
+/// note. The virtual operator (noise from the plan's seed) and its delay estimate and correction;
+/// a crouch copy whose path comes back near the slab keeps a window around the ceiling or is
+/// dropped; then per kept frame the pose inputs, sensor cells [and locomotion inputs], and the
+/// targets. `frame`: dataset_frame's header (dimensions); `files`: the build's file list (take
+/// sources are named by file name). No random draw, nothing shared with the other variants: a
+/// build makes the variants of a file on several threads.
+inline PlanRows make_variant_rows(const TakePlan& plan, std::size_t variant, const Dataset& frame,
+                                  const std::vector<std::filesystem::path>& files, const std::vector<std::string>& split,
+                                  const DatasetOptions& o) {
     using T = double;
     PlanRows out;
-    out.notes = plan.notes;
     const auto& source = plan.source.clip;
     const std::string& take_name = plan.source.name;
     const std::size_t file_index = plan.source.file_index;
@@ -701,7 +705,8 @@ inline PlanRows make_take_rows(const TakePlan& plan, const Dataset& frame, const
     const std::size_t pose_dim = input::upper_body_value_count(o.encoding);
     const double head_top = frame.standing_head_top;
     DatasetSensor grid(sensor_layout_for_head_top(head_top));
-    for (const auto& var : plan.variants) {
+    {
+        const auto& var = plan.variants.at(variant);
         TakeRows rows;
         TakeInfo& info = rows.info;
         info.name = take_name + (var.kind == "crouch" ? "/crouch" : "");
@@ -762,7 +767,7 @@ inline PlanRows make_take_rows(const TakePlan& plan, const Dataset& frame, const
                 if (revisits > 0) {
                     out.notes.push_back(info.name + ": no crouch copy (the path comes back under the ceiling in " + std::to_string(revisits) +
                                         " frames near the crouch)");
-                    continue;
+                    return out;
                 }
                 out.notes.push_back(info.name + ": frames " + std::to_string(window_begin) + ".." + std::to_string(window_end) +
                                     " only (the path comes back under the ceiling outside them)");
@@ -774,7 +779,7 @@ inline PlanRows make_take_rows(const TakePlan& plan, const Dataset& frame, const
             const std::size_t hi = std::min(range.target_begin + range.count, window_end);
             const std::size_t shift = lo - range.target_begin;
             range = hi > lo ? AlignedRange{lo, range.operator_begin + shift, hi - lo} : AlignedRange{lo, range.operator_begin, 0};
-            if (range.count == 0) continue;
+            if (range.count == 0) return out;
         }
         std::vector<math::Aabb<float>> boxes;
         for (const auto& b : gen.scene.boxes()) boxes.push_back(math::Aabb<float>::from_min_max(b.min.template cast<float>(), b.max.template cast<float>()));
@@ -823,6 +828,20 @@ inline PlanRows make_take_rows(const TakePlan& plan, const Dataset& frame, const
             info.crouch_frames += var.weights[tf] > T(0) ? 1 : 0;
         }
         out.takes.push_back(std::move(rows));
+    }
+    return out;
+}
+
+/// Stage 2c: a planned take's rows, variant after variant (make_variant_rows), after the plan's
+/// own notes.
+inline PlanRows make_take_rows(const TakePlan& plan, const Dataset& frame, const std::vector<std::filesystem::path>& files,
+                               const std::vector<std::string>& split, const DatasetOptions& o) {
+    PlanRows out;
+    out.notes = plan.notes;
+    for (std::size_t k = 0; k < plan.variants.size(); ++k) {
+        auto part = make_variant_rows(plan, k, frame, files, split, o);
+        for (auto& t : part.takes) out.takes.push_back(std::move(t));
+        for (auto& note : part.notes) out.notes.push_back(std::move(note));
     }
     return out;
 }
@@ -922,8 +941,23 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
     std::vector<std::shared_ptr<const skeleton::Skeleton<T>>> skeletons(n);
     std::atomic<std::size_t> cache_left{o.clip_cache_bytes};
     {
+        // The largest files first, so that no thread is left loading a long file at the end of
+        // the pass while the others wait (the file size stands for the parse time; results go to
+        // their file's index, so the order changes nothing else).
+        std::vector<std::size_t> order(n);
+        std::iota(order.begin(), order.end(), 0);
+        if (threads > 1) {
+            std::vector<std::uintmax_t> size(n, 0);
+            for (std::size_t i = 0; i < n; ++i) {
+                std::error_code ec;
+                const auto b = std::filesystem::file_size(files[i], ec);
+                size[i] = ec ? 0 : b;
+            }
+            std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return size[a] > size[b]; });
+        }
         detail::FirstError err;
-        detail::parallel_for(n, threads, [&](std::size_t i) {
+        detail::parallel_for(n, threads, [&](std::size_t k) {
+            const std::size_t i = order[k];
             err.run(i, mutex, [&] {
                 auto clip = load_source(files[i], o);
                 heads[i] = head_top_above_feet(clip);
@@ -978,6 +1012,12 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
     std::vector<Stage> stage(n, Stage::waiting);
     std::vector<std::vector<TakeSource>> prepared(n);
     std::vector<std::vector<TakePlan>> plans(n);
+    // Stage 2c's unit of work is one variant (upright or crouch copy of the clip or its mirror),
+    // so that the variants of a long file are made on all threads; parts[i] holds file i's
+    // variants' rows in plan and variant order until the last one is made.
+    std::vector<std::vector<std::pair<std::size_t, std::size_t>>> units(n);
+    std::vector<std::vector<PlanRows>> parts(n);
+    std::vector<std::size_t> units_handed(n, 0), units_made(n, 0);
     std::vector<PlanRows> made(n);
     std::size_t next_prepare = 0, next_plan = 0, next_make = 0, next_write = 0, rows_written = 0;
     bool planning = false, writing = false;
@@ -1039,25 +1079,47 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
                     stage[i] = Stage::planned;
                 }
                 cv.notify_all();
-            } else if (next_make < limit && stage[next_make] == Stage::planned) {
-                const std::size_t i = next_make++;
-                stage[i] = Stage::making;
-                auto p = std::move(plans[i]);
-                lk.unlock();
-                PlanRows r;
-                const bool ok = err.run(i, mutex, [&] {
-                    for (const auto& plan : p) {
-                        auto part = make_take_rows(plan, frame, files, split, o);
-                        for (auto& t : part.takes) r.takes.push_back(std::move(t));
-                        for (auto& note : part.notes) r.notes.push_back(std::move(note));
+            } else if (next_make < limit && (stage[next_make] == Stage::planned || stage[next_make] == Stage::making)) {
+                const std::size_t i = next_make;
+                if (stage[i] == Stage::planned) {
+                    stage[i] = Stage::making;
+                    for (std::size_t p = 0; p < plans[i].size(); ++p)
+                        for (std::size_t k = 0; k < plans[i][p].variants.size(); ++k) units[i].emplace_back(p, k);
+                    parts[i].resize(units[i].size());
+                }
+                auto file_made = [&] {
+                    // Every variant of file i is made: its rows and notes in the one-thread order.
+                    PlanRows r;
+                    for (std::size_t p = 0, u = 0; p < plans[i].size(); ++p) {
+                        for (auto& note : plans[i][p].notes) r.notes.push_back(std::move(note));
+                        for (; u < units[i].size() && units[i][u].first == p; ++u) {
+                            for (auto& t : parts[i][u].takes) r.takes.push_back(std::move(t));
+                            for (auto& note : parts[i][u].notes) r.notes.push_back(std::move(note));
+                        }
                     }
-                    std::vector<TakePlan>().swap(p);
-                });
-                lk.lock();
-                if (ok) {
+                    std::vector<TakePlan>().swap(plans[i]);
+                    std::vector<PlanRows>().swap(parts[i]);
                     made[i] = std::move(r);
                     stage[i] = Stage::made;
                     write_ready(lk);
+                };
+                if (units[i].empty()) {
+                    ++next_make;
+                    file_made();
+                    cv.notify_all();
+                    continue;
+                }
+                const std::size_t u = units_handed[i]++;
+                if (units_handed[i] == units[i].size()) ++next_make;
+                const std::size_t variant = units[i][u].second;
+                const TakePlan& plan = plans[i][units[i][u].first];  // not moved or freed while a variant of it is made
+                lk.unlock();
+                PlanRows r;
+                const bool ok = err.run(i, mutex, [&] { r = make_variant_rows(plan, variant, frame, files, split, o); });
+                lk.lock();
+                if (ok) {
+                    parts[i][u] = std::move(r);
+                    if (++units_made[i] == units[i].size()) file_made();
                 }
                 cv.notify_all();
             } else if (next_prepare < limit && next_prepare < next_write + in_flight) {
