@@ -445,6 +445,8 @@ int eval_cmd(Args& a) {
         m.options = s.options;
         m.model = rt::DriverModel::load(s.model);
         m.counterfactual = m.model->with_sensor;
+        // The row's options change the filter the model declares (metadata extra.smoothing), if any.
+        m.driver = m.model->with_model_filter(m.driver);
         for (const auto& o : s.options) apply_option(m, o, s.where);
         if (m.sensor_off) m.counterfactual = false;
         if (!methods.empty() && m.model->fps != methods.front().model->fps)

@@ -6,6 +6,7 @@
 #include <envmotion/nn/dynamic_lstm_dense.hpp>
 #include <envmotion/nn/dynamic_simd_lstm_dense.hpp>
 #include <envmotion/nn/lstm_dense.hpp>
+#include <envmotion/runtime/avatar_driver.hpp>
 #include <envmotion/runtime/network.hpp>
 #if ENVMOTION_RUNTIME_DISPATCH
 #include <envmotion/nn/dispatch.hpp>
@@ -17,6 +18,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <iostream>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -297,6 +299,63 @@ int cmd_info(Args& a) {
     return 0;
 }
 
+/// "min_cutoff=10,lag_compensation=0" onto `f`; errors name the flag, the field and the value.
+void apply_filter_fields(envmotion::runtime::OneEuroOptions& f, const std::string& text, const std::string& flag) {
+    std::stringstream ss(text);
+    for (std::string item; std::getline(ss, item, ',');) {
+        const auto eq = item.find('=');
+        if (eq == std::string::npos || eq == 0)
+            throw usage_error(flag + ": expected FIELD=VALUE pairs separated by commas (fields min_cutoff, beta, d_cutoff, lag_compensation, two_tap), found '" +
+                              item + "'");
+        const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
+        nlohmann::json v;
+        if (key == "two_tap") {
+            if (value != "true" && value != "false" && value != "1" && value != "0")
+                throw usage_error(flag + ": two_tap: expected true, false, 1 or 0, found '" + value + "'");
+            v = value == "true" || value == "1";
+        } else {
+            v = Args::to_number(value, flag + ": " + key);
+        }
+        const std::string error = envmotion::runtime::detail::set_one_euro_field(f, key, v);
+        if (!error.empty()) throw usage_error(flag + ": " + key + ": " + error);
+    }
+}
+
+int cmd_smoothing(Args& a) {
+    namespace rt = envmotion::runtime;
+    const std::string model = a.required("model");
+    const auto out = a.option("out");
+    const auto rotations = a.option("rotations");
+    const auto root_height = a.option("root-height");
+    const bool clear = a.flag("clear");
+    a.finish();
+    if ((rotations || root_height || clear) && !out) throw usage_error("--rotations, --root-height and --clear write a model file: give --out");
+    if (clear && (rotations || root_height)) throw usage_error("--clear takes the model's filter away: not with --rotations or --root-height");
+    auto mf = io::read_model_file(model);
+    auto& extra = mf.metadata.extra;
+    // What the file declares now (errors name the field), over the library's defaults.
+    std::optional<rt::SmoothingOptions> declared;
+    if (extra.is_object() && extra.contains("smoothing")) declared = rt::detail::smoothing_from_json(extra["smoothing"], model);
+    if (out) {
+        rt::SmoothingOptions s = declared.value_or(rt::SmoothingOptions{});
+        if (rotations) apply_filter_fields(s.rotations, *rotations, "--rotations");
+        if (root_height) apply_filter_fields(s.root_height, *root_height, "--root-height");
+        if (!extra.is_object()) extra = nlohmann::json::object();
+        if (clear) extra.erase("smoothing");
+        else extra["smoothing"] = rt::detail::smoothing_to_json(s);
+        declared = clear ? std::nullopt : std::optional<rt::SmoothingOptions>(s);
+        rt::DriverModel::from_file(mf, model);  // a model the driver loads (errors name the missing field) before anything is written
+        io::write_model_file(*out, mf);
+    }
+    const rt::SmoothingOptions runs = declared.value_or(rt::SmoothingOptions{});
+    nlohmann::ordered_json j;
+    j["model"] = out ? *out : model;
+    j["declared"] = declared.has_value();
+    j["smoothing"] = rt::detail::smoothing_to_json(runs);
+    std::cout << j.dump(2) << "\n";
+    return 0;
+}
+
 Register r_run{{"nn run", "run a model file over the rows of a CSV (one frame per row)",
                 "usage: envmotion nn run --model M.emw --input X.csv --out Y.csv [--backend reference|simd]\n"
                 "                        [--storage f32|bf16|int8]\n"
@@ -322,6 +381,16 @@ Register r_random{{"nn random", "write a model file with random weights and a se
                    "  f32, 16 self-test steps (expected outputs from the reference computation).",
                    {},
                    cmd_random}};
+Register r_smoothing{{"nn smoothing", "print or set the output filter a model file declares for the driver (metadata extra.smoothing)",
+                      "usage: envmotion nn smoothing --model M.emw [--out N.emw [--rotations F=V,...] [--root-height F=V,...] | --clear]\n"
+                      "  Prints, as JSON, the One-Euro filters a driver runs for the model (`declared`: from its\n"
+                      "  metadata, else the library's defaults; DriverOptions::smoothing.use_model_filter on).\n"
+                      "  With --out writes a copy of the model (weights and self-test unchanged) whose metadata\n"
+                      "  declares the filters: the given fields over what the file declares (or the defaults).\n"
+                      "  Fields: min_cutoff (Hz), beta, d_cutoff (Hz), lag_compensation (0-1), two_tap (true/false).\n"
+                      "  --clear writes it without a declared filter. Example: --rotations lag_compensation=0.25",
+                      {"clear"},
+                      cmd_smoothing}};
 Register r_nn_info{{"nn info", "print the SIMD level this machine runs and a model file's shape, dtype, metadata",
                  "usage: envmotion nn info [--model M.emw]\n"
                  "  First line: `simd <level> (...)`, the kernels chosen from the CPU at start-up\n"

@@ -211,7 +211,7 @@ EM_API em_status em_driver_reset(em_driver* driver) EM_NOEXCEPT;
 EM_API em_status em_driver_force_sensor(em_driver* driver, int enable, float value) EM_NOEXCEPT;
 
 /** Post-network stages for em_driver_set_feature (docs/runtime.md); each is on by default. */
-#define EM_FEATURE_SMOOTHING 1 /* One-Euro smoothing of the network's rotations and root height (0 frames latency) */
+#define EM_FEATURE_SMOOTHING 1 /* One-Euro smoothing of the network's rotations and root height (0 frames latency; the filter the model file declares, metadata extra.smoothing, else the library's) */
 #define EM_FEATURE_FOOT_LOCK 2 /* planted feet locked where they landed, legs re-solved by two-bone IK */
 #define EM_FEATURE_CLEARANCE 3 /* ceiling safety net: pelvis lowered and spine flexed just enough */
 

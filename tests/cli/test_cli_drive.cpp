@@ -1,8 +1,10 @@
-// `envmotion drive`, `figure` and `eval` end to end: outputs parse back and agree with each
-// other; errors are clear.
+// `envmotion drive`, `figure`, `eval` and `nn smoothing` end to end: outputs parse back and agree
+// with each other; errors are clear.
 // SPDX-License-Identifier: MIT
 #include <envmotion/io/bvh.hpp>
 #include <envmotion/io/csv.hpp>
+#include <envmotion/io/weights.hpp>
+#include <envmotion/runtime/avatar_driver.hpp>
 #include <envmotion/skeleton/forward_kinematics.hpp>
 
 #include "cli_runner.hpp"
@@ -13,8 +15,10 @@
 #include <array>
 #include <cstdint>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <string>
+#include <utility>
 
 using envmotion::test::run_cli;
 namespace em = envmotion;
@@ -229,4 +233,77 @@ TEST_CASE("eval: every method on a dev clip; the oracle upper body of 'mean lowe
     CHECK(methods[0]["metrics"].contains("counterfactual"));
     const auto md = envmotion::test::read_text(dir / "report.md");
     CHECK(md.find("| metric | default | nosensor | nearest neighbour | mean lower body | ground truth |") != std::string::npos);
+}
+
+TEST_CASE("nn smoothing: prints, writes and clears the filter a model declares; eval and the driver run it") {
+    const auto dir = envmotion::test::temp_dir("cli_nn_smoothing");
+    const std::string plain = envmotion::test::repo_path("examples/models/nosensor.emw");
+    const std::string tuned = (dir / "tuned.emw").string(), cleared = (dir / "cleared.emw").string();
+    auto json_of = [](const envmotion::test::CliResult& r) {
+        INFO(r.err);
+        REQUIRE(r.exit_code == 0);
+        return nlohmann::json::parse(r.out);
+    };
+    const auto p = json_of(run_cli("nn smoothing --model " + plain));
+    CHECK(p["declared"] == false);  // the library's defaults
+    CHECK(p["smoothing"]["rotations"]["min_cutoff"] == 10.0);
+    CHECK(p["smoothing"]["rotations"]["lag_compensation"] == 0.5);
+    const auto t = json_of(run_cli("nn smoothing --model " + plain + " --out " + tuned + " --rotations lag_compensation=0.25,min_cutoff=8"));
+    CHECK(t["declared"] == true);
+    CHECK(t["smoothing"]["rotations"]["lag_compensation"] == 0.25);
+    CHECK(t["smoothing"]["rotations"]["min_cutoff"] == 8.0);
+    CHECK(t["smoothing"]["rotations"]["beta"] == 0.3);  // kept
+    CHECK(t["smoothing"]["root_height"]["min_cutoff"] == 3.0);
+    CHECK(json_of(run_cli("nn smoothing --model " + tuned)) == t);
+    // Fields given later go over what the file declares.
+    const auto t2 = json_of(run_cli("nn smoothing --model " + tuned + " --out " + cleared + " --root-height two_tap=false,beta=1.5"));
+    CHECK(t2["smoothing"]["rotations"] == t["smoothing"]["rotations"]);
+    CHECK(t2["smoothing"]["root_height"]["two_tap"] == false);
+    CHECK(t2["smoothing"]["root_height"]["beta"] == 1.5);
+    // The weights and the self-test are the file's own: nn verify passes, the network is the same.
+    CHECK(run_cli("nn verify --model " + tuned).exit_code == 0);
+    const auto a = em::io::read_model_file(plain), b = em::io::read_model_file(tuned);
+    CHECK(a.params.shape_string() == b.params.shape_string());
+    REQUIRE(a.self_test.has_value());
+    REQUIRE(b.self_test.has_value());
+    CHECK(a.self_test->outputs == b.self_test->outputs);
+    const auto m = em::runtime::DriverModel::load(tuned);
+    REQUIRE(m->smoothing.has_value());
+    CHECK(m->smoothing->rotations.lag_compensation == 0.25f);
+    CHECK(m->smoothing->rotations.min_cutoff == 8.0f);
+    // eval: the declared filter is the row's starting point, as if given as row options.
+    ENVMOTION_REQUIRE_DATA(clip, "mocap/cmu/07_09.bvh");
+    const auto r = run_cli("eval --model tuned=" + tuned + " --model spelt=" + plain + ":smooth-lag=0.25,smooth-cutoff=8" +
+                           " --model tuned_lag1=" + tuned + ":smooth-lag=1 --model spelt_lag1=" + plain + ":smooth-lag=1,smooth-cutoff=8" +
+                           " --no-nearest-neighbour --no-mean-lower-body --no-recorded --bvh " + clip.parent_path().string() +
+                           " --clips 07_09 --out " + (dir / "eval").string());
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    const auto j = nlohmann::json::parse(envmotion::test::read_text(dir / "eval" / "report.json"));
+    const auto& rows = j["all"]["methods"];
+    REQUIRE(rows.size() == 4);
+    CHECK(rows[0]["metrics"] == rows[1]["metrics"]);
+    CHECK(rows[2]["metrics"] == rows[3]["metrics"]);
+    CHECK(rows[0]["metrics"] != rows[2]["metrics"]);
+    // --clear writes the model without it.
+    CHECK(json_of(run_cli("nn smoothing --model " + tuned + " --out " + cleared + " --clear"))["declared"] == false);
+    CHECK_FALSE(em::runtime::DriverModel::load(cleared)->smoothing.has_value());
+    // Errors name the flag, the field and the value; nothing is written.
+    const std::pair<std::string, std::string> bad[] = {
+        {" --out " + (dir / "x.emw").string() + " --rotations lag_compensation=2", "--rotations: lag_compensation: expected a number in [0, 1], found 2"},
+        {" --out " + (dir / "x.emw").string() + " --root-height cutoff=2", "--root-height: cutoff: unknown field"},
+        {" --out " + (dir / "x.emw").string() + " --rotations beta", "--rotations: expected FIELD=VALUE pairs"},
+        {" --out " + (dir / "x.emw").string() + " --rotations two_tap=yes", "--rotations: two_tap: expected true, false, 1 or 0, found 'yes'"},
+        {" --rotations beta=1", "give --out"},
+        {" --out " + (dir / "x.emw").string() + " --clear --rotations beta=1", "not with --rotations"},
+    };
+    for (const auto& bad_case : bad) {
+        const std::string& args = bad_case.first;
+        const std::string& message = bad_case.second;
+        const auto e = run_cli("nn smoothing --model " + plain + args);
+        CAPTURE(args);
+        CHECK(e.exit_code != 0);
+        CHECK(e.err.find(message) != std::string::npos);
+    }
+    CHECK_FALSE(std::filesystem::exists(dir / "x.emw"));
 }

@@ -69,6 +69,12 @@ def test_members_must_share_shape_and_normalisation(tmp_path, torch):
     c = write(tmp_path / "c.emw", emw.numpy_state_dict(random_lstm_dense(5, 4, 4, 1)))
     with pytest.raises(emw.ModelFileError, match=r"member 1 is \[5, 4, 4\]"):
         ensemble_files(str(tmp_path / "e.emw"), [a, c])
+    # A member's declared output filter may differ from the others'; the ensemble declares none.
+    tuned = json.loads(json.dumps(META))
+    tuned["smoothing"] = {"rotations": {"lag_compensation": 0.4}}
+    d = write(tmp_path / "d.emw", members(1, seed=9)[0], meta=tuned)
+    ensemble_files(str(tmp_path / "e.emw"), [d, a])
+    assert "smoothing" not in emw.read_model(str(tmp_path / "e.emw"))[1]
 
 
 def test_the_command_line(tmp_path, torch):
@@ -88,6 +94,8 @@ def test_the_shipped_default_is_four_members_the_first_being_fast():
     fast, fast_meta, _, _ = emw.read_model(os.path.join(models, "fast.emw"))
     assert dtype == "bf16" and meta["training"]["ensemble"] == 4 and meta["training"]["members"][0]["file"] == "fast.emw"
     assert meta["training"]["members"][0]["training"] == fast_meta["training"]
+    # fast.emw declares its own output filter; the ensemble (less flicker) does not take it over.
+    assert "smoothing" in fast_meta and "smoothing" not in meta
     h, kh = 256, 1024
     assert emw.dims_of(sd) == (113, kh, 96)
     for q in range(4):

@@ -2,12 +2,16 @@
 // variance), the quaternion filter against the scalar one, and the driver's switch.
 // SPDX-License-Identifier: MIT
 #include <envmotion/runtime/avatar_driver.hpp>
+#include <envmotion/runtime/crowd.hpp>
 #include <envmotion/runtime/smoothing.hpp>
 
 #include "test_support.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <random>
+#include <utility>
 #include <vector>
 
 namespace em = envmotion;
@@ -280,5 +284,90 @@ TEST_CASE("driver: smoothing switch; off = the network's output, on = 0 frames l
         } else {
             CHECK(jerk_b < 0.5 * jerk_a);  // the flicker is taken out
         }
+    }
+}
+
+TEST_CASE("a model's declared filter (metadata extra.smoothing) is what its drivers run, unless use_model_filter is off") {
+    const auto file = std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "nosensor.emw";
+    auto mf = em::io::read_model_file(file);
+    REQUIRE_FALSE(mf.metadata.extra.contains("smoothing"));
+    const auto plain = rt::DriverModel::from_file(mf, "plain");
+    CHECK_FALSE(plain->smoothing.has_value());
+    // Fields not given keep SmoothingOptions' defaults.
+    mf.metadata.extra["smoothing"] = {{"rotations", {{"min_cutoff", 4.0}, {"lag_compensation", 0.0}}}, {"root_height", {{"two_tap", false}}}};
+    const auto declared = rt::DriverModel::from_file(mf, "declared");
+    REQUIRE(declared->smoothing.has_value());
+    const rt::SmoothingOptions defaults;
+    CHECK(declared->smoothing->rotations.min_cutoff == 4.0f);
+    CHECK(declared->smoothing->rotations.lag_compensation == 0.0f);
+    CHECK(declared->smoothing->rotations.beta == defaults.rotations.beta);
+    CHECK(declared->smoothing->rotations.two_tap);
+    CHECK_FALSE(declared->smoothing->root_height.two_tap);
+    CHECK(declared->smoothing->root_height.min_cutoff == defaults.root_height.min_cutoff);
+
+    rt::DriverOptions spelt;  // the declared filter given explicitly to a model without one
+    spelt.smoothing.rotations = declared->smoothing->rotations;
+    spelt.smoothing.root_height = declared->smoothing->root_height;
+    spelt.foot_lock.enabled = spelt.clearance.enabled = false;
+    rt::DriverOptions own = spelt;  // the library's filter, the model's ignored
+    own.smoothing = rt::SmoothingOptions{};
+    own.smoothing.use_model_filter = false;
+    rt::DriverOptions by_default;
+    by_default.foot_lock.enabled = by_default.clearance.enabled = false;
+    rt::AvatarDriver a(declared, by_default), b(plain, spelt), c(declared, own), d(plain, by_default);
+    CHECK(a.options().smoothing.rotations.min_cutoff == 4.0f);  // what runs, shown
+    CHECK(a.options().smoothing.use_model_filter);
+    CHECK(c.options().smoothing.rotations.min_cutoff == defaults.rotations.min_cutoff);
+    CHECK(declared->with_model_filter(rt::DriverOptions{}).smoothing.rotations.min_cutoff == 4.0f);
+    CHECK_FALSE(declared->with_model_filter(rt::DriverOptions{}).smoothing.use_model_filter);
+    CHECK(plain->with_model_filter(rt::DriverOptions{}).smoothing.rotations.min_cutoff == defaults.rotations.min_cutoff);
+    rt::Crowd crowd(declared, 2);
+    CHECK(crowd.avatar(1).options().smoothing.rotations.min_cutoff == 4.0f);
+    // A swinging arm over a walk: a == b bit for bit (the same filter), c == d (the library's), and
+    // the two filters give different poses.
+    rt::UpperBodyFrame in;
+    double ab = 0, cd = 0, ac = 0;
+    for (int t = 0; t < 60; ++t) {
+        in.rotations[5] = sm_about_x(0.6 * std::sin(0.35 * t));
+        rt::RootMotion root;
+        root.position = Vec3<float>(0, 0, 0.04f * static_cast<float>(t));
+        const auto& pa = a.step(in, root);
+        const auto& pb = b.step(in, root);
+        const auto& pc = c.step(in, root);
+        const auto& pd = d.step(in, root);
+        for (std::size_t j = 0; j < pa.world.size(); ++j) {
+            ab = std::max(ab, static_cast<double>((pa.world[j].translation - pb.world[j].translation).norm()));
+            cd = std::max(cd, static_cast<double>((pc.world[j].translation - pd.world[j].translation).norm()));
+            ac = std::max(ac, static_cast<double>((pa.world[j].translation - pc.world[j].translation).norm()));
+        }
+    }
+    CHECK(ab == 0.0);
+    CHECK(cd == 0.0);
+    CHECK(ac > 1e-3);
+    // set_options keeps running the model's filter while use_model_filter is on.
+    a.set_options(rt::DriverOptions{});
+    CHECK(a.options().smoothing.rotations.min_cutoff == 4.0f);
+}
+
+TEST_CASE("a bad extra.smoothing names the file and the field") {
+    const auto file = std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "nosensor.emw";
+    const auto base = em::io::read_model_file(file);
+    const std::pair<nlohmann::json, const char*> cases[] = {
+        {nlohmann::json::array(), "m.emw: metadata field 'extra.smoothing': expected an object with \"rotations\" and / or \"root_height\", found []"},
+        {{{"rotation", {{"beta", 1}}}}, "m.emw: metadata field 'extra.smoothing.rotation': unknown (expected \"rotations\" or \"root_height\")"},
+        {{{"rotations", 3}}, "m.emw: metadata field 'extra.smoothing.rotations': expected an object of filter fields, found 3"},
+        {{{"rotations", {{"cutoff", 3}}}}, "m.emw: metadata field 'extra.smoothing.rotations.cutoff': unknown field (expected one of min_cutoff, beta, d_cutoff, lag_compensation, two_tap)"},
+        {{{"rotations", {{"lag_compensation", 2}}}}, "m.emw: metadata field 'extra.smoothing.rotations.lag_compensation': expected a number in [0, 1], found 2"},
+        {{{"root_height", {{"min_cutoff", 0}}}}, "m.emw: metadata field 'extra.smoothing.root_height.min_cutoff': expected a number in (0, 1000] (Hz), found 0"},
+        {{{"root_height", {{"beta", "fast"}}}}, "m.emw: metadata field 'extra.smoothing.root_height.beta': expected a number in [0, 1000], found \"fast\""},
+        {{{"rotations", {{"two_tap", 1}}}}, "m.emw: metadata field 'extra.smoothing.rotations.two_tap': expected true or false, found 1"},
+    };
+    for (const auto& c : cases) {
+        const nlohmann::json& value = c.first;
+        const std::string message = c.second;
+        CAPTURE(value.dump());
+        auto mf = base;
+        mf.metadata.extra["smoothing"] = value;
+        ENVMOTION_CHECK_THROWS_WITH_SUBSTR(rt::DriverModel::from_file(mf, "m.emw"), message);
     }
 }

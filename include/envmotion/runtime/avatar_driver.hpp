@@ -28,6 +28,8 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <atomic>
 #include <limits>
@@ -120,6 +122,32 @@ struct DriverModel {
     /// right after the root height); FullBodyPose::contact holds them.
     bool has_contacts = false;
     std::array<std::size_t, 2> contact_channels{};
+    /// The output filter the model was tuned with (metadata `extra.smoothing`: "rotations" and / or
+    /// "root_height", each with any of min_cutoff, beta, d_cutoff, lag_compensation, two_tap over
+    /// SmoothingOptions' defaults; `envmotion nn smoothing` writes it). Empty: the library's
+    /// defaults suit the model. Drivers run it while SmoothingOptions::use_model_filter is on.
+    std::optional<SmoothingOptions> smoothing;
+
+    /// `o.smoothing`'s two filters as a driver of this model runs them: the model's where it
+    /// declares one and `o.smoothing.use_model_filter` is on, else `o.smoothing`'s. `enabled` and
+    /// `use_model_filter` are kept.
+    SmoothingOptions effective_smoothing(const SmoothingOptions& o) const noexcept {
+        SmoothingOptions s = o;
+        if (o.use_model_filter && smoothing) {
+            s.rotations = smoothing->rotations;
+            s.root_height = smoothing->root_height;
+        }
+        return s;
+    }
+    /// `o` with the filter this model runs spelt out and use_model_filter off: the options a
+    /// driver of this model runs with by default, for callers that change filter values from
+    /// there (envmotion eval's row options).
+    template <class Options>
+    Options with_model_filter(Options o) const noexcept {
+        o.smoothing = effective_smoothing(o.smoothing);
+        o.smoothing.use_model_filter = false;
+        return o;
+    }
 
     std::size_t input_size() const noexcept { return network ? network->input() : 0; }
     std::size_t output_size() const noexcept { return network ? network->output() : 0; }
@@ -323,6 +351,7 @@ private:
     AvatarDriver(std::shared_ptr<const DriverModel> model, DriverOptions options, bool own_network)
         : model_(std::move(model)), options_(options), scene_(empty_scene()) {
         if (!model_ || !model_->network || !model_->skeleton) ENVMOTION_THROW(invalid_argument, "AvatarDriver: model is incomplete");
+        options_.smoothing = model_->effective_smoothing(options_.smoothing);
         if (own_network)
             state_ = options_.network_threads > 1 ? model_->network->make_threaded_state(options_.network_threads) : model_->network->make_state();
         sensor_.emplace(model_->sensor_layout);
@@ -346,13 +375,15 @@ public:
     const std::shared_ptr<const DriverModel>& model_ptr() const noexcept { return model_; }
     const DriverOptions& options() const noexcept { return options_; }
     /// New options; a stage switched off forgets its state (locks, drop, filter history).
-    /// network_threads is kept (see set_network_threads).
+    /// network_threads is kept (see set_network_threads); the smoothing runs the model's filter
+    /// while o.smoothing.use_model_filter is on (DriverModel::effective_smoothing).
     void set_options(const DriverOptions& o) noexcept {
         if (!o.smoothing.enabled) smoother_.reset();
         if (!o.foot_lock.enabled) foot_lock_.reset();
         if (!o.clearance.enabled) clearance_.reset();
         const std::size_t threads = options_.network_threads;
         options_ = o;
+        options_.smoothing = model_->effective_smoothing(o.smoothing);
         options_.network_threads = threads;
     }
     /// The network step on `threads` threads from now on (DriverOptions::network_threads).
@@ -668,6 +699,68 @@ inline Sensor::Layout sensor_layout_from_json(const nlohmann::json& s, const std
     l.validate();
     return l;
 }
+
+/// The names of OneEuroOptions' fields in metadata `extra.smoothing` (and `envmotion nn smoothing`).
+inline constexpr const char* one_euro_fields[] = {"min_cutoff", "beta", "d_cutoff", "lag_compensation", "two_tap"};
+
+/// Sets `field` (one of one_euro_fields) of `f` from `v`; returns an error text ("expected ...,
+/// found ...") or an empty string. The ranges are those the filter is defined for.
+inline std::string set_one_euro_field(OneEuroOptions& f, const std::string& field, const nlohmann::json& v) {
+    if (std::find_if(std::begin(one_euro_fields), std::end(one_euro_fields), [&](const char* k) { return field == k; }) == std::end(one_euro_fields))
+        return "unknown field (expected one of min_cutoff, beta, d_cutoff, lag_compensation, two_tap)";
+    if (field == "two_tap") {
+        if (!v.is_boolean()) return "expected true or false, found " + v.dump();
+        f.two_tap = v.get<bool>();
+        return {};
+    }
+    const double x = v.is_number() ? v.get<double>() : std::numeric_limits<double>::quiet_NaN();
+    const bool positive = field == "min_cutoff" || field == "d_cutoff";
+    const bool ok = field == "lag_compensation" ? (x >= 0.0 && x <= 1.0) : positive ? (x > 0.0 && x <= 1e3) : (x >= 0.0 && x <= 1e3);
+    if (!ok)
+        return std::string("expected a number in ") + (field == "lag_compensation" ? "[0, 1]" : positive ? "(0, 1000] (Hz)" : "[0, 1000]") +
+               ", found " + v.dump();
+    const float fx = static_cast<float>(x);
+    if (field == "min_cutoff") f.min_cutoff = fx;
+    else if (field == "beta") f.beta = fx;
+    else if (field == "d_cutoff") f.d_cutoff = fx;
+    else f.lag_compensation = fx;
+    return {};
+}
+
+/// Metadata `extra.smoothing` -> the filters (over SmoothingOptions' defaults). Errors name the
+/// file and the field.
+inline SmoothingOptions smoothing_from_json(const nlohmann::json& j, const std::string& name) {
+    const std::string field = "extra.smoothing";
+    if (!j.is_object() || j.empty())
+        ENVMOTION_THROW(parse_error, name + ": metadata field '" + field + "': expected an object with \"rotations\" and / or \"root_height\", found " + j.dump());
+    SmoothingOptions s;
+    for (auto it = j.begin(); it != j.end(); ++it) {
+        OneEuroOptions* f = it.key() == "rotations" ? &s.rotations : it.key() == "root_height" ? &s.root_height : nullptr;
+        if (!f)
+            ENVMOTION_THROW(parse_error, name + ": metadata field '" + field + "." + it.key() + "': unknown (expected \"rotations\" or \"root_height\")");
+        if (!it.value().is_object())
+            ENVMOTION_THROW(parse_error, name + ": metadata field '" + field + "." + it.key() + "': expected an object of filter fields, found " + it.value().dump());
+        for (auto kv = it.value().begin(); kv != it.value().end(); ++kv) {
+            const std::string error = set_one_euro_field(*f, kv.key(), kv.value());
+            if (!error.empty()) ENVMOTION_THROW(parse_error, name + ": metadata field '" + field + "." + it.key() + "." + kv.key() + "': " + error);
+        }
+    }
+    return s;
+}
+
+/// The two filters of `s` as metadata `extra.smoothing` (every field).
+inline nlohmann::json smoothing_to_json(const SmoothingOptions& s) {
+    auto num = [](float v) {  // 6 significant digits: 0.3, not the float's 0.30000001192092896
+        char b[32];
+        std::snprintf(b, sizeof b, "%.6g", static_cast<double>(v));
+        return std::strtod(b, nullptr);
+    };
+    auto filter = [&](const OneEuroOptions& f) {
+        return nlohmann::json{{"min_cutoff", num(f.min_cutoff)}, {"beta", num(f.beta)}, {"d_cutoff", num(f.d_cutoff)},
+                              {"lag_compensation", num(f.lag_compensation)}, {"two_tap", f.two_tap}};
+    };
+    return nlohmann::json{{"rotations", filter(s.rotations)}, {"root_height", filter(s.root_height)}};
+}
 }  // namespace detail
 
 inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::ModelFile& mf, const std::string& name, NetworkKernel kernel,
@@ -736,6 +829,7 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
         ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.root_height_channel': expected " + std::to_string(root_channel) +
                                          (m->has_contacts ? " (after the rotations, before the contacts)" : " (the last output)"));
     if (x.contains("fps") && x["fps"].is_number()) m->fps = x["fps"].get<double>();
+    if (x.contains("smoothing")) m->smoothing = detail::smoothing_from_json(x["smoothing"], name);
     // Normalisation (empty = identity).
     auto norm = [&](const std::vector<float>& src, std::size_t n, float identity, const char* field) {
         if (src.empty()) return std::vector<float>(n, identity);

@@ -170,6 +170,10 @@ struct SmoothingOptions {
     /// midpoint 0.4-0.9 frames late (1.0-1.6 frames at the earlier 1 Hz, which delayed the
     /// crouch exit at a ceiling's end; docs/runtime.md).
     OneEuroOptions root_height{3.0f, 2.0f, 1.0f, 1.0f};
+    /// Where the model declares the filter it was tuned with (metadata `extra.smoothing`,
+    /// DriverModel::smoothing), a driver runs that filter in place of `rotations` / `root_height`
+    /// above (AvatarDriver::options() then shows it). Off: the two filters above as given.
+    bool use_model_filter = true;
 };
 
 /// Smooths a pose's local rotations (one OneEuroRotation per joint) and the root height. Built
