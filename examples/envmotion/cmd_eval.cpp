@@ -683,8 +683,18 @@ int eval_cmd(Args& a) {
     nlohmann::ordered_json report;
     report["model"] = ref_file;
     nlohmann::ordered_json rows_json = nlohmann::ordered_json::array();
-    for (const auto& m : methods)
-        rows_json.push_back({{"name", m.name}, {"model", m.model_file}, {"options", m.options}, {"seconds", std::round(m.seconds * 100) / 100}});
+    for (const auto& m : methods) {
+        // The filter the row ran (the model's declared one with the row's options on top), and
+        // whether the model file declares one (metadata extra.smoothing).
+        const bool declares = m.model && m.model->smoothing.has_value();
+        rows_json.push_back({{"name", m.name},
+                             {"model", m.model_file},
+                             {"options", m.options},
+                             {"model_declares_filter", declares},
+                             {"smoothing", m.model && m.driver.smoothing.enabled ? nlohmann::ordered_json(rt::detail::smoothing_to_json(m.driver.smoothing))
+                                                                                 : nlohmann::ordered_json(nullptr)},
+                             {"seconds", std::round(m.seconds * 100) / 100}});
+    }
     report["rows"] = rows_json;
     report["skipped_rows"] = skipped;
     report["baselines_from"] = base_row;
@@ -721,7 +731,8 @@ int eval_cmd(Args& a) {
             md << " with";
             for (const auto& o : m.options) md << " `" << o << "`";
         }
-        if (m.model && !m.model_file.empty()) md << " (" << m.model->network->kernel() << ")";
+        if (m.model && !m.model_file.empty())
+            md << " (" << m.model->network->kernel() << (m.model->smoothing ? "; the file declares its output filter" : "") << ")";
     }
     md << "\n";
     if (!skipped.empty()) {

@@ -283,6 +283,13 @@ TEST_CASE("nn smoothing: prints, writes and clears the filter a model declares; 
     const auto& rows = j["all"]["methods"];
     REQUIRE(rows.size() == 4);
     CHECK(rows[0]["metrics"] == rows[1]["metrics"]);
+    // The report says which file declares a filter and which filter each row ran.
+    REQUIRE(j["rows"].size() == 4);
+    CHECK(j["rows"][0]["model_declares_filter"] == true);
+    CHECK(j["rows"][1]["model_declares_filter"] == false);
+    CHECK(j["rows"][0]["smoothing"] == j["rows"][1]["smoothing"]);
+    CHECK(j["rows"][2]["smoothing"]["rotations"]["lag_compensation"] == 1.0);
+    CHECK(j["rows"][2]["smoothing"]["rotations"]["min_cutoff"] == 8.0);
     CHECK(rows[2]["metrics"] == rows[3]["metrics"]);
     CHECK(rows[0]["metrics"] != rows[2]["metrics"]);
     // --clear writes the model without it.
