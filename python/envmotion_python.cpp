@@ -300,7 +300,27 @@ PYBIND11_MODULE(_envmotion, m) {
         .def_property_readonly("locomotion_inputs", [](const Model& x) { return x.m->locomotion_inputs; })
         .def_property_readonly("has_contacts", [](const Model& x) { return x.m->has_contacts; })
         .def_property_readonly("standing_head_height", [](const Model& x) { return x.m->standing_head_height; })
-        .def_property_readonly("kernel", [](const Model& x) { return x.m->network->kernel(); });
+        .def_property_readonly("kernel", [](const Model& x) { return x.m->network->kernel(); })
+        .def_property_readonly(
+            "smoothing",
+            [](const Model& x) -> py::object {
+                // The output filter the file declares (metadata extra.smoothing) as drivers run it, or None.
+                if (!x.m->smoothing) return py::none();
+                py::dict out;
+                for (const auto& [part, f] : {std::pair<const char*, const rt::OneEuroOptions*>{"rotations", &x.m->smoothing->rotations},
+                                              {"root_height", &x.m->smoothing->root_height}}) {
+                    py::dict d;
+                    d["min_cutoff"] = f->min_cutoff;
+                    d["beta"] = f->beta;
+                    d["d_cutoff"] = f->d_cutoff;
+                    d["lag_compensation"] = f->lag_compensation;
+                    d["two_tap"] = f->two_tap;
+                    out[part] = d;
+                }
+                return out;
+            },
+            "The output filter the model file declares (metadata extra.smoothing) and its drivers run: "
+            "{'rotations': {...}, 'root_height': {...}}, or None (the library's defaults).");
 
     py::class_<Scene>(m, "Scene", "Axis-aligned boxes (metres, world frame) and a floor height, indexed for the sensor.")
         .def(py::init(&scene_from_boxes), py::arg("min"), py::arg("max"), py::arg("floor") = 0.0,

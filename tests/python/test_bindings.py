@@ -114,3 +114,11 @@ def test_read_bvh(data_dir):
     assert len(c["joint_names"]) == 31 and c["parents"][0] == -1 and c["rotations"].shape[1:] == (31, 4)
     assert c["frame_time"] == pytest.approx(1 / 120, rel=1e-5)  # the file says 0.0083333
     assert np.allclose(np.linalg.norm(c["rotations"], axis=-1), 1.0, atol=1e-9)
+
+
+def test_the_declared_output_filter():
+    """fast.emw declares its rotation filter (metadata extra.smoothing); nosensor.emw declares none."""
+    s = envmotion.Model.load(MODEL).smoothing
+    assert s is not None and s["rotations"]["lag_compensation"] == pytest.approx(0.4)
+    assert s["rotations"]["min_cutoff"] == pytest.approx(10.0) and s["root_height"]["min_cutoff"] == pytest.approx(3.0)
+    assert envmotion.Model.load(os.path.join(SOURCE, "examples", "models", "nosensor.emw")).smoothing is None
