@@ -292,6 +292,20 @@ TEST_CASE("nn smoothing: prints, writes and clears the filter a model declares; 
     CHECK(j["rows"][2]["smoothing"]["rotations"]["min_cutoff"] == 8.0);
     CHECK(rows[2]["metrics"] == rows[3]["metrics"]);
     CHECK(rows[0]["metrics"] != rows[2]["metrics"]);
+    // drive's summary.json says which filter ran and whether the file declares it.
+    const std::string csv = envmotion::test::repo_path("examples/data/wavehand_upper.csv");
+    for (const char* smoothing : {"on", "off"}) {
+        const auto out_dir = dir / (std::string("drive_") + smoothing);
+        const auto dr = run_cli("drive --model " + tuned + " --input " + csv + " --path straight:1.0 --frames 12 --smoothing " + smoothing +
+                                " --out " + out_dir.string());
+        INFO(dr.err);
+        REQUIRE(dr.exit_code == 0);
+        const auto sj = nlohmann::json::parse(envmotion::test::read_text(out_dir / "summary.json"));
+        CHECK(sj["stages"]["smoothing"] == (std::string(smoothing) == "on"));
+        CHECK(sj["stages"]["foot_lock"] == true);
+        CHECK(sj["smoothing"]["model_declares_filter"] == true);
+        CHECK(sj["smoothing"]["filter"]["rotations"] == t["smoothing"]["rotations"]);
+    }
     // --clear writes the model without it.
     CHECK(json_of(run_cli("nn smoothing --model " + tuned + " --out " + cleared + " --clear"))["declared"] == false);
     CHECK_FALSE(em::runtime::DriverModel::load(cleared)->smoothing.has_value());

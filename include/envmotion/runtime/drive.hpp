@@ -49,6 +49,7 @@ struct DriveResult {
     std::vector<DriveFrame> frames;
     std::vector<std::array<float, Sensor::cell_count>> sensor;
     std::string kernel;
+    DriverOptions options;  ///< the driver's options as it ran (its smoothing: the filter that ran)
 
     std::size_t frame_count() const noexcept { return frames.size(); }
     std::span<const math::Vec3<float>> frame_positions(std::size_t f) const noexcept {
@@ -82,6 +83,7 @@ inline DriveResult drive(AvatarDriver& driver, PoseSource& source, const RootPat
     if (o.reset) driver.reset();
     DriveResult r;
     r.kernel = m.network->kernel();
+    r.options = driver.options();
     r.motion = skeleton::Clip<float>(m.skeleton, static_cast<float>(1.0 / fps), in.size());
     const std::size_t J = m.joints();
     r.positions.resize(in.size() * J);
@@ -116,9 +118,10 @@ inline DriveResult drive(AvatarDriver& driver, PoseSource& source, const RootPat
     return r;
 }
 
-/// summary.json of a driven sequence: frames, fps, kernel, per-frame head height, posture label,
-/// sensor state, step time, status flags (every DriverFlag, named in flag_bits) and the foot
-/// lock's weights [left, right], and their aggregates.
+/// summary.json of a driven sequence: frames, fps, kernel, the post-network stages that ran and
+/// the output filter (the model's declared one, metadata extra.smoothing, or the options'),
+/// per-frame head height, posture label, sensor state, step time, status flags (every DriverFlag,
+/// named in flag_bits) and the foot lock's weights [left, right], and their aggregates.
 inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverModel& m) {
     nlohmann::ordered_json j;
     const std::size_t n = r.frames.size();
@@ -127,6 +130,10 @@ inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverMo
     j["model"] = m.name;
     j["kernel"] = r.kernel;
     j["standing_head_height_m"] = m.standing_head_height;
+    j["stages"] = {{"smoothing", r.options.smoothing.enabled}, {"foot_lock", r.options.foot_lock.enabled}, {"clearance", r.options.clearance.enabled}};
+    j["smoothing"] = {{"model_declares_filter", m.smoothing.has_value()},
+                      {"use_model_filter", r.options.smoothing.use_model_filter},
+                      {"filter", detail::smoothing_to_json(r.options.smoothing)}};
     std::size_t crouched = 0, sensor_frames = 0, held = 0;
     std::vector<double> us;
     us.reserve(n);
