@@ -304,20 +304,10 @@ PYBIND11_MODULE(_envmotion, m) {
         .def_property_readonly(
             "smoothing",
             [](const Model& x) -> py::object {
-                // The output filter the file declares (metadata extra.smoothing) as drivers run it, or None.
+                // The output filter the file declares (metadata extra.smoothing) as drivers run it, or
+                // None; the same fields and values as `envmotion nn smoothing` prints.
                 if (!x.m->smoothing) return py::none();
-                py::dict out;
-                for (const auto& [part, f] : {std::pair<const char*, const rt::OneEuroOptions*>{"rotations", &x.m->smoothing->rotations},
-                                              {"root_height", &x.m->smoothing->root_height}}) {
-                    py::dict d;
-                    d["min_cutoff"] = f->min_cutoff;
-                    d["beta"] = f->beta;
-                    d["d_cutoff"] = f->d_cutoff;
-                    d["lag_compensation"] = f->lag_compensation;
-                    d["two_tap"] = f->two_tap;
-                    out[part] = d;
-                }
-                return out;
+                return py::module_::import("json").attr("loads")(rt::detail::smoothing_to_json(*x.m->smoothing).dump());
             },
             "The output filter the model file declares (metadata extra.smoothing) and its drivers run: "
             "{'rotations': {...}, 'root_height': {...}}, or None (the library's defaults).");

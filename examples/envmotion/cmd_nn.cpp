@@ -305,8 +305,8 @@ void apply_filter_fields(envmotion::runtime::OneEuroOptions& f, const std::strin
     for (std::string item; std::getline(ss, item, ',');) {
         const auto eq = item.find('=');
         if (eq == std::string::npos || eq == 0)
-            throw usage_error(flag + ": expected FIELD=VALUE pairs separated by commas (fields min_cutoff, beta, d_cutoff, lag_compensation, two_tap), found '" +
-                              item + "'");
+            throw usage_error(flag + ": expected FIELD=VALUE pairs separated by commas (fields " + envmotion::runtime::detail::one_euro_field_list() +
+                              "), found '" + item + "'");
         const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
         nlohmann::json v;
         if (key == "two_tap") {

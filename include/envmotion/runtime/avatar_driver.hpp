@@ -703,11 +703,18 @@ inline Sensor::Layout sensor_layout_from_json(const nlohmann::json& s, const std
 /// The names of OneEuroOptions' fields in metadata `extra.smoothing` (and `envmotion nn smoothing`).
 inline constexpr const char* one_euro_fields[] = {"min_cutoff", "beta", "d_cutoff", "lag_compensation", "two_tap"};
 
+/// one_euro_fields for messages: "min_cutoff, beta, d_cutoff, lag_compensation, two_tap".
+inline std::string one_euro_field_list() {
+    std::string out;
+    for (const char* k : one_euro_fields) out += (out.empty() ? "" : ", ") + std::string(k);
+    return out;
+}
+
 /// Sets `field` (one of one_euro_fields) of `f` from `v`; returns an error text ("expected ...,
 /// found ...") or an empty string. The ranges are those the filter is defined for.
 inline std::string set_one_euro_field(OneEuroOptions& f, const std::string& field, const nlohmann::json& v) {
     if (std::find_if(std::begin(one_euro_fields), std::end(one_euro_fields), [&](const char* k) { return field == k; }) == std::end(one_euro_fields))
-        return "unknown field (expected one of min_cutoff, beta, d_cutoff, lag_compensation, two_tap)";
+        return "unknown field (expected one of " + one_euro_field_list() + ")";
     if (field == "two_tap") {
         if (!v.is_boolean()) return "expected true or false, found " + v.dump();
         f.two_tap = v.get<bool>();
