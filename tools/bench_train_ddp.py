@@ -2,16 +2,17 @@
 # Training speed on this machine: the C++ trainer vs the PyTorch trainer in 1 process and in K gloo processes.
 # SPDX-License-Identifier: MIT
 """usage: /usr/bin/python3 tools/bench_train_ddp.py --cli build/bin/envmotion --data D.emds [--hidden 256]
-           [--processes 2] [--skip RUN ...]
+           [--processes 2] [--epochs 4] [--packing even|least-loaded] [--skip RUN ...]
 
 Runs, one after the other on the same dataset (window 30, batch 32): `envmotion train` with 1 and
 2 threads, `python3 -m envmotion.train` in one process with 1 and 2 torch threads, and K processes
 with 1 thread each under torchrun (python3 -m envmotion.run, gloo); then the machine's own ceiling for K
 processes: K independent single-thread processes started together, no DDP (nothing exchanged), with
 batch 32 each (how K processes scale on these cores at all) and with batch 32 / K each (the same work
-per process as the DDP run: what DDP could reach with a free all-reduce). Each run trains 2 epochs; the figure
-is training frames per second over the second epoch's updates (the step log's last
-frames_per_second: no warm-up, no dev evaluation). Prints one JSON object with
+per process as the DDP run: what DDP could reach with a free all-reduce). Each run trains --epochs
+epochs (default 4); the figure is training frames per second over the updates of every epoch but
+the first (warm-up), the dev evaluation between epochs not counted (until stop 31: the second of
+2 epochs only, which at batch 64 on the 14,230-frame build is 6 updates). Prints one JSON object with
 the CPU, the load average before each run and the ratios. Used for the table in docs/python.md.
 """
 import argparse
@@ -34,9 +35,17 @@ def cpu_name():
     return platform.processor()
 
 
-def last_fps(log):
+def steady_fps(log):
+    """Training frames/s over every epoch but the first, and the number of updates in the log.
+    Each step-log line carries its epoch's running frames/s, so an epoch's last line is that
+    epoch's figure; every epoch covers all train frames once, so the epochs' combined figure is the
+    harmonic mean of theirs."""
     lines = [json.loads(x) for x in open(log)]
-    return lines[-1]["frames_per_second"], len(lines)
+    last = {}
+    for x in lines:
+        last[x["epoch"]] = x["frames_per_second"]
+    later = [f for e, f in sorted(last.items()) if e > 0]
+    return len(later) / sum(1.0 / f for f in later), len(lines)
 
 
 def main():
@@ -45,11 +54,16 @@ def main():
     ap.add_argument("--data", required=True)
     ap.add_argument("--hidden", type=int, default=256)
     ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--epochs", type=int, default=4, help="epochs per run; the figure is over all but the first (>= 2)")
+    ap.add_argument("--packing", choices=["even", "least-loaded"], default="even",
+                    help="how the trainers lay sequences on the streams (least-loaded: the plan before stop 31)")
     ap.add_argument("--skip", nargs="*", default=[], help="names of runs to leave out")
     a = ap.parse_args()
     env = dict(os.environ, PYTHONPATH=PY)
-    # Two epochs; the figure is the second epoch's (its last update's running frames/s): no warm-up.
-    common = ["--data", a.data, "--hidden", str(a.hidden), "--epochs", "2", "--progress", "none"]
+    if a.epochs < 2:
+        ap.error("--epochs: expected at least 2 (the first is warm-up), found %d" % a.epochs)
+    # The figure is over the epochs after the first (warm-up); the dev evaluation between epochs is not in it.
+    common = ["--data", a.data, "--hidden", str(a.hidden), "--epochs", str(a.epochs), "--progress", "none", "--packing", a.packing]
     tmp = tempfile.mkdtemp(prefix="bench_train_ddp_")
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -72,7 +86,7 @@ def main():
         ("torch_%dindependent_1thread_batch%d" % (a.processes, 32 // a.processes),
          torch_1 + ["--batch", str(32 // a.processes)], a.processes),
     ]
-    out = {"cpu": cpu_name(), "cores": os.cpu_count(), "hidden": a.hidden, "window": 30, "batch": 32, "epochs": 2,
+    out = {"cpu": cpu_name(), "cores": os.cpu_count(), "hidden": a.hidden, "window": 30, "batch": 32, "epochs": a.epochs, "packing": a.packing,
            "data": a.data, "runs": {}}
     for name, cmd, k in runs:
         if name in a.skip:
@@ -85,7 +99,7 @@ def main():
         for p in procs:
             if p.wait() != 0:
                 raise SystemExit("%s: a process failed (%d)" % (name, p.returncode))
-        each = [last_fps(log) for log in logs]
+        each = [steady_fps(log) for log in logs]
         out["runs"][name] = {"frames_per_second": round(sum(f for f, _ in each), 1), "updates": each[0][1],
                              "load_before": round(load, 2), "load_after": round(os.getloadavg()[0], 2)}
         if k > 1:

@@ -73,6 +73,11 @@ int train(Args& a) {
     o.patience = count_option(a, "patience", 0, 0);
     o.min_delta = real_option(a, "min-delta", 0.0, 0.0, false);
     o.sequence_windows = count_option(a, "sequence-windows", 0, 0);
+    if (auto s = a.option("packing")) {
+        const auto pk = em::train::parse_packing(*s);
+        if (!pk) throw usage_error("--packing: expected even or least-loaded, found '" + *s + "'");
+        o.packing = *pk;
+    }
     o.max_steps = count_option(a, "max-steps", 0, 0);
     o.loss.root_height_weight = real_option(a, "root-weight", 1.0, 0.0, false);
     o.loss.contact_weight = real_option(a, "contact-weight", o.loss.contact_weight, 0.0, false);
@@ -167,10 +172,11 @@ const Register r_train{{"train", "train the LSTM model on an .emds dataset (trun
                         "         [--seed 1] [--window 30] [--batch 32] [--lr 0.001] [--threads 2] [--resume CKPT]\n"
                         "         [--checkpoint OUT.ckpt] [--curve OUT.loss.svg] [--lr-schedule cosine|constant|exponential]\n"
                         "         [--lr-final 0.1] [--lr-gamma 0.9] [--warmup 0] [--clip 1.0] [--patience 0] [--min-delta 0]\n"
-                        "         [--root-weight 1] [--contact-weight 1] [--velocity-weight 0] [--joint-weight NAME=W ...] [--normalised-loss] [--sequence-windows 0]\n"
+                        "         [--root-weight 1] [--contact-weight 1] [--velocity-weight 0] [--joint-weight NAME=W ...] [--normalised-loss] [--sequence-windows 0] [--packing even]\n"
                         "         [--max-steps 0] [--keep-last] [--bf16] [--progress auto|live|plain|none] [--step-log FILE.jsonl]\n\n"
                         "Trains In -> LSTM(H) -> Dense(Out) on the dataset's train takes with truncated BPTT (state carried between\n"
-                        "windows of a take), --batch parallel streams, Adam with gradient-norm clipping and the learning-rate\n"
+                        "windows of a take), --batch parallel streams (--packing even: the shuffled sequences fill every stream to the same\n"
+                        "length; least-loaded: the plan before stop 31, which the shipped models used), Adam with gradient-norm clipping and the learning-rate\n"
                         "schedule; loss = sum over joints of the squared error of the encoded rotations (plus --root-weight times\n"
                         "the root height's, plus --contact-weight times the foot contacts' when the dataset has them, plus\n"
                         "--velocity-weight times the same weighted squared error of each frame's change from the previous frame),\n"

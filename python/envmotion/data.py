@@ -407,9 +407,13 @@ def write_dataset(path, header, inputs, targets):
 
 # ---- truncated-BPTT windows (train::Trainer's plan_epoch / fill / evaluate) -------------------
 
-def epoch_plan(takes, seed, epoch, batch, window, sequence_windows=0):
+def epoch_plan(takes, seed, epoch, batch, window, sequence_windows=0, packing="even"):
     """train::Trainer::plan_epoch: (streams, steps, frames), streams[b] a list of (first, frames)
-    sequences. takes: the train takes in dataset order."""
+    sequences. takes: the train takes in dataset order. packing: "even" (the sequences end to end
+    over all streams, cut at the stream boundaries, every stream but the last ceil(frames / batch)
+    long) or "least-loaded" (each sequence whole to the least-loaded stream), as train::Packing."""
+    if packing not in ("even", "least-loaded"):
+        raise ValueError("packing: expected even or least-loaded, found '%s'" % packing)
     rng = SplitMix64((int(seed) * 0x9E3779B97F4A7C15 + 0x632BE59BD9B4E019 * (epoch + 1)) & MASK)
     order = list(range(len(takes)))
     for i in range(len(order), 1, -1):
@@ -432,6 +436,18 @@ def epoch_plan(takes, seed, epoch, batch, window, sequence_windows=0):
             seqs.append((t.first + a, min(seq_len, t.frames - a)))
             a += seq_len
     streams = [[] for _ in range(batch)]
+    if packing == "even":
+        total = sum(n for _, n in seqs)
+        per = max(1, (total + batch - 1) // batch)
+        b = fill = 0
+        for first, n in seqs:
+            while n > 0:
+                k = min(n, per - fill)
+                streams[b].append((first, k))
+                first, n, fill = first + k, n - k, fill + k
+                if fill == per:
+                    b, fill = b + 1, 0
+        return streams, (per + window - 1) // window, total
     load = [0] * batch
     frames = 0
     for s in seqs:

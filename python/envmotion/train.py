@@ -56,6 +56,7 @@ class Options:
         self.min_delta = 0.0
         self.keep_best = True
         self.sequence_windows = 0
+        self.packing = "even"
         self.max_steps = 0
         self.root_weight = 1.0
         self.contact_weight = 1.0
@@ -178,6 +179,8 @@ class Trainer:
             bad("learning rate must be a positive number, found %g" % o.lr)
         if not (o.clip >= 0.0):
             bad("clip norm must be >= 0")
+        if o.packing not in ("even", "least-loaded"):
+            bad("packing: expected even or least-loaded, found '%s'" % o.packing)
         if o.lr_schedule not in ("constant", "cosine", "exponential"):
             bad("lr schedule: expected constant, cosine or exponential, found '%s'" % o.lr_schedule)
         if ds.frames == 0:
@@ -226,7 +229,7 @@ class Trainer:
         params = list(self.net.parameters())
         while self.epochs_done < o.epochs and not (o.max_steps and self.step >= o.max_steps):
             epoch = self.epochs_done
-            streams, steps, plan_frames = emdata.epoch_plan(self.train_takes, o.seed, epoch, o.batch, o.window, o.sequence_windows)
+            streams, steps, plan_frames = emdata.epoch_plan(self.train_takes, o.seed, epoch, o.batch, o.window, o.sequence_windows, o.packing)
             per_window = window_frames(streams, steps, o.window)
             wins = emdata.Windows(self.ds, streams, steps, o.window, self.b0, self.b1)
             B = self.b1 - self.b0
@@ -403,7 +406,7 @@ class Trainer:
         m["target_offsets"] = ds.target_offsets
         m["standing_head_top"] = ds.standing_head_top
         tr = {"seed": o.seed, "hidden": o.hidden, "epochs": self.epochs_done, "steps": self.step, "window": o.window,
-              "batch": o.batch, "processes": self.world, "lr": o.lr, "lr_schedule": o.lr_schedule, "clip_norm": o.clip,
+              "batch": o.batch, "packing": o.packing, "processes": self.world, "lr": o.lr, "lr_schedule": o.lr_schedule, "clip_norm": o.clip,
               "root_height_weight": o.root_weight}
         if ds.contact_targets:
             tr["contact_weight"] = o.contact_weight
@@ -446,6 +449,8 @@ def parser():
     a("--patience", type=int, default=0)
     a("--min-delta", type=float, default=0.0)
     a("--sequence-windows", type=int, default=0)
+    a("--packing", choices=["even", "least-loaded"], default="even",
+      help="how sequences fill the streams (least-loaded: the plan before stop 31)")
     a("--max-steps", type=int, default=0)
     a("--root-weight", type=float, default=1.0)
     a("--contact-weight", type=float, default=1.0)
@@ -530,7 +535,7 @@ def main(argv=None):
         dist.init_process_group("nccl" if dev == "cuda" else "gloo")
     o = Options(hidden=a.hidden, epochs=a.epochs, window=a.window, batch=a.batch, threads=threads, seed=a.seed, lr=a.lr,
                 lr_schedule=a.lr_schedule, lr_final=a.lr_final, lr_gamma=a.lr_gamma, warmup=a.warmup, clip=a.clip,
-                patience=a.patience, min_delta=a.min_delta, keep_best=not a.keep_last, sequence_windows=a.sequence_windows,
+                patience=a.patience, min_delta=a.min_delta, keep_best=not a.keep_last, sequence_windows=a.sequence_windows, packing=a.packing,
                 max_steps=a.max_steps, root_weight=a.root_weight, contact_weight=a.contact_weight, velocity_weight=a.velocity_weight, joint_weights=jw,
                 normalised_loss=a.normalised_loss, device=dev)
     try:

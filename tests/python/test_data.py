@@ -144,6 +144,35 @@ def test_windows_carry_each_stream_and_flag_sequence_starts(tmp_path):
         assert np.array_equal(a.x[:, 2:4], r.x) and np.array_equal(a.resets[:, 2:4], r.resets)
 
 
+def test_even_packing_fills_every_stream_to_the_same_length(tmp_path):
+    ds = emdata.read_dataset(synth.make_dataset(str(tmp_path / "s.emds"), takes=(47, 61, 35, 90, 52, 73, 200, 31)))
+    train = ds.split("train")
+    total = sum(t.frames for t in train)  # 554
+    for batch, window in ((4, 5), (3, 7), (16, 30)):
+        per = -(-total // batch)
+        for epoch in range(3):
+            even, steps, frames = emdata.epoch_plan(train, 5, epoch, batch, window)
+            loose, loose_steps, _ = emdata.epoch_plan(train, 5, epoch, batch, window, packing="least-loaded")
+            assert frames == total and steps == -(-per // window) <= loose_steps
+            loads = [sum(n for _, n in s) for s in even]
+            assert loads[:total // per] == [per] * (total // per) and sum(loads) == total
+            # The same shuffled sequences, in the same order; only cut where a stream ends.
+            tape = [(f + k, 1) for s in even for f, n in s for k in range(n)]
+            assert sorted(tape) == [(t.first + k, 1) for t in train for k in range(t.frames)]
+            merged = []
+            for f, n in (q for s in even for q in s):
+                if merged and merged[-1][0] + merged[-1][1] == f and not any(q[0] == f for s in loose for q in s):
+                    merged[-1] = (merged[-1][0], merged[-1][1] + n)
+                else:
+                    merged.append((f, n))
+            assert sorted(merged) == sorted(q for s in loose for q in s)
+    # 139 frames per stream in 28 windows of 5; the least-loaded plan (pinned: the shipped models
+    # were trained with it, and their README gives their update counts) ends unevenly after 33.
+    assert (emdata.epoch_plan(train, 5, 0, 4, 5)[1], emdata.epoch_plan(train, 5, 0, 4, 5, packing="least-loaded")[1]) == (28, 33)
+    with pytest.raises(ValueError, match="packing: expected even or least-loaded, found 'tight'"):
+        emdata.epoch_plan(train, 5, 0, 4, 5, packing="tight")
+
+
 def test_ranks_take_contiguous_blocks_of_streams():
     assert [emdata.rank_streams(8, r, 2) for r in range(2)] == [(0, 4), (4, 8)]
     with pytest.raises(ValueError, match=r"--batch 3 must be a multiple of the number of processes \(2\)"):

@@ -53,13 +53,13 @@ def test_two_gloo_processes_equal_one_process(tmp_path, two_processes):
     assert worst < 1e-5, worst
     la = [json.loads(x) for x in open(tmp_path / "one.jsonl")]
     lb = [json.loads(x) for x in open(two_log)]
-    assert len(la) == len(lb) == 42
+    assert len(la) == len(lb) == 34  # 2 epochs of 17 (tests/python/test_train.py, ARGS)
     assert max(abs(x["loss"] - y["loss"]) / x["loss"] for x, y in zip(la, lb)) < 1e-5
     # The dev loss (dev streams split over the processes, sums all-reduced) too.
     _, ma, _, _ = emw.read_model(one)
     for ea, eb in zip(ma["training"]["history"], mb["training"]["history"]):
         assert abs(ea["dev_loss"] - eb["dev_loss"]) <= 1e-5 * ea["dev_loss"]
-    print("largest weight difference after 42 updates: %.2e" % worst)
+    print("largest weight difference after 34 updates: %.2e" % worst)
 
 
 def test_resume_under_torchrun_equals_an_uninterrupted_run(tmp_path, two_processes):
@@ -67,11 +67,11 @@ def test_resume_under_torchrun_equals_an_uninterrupted_run(tmp_path, two_process
     rank loads it) give the weights of 2 processes that ran both epochs at once."""
     d, full, _ = two_processes
     half, resumed = (str(tmp_path / n) for n in ("half.emw", "resumed.emw"))
-    # The first epoch's 21 updates (same --epochs, so the same cosine schedule), then the rest.
-    torchrun(d, ["--max-steps", "21", "--out", half])
+    # The first epoch's 17 updates (same --epochs, so the same cosine schedule), then the rest.
+    torchrun(d, ["--max-steps", "17", "--out", half])
     torchrun(d, ["--resume", half + ".ckpt", "--out", resumed, "--step-log", str(tmp_path / "resumed.jsonl")])
     steps = [json.loads(x)["step"] for x in open(tmp_path / "resumed.jsonl")]
-    assert len(steps) == 21 and min(steps) > 21, steps  # it continued; it did not train from the start
+    assert len(steps) == 17 and min(steps) > 17, steps  # it continued; it did not train from the start
     a, ma, _, _ = emw.read_model(full)
     b, mb, _, _ = emw.read_model(resumed)
     assert mb["training"]["processes"] == 2

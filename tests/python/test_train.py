@@ -13,7 +13,8 @@ from envmotion import emw
 
 # Every loss term the C++ trainer has: per-joint weight, root-height weight, contact outputs
 # (Brier score with their weight), the velocity term, locomotion inputs; 25 updates cross an epoch
-# boundary (21 per epoch).
+# boundary (17 per epoch with the even packing: 323 train frames on 4 streams = 81 per stream, 17
+# windows of 5; 21 with the least-loaded packing).
 ARGS = ["--hidden", "8", "--batch", "4", "--window", "5", "--epochs", "2", "--max-steps", "25", "--threads", "1",
         "--root-weight", "0.5", "--contact-weight", "0.7", "--velocity-weight", "0.3", "--joint-weight", "Spine=2",
         "--progress", "none"]
@@ -27,12 +28,14 @@ def steps(path):
     return [json.loads(line) for line in open(path)]
 
 
-def test_cpp_and_python_trainers_give_the_same_losses(tmp_path, cli, torch):
+@pytest.mark.parametrize("packing,per_epoch", [("even", 17), ("least-loaded", 21)])
+def test_cpp_and_python_trainers_give_the_same_losses(tmp_path, cli, torch, packing, per_epoch):
     d = synth.make_dataset(str(tmp_path / "s.emds"))
-    run([cli, "train", "--data", d, "--out", str(tmp_path / "cpp.emw"), "--step-log", str(tmp_path / "cpp.jsonl")] + ARGS)
-    py_train(["--data", d, "--out", str(tmp_path / "py.emw"), "--step-log", str(tmp_path / "py.jsonl")] + ARGS)
+    args = ARGS + ["--packing", packing]
+    run([cli, "train", "--data", d, "--out", str(tmp_path / "cpp.emw"), "--step-log", str(tmp_path / "cpp.jsonl")] + args)
+    py_train(["--data", d, "--out", str(tmp_path / "py.emw"), "--step-log", str(tmp_path / "py.jsonl")] + args)
     a, b = steps(tmp_path / "cpp.jsonl"), steps(tmp_path / "py.jsonl")
-    assert len(a) == len(b) == 25 and [s["epoch"] for s in b] == [0] * 21 + [1] * 4
+    assert len(a) == len(b) == 25 and [s["epoch"] for s in b] == [0] * per_epoch + [1] * (25 - per_epoch)
     worst = 0.0
     for x, y in zip(a, b):
         assert x["step"] == y["step"] and x["lr"] == pytest.approx(y["lr"], rel=1e-12)
@@ -44,6 +47,7 @@ def test_cpp_and_python_trainers_give_the_same_losses(tmp_path, cli, torch):
     sa, ma, _, _ = emw.read_model(tmp_path / "cpp.emw")
     sb, mb, _, _ = emw.read_model(tmp_path / "py.emw")
     assert {k for k in ma if ma[k] != mb.get(k)} == {"producer", "training"}
+    assert ma["training"]["packing"] == mb["training"]["packing"] == packing
     assert set(mb["training"]) - set(ma["training"]) == {"processes"}
     for k in emw.KEYS:
         assert np.abs(sa[k] - sb[k]).max() < 1e-5, k
@@ -56,8 +60,8 @@ def test_resume_equals_an_uninterrupted_run(tmp_path, torch):
     d = synth.make_dataset(str(tmp_path / "s.emds"))
     base = ["--data", d, "--hidden", "8", "--batch", "4", "--window", "5", "--threads", "1", "--progress", "none", "--keep-last"]
     py_train(base + ["--epochs", "2", "--out", str(tmp_path / "full.emw")])
-    # Stopped after the first epoch's 21 updates (same --epochs, so the same cosine schedule).
-    py_train(base + ["--epochs", "2", "--max-steps", "21", "--out", str(tmp_path / "half.emw")])
+    # Stopped after the first epoch's 17 updates (same --epochs, so the same cosine schedule).
+    py_train(base + ["--epochs", "2", "--max-steps", "17", "--out", str(tmp_path / "half.emw")])
     py_train(base + ["--epochs", "2", "--resume", str(tmp_path / "half.emw.ckpt"), "--out", str(tmp_path / "resumed.emw")])
     a, ma, _, _ = emw.read_model(tmp_path / "full.emw")
     b, mb, _, _ = emw.read_model(tmp_path / "resumed.emw")

@@ -207,6 +207,35 @@ TEST_CASE("trainer: deterministic for a seed; resume from a checkpoint equals an
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(other.load_checkpoint(dir / "junk"), "not a training checkpoint");
 }
 
+TEST_CASE("trainer: the even packing fills every stream to the same length; least-loaded is the earlier plan") {
+    // 5 train takes x 160 frames = 800 frames on 4 streams: 200 each, 20 windows of 10 per epoch.
+    const auto ds = tiny_dataset();
+    auto o = tiny_options();
+    o.epochs = 2;
+    REQUIRE(o.packing == train::Packing::even);
+    train::Trainer even(ds, o);
+    even.train();
+    REQUIRE(even.history().size() == 2);
+    for (const auto& e : even.history()) {
+        CHECK(e.frames == 800);
+        CHECK(e.steps == 20);
+    }
+    CHECK(even.model_file().metadata.extra["training"]["packing"] == "even");
+    // Each sequence whole to the least-loaded stream: the same 800 frames, the streams end unevenly
+    // (sequences of up to 100 frames: 800 / (2 x 4)), so more windows carry padding.
+    o.packing = train::Packing::least_loaded;
+    train::Trainer loose(ds, o);
+    loose.train();
+    for (const auto& e : loose.history()) {
+        CHECK(e.frames == 800);
+        CHECK(e.steps > 20);
+        CHECK(e.steps <= 30);  // the longest stream holds at most the mean + one sequence: 300 frames
+    }
+    CHECK(loose.model_file().metadata.extra["training"]["packing"] == "least-loaded");
+    CHECK(train::parse_packing("least-loaded") == train::Packing::least_loaded);
+    CHECK_FALSE(train::parse_packing("tight").has_value());
+}
+
 TEST_CASE("trainer: early stopping after `patience` epochs without enough dev improvement; best epoch kept") {
     const auto ds = tiny_dataset();
     auto o = tiny_options();

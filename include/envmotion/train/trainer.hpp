@@ -31,10 +31,29 @@ ENVMOTION_GCC12_AVX512_GUARD_END
 #include <functional>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace envmotion::train {
+
+/// How an epoch's sequences are laid on the streams. `even` (default): end to end over all
+/// streams in the shuffled order, a sequence that reaches a stream's end continuing (from zero
+/// state) on the next, so every stream but the last holds ceil(train frames / batch) frames and
+/// the padding after the last window is under one window per stream (97-99 % of the computed frames are
+/// data on the shared CMU build, batch 16-128). `least_loaded`: each sequence whole to the
+/// least-loaded stream (the plan before stop 31: the streams end unevenly and 21-27 % of the
+/// computed frames are padding there; the shipped models were trained with it).
+enum class Packing { even, least_loaded };
+
+inline std::string_view to_string(Packing p) noexcept { return p == Packing::even ? "even" : "least-loaded"; }
+
+inline std::optional<Packing> parse_packing(std::string_view s) noexcept {
+    if (s == "even") return Packing::even;
+    if (s == "least-loaded") return Packing::least_loaded;
+    return std::nullopt;
+}
 
 /// Everything a training run is configured by (the CLI's options map onto these).
 struct TrainOptions {
@@ -57,6 +76,8 @@ struct TrainOptions {
     /// Takes are cut into sequences of at most this many windows (each starts from zero state);
     /// 0 = automatic (about train frames / (2 * batch), so the streams stay balanced).
     std::size_t sequence_windows = 0;
+    /// How the sequences are laid on the streams (see Packing).
+    Packing packing = Packing::even;
     /// Stop after this many updates in total (0 = no cap; tests and benchmarks).
     std::size_t max_steps = 0;
     nn::RandomInit init = nn::RandomInit::pytorch_default;
@@ -417,6 +438,7 @@ public:
         t["steps"] = step_;
         t["window"] = o_.window;
         t["batch"] = o_.batch;
+        t["packing"] = std::string(to_string(o_.packing));
         t["lr"] = o_.lr.lr;
         t["lr_schedule"] = std::string(to_string(o_.lr.schedule));
         t["clip_norm"] = o_.clip_norm;
@@ -472,8 +494,8 @@ private:
             if (!(ds_.target_std[k] > 0.0f)) bad("target_std[" + std::to_string(k) + "] must be positive");
     }
 
-    /// Train takes shuffled (seed, epoch), cut into sequences with a random first cut, and
-    /// assigned in that order to the least-loaded stream.
+    /// Train takes shuffled (seed, epoch), cut into sequences with a random first cut, and laid
+    /// on the streams in that order (see Packing).
     Plan plan_epoch(std::size_t epoch) const {
         nn::detail::SplitMix64 rng{o_.seed * 0x9E3779B97F4A7C15ull + 0x632BE59BD9B4E019ull * (epoch + 1)};
         std::vector<std::size_t> order = train_takes_;
@@ -497,6 +519,28 @@ private:
         Plan plan;
         const std::size_t B = o_.batch;
         plan.streams.resize(B);
+        if (o_.packing == Packing::even) {
+            std::size_t total = 0;
+            for (const auto& q : seqs) total += q.frames;
+            const std::size_t per = std::max<std::size_t>(1, (total + B - 1) / B);
+            std::size_t b = 0, fill = 0;
+            for (auto q : seqs) {
+                while (q.frames > 0) {
+                    const std::size_t k = std::min(q.frames, per - fill);
+                    plan.streams[b].push_back({q.first, k});
+                    q.first += k;
+                    q.frames -= k;
+                    fill += k;
+                    plan.frames += k;
+                    if (fill == per) {
+                        ++b;  // per * B >= total: b reaches B only after the last frame
+                        fill = 0;
+                    }
+                }
+            }
+            plan.steps = (per + o_.window - 1) / o_.window;
+            return plan;
+        }
         std::vector<std::size_t> load(B, 0);
         for (const auto& s : seqs) {
             const auto b = static_cast<std::size_t>(std::min_element(load.begin(), load.end()) - load.begin());
