@@ -1,7 +1,8 @@
 # The Python tests (pytest, Debian's /usr/bin/python3 with python3-numpy / python3-torch / python3-pytest):
 #   python_data      envmotion.data / .rng against the C++ reader and initial weights (numpy only)
 #   python_train     PyTorch trainer vs C++ trainer (losses of 25 updates), resume, a Python model in `envmotion drive`;
-#                    envmotion.ensemble (K models as one LSTM: PyTorch and `envmotion nn verify` agree)
+#                    envmotion.ensemble (K models as one LSTM: PyTorch and `envmotion nn verify` agree);
+#                    tools/crossval.py (recipes on several held-out splits, tiny networks on real clips)
 #   python_ddp       2 gloo processes under torchrun == 1 process with the same global batch; resume under torchrun
 #   python_bindings  the pybind11 module (target envmotion_python): stepping from Python == `envmotion drive`
 # torch missing: those tests fail under CI=true and are skipped with a message elsewhere.
@@ -22,7 +23,7 @@ function(envmotion_python_test name pythonpath)
     ENVIRONMENT "${_em_py_env};PYTHONPATH=${pythonpath}")
 endfunction()
 envmotion_python_test(python_data "${PROJECT_SOURCE_DIR}/python" test_data.py)
-envmotion_python_test(python_train "${PROJECT_SOURCE_DIR}/python" test_train.py test_ensemble.py)
+envmotion_python_test(python_train "${PROJECT_SOURCE_DIR}/python" test_train.py test_ensemble.py test_crossval.py)
 envmotion_python_test(python_ddp "${PROJECT_SOURCE_DIR}/python" test_ddp.py)
 if(TARGET envmotion_python)
   envmotion_python_test(python_bindings "${PROJECT_BINARY_DIR}/python" test_bindings.py)

@@ -1,0 +1,45 @@
+# tools/crossval.py: two recipes on held-out splits, end to end on real clips with tiny networks.
+# SPDX-License-Identifier: MIT
+import json
+import os
+import subprocess
+
+from conftest import SOURCE, run
+
+TOOL = os.path.join(SOURCE, "tools", "crossval.py")
+
+
+def test_two_recipes_on_two_splits_give_one_table(tmp_path, cli, data_dir, torch):
+    bvh = tmp_path / "bvh"
+    bvh.mkdir()
+    for n in ("07_01.bvh", "07_04.bvh", "09_12.bvh", "05_01.bvh", "02_01.bvh"):
+        os.symlink(os.path.join(data_dir, "mocap", "cmu", n), bvh / n)
+    tiny = "--hidden 8 --epochs 1 --threads 1"
+    out = tmp_path / "cv"
+    r = run(["/usr/bin/python3", TOOL, "--cli", cli, "--bvh", str(bvh), "--out", str(out), "--splits", "1,2", "--members", "2",
+             "--no-recorded", "--data-dir", data_dir,
+             "--recipe", "a:--locomotion --contacts:" + tiny, "--recipe", "b:--locomotion --contacts --mirror:" + tiny])
+    res = json.load(open(out / "crossval.json"))
+    assert res["splits"] == [1, 2] and [x["name"] for x in res["recipes"]] == ["a", "b"]
+    for s in ("1", "2"):
+        a, b = res["runs"][s]["a"], res["runs"][s]["b"]
+        # The same dev takes for both recipes of a split; an upright MPJPE and skating for each.
+        assert a["dev_takes"] == b["dev_takes"] and a["dev_takes"]
+        assert a["upright_cm"] > 0 and b["upright_cm"] > 0 and a["upright_cm"] != b["upright_cm"]
+        assert 0 <= a["skating_pct"] <= 100 and a["recorded_skating_pct"] is None
+    assert res["runs"]["1"]["a"]["dev_takes"] != res["runs"]["2"]["a"]["dev_takes"]  # the seed picks the dev clips
+    mean = (res["runs"]["1"]["b"]["upright_cm"] + res["runs"]["2"]["b"]["upright_cm"]) / 2
+    assert abs(res["summary"]["b"]["mean"]["upright_cm"] - mean) < 1e-9
+    wins = sum(res["runs"][s]["b"]["upright_cm"] < res["runs"][s]["a"]["upright_cm"] for s in ("1", "2"))
+    assert res["summary"]["b"]["better_than_a"]["upright_cm"] == "%d/2" % wins
+    assert "| better than a | b |" in r.stdout and r.stdout.count("| 1 | ") == 2
+    # Two members each: the ensemble file says so.
+    from envmotion import emw
+    _, meta, _, _ = emw.read_model(out / "a_split1.emw")
+    assert meta["training"]["ensemble"] == 2
+
+
+def test_a_bad_recipe_is_refused_with_its_text(tmp_path, cli):
+    r = subprocess.run(["/usr/bin/python3", TOOL, "--cli", cli, "--bvh", str(tmp_path), "--out", str(tmp_path / "o"),
+                        "--recipe", "onlyname"], capture_output=True, text=True)
+    assert r.returncode != 0 and "--recipe: expected NAME:DATASET_ARGS:TRAIN_ARGS" in r.stderr and "'onlyname'" in r.stderr

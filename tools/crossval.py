@@ -1,0 +1,176 @@
+#!/usr/bin/python3
+# Compare training recipes on several held-out splits of the data instead of the one dev split.
+# SPDX-License-Identifier: MIT
+"""usage: /usr/bin/python3 tools/crossval.py --cli build/bin/envmotion --bvh DIR --out DIR
+           --recipe NAME:DATASET_ARGS:TRAIN_ARGS [--recipe ...] [--splits 1,2,3,4] [--members 4]
+           [--config examples/eval/ablation.json] [--data-dir DIR] [--no-recorded]
+
+The dev split of the shared data holds three upright walks, and one set of training seeds moves
+their lower-body MPJPE by more than a centimetre (examples/models/README.md), so a recipe change
+of that size cannot be seen on it. This runs each recipe on every split seed S: `envmotion dataset
+build --bvh DIR --seed S DATASET_ARGS` (the seed picks the dev clips, the operator's noise and the
+crouch copies), `envmotion train ... --seed k TRAIN_ARGS` for k = 1..members (on top of the shipped
+models' recipe: LSTM 256, 30 epochs, batch 16, lr 0.003, --velocity-weight 8, --bf16; later options
+win), `python3 -m envmotion.ensemble` over the members, and `envmotion eval --seed S` of the
+ensemble with the driver's defaults (the config's takes and scenes; no nearest-neighbour or mean
+rows). Every recipe of one split gets the same dev clips and training seeds, so the per-split
+differences are the recipe's. Prints a table per split and the mean and the per-split wins of each
+recipe against the first; writes OUT/crossval.json. Example (stop 31, docs/results):
+
+    /usr/bin/python3 tools/crossval.py --cli build/bin/envmotion --bvh ../shared/data/mocap/cmu \\
+        --recipe 'base:--mirror --locomotion --contacts:' \\
+        --recipe 'timewarp:--mirror --locomotion --contacts --time-warp 0.85,1.2:' --out out/cv
+"""
+import argparse
+import json
+import os
+import shlex
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SOURCE = os.path.normpath(os.path.join(HERE, ".."))
+BASE_TRAIN = ["--hidden", "256", "--epochs", "30", "--batch", "16", "--window", "30", "--lr", "0.003", "--threads", "2",
+              "--bf16", "--velocity-weight", "8"]
+# (column, where in report.json, scale): lower-body MPJPE (hips-relative, cm), skating, jitter, posture.
+COLUMNS = ["upright_cm", "walks_cm", "crouch_cm", "skating_pct", "jitter", "posture_vs_mocap_pct", "recorded_skating_pct"]
+LOWER_IS_BETTER = {"upright_cm", "walks_cm", "crouch_cm", "skating_pct", "jitter", "recorded_skating_pct"}
+
+
+def parse_recipe(text):
+    parts = text.split(":")
+    if len(parts) != 3 or not parts[0]:
+        raise SystemExit("--recipe: expected NAME:DATASET_ARGS:TRAIN_ARGS (either args part may be empty), found '%s'" % text)
+    return parts[0], shlex.split(parts[1]), shlex.split(parts[2])
+
+
+def run(cmd, log, env=None):
+    with open(log, "a") as f:
+        f.write("$ " + " ".join(shlex.quote(c) for c in cmd) + "\n")
+        f.flush()
+        r = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, env=env)
+    if r.returncode != 0:
+        raise SystemExit("failed (%d): %s\n(see %s)" % (r.returncode, " ".join(cmd), log))
+
+
+def metrics(report, name):
+    """The row `name` of an `envmotion eval` report.json as the COLUMNS (None where absent)."""
+    def row(group):
+        for m in report[group]["methods"]:
+            if m["name"] == name:
+                return m["metrics"]["definitions"]
+        return None
+    out = {}
+    for col, group in (("upright_cm", "upright_takes"), ("walks_cm", "upright_walk_takes"), ("crouch_cm", "crouch_takes")):
+        d = row(group)
+        out[col] = d["lower_mpjpe_hips_cm"] if d else None
+    a = row("all")
+    out["skating_pct"] = 100.0 * a["foot_skating"]["predicted"]["share"]
+    jit = [m for m in report["all"]["methods"] if m["name"] == name][0]["metrics"]["jitter_m_per_s3"]["predicted"]
+    out["jitter"] = jit
+    c = row("crouch_takes")
+    acc = c["posture_vs_ground_truth"]["accuracy"] if c else None
+    out["posture_vs_mocap_pct"] = 100.0 * acc if acc is not None else None
+    sk = fr = 0
+    for t in report.get("recorded", []):
+        s = t["methods"][name]["definitions"]["foot_skating"]["predicted"]
+        sk += s["skating_frames"]
+        fr += s["frames"]
+    out["recorded_skating_pct"] = 100.0 * sk / fr if fr else None
+    gt = a["foot_skating"].get("ground_truth")
+    out["mocap_skating_pct"] = 100.0 * gt["share"] if gt else None
+    out["mocap_jitter"] = [m for m in report["all"]["methods"] if m["name"] == name][0]["metrics"]["jitter_m_per_s3"].get("ground_truth")
+    out["dev_takes"] = sorted({t["take"] + ("/" + t["variant"] if t["variant"] != "upright" else "") for t in report["takes"]})
+    return out
+
+
+def fmt(v):
+    return "-" if v is None else "%.2f" % v
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cli", required=True)
+    ap.add_argument("--bvh", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--recipe", action="append", required=True)
+    ap.add_argument("--splits", default="1,2,3,4", help="dataset/eval seeds, comma-separated")
+    ap.add_argument("--members", type=int, default=4, help="training seeds 1..N per ensemble")
+    ap.add_argument("--config", default=os.path.join(SOURCE, "examples", "eval", "ablation.json"))
+    ap.add_argument("--data-dir", default=None, help="the eval config's $DATA (default: ENVMOTION_DATA_DIR or ../shared/data)")
+    ap.add_argument("--no-recorded", action="store_true", help="leave out the config's recorded takes")
+    a = ap.parse_args()
+    recipes = [parse_recipe(r) for r in a.recipe]
+    if len({r[0] for r in recipes}) != len(recipes):
+        raise SystemExit("--recipe: the names must differ")
+    try:
+        splits = [int(s) for s in a.splits.split(",")]
+    except ValueError:
+        raise SystemExit("--splits: expected comma-separated whole numbers, found '%s'" % a.splits)
+    if a.members < 1:
+        raise SystemExit("--members: expected at least 1, found %d" % a.members)
+    os.makedirs(a.out, exist_ok=True)
+    log = os.path.join(a.out, "crossval.log")
+    env_py = dict(os.environ, PYTHONPATH=os.path.join(SOURCE, "python"))
+    results = {"splits": splits, "members": a.members, "recipes": [{"name": n, "dataset_args": d, "train_args": t} for n, d, t in recipes],
+               "runs": {}}
+    for s in splits:
+        for name, dargs, targs in recipes:
+            t0 = time.time()
+            tag = os.path.join(a.out, "%s_split%d" % (name, s))
+            run([a.cli, "dataset", "build", "--bvh", a.bvh, "--seed", str(s)] + dargs + ["--out", tag + ".emds"], log)
+            members = []
+            for k in range(1, a.members + 1):
+                m = "%s_m%d.emw" % (tag, k)
+                run([a.cli, "train", "--data", tag + ".emds"] + BASE_TRAIN + ["--seed", str(k), "--progress", "none"] + targs + ["--out", m], log)
+                members.append(m)
+            model = tag + ".emw"
+            if len(members) == 1:
+                os.replace(members[0], model)
+            else:
+                run(["/usr/bin/python3", "-m", "envmotion.ensemble", "--out", model] + members, log, env_py)
+            ev = [a.cli, "eval", "--config", a.config, "--model", "%s=%s" % (name, model), "--seed", str(s),
+                  "--no-nearest-neighbour", "--no-mean-lower-body", "--out", tag + "_eval"]
+            if a.data_dir:
+                ev += ["--data-dir", a.data_dir]
+            if a.no_recorded:
+                ev.append("--no-recorded")
+            run(ev, log)
+            with open(os.path.join(tag + "_eval", "report.json")) as f:
+                m = metrics(json.load(f), name)
+            m["seconds"] = round(time.time() - t0, 1)
+            results["runs"].setdefault(str(s), {})[name] = m
+            print("split %d %-12s %s  (%.0f s)" % (s, name, "  ".join("%s %s" % (c, fmt(m[c])) for c in COLUMNS), m["seconds"]),
+                  file=sys.stderr, flush=True)
+    names = [r[0] for r in recipes]
+    lines = ["| split | recipe | " + " | ".join(COLUMNS) + " |", "|---|---|" + "---:|" * len(COLUMNS)]
+    for s in splits:
+        for n in names:
+            m = results["runs"][str(s)][n]
+            lines.append("| %d | %s | " % (s, n) + " | ".join(fmt(m[c]) for c in COLUMNS) + " |")
+    summary = {}
+    for n in names:
+        mean = {}
+        wins = {}
+        for c in COLUMNS:
+            vals = [results["runs"][str(s)][n][c] for s in splits]
+            mean[c] = sum(vals) / len(vals) if all(v is not None for v in vals) else None
+            if n != names[0]:
+                ref = [results["runs"][str(s)][names[0]][c] for s in splits]
+                better = [(v < r) if c in LOWER_IS_BETTER else (v > r) for v, r in zip(vals, ref) if v is not None and r is not None]
+                wins[c] = "%d/%d" % (sum(better), len(better))
+        summary[n] = {"mean": mean, "better_than_%s" % names[0]: wins} if wins else {"mean": mean}
+        lines.append("| mean | %s | " % n + " | ".join(fmt(mean[c]) for c in COLUMNS) + " |")
+    for n in names[1:]:
+        w = summary[n]["better_than_%s" % names[0]]
+        lines.append("| better than %s | %s | " % (names[0], n) + " | ".join(w[c] for c in COLUMNS) + " |")
+    results["summary"] = summary
+    results["table"] = "\n".join(lines)
+    with open(os.path.join(a.out, "crossval.json"), "w") as f:
+        json.dump(results, f, indent=1)
+    print(results["table"])
+
+
+if __name__ == "__main__":
+    main()
