@@ -81,7 +81,7 @@ def metrics(report, name):
     gt = a["foot_skating"].get("ground_truth")
     out["mocap_skating_pct"] = 100.0 * gt["share"] if gt else None
     out["mocap_jitter"] = [m for m in report["all"]["methods"] if m["name"] == name][0]["metrics"]["jitter_m_per_s3"].get("ground_truth")
-    out["dev_takes"] = sorted({t["take"] + ("/" + t["variant"] if t["variant"] != "upright" else "") for t in report["takes"]})
+    out["dev_takes"] = sorted({t["take"] for t in report["takes"]})  # e.g. 07_04 and its copy 07_04/crouch
     return out
 
 
