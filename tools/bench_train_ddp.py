@@ -12,7 +12,7 @@ batch 32 each (how K processes scale on these cores at all) and with batch 32 / 
 per process as the DDP run: what DDP could reach with a free all-reduce). Each run trains --epochs
 epochs (default 4); the figure is training frames per second over the updates of every epoch but
 the first (warm-up), the dev evaluation between epochs not counted (until stop 31: the second of
-2 epochs only, which at batch 64 on the 14,230-frame build is 6 updates). Prints one JSON object with
+2 epochs only, which at batch 64 on the 14,230-frame build is 6-8 updates). Prints one JSON object with
 the CPU, the load average before each run and the ratios. Used for the table in docs/python.md.
 """
 import argparse
