@@ -56,21 +56,18 @@ def run(cmd, log, env=None):
 
 def metrics(report, name):
     """The row `name` of an `envmotion eval` report.json as the COLUMNS (None where absent)."""
-    def row(group):
-        for m in report[group]["methods"]:
-            if m["name"] == name:
-                return m["metrics"]["definitions"]
-        return None
+    def row(group):  # the row's metrics over a group of takes, or None when the group is empty
+        return next((m["metrics"] for m in report[group]["methods"] if m["name"] == name), None)
     out = {}
     for col, group in (("upright_cm", "upright_takes"), ("walks_cm", "upright_walk_takes"), ("crouch_cm", "crouch_takes")):
         d = row(group)
-        out[col] = d["lower_mpjpe_hips_cm"] if d else None
-    a = row("all")
-    out["skating_pct"] = 100.0 * a["foot_skating"]["predicted"]["share"]
-    jit = [m for m in report["all"]["methods"] if m["name"] == name][0]["metrics"]["jitter_m_per_s3"]["predicted"]
-    out["jitter"] = jit
-    c = row("crouch_takes")
-    acc = c["posture_vs_ground_truth"]["accuracy"] if c else None
+        out[col] = d["definitions"]["lower_mpjpe_hips_cm"] if d else None
+    every = row("all")
+    skating = every["definitions"]["foot_skating"]
+    out["skating_pct"] = 100.0 * skating["predicted"]["share"]
+    out["jitter"] = every["jitter_m_per_s3"]["predicted"]
+    crouch = row("crouch_takes")
+    acc = crouch["definitions"]["posture_vs_ground_truth"]["accuracy"] if crouch else None
     out["posture_vs_mocap_pct"] = 100.0 * acc if acc is not None else None
     sk = fr = 0
     for t in report.get("recorded", []):
@@ -78,9 +75,9 @@ def metrics(report, name):
         sk += s["skating_frames"]
         fr += s["frames"]
     out["recorded_skating_pct"] = 100.0 * sk / fr if fr else None
-    gt = a["foot_skating"].get("ground_truth")
+    gt = skating.get("ground_truth")
     out["mocap_skating_pct"] = 100.0 * gt["share"] if gt else None
-    out["mocap_jitter"] = [m for m in report["all"]["methods"] if m["name"] == name][0]["metrics"]["jitter_m_per_s3"].get("ground_truth")
+    out["mocap_jitter"] = every["jitter_m_per_s3"].get("ground_truth")
     out["dev_takes"] = sorted({t["take"] for t in report["takes"]})  # e.g. 07_04 and its copy 07_04/crouch
     return out
 

@@ -407,13 +407,16 @@ def write_dataset(path, header, inputs, targets):
 
 # ---- truncated-BPTT windows (train::Trainer's plan_epoch / fill / evaluate) -------------------
 
+PACKINGS = ("even", "least-loaded")  # train::Packing, the default first
+
+
 def epoch_plan(takes, seed, epoch, batch, window, sequence_windows=0, packing="even"):
     """train::Trainer::plan_epoch: (streams, steps, frames), streams[b] a list of (first, frames)
     sequences. takes: the train takes in dataset order. packing: "even" (the sequences end to end
     over all streams, cut at the stream boundaries, every stream but the last ceil(frames / batch)
     long) or "least-loaded" (each sequence whole to the least-loaded stream), as train::Packing."""
-    if packing not in ("even", "least-loaded"):
-        raise ValueError("packing: expected even or least-loaded, found '%s'" % packing)
+    if packing not in PACKINGS:
+        raise ValueError("packing: expected %s, found '%s'" % (" or ".join(PACKINGS), packing))
     rng = SplitMix64((int(seed) * 0x9E3779B97F4A7C15 + 0x632BE59BD9B4E019 * (epoch + 1)) & MASK)
     order = list(range(len(takes)))
     for i in range(len(order), 1, -1):

@@ -179,8 +179,8 @@ class Trainer:
             bad("learning rate must be a positive number, found %g" % o.lr)
         if not (o.clip >= 0.0):
             bad("clip norm must be >= 0")
-        if o.packing not in ("even", "least-loaded"):
-            bad("packing: expected even or least-loaded, found '%s'" % o.packing)
+        if o.packing not in emdata.PACKINGS:
+            bad("packing: expected %s, found '%s'" % (" or ".join(emdata.PACKINGS), o.packing))
         if o.lr_schedule not in ("constant", "cosine", "exponential"):
             bad("lr schedule: expected constant, cosine or exponential, found '%s'" % o.lr_schedule)
         if ds.frames == 0:
@@ -449,7 +449,7 @@ def parser():
     a("--patience", type=int, default=0)
     a("--min-delta", type=float, default=0.0)
     a("--sequence-windows", type=int, default=0)
-    a("--packing", choices=["even", "least-loaded"], default="even",
+    a("--packing", choices=list(emdata.PACKINGS), default=emdata.PACKINGS[0],
       help="how sequences fill the streams (least-loaded: the plan before stop 31)")
     a("--max-steps", type=int, default=0)
     a("--root-weight", type=float, default=1.0)

@@ -607,7 +607,7 @@ struct VariantPlan {
     GeneratedScene<double> scene;
 };
 
-/// A take with every random draw made: what make_take_rows needs.
+/// A take with every random draw made: what make_variant_rows needs.
 struct TakePlan {
     TakeSource source;
     std::vector<VariantPlan> variants;  ///< upright first, then the crouch copy if one is made
@@ -683,6 +683,12 @@ struct TakeRows {
 struct PlanRows {
     std::vector<TakeRows> takes;
     std::vector<std::string> notes;
+
+    /// Moves `part`'s takes and notes to the end of these (variants are joined in plan order).
+    void append(PlanRows&& part) {
+        for (auto& t : part.takes) takes.push_back(std::move(t));
+        for (auto& note : part.notes) notes.push_back(std::move(note));
+    }
 };
 
 /// Stage 2c for one variant of a planned take (plan.variants[variant]): its rows, or none and a
@@ -838,11 +844,7 @@ inline PlanRows make_take_rows(const TakePlan& plan, const Dataset& frame, const
                                const std::vector<std::string>& split, const DatasetOptions& o) {
     PlanRows out;
     out.notes = plan.notes;
-    for (std::size_t k = 0; k < plan.variants.size(); ++k) {
-        auto part = make_variant_rows(plan, k, frame, files, split, o);
-        for (auto& t : part.takes) out.takes.push_back(std::move(t));
-        for (auto& note : part.notes) out.notes.push_back(std::move(note));
-    }
+    for (std::size_t k = 0; k < plan.variants.size(); ++k) out.append(make_variant_rows(plan, k, frame, files, split, o));
     return out;
 }
 
@@ -1092,10 +1094,7 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
                     PlanRows r;
                     for (std::size_t p = 0, u = 0; p < plans[i].size(); ++p) {
                         for (auto& note : plans[i][p].notes) r.notes.push_back(std::move(note));
-                        for (; u < units[i].size() && units[i][u].first == p; ++u) {
-                            for (auto& t : parts[i][u].takes) r.takes.push_back(std::move(t));
-                            for (auto& note : parts[i][u].notes) r.notes.push_back(std::move(note));
-                        }
+                        for (; u < units[i].size() && units[i][u].first == p; ++u) r.append(std::move(parts[i][u]));
                     }
                     std::vector<TakePlan>().swap(plans[i]);
                     std::vector<PlanRows>().swap(parts[i]);
