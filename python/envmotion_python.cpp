@@ -310,7 +310,17 @@ PYBIND11_MODULE(_envmotion, m) {
                 return py::module_::import("json").attr("loads")(rt::detail::smoothing_to_json(*x.m->smoothing).dump());
             },
             "The output filter the model file declares (metadata extra.smoothing) and its drivers run: "
-            "{'rotations': {...}, 'root_height': {...}}, or None (the library's defaults).");
+            "{'rotations': {...}, 'root_height': {...}}, or None (the library's defaults).")
+        .def_property_readonly(
+            "foot_lock",
+            [](const Model& x) -> py::object {
+                // The foot-lock fields the file declares (metadata extra.foot_lock), or None; the
+                // same fields and values as `envmotion nn foot-lock` prints as `declared`.
+                if (!x.m->foot_lock) return py::none();
+                return py::module_::import("json").attr("loads")(rt::detail::foot_lock_to_json(x.m->foot_lock->values, &*x.m->foot_lock).dump());
+            },
+            "The foot-lock settings the model file declares (metadata extra.foot_lock) and its drivers run in place of "
+            "the library's: e.g. {'blend_out_frames': 3}, or None.");
 
     py::class_<Scene>(m, "Scene", "Axis-aligned boxes (metres, world frame) and a floor height, indexed for the sensor.")
         .def(py::init(&scene_from_boxes), py::arg("min"), py::arg("max"), py::arg("floor") = 0.0,

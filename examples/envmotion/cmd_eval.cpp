@@ -445,8 +445,9 @@ int eval_cmd(Args& a) {
         m.options = s.options;
         m.model = rt::DriverModel::load(s.model);
         m.counterfactual = m.model->with_sensor;
-        // The row's options change the filter the model declares (metadata extra.smoothing), if any.
-        m.driver = m.model->with_model_filter(m.driver);
+        // The row's options change the filter and the foot-lock settings the model declares
+        // (metadata extra.smoothing / extra.foot_lock), if any.
+        m.driver = m.model->with_model_settings(m.driver);
         for (const auto& o : s.options) apply_option(m, o, s.where);
         if (m.sensor_off) m.counterfactual = false;
         if (!methods.empty() && m.model->fps != methods.front().model->fps)
@@ -684,14 +685,18 @@ int eval_cmd(Args& a) {
     report["model"] = ref_file;
     nlohmann::ordered_json rows_json = nlohmann::ordered_json::array();
     for (const auto& m : methods) {
-        // The filter the row ran (the model's declared one with the row's options on top), and
-        // whether the model file declares one (metadata extra.smoothing).
+        // The filter and foot-lock settings the row ran (the model's declared ones with the row's
+        // options on top), and what the model file declares (metadata extra.smoothing / foot_lock).
         const bool declares = m.model && m.model->smoothing.has_value();
+        const auto* fl = m.model && m.model->foot_lock ? &*m.model->foot_lock : nullptr;
         rows_json.push_back({{"name", m.name},
                              {"model", m.model_file},
                              {"options", m.options},
                              {"model_declares_filter", declares},
                              {"smoothing", m.model && m.driver.smoothing.enabled ? nlohmann::ordered_json(rt::detail::smoothing_to_json(m.driver.smoothing))
+                                                                                 : nlohmann::ordered_json(nullptr)},
+                             {"model_declares_foot_lock", fl ? nlohmann::ordered_json(rt::detail::foot_lock_to_json(fl->values, fl)) : nlohmann::ordered_json(nullptr)},
+                             {"foot_lock", m.model && m.driver.foot_lock.enabled ? nlohmann::ordered_json(rt::detail::foot_lock_to_json(m.driver.foot_lock))
                                                                                  : nlohmann::ordered_json(nullptr)},
                              {"seconds", std::round(m.seconds * 100) / 100}});
     }
@@ -732,7 +737,9 @@ int eval_cmd(Args& a) {
             for (const auto& o : m.options) md << " `" << o << "`";
         }
         if (m.model && !m.model_file.empty())
-            md << " (" << m.model->network->kernel() << (m.model->smoothing ? "; the file declares its output filter" : "") << ")";
+            md << " (" << m.model->network->kernel() << (m.model->smoothing ? "; the file declares its output filter" : "")
+               << (m.model->foot_lock ? "; the file declares foot-lock settings " + rt::detail::foot_lock_to_json(m.model->foot_lock->values, &*m.model->foot_lock).dump() : "")
+               << ")";
     }
     md << "\n";
     if (!skipped.empty()) {

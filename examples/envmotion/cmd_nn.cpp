@@ -356,6 +356,52 @@ int cmd_smoothing(Args& a) {
     return 0;
 }
 
+int cmd_foot_lock(Args& a) {
+    namespace rt = envmotion::runtime;
+    const std::string model = a.required("model");
+    const auto out = a.option("out");
+    const auto set = a.option("set");
+    const bool clear = a.flag("clear");
+    a.finish();
+    if ((set || clear) && !out) throw usage_error("--set and --clear write a model file: give --out");
+    if (clear && set) throw usage_error("--clear takes the model's foot-lock settings away: not with --set");
+    auto mf = io::read_model_file(model);
+    auto& extra = mf.metadata.extra;
+    // What the file declares now (errors name the field).
+    std::optional<rt::DeclaredFootLock> declared;
+    if (extra.is_object() && extra.contains("foot_lock")) declared = rt::detail::foot_lock_from_json(extra["foot_lock"], model);
+    if (out) {
+        rt::DeclaredFootLock d = declared.value_or(rt::DeclaredFootLock{});
+        if (set) {
+            std::stringstream ss(*set);
+            for (std::string item; std::getline(ss, item, ',');) {
+                const auto eq = item.find('=');
+                if (eq == std::string::npos || eq == 0)
+                    throw usage_error("--set: expected FIELD=VALUE pairs separated by commas (fields " + rt::detail::foot_lock_field_list() + "), found '" + item + "'");
+                const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
+                nlohmann::json v;
+                if (value == "true" || value == "false") v = value == "true";
+                else v = Args::to_number(value, "--set: " + key);
+                const std::string error = rt::detail::set_foot_lock_field(d, key, v);
+                if (!error.empty()) throw usage_error("--set: " + key + ": " + error);
+            }
+        }
+        if (!extra.is_object()) extra = nlohmann::json::object();
+        if (clear || d.fields == 0) extra.erase("foot_lock");
+        else extra["foot_lock"] = rt::detail::foot_lock_to_json(d.values, &d);
+        declared = clear || d.fields == 0 ? std::nullopt : std::optional<rt::DeclaredFootLock>(d);
+        rt::DriverModel::from_file(mf, model);  // a model the driver loads before anything is written
+        io::write_model_file(*out, mf);
+    }
+    const rt::FootLockOptions runs = declared ? declared->applied_to(rt::FootLockOptions{}) : rt::FootLockOptions{};
+    nlohmann::ordered_json j;
+    j["model"] = out ? *out : model;
+    j["declared"] = declared ? nlohmann::ordered_json(rt::detail::foot_lock_to_json(declared->values, &*declared)) : nlohmann::ordered_json(nullptr);
+    j["foot_lock"] = rt::detail::foot_lock_to_json(runs);
+    std::cout << j.dump(2) << "\n";
+    return 0;
+}
+
 Register r_run{{"nn run", "run a model file over the rows of a CSV (one frame per row)",
                 "usage: envmotion nn run --model M.emw --input X.csv --out Y.csv [--backend reference|simd]\n"
                 "                        [--storage f32|bf16|int8]\n"
@@ -391,6 +437,17 @@ Register r_smoothing{{"nn smoothing", "print or set the output filter a model fi
                       "  --clear writes it without a declared filter. Example: --rotations lag_compensation=0.25",
                       {"clear"},
                       cmd_smoothing}};
+Register r_foot_lock{{"nn foot-lock", "print or set the foot-lock settings a model file declares for the driver (metadata extra.foot_lock)",
+                      "usage: envmotion nn foot-lock --model M.emw [--out N.emw --set F=V,... | --clear]\n"
+                      "  Prints, as JSON, the fields the file declares (`declared`, or null) and every foot-lock\n"
+                      "  setting a driver runs for it (the declared fields over the library's defaults;\n"
+                      "  DriverOptions::foot_lock.use_model_settings on). With --out writes a copy of the model\n"
+                      "  (weights and self-test unchanged) that declares the given fields on top of what the file\n"
+                      "  declares. Fields: the C++ names of FootLockOptions (runtime/foot_lock.hpp), e.g.\n"
+                      "  blend_out_frames (0-60), step_frames, max_root_distance (m), heel_off (true/false).\n"
+                      "  --clear writes it without declared settings. Example: --set blend_out_frames=3",
+                      {"clear"},
+                      cmd_foot_lock}};
 Register r_nn_info{{"nn info", "print the SIMD level this machine runs and a model file's shape, dtype, metadata",
                  "usage: envmotion nn info [--model M.emw]\n"
                  "  First line: `simd <level> (...)`, the kernels chosen from the CPU at start-up\n"

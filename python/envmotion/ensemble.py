@@ -19,8 +19,9 @@ K times fewer recurrent weights per step.
 when every member is bf16 and K is a power of two (the 1/K scaling is then exact), else f32 (or
 ``--dtype``); the metadata is the first member's with ``training`` replaced by
 ``{"ensemble": K, "members": [each member's file name and training metadata]}`` and without the
-members' declared output filter (``smoothing``: the mean of K networks flickers less than each, so
-their filter is not the ensemble's; members may declare different ones); the self-test block
+members' declared output filter and foot-lock settings (``smoothing``, ``foot_lock``: the mean of
+K networks flickers less than each, so their settings are not the ensemble's; members may declare
+different ones; ``envmotion nn smoothing`` / ``nn foot-lock`` declare the ensemble's); the self-test block
 is the first member's inputs with the merged model's outputs computed by PyTorch (``envmotion nn
 verify`` then checks the C++ runtime against it). Needs numpy; torch for the self-test.
 """
@@ -65,7 +66,7 @@ def ensemble_state_dict(state_dicts):
 def _check_same(path0, meta0, path, meta):
     """Members must read the same inputs and write the same outputs the same way."""
     for key in sorted(set(meta0) | set(meta)):
-        if key in ("training", "producer", "smoothing"):
+        if key in ("training", "producer", "smoothing", "foot_lock"):
             continue
         a, b = meta0.get(key), meta.get(key)
         if key == "normalisation":
@@ -92,7 +93,8 @@ def ensemble_files(out, paths, dtype=None, tolerance=1e-4):
         dtype = "bf16" if all(m[3] == "bf16" for m in models) and (k & (k - 1)) == 0 else "f32"
     merged = ensemble_state_dict([m[0] for m in models])
     meta = dict(meta0)
-    meta.pop("smoothing", None)  # the members' filter, not the ensemble's (see the module's doc)
+    for key in ("smoothing", "foot_lock"):  # the members' settings, not the ensemble's (see the module's doc)
+        meta.pop(key, None)
     meta["training"] = {"ensemble": k, "members": [{"file": os.path.basename(p), "training": m[1].get("training")}
                                                    for p, m in zip(paths, models)]}
     n = emw.write_model(out, merged, dtype=dtype, metadata=meta,

@@ -14453,6 +14453,7 @@ private:
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <iterator>
 #include <limits>
 #include <span>
 
@@ -14639,6 +14640,86 @@ struct FootLockOptions {
     /// know exactly, would otherwise sweep below it. 0 = off (negative disables it too).
     float swing_clearance = 0.01f;
     skeleton::TwoBoneIkOptions<float> ik{};
+    /// Where the model declares foot-lock settings it was tuned with (metadata `extra.foot_lock`,
+    /// DriverModel::foot_lock), a driver runs the declared fields in place of these while this
+    /// is on; the fields the model does not declare are taken from here. Off: these as given.
+    bool use_model_settings = true;
+};
+
+/// A FootLockOptions field by its C++ name, as a model file declares it (metadata
+/// `extra.foot_lock`, `envmotion nn foot-lock`): its kind and the values it is defined for.
+struct FootLockField {
+    enum class Kind { real, integer, boolean };
+    const char* name;
+    Kind kind;
+    double lo, hi;  ///< inclusive range (real and integer fields)
+    float FootLockOptions::*real;
+    int FootLockOptions::*integer;
+    bool FootLockOptions::*boolean;
+
+    double get(const FootLockOptions& o) const noexcept {
+        return kind == Kind::real ? static_cast<double>(o.*real) : kind == Kind::integer ? static_cast<double>(o.*integer) : (o.*boolean ? 1.0 : 0.0);
+    }
+    /// Sets the field from `v` (already checked against the range; booleans: v != 0).
+    void set(FootLockOptions& o, double v) const noexcept {
+        if (kind == Kind::real) o.*real = static_cast<float>(v);
+        else if (kind == Kind::integer) o.*integer = static_cast<int>(v);
+        else o.*boolean = v != 0.0;
+    }
+};
+
+namespace detail {
+constexpr FootLockField fl_real(const char* n, double lo, double hi, float FootLockOptions::*m) noexcept {
+    return {n, FootLockField::Kind::real, lo, hi, m, nullptr, nullptr};
+}
+constexpr FootLockField fl_int(const char* n, double lo, double hi, int FootLockOptions::*m) noexcept {
+    return {n, FootLockField::Kind::integer, lo, hi, nullptr, m, nullptr};
+}
+constexpr FootLockField fl_bool(const char* n, bool FootLockOptions::*m) noexcept { return {n, FootLockField::Kind::boolean, 0, 1, nullptr, nullptr, m}; }
+}  // namespace detail
+
+/// Every FootLockOptions field a model may declare (all but `enabled`, `use_model_settings` and
+/// `ik`), in declaration order; bit k of DeclaredFootLock::fields is entry k.
+inline constexpr FootLockField foot_lock_fields[] = {
+    detail::fl_real("contact_on", 0.0, 1.0, &FootLockOptions::contact_on),
+    detail::fl_real("contact_off", 0.0, 1.0, &FootLockOptions::contact_off),
+    detail::fl_real("height_on", 0.0, 0.5, &FootLockOptions::height_on),
+    detail::fl_real("height_off", 0.0, 0.5, &FootLockOptions::height_off),
+    detail::fl_real("ground_rise", 0.0, 10.0, &FootLockOptions::ground_rise),
+    detail::fl_real("speed_on", 0.0, 100.0, &FootLockOptions::speed_on),
+    detail::fl_real("speed_off", 0.0, 100.0, &FootLockOptions::speed_off),
+    detail::fl_int("blend_in_frames", 0, 60, &FootLockOptions::blend_in_frames),
+    detail::fl_int("blend_out_frames", 0, 60, &FootLockOptions::blend_out_frames),
+    detail::fl_real("max_stretch", 0.5, 2.0, &FootLockOptions::max_stretch),
+    detail::fl_real("max_root_distance", 0.05, 5.0, &FootLockOptions::max_root_distance),
+    detail::fl_int("step_frames", 0, 60, &FootLockOptions::step_frames),
+    detail::fl_real("step_lift_share", 0.0, 0.45, &FootLockOptions::step_lift_share),
+    detail::fl_bool("step_land", &FootLockOptions::step_land),
+    detail::fl_bool("heel_off", &FootLockOptions::heel_off),
+    detail::fl_real("heel_off_stretch", 0.5, 2.0, &FootLockOptions::heel_off_stretch),
+    detail::fl_real("heel_off_max_angle", 0.0, 3.14159265358979, &FootLockOptions::heel_off_max_angle),
+    detail::fl_real("step_height", 0.0, 0.5, &FootLockOptions::step_height),
+    detail::fl_bool("support_fallback", &FootLockOptions::support_fallback),
+    detail::fl_real("support_fallback_speed", 0.0, 100.0, &FootLockOptions::support_fallback_speed),
+    detail::fl_bool("support_during_step", &FootLockOptions::support_during_step),
+    detail::fl_real("swing_clearance", 0.0, 0.5, &FootLockOptions::swing_clearance),
+};
+static_assert(std::size(foot_lock_fields) <= 32, "DeclaredFootLock::fields has 32 bits");
+
+/// The foot-lock settings a model declares (DriverModel::foot_lock): `values` holds them over
+/// FootLockOptions' defaults, bit k of `fields` says foot_lock_fields[k] is declared.
+struct DeclaredFootLock {
+    FootLockOptions values{};
+    std::uint32_t fields = 0;
+
+    bool declares(std::size_t k) const noexcept { return k < 32 && ((fields >> k) & 1u) != 0; }
+    /// `o` with the declared fields replaced by the model's (the others, `enabled` and
+    /// `use_model_settings` kept). noexcept, no allocation.
+    FootLockOptions applied_to(FootLockOptions o) const noexcept {
+        for (std::size_t k = 0; k < std::size(foot_lock_fields); ++k)
+            if (declares(k)) foot_lock_fields[k].set(o, foot_lock_fields[k].get(values));
+        return o;
+    }
 };
 
 /// What the foot lock did in one frame, per foot (0 left, 1 right).
@@ -15455,6 +15536,11 @@ struct DriverModel {
     /// SmoothingOptions' defaults; `envmotion nn smoothing` writes it). Empty: the library's
     /// defaults suit the model. Drivers run it while SmoothingOptions::use_model_filter is on.
     std::optional<SmoothingOptions> smoothing;
+    /// The foot-lock settings the model was tuned with (metadata `extra.foot_lock`: any of
+    /// foot_lock_fields by name, e.g. {"blend_out_frames": 3}; `envmotion nn foot-lock` writes
+    /// it). Empty: the library's defaults suit the model. Drivers run the declared fields while
+    /// FootLockOptions::use_model_settings is on.
+    std::optional<DeclaredFootLock> foot_lock;
 
     /// `o.smoothing`'s two filters as a driver of this model runs them: the model's where it
     /// declares one and `o.smoothing.use_model_filter` is on, else `o.smoothing`'s. `enabled` and
@@ -15467,13 +15553,27 @@ struct DriverModel {
         }
         return s;
     }
+    /// `o` as a driver of this model runs it: the model's declared fields in place of `o`'s where
+    /// it declares any and `o.use_model_settings` is on. `enabled` and `use_model_settings` are kept.
+    FootLockOptions effective_foot_lock(const FootLockOptions& o) const noexcept {
+        return o.use_model_settings && foot_lock ? foot_lock->applied_to(o) : o;
+    }
     /// `o` with the filter this model runs spelt out and use_model_filter off: the options a
     /// driver of this model runs with by default, for callers that change filter values from
-    /// there (envmotion eval's row options).
+    /// there. with_model_settings does the same for the filter and the foot lock.
     template <class Options>
     Options with_model_filter(Options o) const noexcept {
         o.smoothing = effective_smoothing(o.smoothing);
         o.smoothing.use_model_filter = false;
+        return o;
+    }
+    /// `o` with the filter and the foot-lock settings this model runs spelt out, use_model_filter
+    /// and use_model_settings off (envmotion eval's rows apply their options from there).
+    template <class Options>
+    Options with_model_settings(Options o) const noexcept {
+        o = with_model_filter(o);
+        o.foot_lock = effective_foot_lock(o.foot_lock);
+        o.foot_lock.use_model_settings = false;
         return o;
     }
 
@@ -15680,6 +15780,7 @@ private:
         : model_(std::move(model)), options_(options), scene_(empty_scene()) {
         if (!model_ || !model_->network || !model_->skeleton) ENVMOTION_THROW(invalid_argument, "AvatarDriver: model is incomplete");
         options_.smoothing = model_->effective_smoothing(options_.smoothing);
+        options_.foot_lock = model_->effective_foot_lock(options_.foot_lock);
         if (own_network)
             state_ = options_.network_threads > 1 ? model_->network->make_threaded_state(options_.network_threads) : model_->network->make_state();
         sensor_.emplace(model_->sensor_layout);
@@ -15704,7 +15805,8 @@ public:
     const DriverOptions& options() const noexcept { return options_; }
     /// New options; a stage switched off forgets its state (locks, drop, filter history).
     /// network_threads is kept (see set_network_threads); the smoothing runs the model's filter
-    /// while o.smoothing.use_model_filter is on (DriverModel::effective_smoothing).
+    /// while o.smoothing.use_model_filter is on (DriverModel::effective_smoothing), the foot lock
+    /// the model's settings while o.foot_lock.use_model_settings is on (effective_foot_lock).
     void set_options(const DriverOptions& o) noexcept {
         if (!o.smoothing.enabled) smoother_.reset();
         if (!o.foot_lock.enabled) foot_lock_.reset();
@@ -15712,6 +15814,7 @@ public:
         const std::size_t threads = options_.network_threads;
         options_ = o;
         options_.smoothing = model_->effective_smoothing(o.smoothing);
+        options_.foot_lock = model_->effective_foot_lock(o.foot_lock);
         options_.network_threads = threads;
     }
     /// The network step on `threads` threads from now on (DriverOptions::network_threads).
@@ -16096,6 +16199,72 @@ inline nlohmann::json smoothing_to_json(const SmoothingOptions& s) {
     };
     return nlohmann::json{{"rotations", filter(s.rotations)}, {"root_height", filter(s.root_height)}};
 }
+
+/// foot_lock_fields for messages: "contact_on, contact_off, ...".
+inline std::string foot_lock_field_list() {
+    std::string out;
+    for (const auto& f : foot_lock_fields) out += (out.empty() ? "" : ", ") + std::string(f.name);
+    return out;
+}
+
+/// Sets the foot_lock_fields entry named `field` of `d` (values and the declared bit) from `v`;
+/// returns an error text ("expected ..., found ...") or an empty string.
+inline std::string set_foot_lock_field(DeclaredFootLock& d, const std::string& field, const nlohmann::json& v) {
+    for (std::size_t k = 0; k < std::size(foot_lock_fields); ++k) {
+        const auto& f = foot_lock_fields[k];
+        if (field != f.name) continue;
+        const auto text = [](double y) {
+            char b[32];
+            std::snprintf(b, sizeof b, "%g", y);
+            return std::string(b);
+        };
+        double x = 0.0;
+        if (f.kind == FootLockField::Kind::boolean) {
+            if (!v.is_boolean()) return "expected true or false, found " + v.dump();
+            x = v.get<bool>() ? 1.0 : 0.0;
+        } else {
+            x = v.is_number() ? v.get<double>() : std::numeric_limits<double>::quiet_NaN();
+            const bool integral = f.kind == FootLockField::Kind::integer;
+            if (!(x >= f.lo && x <= f.hi) || (integral && x != std::floor(x)))
+                return std::string("expected ") + (integral ? "an integer" : "a number") + " in [" + text(f.lo) + ", " + text(f.hi) + "], found " + v.dump();
+        }
+        f.set(d.values, x);
+        d.fields |= 1u << k;
+        return {};
+    }
+    return "unknown field (expected one of " + foot_lock_field_list() + ")";
+}
+
+/// Metadata `extra.foot_lock` -> the declared settings. Errors name the file and the field.
+inline DeclaredFootLock foot_lock_from_json(const nlohmann::json& j, const std::string& name) {
+    const std::string field = "extra.foot_lock";
+    if (!j.is_object() || j.empty())
+        ENVMOTION_THROW(parse_error, name + ": metadata field '" + field + "': expected an object of foot-lock fields (" + foot_lock_field_list() + "), found " + j.dump());
+    DeclaredFootLock d;
+    for (auto it = j.begin(); it != j.end(); ++it) {
+        const std::string error = set_foot_lock_field(d, it.key(), it.value());
+        if (!error.empty()) ENVMOTION_THROW(parse_error, name + ": metadata field '" + field + "." + it.key() + "': " + error);
+    }
+    return d;
+}
+
+/// The fields of `o` as JSON (6 significant digits, integers and booleans as such): those
+/// `d` declares, or every field when `d` is null.
+inline nlohmann::json foot_lock_to_json(const FootLockOptions& o, const DeclaredFootLock* d = nullptr) {
+    nlohmann::json j = nlohmann::json::object();
+    for (std::size_t k = 0; k < std::size(foot_lock_fields); ++k) {
+        const auto& f = foot_lock_fields[k];
+        if (d && !d->declares(k)) continue;
+        if (f.kind == FootLockField::Kind::boolean) j[f.name] = o.*f.boolean;
+        else if (f.kind == FootLockField::Kind::integer) j[f.name] = o.*f.integer;
+        else {
+            char b[32];
+            std::snprintf(b, sizeof b, "%.6g", static_cast<double>(o.*f.real));
+            j[f.name] = std::strtod(b, nullptr);
+        }
+    }
+    return j;
+}
 }  // namespace detail
 
 inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::ModelFile& mf, const std::string& name, NetworkKernel kernel,
@@ -16165,6 +16334,7 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
                                          (m->has_contacts ? " (after the rotations, before the contacts)" : " (the last output)"));
     if (x.contains("fps") && x["fps"].is_number()) m->fps = x["fps"].get<double>();
     if (x.contains("smoothing")) m->smoothing = detail::smoothing_from_json(x["smoothing"], name);
+    if (x.contains("foot_lock")) m->foot_lock = detail::foot_lock_from_json(x["foot_lock"], name);
     // Normalisation (empty = identity).
     auto norm = [&](const std::vector<float>& src, std::size_t n, float identity, const char* field) {
         if (src.empty()) return std::vector<float>(n, identity);
@@ -16969,7 +17139,8 @@ inline DriveResult drive(AvatarDriver& driver, PoseSource& source, const RootPat
 }
 
 /// summary.json of a driven sequence: frames, fps, kernel, the post-network stages that ran and
-/// the output filter (the model's declared one, metadata extra.smoothing, or the options'),
+/// the output filter (the model's declared one, metadata extra.smoothing, or the options'), the
+/// foot-lock settings (with the model's declared ones, extra.foot_lock),
 /// per-frame head height, posture label, sensor state, step time, status flags (every DriverFlag,
 /// named in flag_bits) and the foot lock's weights [left, right], and their aggregates.
 inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverModel& m) {
@@ -16984,6 +17155,9 @@ inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverMo
     j["smoothing"] = {{"model_declares_filter", m.smoothing.has_value()},
                       {"use_model_filter", r.options.smoothing.use_model_filter},
                       {"filter", detail::smoothing_to_json(r.options.smoothing)}};
+    j["foot_lock"] = {{"model_declares", m.foot_lock ? detail::foot_lock_to_json(m.foot_lock->values, &*m.foot_lock) : nlohmann::json(nullptr)},
+                      {"use_model_settings", r.options.foot_lock.use_model_settings},
+                      {"settings", detail::foot_lock_to_json(r.options.foot_lock)}};
     std::size_t crouched = 0, sensor_frames = 0, held = 0;
     std::vector<double> us;
     us.reserve(n);

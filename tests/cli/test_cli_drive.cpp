@@ -328,3 +328,79 @@ TEST_CASE("nn smoothing: prints, writes and clears the filter a model declares; 
     }
     CHECK_FALSE(std::filesystem::exists(dir / "x.emw"));
 }
+
+TEST_CASE("nn foot-lock: prints, writes and clears the foot-lock settings a model declares; eval and the driver run them") {
+    const auto dir = envmotion::test::temp_dir("cli_nn_foot_lock");
+    const std::string plain = envmotion::test::repo_path("examples/models/nosensor.emw");
+    const std::string tuned = (dir / "tuned.emw").string(), cleared = (dir / "cleared.emw").string();
+    auto json_of = [](const envmotion::test::CliResult& r) {
+        INFO(r.err);
+        REQUIRE(r.exit_code == 0);
+        return nlohmann::json::parse(r.out);
+    };
+    const auto p = json_of(run_cli("nn foot-lock --model " + plain));
+    CHECK(p["declared"].is_null());  // the library's defaults
+    CHECK(p["foot_lock"]["blend_out_frames"] == 5);
+    CHECK(p["foot_lock"]["step_land"] == true);
+    CHECK(p["foot_lock"]["max_root_distance"] == 0.6);
+    const auto t = json_of(run_cli("nn foot-lock --model " + plain + " --out " + tuned + " --set blend_out_frames=2,step_land=false"));
+    CHECK(t["declared"] == nlohmann::json{{"blend_out_frames", 2}, {"step_land", false}});
+    CHECK(t["foot_lock"]["blend_out_frames"] == 2);
+    CHECK(t["foot_lock"]["max_root_distance"] == 0.6);  // not declared: the default
+    CHECK(json_of(run_cli("nn foot-lock --model " + tuned)) == t);
+    // Fields given later go over what the file declares.
+    const auto t2 = json_of(run_cli("nn foot-lock --model " + tuned + " --out " + cleared + " --set max_root_distance=0.8"));
+    CHECK(t2["declared"] == nlohmann::json{{"blend_out_frames", 2}, {"step_land", false}, {"max_root_distance", 0.8}});
+    // The weights and the self-test are the file's own.
+    CHECK(run_cli("nn verify --model " + tuned).exit_code == 0);
+    const auto a = em::io::read_model_file(plain), b = em::io::read_model_file(tuned);
+    REQUIRE(a.self_test.has_value());
+    REQUIRE(b.self_test.has_value());
+    CHECK(a.self_test->outputs == b.self_test->outputs);
+    // eval: the declared settings are the row's starting point, as if given as row options.
+    ENVMOTION_REQUIRE_DATA(clip, "mocap/cmu/07_09.bvh");
+    const auto r = run_cli("eval --model tuned=" + tuned + " --model spelt=" + plain + ":lock-blend-out=2,no-step-land --model plain=" + plain +
+                           " --no-nearest-neighbour --no-mean-lower-body --no-recorded --bvh " + clip.parent_path().string() +
+                           " --clips 07_09 --out " + (dir / "eval").string());
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    const auto j = nlohmann::json::parse(envmotion::test::read_text(dir / "eval" / "report.json"));
+    const auto& rows = j["all"]["methods"];
+    REQUIRE(rows.size() == 3);
+    CHECK(rows[0]["metrics"] == rows[1]["metrics"]);
+    CHECK(rows[0]["metrics"] != rows[2]["metrics"]);
+    CHECK(j["rows"][0]["model_declares_foot_lock"] == t["declared"]);
+    CHECK(j["rows"][1]["model_declares_foot_lock"].is_null());
+    CHECK(j["rows"][0]["foot_lock"] == j["rows"][1]["foot_lock"]);
+    CHECK(j["rows"][0]["foot_lock"]["blend_out_frames"] == 2);
+    // drive's summary.json says which settings ran and what the file declares.
+    const std::string csv = envmotion::test::repo_path("examples/data/wavehand_upper.csv");
+    const auto dr = run_cli("drive --model " + tuned + " --input " + csv + " --path straight:1.0 --frames 12 --out " + (dir / "drive").string());
+    INFO(dr.err);
+    REQUIRE(dr.exit_code == 0);
+    const auto sj = nlohmann::json::parse(envmotion::test::read_text(dir / "drive" / "summary.json"));
+    CHECK(sj["foot_lock"]["model_declares"] == t["declared"]);
+    CHECK(sj["foot_lock"]["use_model_settings"] == true);
+    CHECK(sj["foot_lock"]["settings"] == t["foot_lock"]);
+    // --clear writes the model without them.
+    CHECK(json_of(run_cli("nn foot-lock --model " + tuned + " --out " + cleared + " --clear"))["declared"].is_null());
+    CHECK_FALSE(em::runtime::DriverModel::load(cleared)->foot_lock.has_value());
+    // Errors name the flag, the field and the value; nothing is written.
+    const std::pair<std::string, std::string> bad[] = {
+        {" --out " + (dir / "x.emw").string() + " --set blend_out_frames=2.5", "--set: blend_out_frames: expected an integer in [0, 60], found 2.5"},
+        {" --out " + (dir / "x.emw").string() + " --set blend_out=2", "--set: blend_out: unknown field (expected one of contact_on"},
+        {" --out " + (dir / "x.emw").string() + " --set heel_off=1", "--set: heel_off: expected true or false, found 1"},
+        {" --out " + (dir / "x.emw").string() + " --set step_frames", "--set: expected FIELD=VALUE pairs"},
+        {" --set step_frames=3", "give --out"},
+        {" --out " + (dir / "x.emw").string() + " --clear --set step_frames=3", "not with --set"},
+    };
+    for (const auto& bad_case : bad) {
+        const std::string& args = bad_case.first;
+        const std::string& message = bad_case.second;
+        const auto e = run_cli("nn foot-lock --model " + plain + args);
+        CAPTURE(args);
+        CHECK(e.exit_code != 0);
+        CHECK(e.err.find(message) != std::string::npos);
+    }
+    CHECK_FALSE(std::filesystem::exists(dir / "x.emw"));
+}

@@ -122,3 +122,17 @@ def test_the_declared_output_filter():
     assert s is not None and s["rotations"]["lag_compensation"] == pytest.approx(0.4)
     assert s["rotations"]["min_cutoff"] == pytest.approx(10.0) and s["root_height"]["min_cutoff"] == pytest.approx(3.0)
     assert envmotion.Model.load(os.path.join(SOURCE, "examples", "models", "nosensor.emw")).smoothing is None
+
+
+def test_the_declared_foot_lock_settings(tmp_path):
+    """A file declaring foot-lock fields (metadata extra.foot_lock) shows exactly those; a bad one is a load error naming it."""
+    from envmotion import emw
+    sd, meta, _, dtype = emw.read_model(os.path.join(SOURCE, "examples", "models", "nosensor.emw"))
+    assert envmotion.Model.load(os.path.join(SOURCE, "examples", "models", "nosensor.emw")).foot_lock is None
+    meta["foot_lock"] = {"blend_out_frames": 3, "heel_off": False}
+    emw.write_model(str(tmp_path / "m.emw"), sd, dtype=dtype, metadata=meta)
+    assert envmotion.Model.load(str(tmp_path / "m.emw")).foot_lock == {"blend_out_frames": 3, "heel_off": False}
+    meta["foot_lock"] = {"blend_out_frames": 3.5}
+    emw.write_model(str(tmp_path / "bad.emw"), sd, dtype=dtype, metadata=meta)
+    with pytest.raises(Exception, match=r"bad\.emw: metadata field 'extra\.foot_lock\.blend_out_frames': expected an integer"):
+        envmotion.Model.load(str(tmp_path / "bad.emw"))

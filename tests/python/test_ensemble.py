@@ -69,12 +69,15 @@ def test_members_must_share_shape_and_normalisation(tmp_path, torch):
     c = write(tmp_path / "c.emw", emw.numpy_state_dict(random_lstm_dense(5, 4, 4, 1)))
     with pytest.raises(emw.ModelFileError, match=r"member 1 is \[5, 4, 4\]"):
         ensemble_files(str(tmp_path / "e.emw"), [a, c])
-    # A member's declared output filter may differ from the others'; the ensemble declares none.
+    # A member's declared output filter and foot-lock settings may differ from the others'; the
+    # ensemble declares neither.
     tuned = json.loads(json.dumps(META))
     tuned["smoothing"] = {"rotations": {"lag_compensation": 0.4}}
+    tuned["foot_lock"] = {"blend_out_frames": 3}
     d = write(tmp_path / "d.emw", members(1, seed=9)[0], meta=tuned)
     ensemble_files(str(tmp_path / "e.emw"), [d, a])
-    assert "smoothing" not in emw.read_model(str(tmp_path / "e.emw"))[1]
+    merged_meta = emw.read_model(str(tmp_path / "e.emw"))[1]
+    assert "smoothing" not in merged_meta and "foot_lock" not in merged_meta
 
 
 def test_the_command_line(tmp_path, torch):

@@ -2,6 +2,7 @@
 // blends follow their smoothstep weights, over-stretch releases; and through the driver.
 // SPDX-License-Identifier: MIT
 #include <envmotion/runtime/avatar_driver.hpp>
+#include <envmotion/runtime/crowd.hpp>
 #include <envmotion/runtime/foot_lock.hpp>
 #include <envmotion/skeleton/forward_kinematics.hpp>
 #include <envmotion/skeleton/skeleton_builder.hpp>
@@ -529,5 +530,103 @@ TEST_CASE("swing clearance: a foot less planted than the other is kept swing_cle
             CHECK((p.pos("RightLeg") - p.pos("RightUpLeg")).norm() == doctest::Approx(0.42f).epsilon(1e-4));
             CHECK((p.pos("RightFoot") - p.pos("RightLeg")).norm() == doctest::Approx(0.42f).epsilon(1e-4));
         }
+    }
+}
+
+TEST_CASE("a model's declared foot-lock settings (metadata extra.foot_lock) are what its drivers run, unless use_model_settings is off") {
+    const auto file = std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "nosensor.emw";
+    auto mf = em::io::read_model_file(file);
+    REQUIRE_FALSE(mf.metadata.extra.contains("foot_lock"));
+    const auto plain = rt::DriverModel::from_file(mf, "plain");
+    CHECK_FALSE(plain->foot_lock.has_value());
+    mf.metadata.extra["foot_lock"] = {{"blend_out_frames", 1}, {"heel_off", false}, {"max_root_distance", 0.3}};
+    const auto declared = rt::DriverModel::from_file(mf, "declared");
+    REQUIRE(declared->foot_lock.has_value());
+    const rt::FootLockOptions defaults;
+    CHECK(declared->foot_lock->values.blend_out_frames == 1);
+    CHECK_FALSE(declared->foot_lock->values.heel_off);
+    CHECK(declared->foot_lock->values.max_root_distance == 0.3f);
+    CHECK(declared->foot_lock->values.step_frames == defaults.step_frames);
+    std::size_t declared_fields = 0;
+    for (std::size_t k = 0; k < std::size(rt::foot_lock_fields); ++k) declared_fields += declared->foot_lock->declares(k) ? 1 : 0;
+    CHECK(declared_fields == 3);
+    // The JSON round trip gives the same three fields.
+    const auto j = rt::detail::foot_lock_to_json(declared->foot_lock->values, &*declared->foot_lock);
+    CHECK(j == nlohmann::json{{"blend_out_frames", 1}, {"heel_off", false}, {"max_root_distance", 0.3}});
+    CHECK(rt::detail::foot_lock_to_json(defaults).size() == std::size(rt::foot_lock_fields));
+
+    // A caller's value of a field the model does not declare is kept; a declared one is the model's.
+    rt::DriverOptions caller;
+    caller.foot_lock.step_frames = 4;
+    caller.foot_lock.blend_out_frames = 7;
+    caller.smoothing.enabled = caller.clearance.enabled = false;
+    rt::DriverOptions spelt = caller;  // the declared fields given explicitly to the model without them
+    spelt.foot_lock.blend_out_frames = 1;
+    spelt.foot_lock.heel_off = false;
+    spelt.foot_lock.max_root_distance = 0.3f;
+    rt::DriverOptions own = caller;  // the caller's settings, the model's ignored
+    own.foot_lock.use_model_settings = false;
+    rt::AvatarDriver a(declared, caller), b(plain, spelt), c(declared, own), d(plain, caller);
+    CHECK(a.options().foot_lock.blend_out_frames == 1);  // what runs, shown
+    CHECK(a.options().foot_lock.step_frames == 4);
+    CHECK(a.options().foot_lock.max_root_distance == 0.3f);
+    CHECK(a.options().foot_lock.use_model_settings);
+    CHECK(c.options().foot_lock.blend_out_frames == 7);
+    const auto eval_start = declared->with_model_settings(rt::DriverOptions{});
+    CHECK(eval_start.foot_lock.blend_out_frames == 1);
+    CHECK(eval_start.foot_lock.step_frames == defaults.step_frames);
+    CHECK_FALSE(eval_start.foot_lock.use_model_settings);
+    CHECK_FALSE(eval_start.smoothing.use_model_filter);
+    CHECK(plain->with_model_settings(rt::DriverOptions{}).foot_lock.blend_out_frames == defaults.blend_out_frames);
+    rt::Crowd crowd(declared, 2);
+    CHECK(crowd.avatar(1).options().foot_lock.blend_out_frames == 1);
+    // A walk (arm swing, root at 1.2 m/s): a == b bit for bit, c == d, and the two settings move the legs.
+    rt::UpperBodyFrame in;
+    double ab = 0, cd = 0, ac = 0;
+    for (int t = 0; t < 120; ++t) {
+        in.rotations[5] = Quat<float>(Eigen::AngleAxis<float>(0.5f * std::sin(0.2f * static_cast<float>(t)), Vec3<float>::UnitX()));
+        in.rotations[9] = Quat<float>(Eigen::AngleAxis<float>(0.5f * std::cos(0.2f * static_cast<float>(t)), Vec3<float>::UnitX()));
+        rt::RootMotion root;
+        root.position = Vec3<float>(0, 0, 0.04f * static_cast<float>(t));
+        const auto& pa = a.step(in, root);
+        const auto& pb = b.step(in, root);
+        const auto& pc = c.step(in, root);
+        const auto& pd = d.step(in, root);
+        for (std::size_t k = 0; k < pa.world.size(); ++k) {
+            ab = std::max(ab, static_cast<double>((pa.world[k].translation - pb.world[k].translation).norm()));
+            cd = std::max(cd, static_cast<double>((pc.world[k].translation - pd.world[k].translation).norm()));
+            ac = std::max(ac, static_cast<double>((pa.world[k].translation - pc.world[k].translation).norm()));
+        }
+    }
+    CHECK(ab == 0.0);
+    CHECK(cd == 0.0);
+    CHECK(ac > 1e-3);
+    // set_options keeps running the model's settings while use_model_settings is on.
+    a.set_options(rt::DriverOptions{});
+    CHECK(a.options().foot_lock.blend_out_frames == 1);
+    CHECK(a.options().foot_lock.step_frames == defaults.step_frames);
+}
+
+TEST_CASE("a bad extra.foot_lock names the file and the field") {
+    const auto file = std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "nosensor.emw";
+    const auto base = em::io::read_model_file(file);
+    const std::pair<nlohmann::json, const char*> cases[] = {
+        {nlohmann::json::array(), "m.emw: metadata field 'extra.foot_lock': expected an object of foot-lock fields (contact_on, contact_off,"},
+        {nlohmann::json::object(), "m.emw: metadata field 'extra.foot_lock': expected an object of foot-lock fields"},
+        {{{"blend_out", 3}}, "m.emw: metadata field 'extra.foot_lock.blend_out': unknown field (expected one of contact_on,"},
+        {{{"enabled", false}}, "m.emw: metadata field 'extra.foot_lock.enabled': unknown field"},
+        {{{"blend_out_frames", 2.5}}, "m.emw: metadata field 'extra.foot_lock.blend_out_frames': expected an integer in [0, 60], found 2.5"},
+        {{{"blend_out_frames", 61}}, "m.emw: metadata field 'extra.foot_lock.blend_out_frames': expected an integer in [0, 60], found 61"},
+        {{{"max_root_distance", 0}}, "m.emw: metadata field 'extra.foot_lock.max_root_distance': expected a number in [0.05, 5], found 0"},
+        {{{"step_height", "high"}}, "m.emw: metadata field 'extra.foot_lock.step_height': expected a number in [0, 0.5], found \"high\""},
+        {{{"heel_off", 1}}, "m.emw: metadata field 'extra.foot_lock.heel_off': expected true or false, found 1"},
+    };
+    for (const auto& c : cases) {
+        const nlohmann::json& value = c.first;
+        const std::string message = c.second;
+        CAPTURE(value.dump());
+        auto mf = base;
+        mf.metadata.extra["foot_lock"] = value;
+        ENVMOTION_CHECK_THROWS_WITH_SUBSTR(rt::DriverModel::from_file(mf, "m.emw"), message);
     }
 }

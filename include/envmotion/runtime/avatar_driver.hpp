@@ -127,6 +127,11 @@ struct DriverModel {
     /// SmoothingOptions' defaults; `envmotion nn smoothing` writes it). Empty: the library's
     /// defaults suit the model. Drivers run it while SmoothingOptions::use_model_filter is on.
     std::optional<SmoothingOptions> smoothing;
+    /// The foot-lock settings the model was tuned with (metadata `extra.foot_lock`: any of
+    /// foot_lock_fields by name, e.g. {"blend_out_frames": 3}; `envmotion nn foot-lock` writes
+    /// it). Empty: the library's defaults suit the model. Drivers run the declared fields while
+    /// FootLockOptions::use_model_settings is on.
+    std::optional<DeclaredFootLock> foot_lock;
 
     /// `o.smoothing`'s two filters as a driver of this model runs them: the model's where it
     /// declares one and `o.smoothing.use_model_filter` is on, else `o.smoothing`'s. `enabled` and
@@ -139,13 +144,27 @@ struct DriverModel {
         }
         return s;
     }
+    /// `o` as a driver of this model runs it: the model's declared fields in place of `o`'s where
+    /// it declares any and `o.use_model_settings` is on. `enabled` and `use_model_settings` are kept.
+    FootLockOptions effective_foot_lock(const FootLockOptions& o) const noexcept {
+        return o.use_model_settings && foot_lock ? foot_lock->applied_to(o) : o;
+    }
     /// `o` with the filter this model runs spelt out and use_model_filter off: the options a
     /// driver of this model runs with by default, for callers that change filter values from
-    /// there (envmotion eval's row options).
+    /// there. with_model_settings does the same for the filter and the foot lock.
     template <class Options>
     Options with_model_filter(Options o) const noexcept {
         o.smoothing = effective_smoothing(o.smoothing);
         o.smoothing.use_model_filter = false;
+        return o;
+    }
+    /// `o` with the filter and the foot-lock settings this model runs spelt out, use_model_filter
+    /// and use_model_settings off (envmotion eval's rows apply their options from there).
+    template <class Options>
+    Options with_model_settings(Options o) const noexcept {
+        o = with_model_filter(o);
+        o.foot_lock = effective_foot_lock(o.foot_lock);
+        o.foot_lock.use_model_settings = false;
         return o;
     }
 
@@ -352,6 +371,7 @@ private:
         : model_(std::move(model)), options_(options), scene_(empty_scene()) {
         if (!model_ || !model_->network || !model_->skeleton) ENVMOTION_THROW(invalid_argument, "AvatarDriver: model is incomplete");
         options_.smoothing = model_->effective_smoothing(options_.smoothing);
+        options_.foot_lock = model_->effective_foot_lock(options_.foot_lock);
         if (own_network)
             state_ = options_.network_threads > 1 ? model_->network->make_threaded_state(options_.network_threads) : model_->network->make_state();
         sensor_.emplace(model_->sensor_layout);
@@ -376,7 +396,8 @@ public:
     const DriverOptions& options() const noexcept { return options_; }
     /// New options; a stage switched off forgets its state (locks, drop, filter history).
     /// network_threads is kept (see set_network_threads); the smoothing runs the model's filter
-    /// while o.smoothing.use_model_filter is on (DriverModel::effective_smoothing).
+    /// while o.smoothing.use_model_filter is on (DriverModel::effective_smoothing), the foot lock
+    /// the model's settings while o.foot_lock.use_model_settings is on (effective_foot_lock).
     void set_options(const DriverOptions& o) noexcept {
         if (!o.smoothing.enabled) smoother_.reset();
         if (!o.foot_lock.enabled) foot_lock_.reset();
@@ -384,6 +405,7 @@ public:
         const std::size_t threads = options_.network_threads;
         options_ = o;
         options_.smoothing = model_->effective_smoothing(o.smoothing);
+        options_.foot_lock = model_->effective_foot_lock(o.foot_lock);
         options_.network_threads = threads;
     }
     /// The network step on `threads` threads from now on (DriverOptions::network_threads).
@@ -768,6 +790,72 @@ inline nlohmann::json smoothing_to_json(const SmoothingOptions& s) {
     };
     return nlohmann::json{{"rotations", filter(s.rotations)}, {"root_height", filter(s.root_height)}};
 }
+
+/// foot_lock_fields for messages: "contact_on, contact_off, ...".
+inline std::string foot_lock_field_list() {
+    std::string out;
+    for (const auto& f : foot_lock_fields) out += (out.empty() ? "" : ", ") + std::string(f.name);
+    return out;
+}
+
+/// Sets the foot_lock_fields entry named `field` of `d` (values and the declared bit) from `v`;
+/// returns an error text ("expected ..., found ...") or an empty string.
+inline std::string set_foot_lock_field(DeclaredFootLock& d, const std::string& field, const nlohmann::json& v) {
+    for (std::size_t k = 0; k < std::size(foot_lock_fields); ++k) {
+        const auto& f = foot_lock_fields[k];
+        if (field != f.name) continue;
+        const auto text = [](double y) {
+            char b[32];
+            std::snprintf(b, sizeof b, "%g", y);
+            return std::string(b);
+        };
+        double x = 0.0;
+        if (f.kind == FootLockField::Kind::boolean) {
+            if (!v.is_boolean()) return "expected true or false, found " + v.dump();
+            x = v.get<bool>() ? 1.0 : 0.0;
+        } else {
+            x = v.is_number() ? v.get<double>() : std::numeric_limits<double>::quiet_NaN();
+            const bool integral = f.kind == FootLockField::Kind::integer;
+            if (!(x >= f.lo && x <= f.hi) || (integral && x != std::floor(x)))
+                return std::string("expected ") + (integral ? "an integer" : "a number") + " in [" + text(f.lo) + ", " + text(f.hi) + "], found " + v.dump();
+        }
+        f.set(d.values, x);
+        d.fields |= 1u << k;
+        return {};
+    }
+    return "unknown field (expected one of " + foot_lock_field_list() + ")";
+}
+
+/// Metadata `extra.foot_lock` -> the declared settings. Errors name the file and the field.
+inline DeclaredFootLock foot_lock_from_json(const nlohmann::json& j, const std::string& name) {
+    const std::string field = "extra.foot_lock";
+    if (!j.is_object() || j.empty())
+        ENVMOTION_THROW(parse_error, name + ": metadata field '" + field + "': expected an object of foot-lock fields (" + foot_lock_field_list() + "), found " + j.dump());
+    DeclaredFootLock d;
+    for (auto it = j.begin(); it != j.end(); ++it) {
+        const std::string error = set_foot_lock_field(d, it.key(), it.value());
+        if (!error.empty()) ENVMOTION_THROW(parse_error, name + ": metadata field '" + field + "." + it.key() + "': " + error);
+    }
+    return d;
+}
+
+/// The fields of `o` as JSON (6 significant digits, integers and booleans as such): those
+/// `d` declares, or every field when `d` is null.
+inline nlohmann::json foot_lock_to_json(const FootLockOptions& o, const DeclaredFootLock* d = nullptr) {
+    nlohmann::json j = nlohmann::json::object();
+    for (std::size_t k = 0; k < std::size(foot_lock_fields); ++k) {
+        const auto& f = foot_lock_fields[k];
+        if (d && !d->declares(k)) continue;
+        if (f.kind == FootLockField::Kind::boolean) j[f.name] = o.*f.boolean;
+        else if (f.kind == FootLockField::Kind::integer) j[f.name] = o.*f.integer;
+        else {
+            char b[32];
+            std::snprintf(b, sizeof b, "%.6g", static_cast<double>(o.*f.real));
+            j[f.name] = std::strtod(b, nullptr);
+        }
+    }
+    return j;
+}
 }  // namespace detail
 
 inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::ModelFile& mf, const std::string& name, NetworkKernel kernel,
@@ -837,6 +925,7 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
                                          (m->has_contacts ? " (after the rotations, before the contacts)" : " (the last output)"));
     if (x.contains("fps") && x["fps"].is_number()) m->fps = x["fps"].get<double>();
     if (x.contains("smoothing")) m->smoothing = detail::smoothing_from_json(x["smoothing"], name);
+    if (x.contains("foot_lock")) m->foot_lock = detail::foot_lock_from_json(x["foot_lock"], name);
     // Normalisation (empty = identity).
     auto norm = [&](const std::vector<float>& src, std::size_t n, float identity, const char* field) {
         if (src.empty()) return std::vector<float>(n, identity);

@@ -119,7 +119,8 @@ inline DriveResult drive(AvatarDriver& driver, PoseSource& source, const RootPat
 }
 
 /// summary.json of a driven sequence: frames, fps, kernel, the post-network stages that ran and
-/// the output filter (the model's declared one, metadata extra.smoothing, or the options'),
+/// the output filter (the model's declared one, metadata extra.smoothing, or the options'), the
+/// foot-lock settings (with the model's declared ones, extra.foot_lock),
 /// per-frame head height, posture label, sensor state, step time, status flags (every DriverFlag,
 /// named in flag_bits) and the foot lock's weights [left, right], and their aggregates.
 inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverModel& m) {
@@ -134,6 +135,9 @@ inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverMo
     j["smoothing"] = {{"model_declares_filter", m.smoothing.has_value()},
                       {"use_model_filter", r.options.smoothing.use_model_filter},
                       {"filter", detail::smoothing_to_json(r.options.smoothing)}};
+    j["foot_lock"] = {{"model_declares", m.foot_lock ? detail::foot_lock_to_json(m.foot_lock->values, &*m.foot_lock) : nlohmann::json(nullptr)},
+                      {"use_model_settings", r.options.foot_lock.use_model_settings},
+                      {"settings", detail::foot_lock_to_json(r.options.foot_lock)}};
     std::size_t crouched = 0, sensor_frames = 0, held = 0;
     std::vector<double> us;
     us.reserve(n);

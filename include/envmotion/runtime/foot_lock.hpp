@@ -14,6 +14,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <iterator>
 #include <limits>
 #include <span>
 
@@ -200,6 +201,86 @@ struct FootLockOptions {
     /// know exactly, would otherwise sweep below it. 0 = off (negative disables it too).
     float swing_clearance = 0.01f;
     skeleton::TwoBoneIkOptions<float> ik{};
+    /// Where the model declares foot-lock settings it was tuned with (metadata `extra.foot_lock`,
+    /// DriverModel::foot_lock), a driver runs the declared fields in place of these while this
+    /// is on; the fields the model does not declare are taken from here. Off: these as given.
+    bool use_model_settings = true;
+};
+
+/// A FootLockOptions field by its C++ name, as a model file declares it (metadata
+/// `extra.foot_lock`, `envmotion nn foot-lock`): its kind and the values it is defined for.
+struct FootLockField {
+    enum class Kind { real, integer, boolean };
+    const char* name;
+    Kind kind;
+    double lo, hi;  ///< inclusive range (real and integer fields)
+    float FootLockOptions::*real;
+    int FootLockOptions::*integer;
+    bool FootLockOptions::*boolean;
+
+    double get(const FootLockOptions& o) const noexcept {
+        return kind == Kind::real ? static_cast<double>(o.*real) : kind == Kind::integer ? static_cast<double>(o.*integer) : (o.*boolean ? 1.0 : 0.0);
+    }
+    /// Sets the field from `v` (already checked against the range; booleans: v != 0).
+    void set(FootLockOptions& o, double v) const noexcept {
+        if (kind == Kind::real) o.*real = static_cast<float>(v);
+        else if (kind == Kind::integer) o.*integer = static_cast<int>(v);
+        else o.*boolean = v != 0.0;
+    }
+};
+
+namespace detail {
+constexpr FootLockField fl_real(const char* n, double lo, double hi, float FootLockOptions::*m) noexcept {
+    return {n, FootLockField::Kind::real, lo, hi, m, nullptr, nullptr};
+}
+constexpr FootLockField fl_int(const char* n, double lo, double hi, int FootLockOptions::*m) noexcept {
+    return {n, FootLockField::Kind::integer, lo, hi, nullptr, m, nullptr};
+}
+constexpr FootLockField fl_bool(const char* n, bool FootLockOptions::*m) noexcept { return {n, FootLockField::Kind::boolean, 0, 1, nullptr, nullptr, m}; }
+}  // namespace detail
+
+/// Every FootLockOptions field a model may declare (all but `enabled`, `use_model_settings` and
+/// `ik`), in declaration order; bit k of DeclaredFootLock::fields is entry k.
+inline constexpr FootLockField foot_lock_fields[] = {
+    detail::fl_real("contact_on", 0.0, 1.0, &FootLockOptions::contact_on),
+    detail::fl_real("contact_off", 0.0, 1.0, &FootLockOptions::contact_off),
+    detail::fl_real("height_on", 0.0, 0.5, &FootLockOptions::height_on),
+    detail::fl_real("height_off", 0.0, 0.5, &FootLockOptions::height_off),
+    detail::fl_real("ground_rise", 0.0, 10.0, &FootLockOptions::ground_rise),
+    detail::fl_real("speed_on", 0.0, 100.0, &FootLockOptions::speed_on),
+    detail::fl_real("speed_off", 0.0, 100.0, &FootLockOptions::speed_off),
+    detail::fl_int("blend_in_frames", 0, 60, &FootLockOptions::blend_in_frames),
+    detail::fl_int("blend_out_frames", 0, 60, &FootLockOptions::blend_out_frames),
+    detail::fl_real("max_stretch", 0.5, 2.0, &FootLockOptions::max_stretch),
+    detail::fl_real("max_root_distance", 0.05, 5.0, &FootLockOptions::max_root_distance),
+    detail::fl_int("step_frames", 0, 60, &FootLockOptions::step_frames),
+    detail::fl_real("step_lift_share", 0.0, 0.45, &FootLockOptions::step_lift_share),
+    detail::fl_bool("step_land", &FootLockOptions::step_land),
+    detail::fl_bool("heel_off", &FootLockOptions::heel_off),
+    detail::fl_real("heel_off_stretch", 0.5, 2.0, &FootLockOptions::heel_off_stretch),
+    detail::fl_real("heel_off_max_angle", 0.0, 3.14159265358979, &FootLockOptions::heel_off_max_angle),
+    detail::fl_real("step_height", 0.0, 0.5, &FootLockOptions::step_height),
+    detail::fl_bool("support_fallback", &FootLockOptions::support_fallback),
+    detail::fl_real("support_fallback_speed", 0.0, 100.0, &FootLockOptions::support_fallback_speed),
+    detail::fl_bool("support_during_step", &FootLockOptions::support_during_step),
+    detail::fl_real("swing_clearance", 0.0, 0.5, &FootLockOptions::swing_clearance),
+};
+static_assert(std::size(foot_lock_fields) <= 32, "DeclaredFootLock::fields has 32 bits");
+
+/// The foot-lock settings a model declares (DriverModel::foot_lock): `values` holds them over
+/// FootLockOptions' defaults, bit k of `fields` says foot_lock_fields[k] is declared.
+struct DeclaredFootLock {
+    FootLockOptions values{};
+    std::uint32_t fields = 0;
+
+    bool declares(std::size_t k) const noexcept { return k < 32 && ((fields >> k) & 1u) != 0; }
+    /// `o` with the declared fields replaced by the model's (the others, `enabled` and
+    /// `use_model_settings` kept). noexcept, no allocation.
+    FootLockOptions applied_to(FootLockOptions o) const noexcept {
+        for (std::size_t k = 0; k < std::size(foot_lock_fields); ++k)
+            if (declares(k)) foot_lock_fields[k].set(o, foot_lock_fields[k].get(values));
+        return o;
+    }
 };
 
 /// What the foot lock did in one frame, per foot (0 left, 1 right).
