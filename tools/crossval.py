@@ -2,8 +2,8 @@
 # Compare training recipes on several held-out splits of the data instead of the one dev split.
 # SPDX-License-Identifier: MIT
 """usage: /usr/bin/python3 tools/crossval.py --cli build/bin/envmotion --bvh DIR --out DIR
-           --recipe NAME:DATASET_ARGS:TRAIN_ARGS [--recipe ...] [--splits 1,2,3,4] [--members 4]
-           [--config examples/eval/ablation.json] [--data-dir DIR] [--no-recorded]
+           --recipe NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK] [--recipe ...] [--splits 1,2,3,4]
+           [--members 4] [--config examples/eval/ablation.json] [--data-dir DIR] [--no-recorded]
 
 The dev split of the shared data holds three upright walks, and one set of training seeds moves
 their lower-body MPJPE by more than a centimetre (examples/models/README.md), so a recipe change
@@ -13,8 +13,11 @@ crouch copies), `envmotion train ... --seed k TRAIN_ARGS` for k = 1..members (on
 models' recipe: LSTM 256, 30 epochs, batch 16, lr 0.003, --velocity-weight 8, --bf16; later options
 win), `python3 -m envmotion.ensemble` over the members, and `envmotion eval --seed S` of the
 ensemble with the driver's defaults (the config's takes and scenes; no nearest-neighbour or mean
-rows). Every recipe of one split gets the same dev clips and training seeds, so the per-split
-differences are the recipe's. Prints a table per split and the mean and the per-split wins of each
+rows). FOOT_LOCK (optional) is what `envmotion nn foot-lock --set` writes into the ensemble before
+it is evaluated, e.g. `blend_out_frames=3`: the model then declares those foot-lock settings, as a
+shipped one would. Recipes with the same DATASET_ARGS and TRAIN_ARGS share one dataset and one
+ensemble per split (trained once). Every recipe of one split gets the same dev clips and training
+seeds, so the per-split differences are the recipe's. Prints a table per split and the mean and the per-split wins of each
 recipe against the first; writes OUT/crossval.json. Example (stop 31, docs/results):
 
     /usr/bin/python3 tools/crossval.py --cli build/bin/envmotion --bvh ../shared/data/mocap/cmu \\
@@ -39,10 +42,11 @@ LOWER_IS_BETTER = {"upright_cm", "walks_cm", "crouch_cm", "skating_pct", "jitter
 
 
 def parse_recipe(text):
+    """NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK] -> (name, dataset args, train args, foot-lock fields or '')."""
     parts = text.split(":")
-    if len(parts) != 3 or not parts[0]:
-        raise SystemExit("--recipe: expected NAME:DATASET_ARGS:TRAIN_ARGS (either args part may be empty), found '%s'" % text)
-    return parts[0], shlex.split(parts[1]), shlex.split(parts[2])
+    if len(parts) not in (3, 4) or not parts[0]:
+        raise SystemExit("--recipe: expected NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK] (the args parts may be empty), found '%s'" % text)
+    return parts[0], shlex.split(parts[1]), shlex.split(parts[2]), (parts[3].strip() if len(parts) == 4 else "")
 
 
 def run(cmd, log, env=None):
@@ -110,23 +114,31 @@ def main():
     os.makedirs(a.out, exist_ok=True)
     log = os.path.join(a.out, "crossval.log")
     env_py = dict(os.environ, PYTHONPATH=os.path.join(SOURCE, "python"))
-    results = {"splits": splits, "members": a.members, "recipes": [{"name": n, "dataset_args": d, "train_args": t} for n, d, t in recipes],
-               "runs": {}}
+    results = {"splits": splits, "members": a.members,
+               "recipes": [{"name": n, "dataset_args": d, "train_args": t, "foot_lock": f} for n, d, t, f in recipes], "runs": {}}
     for s in splits:
-        for name, dargs, targs in recipes:
+        trained = {}  # (dataset args, train args) -> this split's ensemble
+        for name, dargs, targs, foot_lock in recipes:
             t0 = time.time()
             tag = os.path.join(a.out, "%s_split%d" % (name, s))
-            run([a.cli, "dataset", "build", "--bvh", a.bvh, "--seed", str(s)] + dargs + ["--out", tag + ".emds"], log)
-            members = []
-            for k in range(1, a.members + 1):
-                m = "%s_m%d.emw" % (tag, k)
-                run([a.cli, "train", "--data", tag + ".emds"] + BASE_TRAIN + ["--seed", str(k), "--progress", "none"] + targs + ["--out", m], log)
-                members.append(m)
-            model = tag + ".emw"
-            if len(members) == 1:
-                os.replace(members[0], model)
-            else:
-                run(["/usr/bin/python3", "-m", "envmotion.ensemble", "--out", model] + members, log, env_py)
+            key = (tuple(dargs), tuple(targs))
+            if key not in trained:
+                run([a.cli, "dataset", "build", "--bvh", a.bvh, "--seed", str(s)] + dargs + ["--out", tag + ".emds"], log)
+                members = []
+                for k in range(1, a.members + 1):
+                    m = "%s_m%d.emw" % (tag, k)
+                    run([a.cli, "train", "--data", tag + ".emds"] + BASE_TRAIN + ["--seed", str(k), "--progress", "none"] + targs + ["--out", m], log)
+                    members.append(m)
+                if len(members) == 1:
+                    os.replace(members[0], tag + ".emw")
+                else:
+                    run(["/usr/bin/python3", "-m", "envmotion.ensemble", "--out", tag + ".emw"] + members, log, env_py)
+                trained[key] = tag + ".emw"
+            model = trained[key]
+            if foot_lock:
+                declared = tag + "_foot_lock.emw"
+                run([a.cli, "nn", "foot-lock", "--model", model, "--out", declared, "--set", foot_lock], log)
+                model = declared
             ev = [a.cli, "eval", "--config", a.config, "--model", "%s=%s" % (name, model), "--seed", str(s),
                   "--no-nearest-neighbour", "--no-mean-lower-body", "--out", tag + "_eval"]
             if a.data_dir:

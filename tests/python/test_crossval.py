@@ -5,6 +5,7 @@ import os
 import subprocess
 
 from conftest import SOURCE, run
+from envmotion import emw
 
 TOOL = os.path.join(SOURCE, "tools", "crossval.py")
 
@@ -18,9 +19,19 @@ def test_two_recipes_on_two_splits_give_one_table(tmp_path, cli, data_dir, torch
     out = tmp_path / "cv"
     r = run(["/usr/bin/python3", TOOL, "--cli", cli, "--bvh", str(bvh), "--out", str(out), "--splits", "1,2", "--members", "2",
              "--no-recorded", "--data-dir", data_dir,
-             "--recipe", "a:--locomotion --contacts:" + tiny, "--recipe", "b:--locomotion --contacts --mirror:" + tiny])
+             "--recipe", "a:--locomotion --contacts:" + tiny, "--recipe", "b:--locomotion --contacts --mirror:" + tiny,
+             "--recipe", "a3:--locomotion --contacts:" + tiny + ":blend_out_frames=1,max_root_distance=0.2"])
     res = json.load(open(out / "crossval.json"))
-    assert res["splits"] == [1, 2] and [x["name"] for x in res["recipes"]] == ["a", "b"]
+    assert res["splits"] == [1, 2] and [x["name"] for x in res["recipes"]] == ["a", "b", "a3"]
+    # a3 shares a's dataset and ensemble (trained once) and declares the foot-lock settings it was given.
+    assert not (out / "a3_split1.emds").exists() and not (out / "a3_split1_m1.emw").exists()
+    _, meta3, _, _ = emw.read_model(out / "a3_split1_foot_lock.emw")
+    assert meta3["foot_lock"] == {"blend_out_frames": 1, "max_root_distance": 0.2}
+    for s in ("1", "2"):
+        a, a3 = res["runs"][s]["a"], res["runs"][s]["a3"]
+        assert a3["dev_takes"] == a["dev_takes"] and a3["upright_cm"] != a["upright_cm"]
+    report3 = json.load(open(out / "a3_split1_eval" / "report.json"))
+    assert report3["rows"][0]["foot_lock"]["blend_out_frames"] == 1
     for s in ("1", "2"):
         a, b = res["runs"][s]["a"], res["runs"][s]["b"]
         # The same dev takes for both recipes of a split; an upright MPJPE and skating for each.
@@ -32,9 +43,8 @@ def test_two_recipes_on_two_splits_give_one_table(tmp_path, cli, data_dir, torch
     assert abs(res["summary"]["b"]["mean"]["upright_cm"] - mean) < 1e-9
     wins = sum(res["runs"][s]["b"]["upright_cm"] < res["runs"][s]["a"]["upright_cm"] for s in ("1", "2"))
     assert res["summary"]["b"]["better_than_a"]["upright_cm"] == "%d/2" % wins
-    assert "| better than a | b |" in r.stdout and r.stdout.count("| 1 | ") == 2
+    assert "| better than a | b |" in r.stdout and r.stdout.count("| 1 | ") == 3
     # Two members each: the ensemble file says so.
-    from envmotion import emw
     _, meta, _, _ = emw.read_model(out / "a_split1.emw")
     assert meta["training"]["ensemble"] == 2
 
@@ -42,4 +52,4 @@ def test_two_recipes_on_two_splits_give_one_table(tmp_path, cli, data_dir, torch
 def test_a_bad_recipe_is_refused_with_its_text(tmp_path, cli):
     r = subprocess.run(["/usr/bin/python3", TOOL, "--cli", cli, "--bvh", str(tmp_path), "--out", str(tmp_path / "o"),
                         "--recipe", "onlyname"], capture_output=True, text=True)
-    assert r.returncode != 0 and "--recipe: expected NAME:DATASET_ARGS:TRAIN_ARGS" in r.stderr and "'onlyname'" in r.stderr
+    assert r.returncode != 0 and "--recipe: expected NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK]" in r.stderr and "'onlyname'" in r.stderr
