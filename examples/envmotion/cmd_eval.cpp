@@ -57,10 +57,11 @@ std::vector<std::string> split_list(const std::string& s, char sep = ',') {
 
 /// The driver options a row can set, by name: NAME, no-NAME, NAME=VALUE. The names are those of
 /// runtime::DriverOptions (avatar_driver.hpp) plus the row's own switches.
-const char* known_options() {
+std::string known_options() {
     return "foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing, no-smoothing, network-only (all three off), "
            "ground=clamp|none (no-ground = none), min-confidence=X, crouch-below=M, smooth-cutoff=HZ, smooth-beta=B, smooth-lag=X, smooth-dcutoff=HZ, no-two-tap, height-cutoff=HZ, height-beta=B, height-dcutoff=HZ, "
-           "lock-blend-in=N, lock-blend-out=N, swing-clearance=M, lock-max-stretch=X, lock-max-root-distance=M, step-frames=N, step-height=M, step-lift-share=X, no-step-land, support-speed=V, no-support-during-step, no-support-fallback, no-heel-off, sensor-off, no-counterfactual, no-recorded";
+           "lock-blend-in=N, lock-blend-out=N, swing-clearance=M, lock-max-stretch=X, lock-max-root-distance=M, step-frames=N, step-height=M, step-lift-share=X, no-step-land, support-speed=V, no-support-during-step, no-support-fallback, no-heel-off, "
+           "foot-lock.FIELD=VALUE (any foot-lock field by its C++ name: " + rt::detail::foot_lock_field_list() + "), sensor-off, no-counterfactual, no-recorded";
 }
 
 std::string fmt_number(double x) {
@@ -99,6 +100,18 @@ void apply_option(Method& m, const std::string& token, const std::string& where)
             *field = key == name;
             return;
         }
+    }
+    if (key.rfind("foot-lock.", 0) == 0) {  // any FootLockOptions field by its C++ name (runtime::foot_lock_fields)
+        const std::string field = key.substr(10);
+        if (!value) throw usage_error(where + ": driver option '" + key + "': expected " + key + "=VALUE");
+        nlohmann::json v;
+        if (*value == "true" || *value == "false") v = *value == "true";
+        else v = Args::to_number(*value, where + ": driver option '" + key + "'");
+        rt::DeclaredFootLock d;
+        const std::string error = rt::detail::set_foot_lock_field(d, field, v);
+        if (!error.empty()) throw usage_error(where + ": driver option '" + key + "': " + error);
+        m.driver.foot_lock = d.applied_to(m.driver.foot_lock);
+        return;
     }
     if (key == "network-only") {
         no_value();
@@ -844,7 +857,8 @@ const Register r_eval{
      "no-smoothing, network-only (the three post-network stages off; each is on by default), ground=clamp|none,\n"
      "no-ground, min-confidence=X, crouch-below=M, smooth-cutoff=HZ / smooth-beta=B / smooth-lag=X / smooth-dcutoff=HZ / no-two-tap (the One-Euro filter of the\n"
      "rotations; height-cutoff=HZ / height-beta=B / height-dcutoff=HZ the root height's), lock-blend-in=N / lock-blend-out=N / swing-clearance=M / lock-max-stretch=X /\n"
-     "lock-max-root-distance=M / step-frames=N / step-height=M / step-lift-share=X / no-step-land / support-speed=V / no-support-during-step / no-support-fallback / no-heel-off (the foot lock), sensor-off (every\n"
+     "lock-max-root-distance=M / step-frames=N / step-height=M / step-lift-share=X / no-step-land / support-speed=V / no-support-during-step / no-support-fallback / no-heel-off (the foot lock),\n"
+     "foot-lock.FIELD=VALUE (any foot-lock field by its C++ name, e.g. foot-lock.contact_on=0.5; `envmotion nn foot-lock`), sensor-off (every\n"
      "sensor cell 0), no-counterfactual, no-recorded);\n"
      "each --baseline M2.emw is a row without options (the driver's defaults). Or a config\n"
      "(examples/eval/ablation.json): {\"bvh\": DIR, \"manifest\": CSV, \"rows\": [{\"name\", \"model\", \"options\": [...], \"optional\": bool}],\n"

@@ -360,15 +360,18 @@ TEST_CASE("nn foot-lock: prints, writes and clears the foot-lock settings a mode
     // eval: the declared settings are the row's starting point, as if given as row options.
     ENVMOTION_REQUIRE_DATA(clip, "mocap/cmu/07_09.bvh");
     const auto r = run_cli("eval --model tuned=" + tuned + " --model spelt=" + plain + ":lock-blend-out=2,no-step-land --model plain=" + plain +
+                           " --model generic=" + plain + ":foot-lock.blend_out_frames=2,foot-lock.step_land=false" +
                            " --no-nearest-neighbour --no-mean-lower-body --no-recorded --bvh " + clip.parent_path().string() +
                            " --clips 07_09 --out " + (dir / "eval").string());
     INFO(r.err);
     REQUIRE(r.exit_code == 0);
     const auto j = nlohmann::json::parse(envmotion::test::read_text(dir / "eval" / "report.json"));
     const auto& rows = j["all"]["methods"];
-    REQUIRE(rows.size() == 3);
+    REQUIRE(rows.size() == 4);
     CHECK(rows[0]["metrics"] == rows[1]["metrics"]);
     CHECK(rows[0]["metrics"] != rows[2]["metrics"]);
+    CHECK(rows[0]["metrics"] == rows[3]["metrics"]);  // foot-lock.FIELD=VALUE: any field by its C++ name
+    CHECK(j["rows"][3]["foot_lock"] == j["rows"][0]["foot_lock"]);
     CHECK(j["rows"][0]["model_declares_foot_lock"] == t["declared"]);
     CHECK(j["rows"][1]["model_declares_foot_lock"].is_null());
     CHECK(j["rows"][0]["foot_lock"] == j["rows"][1]["foot_lock"]);
@@ -403,4 +406,8 @@ TEST_CASE("nn foot-lock: prints, writes and clears the foot-lock settings a mode
         CHECK(e.err.find(message) != std::string::npos);
     }
     CHECK_FALSE(std::filesystem::exists(dir / "x.emw"));
+    const auto e = run_cli("eval --model x=" + plain + ":foot-lock.contact_on=2 --no-recorded --bvh " + clip.parent_path().string() +
+                           " --clips 07_09 --out " + (dir / "eval_bad").string());
+    CHECK(e.exit_code != 0);
+    CHECK(e.err.find("driver option 'foot-lock.contact_on': expected a number in [0, 1], found 2") != std::string::npos);
 }
