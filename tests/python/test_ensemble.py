@@ -89,20 +89,33 @@ def test_the_command_line(tmp_path, torch):
     assert bad.returncode != 0 and "missing.emw" in bad.stderr
 
 
-def test_the_shipped_default_is_four_members_the_first_being_fast():
-    """examples/models/default.emw = ensemble(fast.emw, seeds 2-4): its first block is fast.emw's weights."""
+def test_the_shipped_default_is_four_members_of_the_speed_copy_recipe():
+    """examples/models/default.emw = ensemble(seeds 1-4 of fast.emw's recipe trained on the build with
+    speed copies, --time-warp 0.75,0.87,1.15,1.3), declaring its foot-lock settings (examples/models/README.md)."""
     from conftest import SOURCE
     models = os.path.join(SOURCE, "examples", "models")
     sd, meta, _, dtype = emw.read_model(os.path.join(models, "default.emw"))
-    fast, fast_meta, _, _ = emw.read_model(os.path.join(models, "fast.emw"))
-    assert dtype == "bf16" and meta["training"]["ensemble"] == 4 and meta["training"]["members"][0]["file"] == "fast.emw"
-    assert meta["training"]["members"][0]["training"] == fast_meta["training"]
-    # fast.emw declares its own output filter; the ensemble (less flicker) does not take it over.
-    assert "smoothing" in fast_meta and "smoothing" not in meta
+    _, fast_meta, _, _ = emw.read_model(os.path.join(models, "fast.emw"))
+    assert dtype == "bf16" and meta["training"]["ensemble"] == 4
+    members = meta["training"]["members"]
+    assert [m["file"] for m in members] == ["default_seed%d.emw" % k for k in (1, 2, 3, 4)]
+    assert [m["training"]["seed"] for m in members] == [1, 2, 3, 4]
+    for m in members:
+        t = m["training"]
+        assert (t["hidden"], t["epochs"], t["batch"], t["window"], t["lr"], t["velocity_weight"], t["packing"]) == \
+            (256, 30, 16, 30, 0.003, 8.0, "even")
+        # The speed copies: each take once more per factor, 1/f as long -> 1 + sum(1/f) = 5.12 x fast.emw's frames.
+        assert t["train_frames"] == members[0]["training"]["train_frames"]
+        ratio = t["train_frames"] / fast_meta["training"]["train_frames"]
+        assert abs(ratio - (1 + 1 / 0.75 + 1 / 0.87 + 1 / 1.15 + 1 / 1.3)) < 0.05, ratio
+    # Its own foot-lock settings (blend-out 3 frames, swing clearance 2 cm); fast.emw's filter is not taken over.
+    assert meta["foot_lock"] == {"blend_out_frames": 3, "swing_clearance": 0.02}
+    assert "smoothing" in fast_meta and "smoothing" not in meta and "foot_lock" not in fast_meta
     h, kh = 256, 1024
     assert emw.dims_of(sd) == (113, kh, 96)
-    for q in range(4):
-        assert np.array_equal(sd["lstm.weight_ih_l0"][q * kh:q * kh + h], fast["lstm.weight_ih_l0"][q * h:(q + 1) * h])
-        assert np.array_equal(sd["lstm.weight_hh_l0"][q * kh:q * kh + h, :h], fast["lstm.weight_hh_l0"][q * h:(q + 1) * h])
-        assert not np.any(sd["lstm.weight_hh_l0"][q * kh:q * kh + h, h:])
-    assert np.array_equal(sd["linear.weight"][:, :h], fast["linear.weight"] / 4)
+    for q in range(4):  # block-diagonal recurrence: member m's hidden units feed only member m's gates
+        for m in range(4):
+            rows = slice(q * kh + m * h, q * kh + (m + 1) * h)
+            block = sd["lstm.weight_hh_l0"][rows]
+            assert np.any(block[:, m * h:(m + 1) * h])
+            assert not np.any(np.delete(block, np.s_[m * h:(m + 1) * h], axis=1))
