@@ -17,6 +17,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <span>
 #include <string>
 #include <utility>
 
@@ -24,6 +25,25 @@ using envmotion::test::run_cli;
 namespace em = envmotion;
 
 namespace {
+
+/// The JSON a successful run printed (the run's stderr on failure).
+nlohmann::json json_of(const envmotion::test::CliResult& r) {
+    INFO(r.err);
+    REQUIRE(r.exit_code == 0);
+    return nlohmann::json::parse(r.out);
+}
+
+/// Each case (arguments after `command`, message) fails and names the message on stderr.
+void check_usage_errors(const std::string& command, std::span<const std::pair<std::string, std::string>> cases) {
+    for (const auto& c : cases) {
+        const std::string& args = c.first;  // (not a structured binding: CAPTURE takes it into a lambda)
+        const std::string& message = c.second;
+        const auto e = run_cli(command + args);
+        CAPTURE(args);
+        CHECK(e.exit_code != 0);
+        CHECK(e.err.find(message) != std::string::npos);
+    }
+}
 
 std::size_t count(const std::string& text, const std::string& what) {
     std::size_t n = 0;
@@ -239,11 +259,6 @@ TEST_CASE("nn smoothing: prints, writes and clears the filter a model declares; 
     const auto dir = envmotion::test::temp_dir("cli_nn_smoothing");
     const std::string plain = envmotion::test::repo_path("examples/models/nosensor.emw");
     const std::string tuned = (dir / "tuned.emw").string(), cleared = (dir / "cleared.emw").string();
-    auto json_of = [](const envmotion::test::CliResult& r) {
-        INFO(r.err);
-        REQUIRE(r.exit_code == 0);
-        return nlohmann::json::parse(r.out);
-    };
     const auto p = json_of(run_cli("nn smoothing --model " + plain));
     CHECK(p["declared"] == false);  // the library's defaults
     CHECK(p["smoothing"]["rotations"]["min_cutoff"] == 10.0);
@@ -318,14 +333,7 @@ TEST_CASE("nn smoothing: prints, writes and clears the filter a model declares; 
         {" --rotations beta=1", "give --out"},
         {" --out " + (dir / "x.emw").string() + " --clear --rotations beta=1", "not with --rotations"},
     };
-    for (const auto& bad_case : bad) {
-        const std::string& args = bad_case.first;
-        const std::string& message = bad_case.second;
-        const auto e = run_cli("nn smoothing --model " + plain + args);
-        CAPTURE(args);
-        CHECK(e.exit_code != 0);
-        CHECK(e.err.find(message) != std::string::npos);
-    }
+    check_usage_errors("nn smoothing --model " + plain, bad);
     CHECK_FALSE(std::filesystem::exists(dir / "x.emw"));
 }
 
@@ -333,11 +341,6 @@ TEST_CASE("nn foot-lock: prints, writes and clears the foot-lock settings a mode
     const auto dir = envmotion::test::temp_dir("cli_nn_foot_lock");
     const std::string plain = envmotion::test::repo_path("examples/models/nosensor.emw");
     const std::string tuned = (dir / "tuned.emw").string(), cleared = (dir / "cleared.emw").string();
-    auto json_of = [](const envmotion::test::CliResult& r) {
-        INFO(r.err);
-        REQUIRE(r.exit_code == 0);
-        return nlohmann::json::parse(r.out);
-    };
     const auto p = json_of(run_cli("nn foot-lock --model " + plain));
     CHECK(p["declared"].is_null());  // the library's defaults
     CHECK(p["foot_lock"]["blend_out_frames"] == 5);
@@ -397,14 +400,7 @@ TEST_CASE("nn foot-lock: prints, writes and clears the foot-lock settings a mode
         {" --set step_frames=3", "give --out"},
         {" --out " + (dir / "x.emw").string() + " --clear --set step_frames=3", "not with --set"},
     };
-    for (const auto& bad_case : bad) {
-        const std::string& args = bad_case.first;
-        const std::string& message = bad_case.second;
-        const auto e = run_cli("nn foot-lock --model " + plain + args);
-        CAPTURE(args);
-        CHECK(e.exit_code != 0);
-        CHECK(e.err.find(message) != std::string::npos);
-    }
+    check_usage_errors("nn foot-lock --model " + plain, bad);
     CHECK_FALSE(std::filesystem::exists(dir / "x.emw"));
     const auto e = run_cli("eval --model x=" + plain + ":foot-lock.contact_on=2 --no-recorded --bvh " + clip.parent_path().string() +
                            " --clips 07_09 --out " + (dir / "eval_bad").string());

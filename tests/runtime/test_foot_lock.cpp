@@ -7,6 +7,7 @@
 #include <envmotion/skeleton/forward_kinematics.hpp>
 #include <envmotion/skeleton/skeleton_builder.hpp>
 
+#include "driver_pairs.hpp"
 #include "test_biped.hpp"
 #include "test_support.hpp"
 
@@ -581,23 +582,11 @@ TEST_CASE("a model's declared foot-lock settings (metadata extra.foot_lock) are 
     rt::Crowd crowd(declared, 2);
     CHECK(crowd.avatar(1).options().foot_lock.blend_out_frames == 1);
     // A walk (arm swing, root at 1.2 m/s): a == b bit for bit, c == d, and the two settings move the legs.
-    rt::UpperBodyFrame in;
-    double ab = 0, cd = 0, ac = 0;
-    for (int t = 0; t < 120; ++t) {
+    const auto [ab, cd, ac] = em::test::drive_pairs(a, b, c, d, 120, [](int t, rt::UpperBodyFrame& in, rt::RootMotion& root) {
         in.rotations[5] = Quat<float>(Eigen::AngleAxis<float>(0.5f * std::sin(0.2f * static_cast<float>(t)), Vec3<float>::UnitX()));
         in.rotations[9] = Quat<float>(Eigen::AngleAxis<float>(0.5f * std::cos(0.2f * static_cast<float>(t)), Vec3<float>::UnitX()));
-        rt::RootMotion root;
         root.position = Vec3<float>(0, 0, 0.04f * static_cast<float>(t));
-        const auto& pa = a.step(in, root);
-        const auto& pb = b.step(in, root);
-        const auto& pc = c.step(in, root);
-        const auto& pd = d.step(in, root);
-        for (std::size_t k = 0; k < pa.world.size(); ++k) {
-            ab = std::max(ab, static_cast<double>((pa.world[k].translation - pb.world[k].translation).norm()));
-            cd = std::max(cd, static_cast<double>((pc.world[k].translation - pd.world[k].translation).norm()));
-            ac = std::max(ac, static_cast<double>((pa.world[k].translation - pc.world[k].translation).norm()));
-        }
-    }
+    });
     CHECK(ab == 0.0);
     CHECK(cd == 0.0);
     CHECK(ac > 1e-3);

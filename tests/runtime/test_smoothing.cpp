@@ -5,6 +5,7 @@
 #include <envmotion/runtime/crowd.hpp>
 #include <envmotion/runtime/smoothing.hpp>
 
+#include "driver_pairs.hpp"
 #include "test_support.hpp"
 
 #include <algorithm>
@@ -325,22 +326,10 @@ TEST_CASE("a model's declared filter (metadata extra.smoothing) is what its driv
     CHECK(crowd.avatar(1).options().smoothing.rotations.min_cutoff == 4.0f);
     // A swinging arm over a walk: a == b bit for bit (the same filter), c == d (the library's), and
     // the two filters give different poses.
-    rt::UpperBodyFrame in;
-    double ab = 0, cd = 0, ac = 0;
-    for (int t = 0; t < 60; ++t) {
+    const auto [ab, cd, ac] = em::test::drive_pairs(a, b, c, d, 60, [](int t, rt::UpperBodyFrame& in, rt::RootMotion& root) {
         in.rotations[5] = sm_about_x(0.6 * std::sin(0.35 * t));
-        rt::RootMotion root;
         root.position = Vec3<float>(0, 0, 0.04f * static_cast<float>(t));
-        const auto& pa = a.step(in, root);
-        const auto& pb = b.step(in, root);
-        const auto& pc = c.step(in, root);
-        const auto& pd = d.step(in, root);
-        for (std::size_t j = 0; j < pa.world.size(); ++j) {
-            ab = std::max(ab, static_cast<double>((pa.world[j].translation - pb.world[j].translation).norm()));
-            cd = std::max(cd, static_cast<double>((pc.world[j].translation - pd.world[j].translation).norm()));
-            ac = std::max(ac, static_cast<double>((pa.world[j].translation - pc.world[j].translation).norm()));
-        }
-    }
+    });
     CHECK(ab == 0.0);
     CHECK(cd == 0.0);
     CHECK(ac > 1e-3);
