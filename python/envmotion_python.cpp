@@ -317,7 +317,7 @@ PYBIND11_MODULE(_envmotion, m) {
                 // The foot-lock fields the file declares (metadata extra.foot_lock), or None; the
                 // same fields and values as `envmotion nn foot-lock` prints as `declared`.
                 if (!x.m->foot_lock) return py::none();
-                return py::module_::import("json").attr("loads")(rt::detail::foot_lock_to_json(x.m->foot_lock->values, &*x.m->foot_lock).dump());
+                return py::module_::import("json").attr("loads")(rt::detail::foot_lock_to_json(*x.m->foot_lock).dump());
             },
             "The foot-lock settings the model file declares (metadata extra.foot_lock) and its drivers run in place of "
             "the library's: e.g. {'blend_out_frames': 3}, or None.");

@@ -4,12 +4,15 @@
 
 #include <envmotion/error.hpp>
 
+#include <nlohmann/json.hpp>
+
 #include <cmath>
 #include <cstdlib>
 #include <functional>
 #include <map>
 #include <optional>
 #include <set>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -91,6 +94,24 @@ public:
         if (text.empty() || end != text.c_str() + text.size())
             throw usage_error(what + ": expected a number, found '" + text + "'");
         return d;
+    }
+    /// A settings field's value text: true / false as booleans, anything else as a number (a
+    /// usage error naming `what` when it is not one); the field's own check says what fits.
+    static nlohmann::json to_field_value(const std::string& text, const std::string& what) {
+        if (text == "true" || text == "false") return text == "true";
+        return to_number(text, what);
+    }
+    /// "F=V,F=V" -> fn(field, value) per pair, in order; an item without a field name and '=' is a
+    /// usage error naming `flag` and the known `fields`.
+    template <class Fn>
+    static void for_each_field_pair(const std::string& text, const std::string& flag, const std::string& fields, Fn fn) {
+        std::stringstream ss(text);
+        for (std::string item; std::getline(ss, item, ',');) {
+            const auto eq = item.find('=');
+            if (eq == std::string::npos || eq == 0)
+                throw usage_error(flag + ": expected FIELD=VALUE pairs separated by commas (fields " + fields + "), found '" + item + "'");
+            fn(item.substr(0, eq), item.substr(eq + 1));
+        }
     }
     /// `text` as numbers separated by `sep` ("0.85,1.2"); usage error naming `what` when a part is
     /// not a number or not finite.

@@ -104,11 +104,8 @@ void apply_option(Method& m, const std::string& token, const std::string& where)
     if (key.rfind("foot-lock.", 0) == 0) {  // any FootLockOptions field by its C++ name (runtime::foot_lock_fields)
         const std::string field = key.substr(10);
         if (!value) throw usage_error(where + ": driver option '" + key + "': expected " + key + "=VALUE");
-        nlohmann::json v;
-        if (*value == "true" || *value == "false") v = *value == "true";
-        else v = Args::to_number(*value, where + ": driver option '" + key + "'");
         rt::DeclaredFootLock d;
-        const std::string error = rt::detail::set_foot_lock_field(d, field, v);
+        const std::string error = rt::detail::set_foot_lock_field(d, field, Args::to_field_value(*value, where + ": driver option '" + key + "'"));
         if (!error.empty()) throw usage_error(where + ": driver option '" + key + "': " + error);
         m.driver.foot_lock = d.applied_to(m.driver.foot_lock);
         return;
@@ -708,7 +705,7 @@ int eval_cmd(Args& a) {
                              {"model_declares_filter", declares},
                              {"smoothing", m.model && m.driver.smoothing.enabled ? nlohmann::ordered_json(rt::detail::smoothing_to_json(m.driver.smoothing))
                                                                                  : nlohmann::ordered_json(nullptr)},
-                             {"model_declares_foot_lock", fl ? nlohmann::ordered_json(rt::detail::foot_lock_to_json(fl->values, fl)) : nlohmann::ordered_json(nullptr)},
+                             {"model_declares_foot_lock", fl ? nlohmann::ordered_json(rt::detail::foot_lock_to_json(*fl)) : nlohmann::ordered_json(nullptr)},
                              {"foot_lock", m.model && m.driver.foot_lock.enabled ? nlohmann::ordered_json(rt::detail::foot_lock_to_json(m.driver.foot_lock))
                                                                                  : nlohmann::ordered_json(nullptr)},
                              {"seconds", std::round(m.seconds * 100) / 100}});
@@ -751,7 +748,7 @@ int eval_cmd(Args& a) {
         }
         if (m.model && !m.model_file.empty())
             md << " (" << m.model->network->kernel() << (m.model->smoothing ? "; the file declares its output filter" : "")
-               << (m.model->foot_lock ? "; the file declares foot-lock settings " + rt::detail::foot_lock_to_json(m.model->foot_lock->values, &*m.model->foot_lock).dump() : "")
+               << (m.model->foot_lock ? "; the file declares foot-lock settings " + rt::detail::foot_lock_to_json(*m.model->foot_lock).dump() : "")
                << ")";
     }
     md << "\n";

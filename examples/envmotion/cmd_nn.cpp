@@ -301,13 +301,7 @@ int cmd_info(Args& a) {
 
 /// "min_cutoff=10,lag_compensation=0" onto `f`; errors name the flag, the field and the value.
 void apply_filter_fields(envmotion::runtime::OneEuroOptions& f, const std::string& text, const std::string& flag) {
-    std::stringstream ss(text);
-    for (std::string item; std::getline(ss, item, ',');) {
-        const auto eq = item.find('=');
-        if (eq == std::string::npos || eq == 0)
-            throw usage_error(flag + ": expected FIELD=VALUE pairs separated by commas (fields " + envmotion::runtime::detail::one_euro_field_list() +
-                              "), found '" + item + "'");
-        const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
+    Args::for_each_field_pair(text, flag, envmotion::runtime::detail::one_euro_field_list(), [&](const std::string& key, const std::string& value) {
         nlohmann::json v;
         if (key == "two_tap") {
             if (value != "true" && value != "false" && value != "1" && value != "0")
@@ -318,7 +312,7 @@ void apply_filter_fields(envmotion::runtime::OneEuroOptions& f, const std::strin
         }
         const std::string error = envmotion::runtime::detail::set_one_euro_field(f, key, v);
         if (!error.empty()) throw usage_error(flag + ": " + key + ": " + error);
-    }
+    });
 }
 
 int cmd_smoothing(Args& a) {
@@ -372,23 +366,14 @@ int cmd_foot_lock(Args& a) {
     if (extra.is_object() && extra.contains("foot_lock")) declared = rt::detail::foot_lock_from_json(extra["foot_lock"], model);
     if (out) {
         rt::DeclaredFootLock d = declared.value_or(rt::DeclaredFootLock{});
-        if (set) {
-            std::stringstream ss(*set);
-            for (std::string item; std::getline(ss, item, ',');) {
-                const auto eq = item.find('=');
-                if (eq == std::string::npos || eq == 0)
-                    throw usage_error("--set: expected FIELD=VALUE pairs separated by commas (fields " + rt::detail::foot_lock_field_list() + "), found '" + item + "'");
-                const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
-                nlohmann::json v;
-                if (value == "true" || value == "false") v = value == "true";
-                else v = Args::to_number(value, "--set: " + key);
-                const std::string error = rt::detail::set_foot_lock_field(d, key, v);
+        if (set)
+            Args::for_each_field_pair(*set, "--set", rt::detail::foot_lock_field_list(), [&](const std::string& key, const std::string& value) {
+                const std::string error = rt::detail::set_foot_lock_field(d, key, Args::to_field_value(value, "--set: " + key));
                 if (!error.empty()) throw usage_error("--set: " + key + ": " + error);
-            }
-        }
+            });
         if (!extra.is_object()) extra = nlohmann::json::object();
         if (clear || d.fields == 0) extra.erase("foot_lock");
-        else extra["foot_lock"] = rt::detail::foot_lock_to_json(d.values, &d);
+        else extra["foot_lock"] = rt::detail::foot_lock_to_json(d);
         declared = clear || d.fields == 0 ? std::nullopt : std::optional<rt::DeclaredFootLock>(d);
         rt::DriverModel::from_file(mf, model);  // a model the driver loads before anything is written
         io::write_model_file(*out, mf);
@@ -396,7 +381,7 @@ int cmd_foot_lock(Args& a) {
     const rt::FootLockOptions runs = declared ? declared->applied_to(rt::FootLockOptions{}) : rt::FootLockOptions{};
     nlohmann::ordered_json j;
     j["model"] = out ? *out : model;
-    j["declared"] = declared ? nlohmann::ordered_json(rt::detail::foot_lock_to_json(declared->values, &*declared)) : nlohmann::ordered_json(nullptr);
+    j["declared"] = declared ? nlohmann::ordered_json(rt::detail::foot_lock_to_json(*declared)) : nlohmann::ordered_json(nullptr);
     j["foot_lock"] = rt::detail::foot_lock_to_json(runs);
     std::cout << j.dump(2) << "\n";
     return 0;

@@ -16134,11 +16134,25 @@ inline Sensor::Layout sensor_layout_from_json(const nlohmann::json& s, const std
 /// The names of OneEuroOptions' fields in metadata `extra.smoothing` (and `envmotion nn smoothing`).
 inline constexpr const char* one_euro_fields[] = {"min_cutoff", "beta", "d_cutoff", "lag_compensation", "two_tap"};
 
+/// The names of a field table for messages, comma-separated ("min_cutoff, beta, ...").
+template <class Fields, class Name>
+std::string field_list(const Fields& fields, Name name) {
+    std::string out;
+    for (const auto& f : fields) out += (out.empty() ? "" : ", ") + std::string(name(f));
+    return out;
+}
+
 /// one_euro_fields for messages: "min_cutoff, beta, d_cutoff, lag_compensation, two_tap".
 inline std::string one_euro_field_list() {
-    std::string out;
-    for (const char* k : one_euro_fields) out += (out.empty() ? "" : ", ") + std::string(k);
-    return out;
+    return field_list(one_euro_fields, [](const char* k) { return k; });
+}
+
+/// `v` to 6 significant digits as a double, for metadata and reports: 0.3, not the float's
+/// 0.30000001192092896.
+inline double six_digits(float v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.6g", static_cast<double>(v));
+    return std::strtod(b, nullptr);
 }
 
 /// Sets `field` (one of one_euro_fields) of `f` from `v`; returns an error text ("expected ...,
@@ -16188,23 +16202,16 @@ inline SmoothingOptions smoothing_from_json(const nlohmann::json& j, const std::
 
 /// The two filters of `s` as metadata `extra.smoothing` (every field).
 inline nlohmann::json smoothing_to_json(const SmoothingOptions& s) {
-    auto num = [](float v) {  // 6 significant digits: 0.3, not the float's 0.30000001192092896
-        char b[32];
-        std::snprintf(b, sizeof b, "%.6g", static_cast<double>(v));
-        return std::strtod(b, nullptr);
-    };
-    auto filter = [&](const OneEuroOptions& f) {
-        return nlohmann::json{{"min_cutoff", num(f.min_cutoff)}, {"beta", num(f.beta)}, {"d_cutoff", num(f.d_cutoff)},
-                              {"lag_compensation", num(f.lag_compensation)}, {"two_tap", f.two_tap}};
+    auto filter = [](const OneEuroOptions& f) {
+        return nlohmann::json{{"min_cutoff", six_digits(f.min_cutoff)}, {"beta", six_digits(f.beta)}, {"d_cutoff", six_digits(f.d_cutoff)},
+                              {"lag_compensation", six_digits(f.lag_compensation)}, {"two_tap", f.two_tap}};
     };
     return nlohmann::json{{"rotations", filter(s.rotations)}, {"root_height", filter(s.root_height)}};
 }
 
 /// foot_lock_fields for messages: "contact_on, contact_off, ...".
 inline std::string foot_lock_field_list() {
-    std::string out;
-    for (const auto& f : foot_lock_fields) out += (out.empty() ? "" : ", ") + std::string(f.name);
-    return out;
+    return field_list(foot_lock_fields, [](const FootLockField& f) { return f.name; });
 }
 
 /// Sets the foot_lock_fields entry named `field` of `d` (values and the declared bit) from `v`;
@@ -16257,14 +16264,13 @@ inline nlohmann::json foot_lock_to_json(const FootLockOptions& o, const Declared
         if (d && !d->declares(k)) continue;
         if (f.kind == FootLockField::Kind::boolean) j[f.name] = o.*f.boolean;
         else if (f.kind == FootLockField::Kind::integer) j[f.name] = o.*f.integer;
-        else {
-            char b[32];
-            std::snprintf(b, sizeof b, "%.6g", static_cast<double>(o.*f.real));
-            j[f.name] = std::strtod(b, nullptr);
-        }
+        else j[f.name] = six_digits(o.*f.real);
     }
     return j;
 }
+
+/// What a model declares as metadata `extra.foot_lock`: the declared fields only.
+inline nlohmann::json foot_lock_to_json(const DeclaredFootLock& d) { return foot_lock_to_json(d.values, &d); }
 }  // namespace detail
 
 inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::ModelFile& mf, const std::string& name, NetworkKernel kernel,
@@ -17155,7 +17161,7 @@ inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverMo
     j["smoothing"] = {{"model_declares_filter", m.smoothing.has_value()},
                       {"use_model_filter", r.options.smoothing.use_model_filter},
                       {"filter", detail::smoothing_to_json(r.options.smoothing)}};
-    j["foot_lock"] = {{"model_declares", m.foot_lock ? detail::foot_lock_to_json(m.foot_lock->values, &*m.foot_lock) : nlohmann::json(nullptr)},
+    j["foot_lock"] = {{"model_declares", m.foot_lock ? detail::foot_lock_to_json(*m.foot_lock) : nlohmann::json(nullptr)},
                       {"use_model_settings", r.options.foot_lock.use_model_settings},
                       {"settings", detail::foot_lock_to_json(r.options.foot_lock)}};
     std::size_t crouched = 0, sensor_frames = 0, held = 0;

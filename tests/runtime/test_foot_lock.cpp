@@ -552,7 +552,7 @@ TEST_CASE("a model's declared foot-lock settings (metadata extra.foot_lock) are 
     for (std::size_t k = 0; k < std::size(rt::foot_lock_fields); ++k) declared_fields += declared->foot_lock->declares(k) ? 1 : 0;
     CHECK(declared_fields == 3);
     // The JSON round trip gives the same three fields.
-    const auto j = rt::detail::foot_lock_to_json(declared->foot_lock->values, &*declared->foot_lock);
+    const auto j = rt::detail::foot_lock_to_json(*declared->foot_lock);
     CHECK(j == nlohmann::json{{"blend_out_frames", 1}, {"heel_off", false}, {"max_root_distance", 0.3}});
     CHECK(rt::detail::foot_lock_to_json(defaults).size() == std::size(rt::foot_lock_fields));
 

@@ -135,7 +135,7 @@ inline nlohmann::ordered_json drive_summary(const DriveResult& r, const DriverMo
     j["smoothing"] = {{"model_declares_filter", m.smoothing.has_value()},
                       {"use_model_filter", r.options.smoothing.use_model_filter},
                       {"filter", detail::smoothing_to_json(r.options.smoothing)}};
-    j["foot_lock"] = {{"model_declares", m.foot_lock ? detail::foot_lock_to_json(m.foot_lock->values, &*m.foot_lock) : nlohmann::json(nullptr)},
+    j["foot_lock"] = {{"model_declares", m.foot_lock ? detail::foot_lock_to_json(*m.foot_lock) : nlohmann::json(nullptr)},
                       {"use_model_settings", r.options.foot_lock.use_model_settings},
                       {"settings", detail::foot_lock_to_json(r.options.foot_lock)}};
     std::size_t crouched = 0, sensor_frames = 0, held = 0;
