@@ -14558,6 +14558,13 @@ inline FootWorld foot_world(const LegChain& c, std::span<const math::Transform<f
     return {ankle, has_toe ? world[c.toe].translation : ankle, foot_rot, has_toe ? world[c.toe].rotation : foot_rot};
 }
 
+/// The angle (radians, [0, pi]) between the horizontal directions of `a` and `b` (world +Y up);
+/// 0 when either is vertical.
+inline float heading_between(const math::Vec3<float>& a, const math::Vec3<float>& b) noexcept {
+    const float cross = a.z() * b.x() - a.x() * b.z(), dot = a.x() * b.x() + a.z() * b.z();
+    return cross == 0.0f && dot == 0.0f ? 0.0f : std::abs(std::atan2(cross, dot));
+}
+
 inline float smoothstep01(float x) noexcept {
     x = std::clamp(x, 0.0f, 1.0f);
     return x * x * (3.0f - 2.0f * x);
@@ -14605,6 +14612,17 @@ struct FootLockOptions {
     /// input, stop 29: skating 5.7 -> 3.0 % with step_land and step_lift_share 0.2, docs/runtime.md).
     float max_stretch = 1.0f;
     float max_root_distance = 0.6f;
+    /// Release with the same step when the locked ankle is farther than max_drift (horizontally,
+    /// metres) from where the network puts the ankle this frame: the planted foot then follows the
+    /// network's stance in steps of at most this length (a standing body shifts its feet by
+    /// stepping) instead of holding a landing spot the network has moved away from — the lock's
+    /// deviation from the predicted leg stays bounded. Only while the other foot is fully locked
+    /// (the body stands on it during the step). 0 = off.
+    float max_drift = 0.0f;
+    /// The same for the foot's heading: step when the locked foot (ankle -> toe, horizontal) is
+    /// turned more than max_turn (radians) from the network's foot (a body that turns on the
+    /// spot re-plants its feet). Legs without a toe joint skip it. 0 = off.
+    float max_turn = 0.0f;
     int step_frames = 6;
     float step_lift_share = 0.2f;
     bool step_land = true;
@@ -14649,7 +14667,9 @@ struct FootLockOptions {
 /// A FootLockOptions field by its C++ name, as a model file declares it (metadata
 /// `extra.foot_lock`, `envmotion nn foot-lock`): its kind and the values it is defined for.
 struct FootLockField {
-    enum class Kind { real, integer, boolean };
+    enum class Kind { real,
+                      integer,
+                      boolean };
     const char* name;
     Kind kind;
     double lo, hi;  ///< inclusive range (real and integer fields)
@@ -14658,7 +14678,8 @@ struct FootLockField {
     bool FootLockOptions::*boolean;
 
     double get(const FootLockOptions& o) const noexcept {
-        return kind == Kind::real ? static_cast<double>(o.*real) : kind == Kind::integer ? static_cast<double>(o.*integer) : (o.*boolean ? 1.0 : 0.0);
+        return kind == Kind::real ? static_cast<double>(o.*real) : kind == Kind::integer ? static_cast<double>(o.*integer)
+                                                                                         : (o.*boolean ? 1.0 : 0.0);
     }
     /// Sets the field from `v` (already checked against the range; booleans: v != 0).
     void set(FootLockOptions& o, double v) const noexcept {
@@ -14692,6 +14713,8 @@ inline constexpr FootLockField foot_lock_fields[] = {
     detail::fl_int("blend_out_frames", 0, 60, &FootLockOptions::blend_out_frames),
     detail::fl_real("max_stretch", 0.5, 2.0, &FootLockOptions::max_stretch),
     detail::fl_real("max_root_distance", 0.05, 5.0, &FootLockOptions::max_root_distance),
+    detail::fl_real("max_drift", 0.0, 5.0, &FootLockOptions::max_drift),
+    detail::fl_real("max_turn", 0.0, 3.14159265358979, &FootLockOptions::max_turn),
     detail::fl_int("step_frames", 0, 60, &FootLockOptions::step_frames),
     detail::fl_real("step_lift_share", 0.0, 0.45, &FootLockOptions::step_lift_share),
     detail::fl_bool("step_land", &FootLockOptions::step_land),
@@ -14837,7 +14860,12 @@ public:
                 if (o.heel_off && c.toe != LegChain::npos) heel_off(c, st, world[c.upper].translation, translations[c.toe], o);
                 const float reach = (world[c.upper].translation - st.eff_pos).norm();
                 const float root_dist = std::hypot(world[0].translation.x() - st.eff_pos.x(), world[0].translation.z() - st.eff_pos.z());
-                if (reach > o.max_stretch * c.length || root_dist > o.max_root_distance) {
+                const Leg& other = state_[1 - side];
+                const bool drifted = other.locked && other.w >= 1.0f &&
+                                     ((o.max_drift > 0.0f && std::hypot(ankle.x() - st.lock_pos.x(), ankle.z() - st.lock_pos.z()) > o.max_drift) ||
+                                      (o.max_turn > 0.0f && c.toe != LegChain::npos &&
+                                       detail::heading_between(toe - ankle, st.lock_foot * translations[c.toe]) > o.max_turn));
+                if (reach > o.max_stretch * c.length || root_dist > o.max_root_distance || drifted) {
                     st.locked = false;
                     st.stepping = true;
                     out.released |= 1u << side;
@@ -14953,8 +14981,8 @@ private:
         bool landing = false;  ///< a catch-up step's descent, over `land` (FootLockOptions::step_land)
         math::Vec3<float> land = math::Vec3<float>::Zero();
         float low_height = 0.0f;  ///< world height of the lower of ankle and toe this frame (before the lock)
-        float phase = 0.0f;  ///< blend phase in [0, 1]
-        float w = 0.0f;      ///< lock weight = smoothstep(phase)
+        float phase = 0.0f;       ///< blend phase in [0, 1]
+        float w = 0.0f;           ///< lock weight = smoothstep(phase)
         float heel_angle = 0.0f;  ///< heel-off pivot of this frame, radians
         /// Where the foot landed (lock_*) and where it is held this frame (eff_*: raised by
         /// heel-off; kept through a blend-out).

@@ -496,6 +496,106 @@ TEST_CASE("support during a catch-up step: the model keeps the right foot in con
     }
 }
 
+TEST_CASE("stance drift: a planted foot steps to the network's foot once that is max_drift away, only while the other foot is planted") {
+    // Both contacts on; the network moves its left hip (and so its left ankle) sideways by 1 cm per
+    // frame while the pelvis stands: the left lock is released in the first frame the predicted
+    // ankle is farther than max_drift from where the foot landed, steps, and plants again at the
+    // network's foot. With the right foot's contact off (the body stands on the left one) or
+    // max_drift 0, the lock holds.
+    const auto s = fl_biped();
+    const float knee = 0.6f;
+    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);
+    struct Case {
+        float max_drift;
+        std::array<float, 2> model;
+        bool releases;
+    };
+    for (const Case c : {Case{0.095f, {1.0f, 1.0f}, true}, Case{0.095f, {1.0f, 0.0f}, false}, Case{0.0f, {1.0f, 1.0f}, false}}) {
+        CAPTURE(c.max_drift);
+        CAPTURE(c.model[1]);
+        FlBipedPose p(s);
+        rt::FootLock lock(s);
+        rt::FootLockOptions o;
+        o.max_drift = c.max_drift;
+        o.step_frames = 5;
+        o.support_fallback = false;
+        o.heel_off = false;    // the held ankle stays where it landed (heel-off would raise it as the hip moves away)
+        o.max_stretch = 2.0f;  // and only the drift releases it
+        std::vector<int> releases;
+        Vec3<float> landed = Vec3<float>::Zero(), descent = Vec3<float>::Zero();
+        for (int t = 0; t < 30; ++t) {
+            p.set(Vec3<float>(0, h, 0), knee);
+            const std::size_t up = *s.find("LeftUpLeg");
+            p.trans[up] = s.offset(up) + Vec3<float>(0.01f * static_cast<float>(t), 0, 0);
+            p.update();
+            const Vec3<float> pred = p.pos("LeftFoot");
+            if (t == 0) landed = pred;
+            const Vec3<float> held = lock.lock_position(0);
+            const auto r = p.lock_frame(lock, o, c.model);
+            if (r.released & 1u) {
+                releases.push_back(t);
+                CHECK(std::hypot(pred.x() - held.x(), pred.z() - held.z()) > c.max_drift);
+                CHECK(std::hypot(pred.x() - held.x(), pred.z() - held.z()) <= c.max_drift + 0.0101f);  // the first such frame
+            }
+            CHECK((r.released & 2u) == 0u);                                 // the right foot's prediction stays where it landed
+            if (!releases.empty() && t == releases[0] + 3) descent = pred;  // the step's descent (u = 0.8 of 5 frames)
+            if (!releases.empty() && t == releases[0] + 5) {
+                // Planted again where the step came down: over the network's foot of the descent's first frame.
+                CHECK(lock.locked(0));
+                CHECK(std::hypot(lock.lock_position(0).x() - descent.x(), lock.lock_position(0).z() - descent.z()) < 1e-5f);
+            }
+        }
+        if (!c.releases) {
+            CHECK(releases.empty());
+            CHECK(std::hypot(lock.lock_position(0).x() - landed.x(), lock.lock_position(0).z() - landed.z()) < 1e-5f);
+            continue;
+        }
+        // 0.01 t > 0.095 first at t = 10; the new lock holds the network's foot of t = 13, so the
+        // next release is at 0.01 t - 0.13 > 0.095: t = 23.
+        REQUIRE(releases.size() >= 2);
+        CHECK(releases[0] == 10);
+        CHECK(releases[1] == 23);
+    }
+}
+
+TEST_CASE("stance turn: a planted foot re-plants once the network's foot heading is max_turn away from the locked one") {
+    // The network turns its left thigh about +Y by 0.05 rad per frame (the ankle stays under the
+    // hip, the toe turns with it): released in the first frame the heading differs by more than
+    // max_turn = 0.38 rad (frame 8); the new lock takes the network's heading.
+    const auto s = fl_biped();
+    const float knee = 0.6f;
+    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);
+    for (const float max_turn : {0.38f, 0.0f}) {
+        CAPTURE(max_turn);
+        FlBipedPose p(s);
+        rt::FootLock lock(s);
+        rt::FootLockOptions o;
+        o.max_turn = max_turn;
+        o.step_frames = 5;
+        const std::array<float, 2> model{1.0f, 1.0f};
+        int release = -1;
+        for (int t = 0; t < 16; ++t) {
+            p.set(Vec3<float>(0, h, 0), knee);
+            const std::size_t up = *s.find("LeftUpLeg");
+            p.rot[up] = Quat<float>(Eigen::AngleAxis<float>(0.05f * static_cast<float>(t), Vec3<float>::UnitY())) * p.rot[up];
+            p.update();
+            const Vec3<float> pred_fwd = p.pos("LeftToeBase") - p.pos("LeftFoot");
+            const auto r = p.lock_frame(lock, o, model);
+            if ((r.released & 1u) && release < 0) release = t;
+            if (release >= 0 && t == release + 6) {
+                CHECK(lock.locked(0));
+                const Vec3<float> fwd = p.pos("LeftToeBase") - p.pos("LeftFoot");
+                CHECK(rt::detail::heading_between(fwd, pred_fwd) < 0.051f);  // the heading it came down with
+            }
+        }
+        if (max_turn > 0.0f) CHECK(release == 8);
+        else CHECK(release == -1);
+    }
+    CHECK(rt::detail::heading_between(Vec3<float>(1, 0, 0), Vec3<float>(0, 5, 1)) == doctest::Approx(1.5707963f));
+    CHECK(rt::detail::heading_between(Vec3<float>(1, 0, 0), Vec3<float>(-1, 0, -1e-3f)) == doctest::Approx(3.1405927f));
+    CHECK(rt::detail::heading_between(Vec3<float>(0, 1, 0), Vec3<float>(1, 0, 0)) == 0.0f);
+}
+
 TEST_CASE("swing clearance: a foot less planted than the other is kept swing_clearance above the planted one's lowest point") {
     const auto s = fl_biped();
     const float knee = 0.6f;
