@@ -228,9 +228,7 @@ struct FootLockOptions {
 /// A FootLockOptions field by its C++ name, as a model file declares it (metadata
 /// `extra.foot_lock`, `envmotion nn foot-lock`): its kind and the values it is defined for.
 struct FootLockField {
-    enum class Kind { real,
-                      integer,
-                      boolean };
+    enum class Kind { real, integer, boolean };
     const char* name;
     Kind kind;
     double lo, hi;  ///< inclusive range (real and integer fields)
@@ -239,8 +237,7 @@ struct FootLockField {
     bool FootLockOptions::*boolean;
 
     double get(const FootLockOptions& o) const noexcept {
-        return kind == Kind::real ? static_cast<double>(o.*real) : kind == Kind::integer ? static_cast<double>(o.*integer)
-                                                                                         : (o.*boolean ? 1.0 : 0.0);
+        return kind == Kind::real ? static_cast<double>(o.*real) : kind == Kind::integer ? static_cast<double>(o.*integer) : (o.*boolean ? 1.0 : 0.0);
     }
     /// Sets the field from `v` (already checked against the range; booleans: v != 0).
     void set(FootLockOptions& o, double v) const noexcept {
@@ -542,8 +539,8 @@ private:
         bool landing = false;  ///< a catch-up step's descent, over `land` (FootLockOptions::step_land)
         math::Vec3<float> land = math::Vec3<float>::Zero();
         float low_height = 0.0f;  ///< world height of the lower of ankle and toe this frame (before the lock)
-        float phase = 0.0f;       ///< blend phase in [0, 1]
-        float w = 0.0f;           ///< lock weight = smoothstep(phase)
+        float phase = 0.0f;  ///< blend phase in [0, 1]
+        float w = 0.0f;      ///< lock weight = smoothstep(phase)
         float heel_angle = 0.0f;  ///< heel-off pivot of this frame, radians
         /// Where the foot landed (lock_*) and where it is held this frame (eff_*: raised by
         /// heel-off; kept through a blend-out).
