@@ -596,6 +596,53 @@ TEST_CASE("stance turn: a planted foot re-plants once the network's foot heading
     CHECK(rt::detail::heading_between(Vec3<float>(0, 1, 0), Vec3<float>(1, 0, 0)) == 0.0f);
 }
 
+TEST_CASE("stance follow: in single support a planted foot creeps after the network's foot at follow_speed once that is follow_radius away") {
+    // The left contact on, the right one off (single support); the network moves its left hip
+    // (and so its left ankle) sideways by 1 cm per frame for 8 frames, then holds it 8 cm from
+    // where the foot landed. follow_speed 0.15 m/s = 5 mm per frame at 30 fps, follow_radius
+    // 3 cm: from the first fully locked frame (t = 2; blend-in 2 frames) the lock moves by
+    // min(5 mm, gap - 3 cm) towards the network's ankle: nothing while the gap is <= 3 cm (t <=
+    // 3), then 5 mm per frame (t = 4 .. 13) until it holds 3 cm short of the network's foot, 5 cm
+    // from the landing spot. With both feet planted (double support) or follow_speed 0 it is
+    // held where it landed.
+    const auto s = fl_biped();
+    const float knee = 0.6f;
+    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);
+    struct Case {
+        float speed;
+        std::array<float, 2> model;
+        bool follows;
+    };
+    for (const Case c : {Case{0.15f, {1.0f, 0.0f}, true}, Case{0.15f, {1.0f, 1.0f}, false}, Case{0.0f, {1.0f, 0.0f}, false}}) {
+        CAPTURE(c.speed);
+        CAPTURE(c.model[1]);
+        FlBipedPose p(s);
+        rt::FootLock lock(s);
+        rt::FootLockOptions o;
+        o.follow_speed = c.speed;
+        o.follow_radius = 0.03f;
+        o.support_fallback = false;
+        o.heel_off = false;    // the output ankle is the held one
+        o.max_stretch = 2.0f;  // no release
+        Vec3<float> landed = Vec3<float>::Zero();
+        for (int t = 0; t < 20; ++t) {
+            CAPTURE(t);
+            p.set(Vec3<float>(0, h, 0), knee);
+            const std::size_t up = *s.find("LeftUpLeg");
+            p.trans[up] = s.offset(up) + Vec3<float>(0.01f * static_cast<float>(std::min(t, 8)), 0, 0);
+            p.update();
+            if (t == 0) landed = p.pos("LeftFoot");
+            const auto r = p.lock_frame(lock, o, c.model);
+            CHECK(r.released == 0u);
+            const float expected = c.follows ? 0.005f * static_cast<float>(std::clamp(t - 3, 0, 10)) : 0.0f;
+            const Vec3<float> held = lock.lock_position(0);
+            CHECK(std::abs(held.x() - landed.x() - expected) < 1e-5f);
+            CHECK(std::abs(held.z() - landed.z()) < 1e-6f);
+            if (t >= 1) CHECK((p.pos("LeftFoot") - held).norm() < 1e-4f);  // fully locked: the leg reaches the held ankle
+        }
+    }
+}
+
 TEST_CASE("swing clearance: a foot less planted than the other is kept swing_clearance above the planted one's lowest point") {
     const auto s = fl_biped();
     const float knee = 0.6f;

@@ -184,6 +184,16 @@ struct FootLockOptions {
     /// turned more than max_turn (radians) from the network's foot (a body that turns on the
     /// spot re-plants its feet). Legs without a toe joint skip it. 0 = off.
     float max_turn = 0.0f;
+    /// In single support (the other foot not fully locked) a fully locked foot follows the
+    /// network's ankle on a leash: when that is farther than follow_radius (horizontally,
+    /// metres) from the lock, the lock moves towards it by at most follow_speed (m/s). Where the
+    /// network puts its stance foot moves as the stance goes on (its stride is not the path's);
+    /// the planted foot creeps after it at the speed of a rolling foot, well under a skating
+    /// one's, instead of holding the landing spot until the leg is stretched. Inside the radius,
+    /// and in double support (a standing body; max_drift steps there), it holds still. Applied
+    /// before heel-off and the release tests. 0 = off.
+    float follow_speed = 0.0f;
+    float follow_radius = 0.0f;
     int step_frames = 6;
     float step_lift_share = 0.2f;
     bool step_land = true;
@@ -273,6 +283,8 @@ inline constexpr FootLockField foot_lock_fields[] = {
     detail::fl_real("max_root_distance", 0.05, 5.0, &FootLockOptions::max_root_distance),
     detail::fl_real("max_drift", 0.0, 5.0, &FootLockOptions::max_drift),
     detail::fl_real("max_turn", 0.0, 3.14159265358979, &FootLockOptions::max_turn),
+    detail::fl_real("follow_speed", 0.0, 5.0, &FootLockOptions::follow_speed),
+    detail::fl_real("follow_radius", 0.0, 5.0, &FootLockOptions::follow_radius),
     detail::fl_int("step_frames", 0, 60, &FootLockOptions::step_frames),
     detail::fl_real("step_lift_share", 0.0, 0.45, &FootLockOptions::step_lift_share),
     detail::fl_bool("step_land", &FootLockOptions::step_land),
@@ -411,6 +423,15 @@ public:
                 st.locked = false;
             }
             if (!st.stepping || !contact) st.landing = false;
+            if (st.locked && st.w >= 1.0f && o.follow_speed > 0.0f && !(state_[1 - side].locked && state_[1 - side].w >= 1.0f)) {
+                // The leash (follow_speed, follow_radius), in single support: creep towards the network's ankle.
+                const float dx = ankle.x() - st.lock_pos.x(), dz = ankle.z() - st.lock_pos.z(), d = std::hypot(dx, dz);
+                const float move = std::min(o.follow_speed / fps, d - o.follow_radius);
+                if (move > 0.0f && d > 0.0f) {
+                    st.lock_pos.x() += dx * (move / d);
+                    st.lock_pos.z() += dz * (move / d);
+                }
+            }
             if (st.locked) {
                 st.heel_angle = 0.0f;
                 st.eff_pos = st.lock_pos;
