@@ -14644,6 +14644,11 @@ struct FootLockOptions {
     /// until a forced release).
     bool heel_off = true;
     float heel_off_stretch = 0.97f;
+    /// With heel_off_follow > 0 the heel rises until the leg is as extended as the network's own
+    /// (hip -> predicted ankle), up to heel_off_follow x (thigh + shin), where that is straighter
+    /// than heel_off_stretch: in late stance the network (and the mocap) straighten the knee,
+    /// which a fixed 0.97 held bent by 10 cm. 0 = off (heel_off_stretch only).
+    float heel_off_follow = 0.0f;
     float heel_off_max_angle = 1.0f;
     float step_height = 0.06f;
     /// With the model's contact values: when neither foot is in contact by them, the lower foot
@@ -14729,6 +14734,7 @@ inline constexpr FootLockField foot_lock_fields[] = {
     detail::fl_bool("step_land", &FootLockOptions::step_land),
     detail::fl_bool("heel_off", &FootLockOptions::heel_off),
     detail::fl_real("heel_off_stretch", 0.5, 2.0, &FootLockOptions::heel_off_stretch),
+    detail::fl_real("heel_off_follow", 0.0, 1.0, &FootLockOptions::heel_off_follow),
     detail::fl_real("heel_off_max_angle", 0.0, 3.14159265358979, &FootLockOptions::heel_off_max_angle),
     detail::fl_real("step_height", 0.0, 0.5, &FootLockOptions::step_height),
     detail::fl_bool("support_fallback", &FootLockOptions::support_fallback),
@@ -14875,7 +14881,7 @@ public:
                 st.heel_angle = 0.0f;
                 st.eff_pos = st.lock_pos;
                 st.eff_foot = st.lock_foot;
-                if (o.heel_off && c.toe != LegChain::npos) heel_off(c, st, world[c.upper].translation, translations[c.toe], o);
+                if (o.heel_off && c.toe != LegChain::npos) heel_off(c, st, world[c.upper].translation, (world[c.upper].translation - ankle).norm(), translations[c.toe], o);
                 const float reach = (world[c.upper].translation - st.eff_pos).norm();
                 const float root_dist = std::hypot(world[0].translation.x() - st.eff_pos.x(), world[0].translation.z() - st.eff_pos.z());
                 const Leg& other = state_[1 - side];
@@ -14965,9 +14971,9 @@ private:
     /// [0, heel_off_max_angle] that brings the ankle within that reach (bisection; the largest
     /// angle when none does). The toe joint's world position is unchanged by construction; the
     /// toe's world rotation stays the landed one (the toes stay on the ground). noexcept.
-    static void heel_off(const LegChain& c, Leg& st, const math::Vec3<float>& hip, const math::Vec3<float>& toe_local,
+    static void heel_off(const LegChain& c, Leg& st, const math::Vec3<float>& hip, float net_reach, const math::Vec3<float>& toe_local,
                          const FootLockOptions& o) noexcept {
-        const float limit = o.heel_off_stretch * c.length;
+        const float limit = std::max(o.heel_off_stretch, std::min(net_reach / c.length, o.heel_off_follow)) * c.length;
         if (!((hip - st.lock_pos).norm() > limit) || !(o.heel_off_max_angle > 0.0f)) return;
         const math::Vec3<float> toe = st.lock_pos + st.lock_foot * toe_local;
         math::Vec3<float> fwd = toe - st.lock_pos;

@@ -332,6 +332,55 @@ TEST_CASE("heel-off: an over-stretched locked foot pivots about its locked toe (
                                            << ", heel up to " << max_rise << " m");
 }
 
+TEST_CASE("heel-off follow: the heel rises until the leg is as extended as the network's, up to heel_off_follow x leg length") {
+    // The hip moves 2 cm per frame away from the landed foot. A nearly straight network leg (knee
+    // 0.1 rad: hip-ankle L cos 0.05 = 0.99875 L): with heel_off_follow 0.999 heel-off holds the
+    // hip at that distance (the knee as straight as the network's, the heel less raised); without,
+    // at 0.97 L. A bent
+    // network leg (knee 0.6: 0.955 L, less than heel_off_stretch) gives the same legs either way.
+    const auto s = fl_biped();
+    const float L = 0.84f;
+    for (const float knee : {0.1f, 0.6f}) {
+        CAPTURE(knee);
+        std::vector<Vec3<float>> ankles[2];
+        for (int k = 0; k < 2; ++k) {
+            const float follow = k == 0 ? 0.0f : 0.999f;
+            CAPTURE(follow);
+            FlBipedPose p(s);
+            rt::FootLock lock(s);
+            rt::FootLockOptions o = stretch_release_options(true);
+            o.heel_off_follow = follow;
+            const float h = 0.08f + L * std::cos(0.5f * knee);
+            const float expected = knee < 0.3f && follow > 0.0f ? L * std::cos(0.5f * knee) : 0.97f * L;
+            Vec3<float> landed_toe = Vec3<float>::Zero();
+            int heel_frames = 0;
+            for (int t = 0; t < 12; ++t) {
+                CAPTURE(t);
+                p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);
+                const auto r = p.lock_frame(lock, o);
+                REQUIRE((r.released & 1u) == 0u);
+                if (t == 0) landed_toe = p.pos("LeftToeBase");
+                ankles[k].push_back(p.pos("LeftFoot"));
+                if (t < o.blend_in_frames) continue;
+                CHECK((p.pos("LeftToeBase") - landed_toe).norm() < 1e-3f);
+                const float angle = lock.heel_off_angle(0);
+                if (angle > 0.0f && angle < o.heel_off_max_angle) {
+                    ++heel_frames;
+                    CHECK((p.pos("LeftUpLeg") - p.pos("LeftFoot")).norm() == doctest::Approx(expected).epsilon(2e-4));
+                }
+            }
+            // From the end of the blend-in (frame 2) for the straight network leg; for the bent one once the hip
+            // is sqrt(0.8148^2 - 0.8025^2) = 0.141 m past the landed ankle (frame 8).
+            CHECK(heel_frames == (knee < 0.3f ? 10 : 4));
+        }
+        if (knee > 0.3f) {
+            for (std::size_t t = 0; t < ankles[0].size(); ++t) CHECK((ankles[0][t] - ankles[1][t]).norm() == 0.0f);
+        } else {
+            CHECK(ankles[1].back().y() < ankles[0].back().y() - 0.01f);  // the longer leg: the heel less raised
+        }
+    }
+}
+
 TEST_CASE("model contact values: hysteresis between contact_off and contact_on") {
     const auto s = fl_biped();
     FlBipedPose p(s);
