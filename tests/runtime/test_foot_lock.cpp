@@ -55,7 +55,17 @@ struct FlBipedPose {
         return lock.apply(s, std::span(rot), std::span<const Vec3<float>>(trans), std::span(world), 0.0f, model, 30.0f, o);
     }
     Vec3<float> pos(const char* j) const { return world[*s.find(j)].translation; }
+    /// The network moves its left hip joint by `d` from its rest offset (and so the left leg with it).
+    void shift_left_hip(const Vec3<float>& d) {
+        const std::size_t up = *s.find("LeftUpLeg");
+        trans[up] = s.offset(up) + d;
+        update();
+    }
 };
+
+/// Hip height of FlBipedPose::set's pose with knee bend `knee` whose ankles are 8 cm above the floor
+/// (thigh and shin 0.42 m, each turned by knee / 2 from the vertical).
+float fl_hip_height(float knee) { return 0.08f + 0.84f * std::cos(0.5f * knee); }
 
 /// Options of the release tests: only the over-stretch test releases (no root-distance limit),
 /// and the kinematic estimate finds the low foot planted at any speed.
@@ -98,7 +108,7 @@ TEST_CASE("a planted foot stays put (< 1 mm) while the pelvis moves; the knee ke
     // The network's pose slides with the root at 0.3 m/s (1 cm per frame): the predicted feet
     // skate. Knees bent 0.6 rad; the ankle 0.08 m and the toe 0.02 m above the floor (contact).
     const float knee = 0.6f;
-    const float h = 0.08f + 0.84f * std::cos(0.5f * knee) + 0.05f;
+    const float h = fl_hip_height(knee) + 0.05f;
     std::vector<float> wl;
     Vec3<float> first_lock = Vec3<float>::Zero(), first_toe = Vec3<float>::Zero();
     Vec3<float> prev_ankle = Vec3<float>::Zero(), prev_pred = Vec3<float>::Zero();
@@ -172,7 +182,7 @@ TEST_CASE("an unreachable lock is released (over-stretch); the foot steps on an 
         o.step_frames = 5;                                       // the step's frames below
         o.step_land = land;
         const float knee = 0.3f;
-        const float h = 0.08f + 0.84f * std::cos(0.5f * knee) + 0.05f;
+        const float h = fl_hip_height(knee) + 0.05f;
         std::vector<int> releases;
         float max_lift = 0.0f;
         Vec3<float> descent_start = Vec3<float>::Zero(), descent_pred = Vec3<float>::Zero();
@@ -229,7 +239,7 @@ TEST_CASE("a forced release's step lifts before it travels and lands vertically 
     // prediction 1 - smoothstep((u - 0.2) / 0.6) = 1, 0.741, 0.259, 0 and lift 4 u (1 - u) h.
     const auto s = fl_biped();
     const float knee = 0.3f;
-    const float h = 0.08f + 0.84f * std::cos(0.5f * knee) + 0.05f;
+    const float h = fl_hip_height(knee) + 0.05f;
     std::array<float, 2> first_move{}, gap{};
     for (int variant = 0; variant < 2; ++variant) {
         FlBipedPose p(s);
@@ -280,7 +290,7 @@ TEST_CASE("a forced release's step lifts before it travels and lands vertically 
 TEST_CASE("heel-off: an over-stretched locked foot pivots about its locked toe (toe within 1 mm, hip at 0.97 x leg length) before any release") {
     const auto s = fl_biped();
     const float knee = 0.6f, L = 0.84f;
-    const float h = 0.08f + L * std::cos(0.5f * knee) + 0.05f;  // hip-ankle 0.8025 m: the flat foot reaches 0.97 L at 0.141 m
+    const float h = fl_hip_height(knee) + 0.05f;  // hip-ankle 0.8025 m: the flat foot reaches 0.97 L at 0.141 m
     // The same hip path with heel-off on and off: 2 cm per frame away from the landed foot.
     int release_flat = -1, release_heel = -1, first_heel = -1;
     float last_angle = 0.0f, max_rise = 0.0f;
@@ -350,7 +360,7 @@ TEST_CASE("heel-off follow: the heel rises until the leg is as extended as the n
             rt::FootLock lock(s);
             rt::FootLockOptions o = stretch_release_options(true);
             o.heel_off_follow = follow;
-            const float h = 0.08f + L * std::cos(0.5f * knee);
+            const float h = fl_hip_height(knee);
             const float expected = knee < 0.3f && follow > 0.0f ? L * std::cos(0.5f * knee) : 0.97f * L;
             Vec3<float> landed_toe = Vec3<float>::Zero();
             int heel_frames = 0;
@@ -450,7 +460,7 @@ TEST_CASE("driver: the foot lock on a shipped model — locked feet hold within 
 TEST_CASE("support fallback: with the model's contacts both off, the lower foot resting on the ground is planted; off, nothing is locked") {
     const auto s = fl_biped();
     const float knee = 0.6f;
-    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);  // ankle 8 cm, toe 2 cm above the floor
+    const float h = fl_hip_height(knee);  // ankle 8 cm, toe 2 cm above the floor
     for (bool fallback : {true, false}) {
         CAPTURE(fallback);
         FlBipedPose p(s);
@@ -485,7 +495,7 @@ TEST_CASE("support fallback: with the model's contacts both off, the lower foot 
 TEST_CASE("support fallback speed: a low foot gliding with the root at 1.8 m/s is planted (below support_fallback_speed 2), not at 0.8") {
     const auto s = fl_biped();
     const float knee = 0.6f;
-    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);  // toe 2 cm above the floor
+    const float h = fl_hip_height(knee);  // toe 2 cm above the floor
     for (float limit : {2.0f, 0.8f}) {
         CAPTURE(limit);
         FlBipedPose p(s);
@@ -516,7 +526,7 @@ TEST_CASE("support during a catch-up step: the model keeps the right foot in con
     // left one's stays off (0.0) while it glides along with the pelvis at 0.6 m/s, 2 cm above the floor.
     const auto s = fl_biped();
     const float knee = 0.6f;
-    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);
+    const float h = fl_hip_height(knee);
     for (bool rule : {true, false}) {
         CAPTURE(rule);
         FlBipedPose p(s);
@@ -553,7 +563,7 @@ TEST_CASE("stance drift: a planted foot steps to the network's foot once that is
     // max_drift 0, the lock holds.
     const auto s = fl_biped();
     const float knee = 0.6f;
-    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);
+    const float h = fl_hip_height(knee);
     struct Case {
         float max_drift;
         std::array<float, 2> model;
@@ -574,9 +584,7 @@ TEST_CASE("stance drift: a planted foot steps to the network's foot once that is
         Vec3<float> landed = Vec3<float>::Zero(), descent = Vec3<float>::Zero();
         for (int t = 0; t < 30; ++t) {
             p.set(Vec3<float>(0, h, 0), knee);
-            const std::size_t up = *s.find("LeftUpLeg");
-            p.trans[up] = s.offset(up) + Vec3<float>(0.01f * static_cast<float>(t), 0, 0);
-            p.update();
+            p.shift_left_hip(Vec3<float>(0.01f * static_cast<float>(t), 0, 0));
             const Vec3<float> pred = p.pos("LeftFoot");
             if (t == 0) landed = pred;
             const Vec3<float> held = lock.lock_position(0);
@@ -613,7 +621,7 @@ TEST_CASE("stance turn: a planted foot re-plants once the network's foot heading
     // max_turn = 0.38 rad (frame 8); the new lock takes the network's heading.
     const auto s = fl_biped();
     const float knee = 0.6f;
-    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);
+    const float h = fl_hip_height(knee);
     for (const float max_turn : {0.38f, 0.0f}) {
         CAPTURE(max_turn);
         FlBipedPose p(s);
@@ -656,7 +664,7 @@ TEST_CASE("stance follow: in single support a planted foot creeps after the netw
     // held where it landed.
     const auto s = fl_biped();
     const float knee = 0.6f;
-    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);
+    const float h = fl_hip_height(knee);
     struct Case {
         float speed;
         std::array<float, 2> model;
@@ -677,9 +685,7 @@ TEST_CASE("stance follow: in single support a planted foot creeps after the netw
         for (int t = 0; t < 20; ++t) {
             CAPTURE(t);
             p.set(Vec3<float>(0, h, 0), knee);
-            const std::size_t up = *s.find("LeftUpLeg");
-            p.trans[up] = s.offset(up) + Vec3<float>(0.01f * static_cast<float>(std::min(t, 8)), 0, 0);
-            p.update();
+            p.shift_left_hip(Vec3<float>(0.01f * static_cast<float>(std::min(t, 8)), 0, 0));
             if (t == 0) landed = p.pos("LeftFoot");
             const auto r = p.lock_frame(lock, o, c.model);
             CHECK(r.released == 0u);
@@ -695,7 +701,7 @@ TEST_CASE("stance follow: in single support a planted foot creeps after the netw
 TEST_CASE("swing clearance: a foot less planted than the other is kept swing_clearance above the planted one's lowest point") {
     const auto s = fl_biped();
     const float knee = 0.6f;
-    const float h = 0.08f + 0.84f * std::cos(0.5f * knee);
+    const float h = fl_hip_height(knee);
     for (float clearance : {0.01f, 0.0f}) {
         CAPTURE(clearance);
         FlBipedPose p(s);
