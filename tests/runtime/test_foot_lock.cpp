@@ -346,8 +346,8 @@ TEST_CASE("heel-off follow: the heel rises until the leg is as extended as the n
     // The hip moves 2 cm per frame away from the landed foot. A nearly straight network leg (knee
     // 0.1 rad: hip-ankle L cos 0.05 = 0.99875 L): with heel_off_follow 0.999 heel-off holds the
     // hip at that distance (the knee as straight as the network's, the heel less raised); without,
-    // at 0.97 L. A bent
-    // network leg (knee 0.6: 0.955 L, less than heel_off_stretch) gives the same legs either way.
+    // at 0.97 L. A bent network leg (knee 0.6: 0.955 L, less than heel_off_stretch) gives the same
+    // legs either way.
     const auto s = fl_biped();
     const float L = 0.84f;
     for (const float knee : {0.1f, 0.6f}) {

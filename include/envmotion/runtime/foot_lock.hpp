@@ -429,24 +429,28 @@ public:
                 st.locked = false;
             }
             if (!st.stepping || !contact) st.landing = false;
-            if (st.locked && st.w >= 1.0f && o.follow_speed > 0.0f && !(state_[1 - side].locked && state_[1 - side].w >= 1.0f)) {
-                // The leash (follow_speed, follow_radius), in single support: creep towards the network's ankle.
-                const float dx = ankle.x() - st.lock_pos.x(), dz = ankle.z() - st.lock_pos.z(), d = std::hypot(dx, dz);
-                const float move = std::min(o.follow_speed / fps, d - o.follow_radius);
-                if (move > 0.0f && d > 0.0f) {
-                    st.lock_pos.x() += dx * (move / d);
-                    st.lock_pos.z() += dz * (move / d);
-                }
-            }
             if (st.locked) {
+                // The other foot fully locked: double support (the stance drift and turn steps act
+                // there); otherwise single support (the stance follow acts there).
+                const Leg& other = state_[1 - side];
+                const bool double_support = other.locked && other.w >= 1.0f;
+                if (o.follow_speed > 0.0f && st.w >= 1.0f && !double_support) {
+                    // The leash (follow_speed, follow_radius): creep towards the network's ankle.
+                    const float dx = ankle.x() - st.lock_pos.x(), dz = ankle.z() - st.lock_pos.z(), d = std::hypot(dx, dz);
+                    const float move = std::min(o.follow_speed / fps, d - o.follow_radius);
+                    if (move > 0.0f && d > 0.0f) {
+                        st.lock_pos.x() += dx * (move / d);
+                        st.lock_pos.z() += dz * (move / d);
+                    }
+                }
+                const math::Vec3<float>& hip = world[c.upper].translation;
                 st.heel_angle = 0.0f;
                 st.eff_pos = st.lock_pos;
                 st.eff_foot = st.lock_foot;
-                if (o.heel_off && c.toe != LegChain::npos) heel_off(c, st, world[c.upper].translation, (world[c.upper].translation - ankle).norm(), translations[c.toe], o);
-                const float reach = (world[c.upper].translation - st.eff_pos).norm();
+                if (o.heel_off && c.toe != LegChain::npos) heel_off(c, st, hip, (hip - ankle).norm(), translations[c.toe], o);
+                const float reach = (hip - st.eff_pos).norm();
                 const float root_dist = std::hypot(world[0].translation.x() - st.eff_pos.x(), world[0].translation.z() - st.eff_pos.z());
-                const Leg& other = state_[1 - side];
-                const bool drifted = other.locked && other.w >= 1.0f &&
+                const bool drifted = double_support &&
                                      ((o.max_drift > 0.0f && std::hypot(ankle.x() - st.lock_pos.x(), ankle.z() - st.lock_pos.z()) > o.max_drift) ||
                                       (o.max_turn > 0.0f && c.toe != LegChain::npos &&
                                        detail::heading_between(toe - ankle, st.lock_foot * translations[c.toe]) > o.max_turn));
@@ -526,8 +530,9 @@ public:
 private:
     struct Leg;
 
-    /// Heel-off of a locked leg: when the hip is farther than heel_off_stretch x length from the
-    /// landed ankle, turn the landed foot about the lateral axis through its locked toe joint
+    /// Heel-off of a locked leg: when the hip is farther than the limit from the landed ankle —
+    /// heel_off_stretch x length, or the network's own hip-ankle distance `net_reach` up to
+    /// heel_off_follow x length where that is longer — turn the landed foot about the lateral axis through its locked toe joint
     /// (the foot's horizontal forward x up), ankle upwards, by the smallest angle in
     /// [0, heel_off_max_angle] that brings the ankle within that reach (bisection; the largest
     /// angle when none does). The toe joint's world position is unchanged by construction; the
