@@ -83,6 +83,9 @@ int train(Args& a) {
     o.loss.contact_weight = real_option(a, "contact-weight", o.loss.contact_weight, 0.0, false);
     o.loss.velocity_weight = real_option(a, "velocity-weight", o.loss.velocity_weight, 0.0, false);
     o.loss.normalised_units = a.flag("normalised-loss");
+    o.pose_noise = real_option(a, "pose-noise", 0.0, 0.0, false);
+    o.dropout = real_option(a, "dropout", 0.0, 0.0, false);
+    if (!(o.dropout < 1.0)) throw usage_error("--dropout: expected a probability in [0, 1), found " + std::to_string(o.dropout));
     for (const auto& jw : a.options("joint-weight")) {
         const auto eq = jw.find('=');
         if (eq == std::string::npos || eq == 0) throw usage_error("--joint-weight: expected NAME=WEIGHT, found '" + jw + "'");
@@ -173,7 +176,7 @@ const Register r_train{{"train", "train the LSTM model on an .emds dataset (trun
                         "         [--checkpoint OUT.ckpt] [--curve OUT.loss.svg] [--lr-schedule cosine|constant|exponential]\n"
                         "         [--lr-final 0.1] [--lr-gamma 0.9] [--warmup 0] [--clip 1.0] [--patience 0] [--min-delta 0]\n"
                         "         [--root-weight 1] [--contact-weight 1] [--velocity-weight 0] [--joint-weight NAME=W ...] [--normalised-loss] [--sequence-windows 0] [--packing even]\n"
-                        "         [--max-steps 0] [--keep-last] [--bf16] [--progress auto|live|plain|none] [--step-log FILE.jsonl]\n\n"
+                        "         [--pose-noise 0] [--dropout 0] [--max-steps 0] [--keep-last] [--bf16] [--progress auto|live|plain|none] [--step-log FILE.jsonl]\n\n"
                         "Trains In -> LSTM(H) -> Dense(Out) on the dataset's train takes with truncated BPTT (state carried between\n"
                         "windows of a take), --batch parallel streams (--packing even: the shuffled sequences fill every stream to\n"
                         "the same length; least-loaded: each whole to the least-loaded stream, the plan before stop 31, which the\n"
@@ -181,7 +184,10 @@ const Register r_train{{"train", "train the LSTM model on an .emds dataset (trun
                         "joints of the squared error of the encoded rotations (plus --root-weight times the root height's, plus\n"
                         "--contact-weight times the foot contacts' when the dataset has them, plus\n"
                         "--velocity-weight times the same weighted squared error of each frame's change from the previous frame),\n"
-                        "averaged over frames. After each epoch: dev loss, checkpoint (--resume continues it up\n"
+                        "averaged over frames. Regularisers of the updates (0 = off): --pose-noise S adds Gaussian noise of S\n"
+                        "standard deviations (of each channel's train statistics) to the upper-body pose inputs, --dropout P drops\n"
+                        "each LSTM output before the dense layer with probability P; the dev loss and the model file see neither.\n"
+                        "After each epoch: dev loss, checkpoint (--resume continues it up\n"
                         "to --epochs), early stopping after --patience epochs without improvement. Writes the model of the best dev\n"
                         "epoch (--keep-last: the last) with normalisation, joint names, sensor layout and a self-test block, the\n"
                         "loss curve as SVG, and a JSON summary on stdout. Progress goes to stderr (one live line on a terminal).\n"

@@ -12529,7 +12529,7 @@ struct LossSum {
 /// BPTT) and zeroed by reset_state() or a reset flag.
 ///
 /// Per frame (PyTorch nn.LSTM semantics, gates i, f, g, o): gates = Wx x + b_ih + Wh h + b_hh,
-/// c' = f c + i g, h' = o tanh(c'), y = Wd h' + bd; loss = sum_frames mask * sum_k w_k
+/// c' = f c + i g, h' = o tanh(c'), y = Wd h' + bd (Wd (h' * d) + bd with set_dropout); loss = sum_frames mask * sum_k w_k
 /// (y_k - target_k)^2 / sum_frames mask, plus the optional velocity term (set_velocity_weights).
 /// Work is split over the pool's threads by hidden units
 /// (LSTM) and by frames / output rows (dense layer); large products are Eigen GEMMs over the
@@ -12603,6 +12603,21 @@ public:
         if (velocity_on_) R_.setZero(static_cast<Eigen::Index>(L_.output), static_cast<Eigen::Index>(B_ * T_));
     }
     const Vector& velocity_weights() const noexcept { return velocity_weights_; }
+    /// Dropout on the LSTM output before the dense layer (training only): with it on, run()
+    /// computes y = Wd (h' * d) + bd with d = dropout_mask() [H x steps*batch], which the caller
+    /// fills before every run (0 for a dropped unit, 1 / (1 - p) for a kept one), and the
+    /// gradient flows through the same d; the carried state h' itself is not masked. Off (the
+    /// default): no mask. Allocates the two buffers when switched on.
+    void set_dropout(bool on) {
+        dropout_on_ = on;
+        const auto H = static_cast<Eigen::Index>(L_.hidden), N = static_cast<Eigen::Index>(B_ * T_);
+        if (on && D_.size() == 0) {
+            D_.setOnes(H, N);
+            Hd_.setZero(H, N);
+        }
+    }
+    bool dropout() const noexcept { return dropout_on_; }
+    Matrix& dropout_mask() noexcept { return D_; }
     /// Network outputs of the last run [Out x steps*batch].
     const Matrix& outputs() const noexcept { return Y_; }
     /// Carried state [H x batch] (column b = stream b).
@@ -12688,7 +12703,9 @@ private:
         // Dense layer and loss over this thread's frames.
         const auto [f0u, f1u] = detail::split_range(static_cast<std::size_t>(N), P, p);
         const Index f0 = static_cast<Index>(f0u), nf = static_cast<Index>(f1u - f0u);
-        Y_.middleCols(f0, nf).noalias() = Wd * Hout_.middleCols(f0, nf);
+        if (dropout_on_) Hd_.middleCols(f0, nf) = Hout_.middleCols(f0, nf).cwiseProduct(D_.middleCols(f0, nf));
+        const Matrix& Hd = dropout_on_ ? Hd_ : Hout_;  // what the dense layer sees
+        Y_.middleCols(f0, nf).noalias() = Wd * Hd.middleCols(f0, nf);
         Y_.middleCols(f0, nf).colwise() += bd;
         double loss = 0.0;
         for (Index j = f0; j < f0 + nf; ++j) {
@@ -12712,7 +12729,7 @@ private:
             const auto [o0u, o1u] = detail::split_range(static_cast<std::size_t>(Out), P, p);
             const Index o0 = static_cast<Index>(o0u), no = static_cast<Index>(o1u - o0u);
             if (no > 0) {
-                dWd.middleRows(o0, no).noalias() = dY_.middleRows(o0, no) * Hout_.transpose();
+                dWd.middleRows(o0, no).noalias() = dY_.middleRows(o0, no) * Hd.transpose();
                 // Column by column (not rowwise().sum(), whose vectorisation follows the
                 // destination's address and would make results depend on allocation).
                 dbd.segment(o0, no).setZero();
@@ -12720,6 +12737,7 @@ private:
             }
         }
         dHo_.middleRows(k0, n).noalias() = Wd.middleCols(k0, n).transpose() * dY_;
+        if (dropout_on_) dHo_.middleRows(k0, n).array() *= D_.middleRows(k0, n).array();
         Scratch& s = scratch_[p];
         dhn_.middleRows(k0, n).setZero();
         dcn_.middleRows(k0, n).setZero();
@@ -12790,7 +12808,9 @@ private:
     std::size_t B_, T_;
     detail::WorkerPool& pool_;
     Matrix X_, Y_, Tg_, dY_, Gt_, dG_, C_, Cprev_, Hout_, Hprev_, dHo_, h_, c_, dhn_, dcn_;
-    Matrix R_;  // residuals y - t (velocity term only)
+    Matrix R_;       // residuals y - t (velocity term only)
+    Matrix D_, Hd_;  // dropout mask and the masked LSTM output (dropout only)
+    bool dropout_on_ = false;
     Vector mask_, weights_, velocity_weights_;
     bool velocity_on_ = false;
     std::vector<unsigned char> resets_;
@@ -12847,6 +12867,48 @@ inline std::optional<Packing> parse_packing(std::string_view s) noexcept {
     return std::nullopt;
 }
 
+namespace detail {
+
+/// A uniform in (0, 1) from a 64-bit hash of (seed, update, a stream of draws, index): the
+/// regularisers' draws depend on nothing else (not on threads, order or earlier draws).
+inline double hashed_uniform(std::uint64_t seed, std::uint64_t update, std::uint64_t stream, std::uint64_t index) noexcept {
+    nn::detail::SplitMix64 h{seed * 0x9E3779B97F4A7C15ull ^ (update + 1) * 0xD1B54A32D192ED03ull ^ (stream + 1) * 0x8CB92BA72F3D8DD7ull ^
+                             index * 0xA24BAED4963EE407ull};
+    return (static_cast<double>(h.next() >> 11) + 0.5) * 0x1.0p-53;
+}
+
+/// Adds sigma * N(0, 1) to rows [0, pose) of every column j of X whose mask is non-zero
+/// (Box-Muller, two normals per pair of hashed draws of (seed, update, j, row)).
+template <class Matrix, class Vector>
+void add_pose_noise(Matrix& X, const Vector& mask, std::size_t pose, double sigma, std::uint64_t seed, std::uint64_t update) noexcept {
+    constexpr double two_pi = 6.283185307179586;
+    using Scalar = typename Matrix::Scalar;
+    const auto P = static_cast<Eigen::Index>(std::min<std::size_t>(pose, static_cast<std::size_t>(X.rows())));
+    for (Eigen::Index j = 0; j < X.cols(); ++j) {
+        if (mask[j] == 0) continue;
+        for (Eigen::Index k = 0; k < P; k += 2) {
+            const auto i = static_cast<std::uint64_t>(j * P + k);
+            const double r = sigma * std::sqrt(-2.0 * std::log(hashed_uniform(seed, update, 0, i)));
+            const double a = two_pi * hashed_uniform(seed, update, 1, i);
+            X(k, j) += static_cast<Scalar>(r * std::cos(a));
+            if (k + 1 < P) X(k + 1, j) += static_cast<Scalar>(r * std::sin(a));
+        }
+    }
+}
+
+/// Inverted dropout mask: each entry 0 with probability p, else 1 / (1 - p) (hashed draws of
+/// (seed, update, position)).
+template <class Matrix>
+void fill_dropout_mask(Matrix& D, double p, std::uint64_t seed, std::uint64_t update) noexcept {
+    using Scalar = typename Matrix::Scalar;
+    const auto keep = static_cast<Scalar>(1.0 / (1.0 - p));
+    for (Eigen::Index j = 0; j < D.cols(); ++j)
+        for (Eigen::Index k = 0; k < D.rows(); ++k)
+            D(k, j) = hashed_uniform(seed, update, 2, static_cast<std::uint64_t>(j * D.rows() + k)) < p ? Scalar(0) : keep;
+}
+
+}  // namespace detail
+
 /// Everything a training run is configured by (the CLI's options map onto these).
 struct TrainOptions {
     std::size_t hidden = 256;   ///< LSTM units
@@ -12873,6 +12935,15 @@ struct TrainOptions {
     /// Stop after this many updates in total (0 = no cap; tests and benchmarks).
     std::size_t max_steps = 0;
     nn::RandomInit init = nn::RandomInit::pytorch_default;
+    /// Regularisers (training updates only; the dev loss and the exported model see neither).
+    /// pose_noise: standard deviation, in normalised units (input_std), of Gaussian noise added
+    /// to each upper-body pose input (the first input::upper_body_value_count channels, not the
+    /// sensor cells or locomotion inputs) of every train frame, drawn afresh for every update.
+    /// dropout: probability that an LSTM unit's output is dropped before the dense layer, per
+    /// unit and frame of every update (kept ones scaled by 1 / (1 - p); the carried state is not
+    /// masked). 0 = off for both. Both draws are a function of seed, update and position only.
+    double pose_noise = 0.0;
+    double dropout = 0.0;
 };
 
 /// Trains an LSTM + Dense on a dataset::Dataset: inputs and targets are normalised with the
@@ -12895,6 +12966,7 @@ public:
         adam_ = Adam<float>(net_->size(), o_.adam);
         best_ = net_->values();
         engine_ = std::make_unique<TbpttEngine<float>>(net_->layout(), o_.batch, o_.window, *pool_);
+        if (o_.dropout > 0.0) engine_->set_dropout(true);
         const auto w = channel_weights(ds_.target_joints, math::values_per_joint(ds_.encoding), Out_, ds_.target_std, o_.loss,
                                        ds_.contact_targets.size());
         for (std::size_t k = 0; k < Out_; ++k) engine_->channel_weights()[static_cast<Eigen::Index>(k)] = static_cast<float>(w[k]);
@@ -12966,6 +13038,7 @@ public:
             for (std::size_t s = 0; s < plan.steps; ++s) {
                 if (o_.max_steps && step_ >= o_.max_steps) break;
                 const std::size_t f = fill(*engine_, plan.streams, cur, xn_, tn_);
+                regularise(*engine_, step_);
                 const double progress = (static_cast<double>(epoch) + static_cast<double>(s) / static_cast<double>(plan.steps)) /
                                         static_cast<double>(o_.epochs);
                 lr = learning_rate(o_.lr, step_, epoch, progress);
@@ -13237,6 +13310,8 @@ public:
         t["root_height_weight"] = o_.loss.root_height_weight;
         if (!ds_.contact_targets.empty()) t["contact_weight"] = o_.loss.contact_weight;
         if (o_.loss.velocity_weight > 0.0) t["velocity_weight"] = o_.loss.velocity_weight;
+        if (o_.pose_noise > 0.0) t["pose_noise"] = o_.pose_noise;
+        if (o_.dropout > 0.0) t["dropout"] = o_.dropout;
         t["loss_units"] = o_.loss.normalised_units ? "normalised" : "encoding";
         t["best_epoch"] = best_epoch_;
         t["best_dev_loss"] = std::isfinite(best_dev_) ? nlohmann::json(best_dev_) : nlohmann::json(nullptr);
@@ -13276,6 +13351,12 @@ private:
         if (o_.threads == 0) bad("threads must be at least 1");
         if (!(o_.lr.lr > 0.0) || !std::isfinite(o_.lr.lr)) bad("learning rate must be a positive number, found " + std::to_string(o_.lr.lr));
         if (!(o_.clip_norm >= 0.0)) bad("clip norm must be >= 0");
+        if (!(o_.pose_noise >= 0.0) || !std::isfinite(o_.pose_noise))
+            bad("pose_noise must be a finite number >= 0, found " + std::to_string(o_.pose_noise));
+        if (!(o_.dropout >= 0.0 && o_.dropout < 1.0)) bad("dropout must be in [0, 1), found " + std::to_string(o_.dropout));
+        if (o_.pose_noise > 0.0 && input::upper_body_value_count(ds_.encoding) > ds_.input_dim)
+            bad("pose_noise needs the " + std::to_string(input::upper_body_value_count(ds_.encoding)) +
+                " upper-body pose inputs, the dataset has " + std::to_string(ds_.input_dim) + " inputs");
         if (ds_.input_dim == 0 || ds_.target_dim == 0 || ds_.frames() == 0) bad("the dataset is empty");
         if (ds_.input_mean.size() != ds_.input_dim || ds_.input_std.size() != ds_.input_dim ||
             ds_.target_mean.size() != ds_.target_dim || ds_.target_std.size() != ds_.target_dim)
@@ -13378,6 +13459,13 @@ private:
             }
         }
         return frames;
+    }
+
+    /// TrainOptions::pose_noise and ::dropout for the window `e` holds (update number u).
+    void regularise(TbpttEngine<float>& e, std::size_t u) const noexcept {
+        if (o_.pose_noise > 0.0)
+            detail::add_pose_noise(e.inputs(), e.mask(), input::upper_body_value_count(ds_.encoding), o_.pose_noise, o_.seed, u);
+        if (e.dropout()) detail::fill_dropout_mask(e.dropout_mask(), o_.dropout, o_.seed, u);
     }
 
     /// Forward-only over whole takes on up to `batch` streams (longest first to the least

@@ -52,12 +52,18 @@ std::vector<TensorRange> tensors(const train::ParamLayout& L) {
 
 TEST_CASE("tbptt: finite-difference gradient check in double, every parameter tensor") {
     const std::size_t In = 4, H = 6, Out = 5, B = 3, S = 7;
-    for (const auto& tv : {std::pair{1u, false}, std::pair{2u, false}, std::pair{1u, true}, std::pair{2u, true}}) {
+    struct Variant {
+        unsigned threads;
+        bool velocity, dropout;
+    };
+    for (const Variant& tv : {Variant{1u, false, false}, Variant{2u, false, false}, Variant{1u, true, false}, Variant{2u, true, false},
+                              Variant{1u, false, true}, Variant{2u, true, true}}) {
         // Plain variables, not a structured binding: clang 14 cannot capture those in CAPTURE's lambda.
-        const unsigned threads = tv.first;
-        const bool velocity = tv.second;
+        const unsigned threads = tv.threads;
+        const bool velocity = tv.velocity, dropout = tv.dropout;
         CAPTURE(threads);
         CAPTURE(velocity);
+        CAPTURE(dropout);
         train::detail::WorkerPool pool(threads);
         // Perturbed in double so that no value is a float (catches float truncation anywhere).
         train::LstmDenseNet<double> net(nn::random_lstm_dense(In, H, Out, 11), threads);
@@ -69,6 +75,10 @@ TEST_CASE("tbptt: finite-difference gradient check in double, every parameter te
             Eigen::VectorXd u(static_cast<Eigen::Index>(Out));
             for (Eigen::Index k = 0; k < u.size(); ++k) u[k] = k == 2 ? 0.0 : rng.uniform(0.5, 3.0);
             e.set_velocity_weights(u);
+        }
+        if (dropout) {  // a fixed mask: a third of the entries dropped, the rest scaled by 1.5
+            e.set_dropout(true);
+            for (Eigen::Index j = 0; j < e.dropout_mask().size(); ++j) e.dropout_mask().data()[j] = rng.uniform() < 1.0 / 3.0 ? 0.0 : 1.5;
         }
         const Eigen::MatrixXd h0 = e.hidden_state(), c0 = e.cell_state();
         std::vector<double> g(net.size());
@@ -145,6 +155,48 @@ TEST_CASE("tbptt: the velocity term's value is the weighted change of the residu
     CHECK(e.run(net.data(), nullptr).value() == doctest::Approx(plain).epsilon(1e-15));
     CHECK_THROWS_WITH_AS(e.set_velocity_weights(Eigen::VectorXd::Zero(2)), doctest::Contains("expected 3 velocity weights, found 2"),
                          dimension_error);
+}
+
+TEST_CASE("tbptt: dropout masks what the dense layer sees and not the carried state") {
+    // Known answers: a mask of ones is the plain network (loss, gradient, state bit for bit); a
+    // mask of 2 on every unit gives y = 2 Wd h + bd with the same carried state; a mask that
+    // drops every unit gives y = bd.
+    const std::size_t In = 4, H = 6, Out = 3, B = 2, S = 4;
+    train::detail::WorkerPool pool(2);
+    train::LstmDenseNet<double> net(nn::random_lstm_dense(In, H, Out, 6), 2);
+    train::TbpttEngine<double> e(net.layout(), B, S, pool);
+    fill_problem(e, 4);
+    const Eigen::MatrixXd h0 = e.hidden_state(), c0 = e.cell_state();
+    std::vector<double> g0(net.size()), g1(net.size());
+    auto rerun = [&](std::vector<double>* g) {
+        e.hidden_state() = h0;
+        e.cell_state() = c0;
+        return e.run(net.data(), g ? g->data() : nullptr).value();
+    };
+    const double plain = rerun(&g0);
+    const Eigen::MatrixXd y0 = e.outputs(), h1 = e.hidden_state();
+    CHECK_FALSE(e.dropout());
+    e.set_dropout(true);
+    CHECK(e.dropout_mask().rows() == static_cast<Eigen::Index>(H));
+    CHECK(e.dropout_mask().cols() == static_cast<Eigen::Index>(B * S));
+    CHECK((e.dropout_mask().array() == 1.0).all());  // allocated as ones
+    CHECK(rerun(&g1) == doctest::Approx(plain).epsilon(1e-14));
+    double worst = 0.0;
+    for (std::size_t i = 0; i < g0.size(); ++i) worst = std::max(worst, std::abs(g1[i] - g0[i]));
+    CHECK(worst < 1e-14);
+    CHECK(e.hidden_state() == h1);
+    const Eigen::Map<const Eigen::VectorXd> bd(net.data() + net.layout().off_bd(), static_cast<Eigen::Index>(Out));
+    e.dropout_mask().setConstant(2.0);
+    rerun(nullptr);
+    const Eigen::MatrixXd twice = 2.0 * (y0.colwise() - bd);  // y0 - bd = Wd h
+    CHECK((e.outputs().colwise() - bd - twice).cwiseAbs().maxCoeff() < 1e-12);
+    CHECK(e.hidden_state() == h1);
+    e.dropout_mask().setZero();
+    rerun(&g1);
+    CHECK((e.outputs().colwise() - bd).cwiseAbs().maxCoeff() == 0.0);
+    for (std::size_t i = net.layout().off_wx(); i < net.layout().off_bd(); ++i) CHECK(g1[i] == 0.0);  // no gradient reaches the LSTM or Wd
+    e.set_dropout(false);
+    CHECK(rerun(&g1) == doctest::Approx(plain).epsilon(1e-14));
 }
 
 TEST_CASE("tbptt: one and two threads give the same loss, gradient and carried state") {

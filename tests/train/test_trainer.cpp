@@ -207,6 +207,76 @@ TEST_CASE("trainer: deterministic for a seed; resume from a checkpoint equals an
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(other.load_checkpoint(dir / "junk"), "not a training checkpoint");
 }
 
+TEST_CASE("trainer: the regularisers' draws: pose noise of the given deviation on the pose rows only, dropout at its rate") {
+    const Eigen::Index P = 51, In = 60, N = 400;
+    Eigen::MatrixXf X = Eigen::MatrixXf::Zero(In, N);
+    Eigen::VectorXf mask = Eigen::VectorXf::Ones(N);
+    mask[7] = 0.0f;  // a padded frame
+    train::detail::add_pose_noise(X, mask, static_cast<std::size_t>(P), 0.3, 5, 11);
+    double s = 0.0, s2 = 0.0;
+    for (Eigen::Index j = 0; j < N; ++j)
+        for (Eigen::Index k = 0; k < P; ++k) {
+            s += X(k, j);
+            s2 += double(X(k, j)) * X(k, j);
+        }
+    const double n = double(P) * double(N - 1), mean = s / n, sd = std::sqrt(s2 / n - mean * mean);
+    MESSAGE("pose noise over " << n << " draws: mean " << mean << ", sd " << sd);
+    CHECK(std::abs(mean) < 0.005);                              // 3.5 standard errors of the mean (0.3 / sqrt(20349))
+    CHECK(sd == doctest::Approx(0.3).epsilon(0.02));            // the standard error of the sd is 0.5 %
+    CHECK(X.bottomRows(In - P).cwiseAbs().maxCoeff() == 0.0f);  // sensor and locomotion rows untouched
+    CHECK(X.col(7).cwiseAbs().maxCoeff() == 0.0f);              // padding untouched
+    // A function of (seed, update) only: the same again, another update or seed differs.
+    Eigen::MatrixXf Y = Eigen::MatrixXf::Zero(In, N), Z = Y, W = Y;
+    train::detail::add_pose_noise(Y, mask, static_cast<std::size_t>(P), 0.3, 5, 11);
+    train::detail::add_pose_noise(Z, mask, static_cast<std::size_t>(P), 0.3, 5, 12);
+    train::detail::add_pose_noise(W, mask, static_cast<std::size_t>(P), 0.3, 6, 11);
+    CHECK(Y == X);
+    CHECK((Z - X).cwiseAbs().maxCoeff() > 0.1f);
+    CHECK((W - X).cwiseAbs().maxCoeff() > 0.1f);
+
+    Eigen::MatrixXf D(256, 480);
+    train::detail::fill_dropout_mask(D, 0.2, 5, 11);
+    const double dropped = double((D.array() == 0.0f).count()) / double(D.size());
+    MESSAGE("dropout: " << dropped << " of " << D.size() << " entries dropped");
+    CHECK(dropped == doctest::Approx(0.2).epsilon(0.02));  // standard error 0.0011 = 0.6 %
+    CHECK(((D.array() == 0.0f) || (D.array() == 1.25f)).all());
+    Eigen::MatrixXf D2(256, 480);
+    train::detail::fill_dropout_mask(D2, 0.2, 5, 12);
+    CHECK((D2.array() != D.array()).count() > 10000);  // about 2 p (1 - p) = 32 % of the entries
+}
+
+TEST_CASE("trainer: dropout is deterministic, changes the updates and not the dev loss; bad settings are refused") {
+    const auto ds = tiny_dataset();
+    auto o = tiny_options();
+    o.epochs = 3;
+    train::Trainer plain(ds, o);
+    plain.train();
+    auto od = o;
+    od.dropout = 0.25;
+    train::Trainer a(ds, od), b(ds, od);
+    a.train();
+    b.train();
+    CHECK(a.params().lstm.weight_hh == b.params().lstm.weight_hh);
+    CHECK(a.history().back().dev_loss == b.history().back().dev_loss);
+    CHECK(a.params().lstm.weight_hh != plain.params().lstm.weight_hh);
+    CHECK(a.history().back().train_loss < a.history().front().train_loss);
+    // The dev loss is the network's without a mask: a plain trainer given a's parameters agrees.
+    train::Trainer check(ds, o);
+    check.set_params(a.params());
+    CHECK(check.dev_loss() == doctest::Approx(a.dev_loss()).epsilon(1e-6));
+    CHECK(a.model_file().metadata.extra["training"]["dropout"] == 0.25);
+    CHECK_FALSE(plain.model_file().metadata.extra["training"].contains("dropout"));
+
+    auto bad = o;
+    bad.dropout = 1.0;
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(train::Trainer(ds, bad), "dropout must be in [0, 1), found 1.000000");
+    bad = o;
+    bad.pose_noise = -0.1;
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(train::Trainer(ds, bad), "pose_noise must be a finite number >= 0, found -0.100000");
+    bad.pose_noise = 0.2;  // the tiny dataset has 4 inputs, not the 51 pose values
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(train::Trainer(ds, bad), "pose_noise needs the 51 upper-body pose inputs, the dataset has 4 inputs");
+}
+
 TEST_CASE("trainer: the even packing fills every stream to the same length; least-loaded is the earlier plan") {
     // 5 train takes x 160 frames = 800 frames on 4 streams: 200 each, 20 windows of 10 per epoch.
     const auto ds = tiny_dataset();

@@ -37,7 +37,7 @@ struct LossSum {
 /// BPTT) and zeroed by reset_state() or a reset flag.
 ///
 /// Per frame (PyTorch nn.LSTM semantics, gates i, f, g, o): gates = Wx x + b_ih + Wh h + b_hh,
-/// c' = f c + i g, h' = o tanh(c'), y = Wd h' + bd; loss = sum_frames mask * sum_k w_k
+/// c' = f c + i g, h' = o tanh(c'), y = Wd h' + bd (Wd (h' * d) + bd with set_dropout); loss = sum_frames mask * sum_k w_k
 /// (y_k - target_k)^2 / sum_frames mask, plus the optional velocity term (set_velocity_weights).
 /// Work is split over the pool's threads by hidden units
 /// (LSTM) and by frames / output rows (dense layer); large products are Eigen GEMMs over the
@@ -111,6 +111,21 @@ public:
         if (velocity_on_) R_.setZero(static_cast<Eigen::Index>(L_.output), static_cast<Eigen::Index>(B_ * T_));
     }
     const Vector& velocity_weights() const noexcept { return velocity_weights_; }
+    /// Dropout on the LSTM output before the dense layer (training only): with it on, run()
+    /// computes y = Wd (h' * d) + bd with d = dropout_mask() [H x steps*batch], which the caller
+    /// fills before every run (0 for a dropped unit, 1 / (1 - p) for a kept one), and the
+    /// gradient flows through the same d; the carried state h' itself is not masked. Off (the
+    /// default): no mask. Allocates the two buffers when switched on.
+    void set_dropout(bool on) {
+        dropout_on_ = on;
+        const auto H = static_cast<Eigen::Index>(L_.hidden), N = static_cast<Eigen::Index>(B_ * T_);
+        if (on && D_.size() == 0) {
+            D_.setOnes(H, N);
+            Hd_.setZero(H, N);
+        }
+    }
+    bool dropout() const noexcept { return dropout_on_; }
+    Matrix& dropout_mask() noexcept { return D_; }
     /// Network outputs of the last run [Out x steps*batch].
     const Matrix& outputs() const noexcept { return Y_; }
     /// Carried state [H x batch] (column b = stream b).
@@ -196,7 +211,9 @@ private:
         // Dense layer and loss over this thread's frames.
         const auto [f0u, f1u] = detail::split_range(static_cast<std::size_t>(N), P, p);
         const Index f0 = static_cast<Index>(f0u), nf = static_cast<Index>(f1u - f0u);
-        Y_.middleCols(f0, nf).noalias() = Wd * Hout_.middleCols(f0, nf);
+        if (dropout_on_) Hd_.middleCols(f0, nf) = Hout_.middleCols(f0, nf).cwiseProduct(D_.middleCols(f0, nf));
+        const Matrix& Hd = dropout_on_ ? Hd_ : Hout_;  // what the dense layer sees
+        Y_.middleCols(f0, nf).noalias() = Wd * Hd.middleCols(f0, nf);
         Y_.middleCols(f0, nf).colwise() += bd;
         double loss = 0.0;
         for (Index j = f0; j < f0 + nf; ++j) {
@@ -220,7 +237,7 @@ private:
             const auto [o0u, o1u] = detail::split_range(static_cast<std::size_t>(Out), P, p);
             const Index o0 = static_cast<Index>(o0u), no = static_cast<Index>(o1u - o0u);
             if (no > 0) {
-                dWd.middleRows(o0, no).noalias() = dY_.middleRows(o0, no) * Hout_.transpose();
+                dWd.middleRows(o0, no).noalias() = dY_.middleRows(o0, no) * Hd.transpose();
                 // Column by column (not rowwise().sum(), whose vectorisation follows the
                 // destination's address and would make results depend on allocation).
                 dbd.segment(o0, no).setZero();
@@ -228,6 +245,7 @@ private:
             }
         }
         dHo_.middleRows(k0, n).noalias() = Wd.middleCols(k0, n).transpose() * dY_;
+        if (dropout_on_) dHo_.middleRows(k0, n).array() *= D_.middleRows(k0, n).array();
         Scratch& s = scratch_[p];
         dhn_.middleRows(k0, n).setZero();
         dcn_.middleRows(k0, n).setZero();
@@ -298,7 +316,9 @@ private:
     std::size_t B_, T_;
     detail::WorkerPool& pool_;
     Matrix X_, Y_, Tg_, dY_, Gt_, dG_, C_, Cprev_, Hout_, Hprev_, dHo_, h_, c_, dhn_, dcn_;
-    Matrix R_;  // residuals y - t (velocity term only)
+    Matrix R_;       // residuals y - t (velocity term only)
+    Matrix D_, Hd_;  // dropout mask and the masked LSTM output (dropout only)
+    bool dropout_on_ = false;
     Vector mask_, weights_, velocity_weights_;
     bool velocity_on_ = false;
     std::vector<unsigned char> resets_;
