@@ -195,7 +195,9 @@ RowSpec parse_model_arg(const std::string& text) {
         r.name = rest.substr(0, eq);
         rest = rest.substr(eq + 1);
     }
-    if (const auto colon = rest.rfind(':'); colon != std::string::npos && !std::filesystem::exists(rest)) {
+    // The error_code overload: a long option list is not a file name (exists() would throw "File name too long").
+    std::error_code ec;
+    if (const auto colon = rest.rfind(':'); colon != std::string::npos && !std::filesystem::exists(rest, ec)) {
         r.options = split_list(rest.substr(colon + 1));
         rest = rest.substr(0, colon);
     }

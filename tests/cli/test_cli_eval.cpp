@@ -14,15 +14,24 @@ using envmotion::test::run_cli;
 TEST_CASE("eval: rows with driver options on a recorded take that walks 3 m into the corridor and stops under its ceiling") {
     const auto dir = envmotion::test::temp_dir("cli_eval_rows");
     const std::string take = envmotion::test::repo_path("examples/data/wavehand_upper.csv") + "|" + envmotion::test::repo_path("examples/scenes/corridor.json") + "|polyline:1.0:0,0;0,3";
+    // A row whose PATH:OPTIONS is longer than a file name may be (255 bytes): the library's own
+    // values of ten foot-lock fields default.emw does not declare, so it drives as "default" does.
+    const std::string same = "foot-lock.contact_on=0.6,foot-lock.contact_off=0.4,foot-lock.height_on=0.035,foot-lock.height_off=0.06,"
+                             "foot-lock.ground_rise=0.05,foot-lock.speed_on=0.8,foot-lock.speed_off=1.6,foot-lock.blend_in_frames=2,"
+                             "foot-lock.step_frames=6,foot-lock.step_lift_share=0.2";
     const auto r = run_cli("eval --no-dev --model 'net=" + envmotion::test::repo_path("examples/models/default.emw") + ":network-only,no-ground' --model " +
-                           envmotion::test::repo_path("examples/models/default.emw") + " --recorded '" + take + "' --out " + dir.string());
+                           envmotion::test::repo_path("examples/models/default.emw") + " --model 'long=" +
+                           envmotion::test::repo_path("examples/models/default.emw") + ":" + same + "' --recorded '" + take + "' --out " + dir.string());
     INFO(r.err);
     REQUIRE(r.exit_code == 0);
     const auto j = nlohmann::json::parse(envmotion::test::read_text(dir / "report.json"));
-    REQUIRE(j["rows"].size() == 2);  // no BVH folder: no baselines
+    REQUIRE(j["rows"].size() == 3);  // no BVH folder: no baselines
     CHECK(j["rows"][0]["name"] == "net");
     CHECK(j["rows"][0]["options"] == nlohmann::json::array({"network-only", "no-ground"}));
     CHECK(j["rows"][1]["name"] == "default");
+    CHECK(j["rows"][2]["name"] == "long");
+    CHECK(j["rows"][2]["options"].size() == 10);
+    CHECK(same.size() + envmotion::test::repo_path("examples/models/default.emw").size() > 255);
     REQUIRE(j["recorded"].size() == 1);
     const auto& t = j["recorded"][0];
     // The CSV's 154 rows span 5.1669 s (29.4 fps): resampled to 30 fps, floor(5.1669 * 30) + 1 =
@@ -42,6 +51,7 @@ TEST_CASE("eval: rows with driver options on a recorded take that walks 3 m into
         CHECK(d["foot_skating"]["ground_truth"]["frames"] == 0);  // recorded input has no ground truth
         CHECK(t["methods"][row]["mpjpe_cm"]["all"].is_null());
     }
+    CHECK(t["methods"]["long"]["definitions"] == t["methods"]["default"]["definitions"]);
     // The path moves 90 of 155 frame pairs at 1 m/s: median 1 m/s.
     CHECK(t["methods"]["net"]["definitions"]["path_speed_m_per_s"]["median"].get<double>() == doctest::Approx(1.0).epsilon(1e-4));
     const auto md = envmotion::test::read_text(dir / "report.md");
