@@ -14721,6 +14721,16 @@ struct FootLockOptions {
     /// before heel-off and the release tests. 0 = off.
     float follow_speed = 0.0f;
     float follow_radius = 0.0f;
+    /// How a lock blends in (after landing) and out (after contact ends, not a catch-up step):
+    /// false = the ankle target moves between the network's ankle and the lock by the weight and
+    /// the leg is solved towards it; true = the leg is solved towards the lock itself and its
+    /// local rotations (hip, knee, ankle, toe) are slerped from the network's by the weight. The
+    /// target blend slides the ankle along the straight line from the lock to the network's
+    /// (swing) foot, over the ground, with a knee the two-bone solution sets from that distance
+    /// alone (near full extension a small change of it swings the knee a long way); blending
+    /// the angles swings the foot off the ground on the arc the leg's joints give, as a foot
+    /// leaves the ground at toe-off. A catch-up step (after a forced release) keeps its arc.
+    bool blend_rotations = false;
     int step_frames = 6;
     float step_lift_share = 0.2f;
     bool step_land = true;
@@ -14817,6 +14827,7 @@ inline constexpr FootLockField foot_lock_fields[] = {
     detail::fl_real("max_turn", 0.0, 3.14159265358979, &FootLockOptions::max_turn),
     detail::fl_real("follow_speed", 0.0, 5.0, &FootLockOptions::follow_speed),
     detail::fl_real("follow_radius", 0.0, 5.0, &FootLockOptions::follow_radius),
+    detail::fl_bool("blend_rotations", &FootLockOptions::blend_rotations),
     detail::fl_int("step_frames", 0, 60, &FootLockOptions::step_frames),
     detail::fl_real("step_lift_share", 0.0, 0.45, &FootLockOptions::step_lift_share),
     detail::fl_bool("step_land", &FootLockOptions::step_land),
@@ -15022,7 +15033,19 @@ public:
             const math::Quat<float> toe_w = toe_rot.slerp(st.w, st.lock_toe).normalized();
             const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
                                                              s.offset(c.lower).norm());
-            detail::solve_leg(s, c, rotations, translations, world, target, foot_w, toe_w, pole, o.ik);
+            if (o.blend_rotations && !st.stepping && !descend && st.w < 1.0f) {
+                // Solve towards the lock itself, then slerp the leg's local rotations from the network's by the weight.
+                const std::array<std::size_t, 4> joints{c.upper, c.lower, c.foot, c.toe};
+                std::array<math::Quat<float>, 4> net{};
+                for (std::size_t k = 0; k < 4; ++k)
+                    if (joints[k] != LegChain::npos) net[k] = rotations[joints[k]];
+                detail::solve_leg(s, c, rotations, translations, world, st.eff_pos, st.eff_foot, st.lock_toe, pole, o.ik);
+                for (std::size_t k = 0; k < 4; ++k)
+                    if (joints[k] != LegChain::npos) rotations[joints[k]] = net[k].slerp(st.w, rotations[joints[k]]).normalized();
+                detail::forward_kinematics_range(s, rotations, translations, world, c.upper, c.subtree_end);
+            } else {
+                detail::solve_leg(s, c, rotations, translations, world, target, foot_w, toe_w, pole, o.ik);
+            }
             if (st.w > 0.0f) out.locked |= 1u << side;  // a step's last descent frame has weight 0
             if (st.heel_angle > 0.0f) out.heel_off |= 1u << side;
         }

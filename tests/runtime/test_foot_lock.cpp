@@ -169,6 +169,59 @@ TEST_CASE("a planted foot stays put (< 1 mm) while the pelvis moves; the knee ke
     CHECK_FALSE(lock.locked(0));
 }
 
+TEST_CASE("blend_rotations: while a lock blends in and out the leg's local rotations are slerp(network's, the locked leg's, w)") {
+    // Known answer against a second lock on the same poses that is fully locked throughout (no
+    // blend-in, its contact kept on): its leg is the lock's own solution. Model contact values
+    // drive both; heel-off and the release tests are off so both hold the same landing spot.
+    const auto s = fl_biped();
+    FlBipedPose p(s);
+    rt::FootLock a(s), full(s), plain(s);
+    rt::FootLockOptions o = stretch_release_options(false);
+    o.blend_rotations = true;
+    o.blend_in_frames = 3;
+    o.blend_out_frames = 4;
+    o.support_fallback = false;
+    o.swing_clearance = 0.0f;  // it would lift the released foot above the planted right one
+    rt::FootLockOptions of = o;
+    of.blend_in_frames = 0;
+    rt::FootLockOptions op = o;
+    op.blend_rotations = false;
+    const float knee = 0.6f, h = fl_hip_height(knee) + 0.05f;
+    const std::array<std::size_t, 4> leg{*s.find("LeftUpLeg"), *s.find("LeftLeg"), *s.find("LeftFoot"), *s.find("LeftToeBase")};
+    const std::array<float, 2> both{1.0f, 1.0f}, right_only{0.0f, 1.0f};
+    int blended = 0;
+    double worst = 0.0, worst_plain = 0.0;
+    for (int t = 0; t < 16; ++t) {
+        const Vec3<float> hips(0, h, 0.01f * static_cast<float>(t));
+        p.set(hips, knee);
+        const std::vector<Quat<float>> net = p.rot;
+        p.lock_frame(full, of, both);
+        const std::vector<Quat<float>> locked = p.rot;
+        p.set(hips, knee);
+        p.lock_frame(plain, op, t < 10 ? std::span<const float>(both) : std::span<const float>(right_only));
+        const std::vector<Quat<float>> by_target = p.rot;
+        p.set(hips, knee);
+        const auto r = p.lock_frame(a, o, t < 10 ? std::span<const float>(both) : std::span<const float>(right_only));
+        const float w = r.weight[0];
+        // smoothstep(k / 3) in, smoothstep(1 - k / 4) out
+        if (t == 0) CHECK(w == doctest::Approx(7.0 / 27.0));
+        if (t == 11) CHECK(w == doctest::Approx(0.5).epsilon(1e-5));
+        if (t >= 2 && t < 10) CHECK(w == 1.0f);
+        if (w > 0.0f && w < 1.0f) ++blended;
+        for (std::size_t k = 0; k < 4; ++k) {
+            const auto j = leg[k];
+            const Quat<float> expect = net[j].slerp(w, locked[j]).normalized();
+            worst = std::max(worst, static_cast<double>(expect.angularDistance(p.rot[j])));
+            if (w > 0.0f && w < 1.0f) worst_plain = std::max(worst_plain, static_cast<double>(expect.angularDistance(by_target[j])));
+        }
+        if (t == 15) CHECK(w == 0.0f);
+    }
+    CHECK(blended == 5);  // frames 0, 1 in; 10, 11, 12 out (frame 13's weight is 0)
+    CHECK(worst < 2e-4);
+    MESSAGE("largest angle from the slerp: " << worst << " rad with blend_rotations, " << worst_plain << " rad blending the ankle target");
+    CHECK(worst_plain > 1e-2);  // the target blend is another leg: the test tells them apart
+}
+
 TEST_CASE("an unreachable lock is released (over-stretch); the foot steps on an arc and plants again where it came down") {
     // step_land (default): the step's last two frames (u = 0.8, 1 with step_lift_share 0.2 and 5
     // frames) come down over the network's foot of the first of them, fixed in the world, and the
