@@ -108,13 +108,14 @@ def test_the_shipped_default_is_four_members_of_the_speed_copy_recipe():
         assert t["train_frames"] == members[0]["training"]["train_frames"]
         ratio = t["train_frames"] / fast_meta["training"]["train_frames"]
         assert abs(ratio - (1 + 1 / 0.75 + 1 / 0.87 + 1 / 1.15 + 1 / 1.3)) < 0.05, ratio
-    # Its own foot-lock settings (blend-out 3 frames, swing clearance 2 cm, stance drift 25 cm and turn
-    # 0.8 rad, stance follow 0.1 m/s beyond 3 cm, heel-off follow up to 0.999 x leg length and at most 0.8 rad);
-    # fast.emw's filter is not taken over.
+    # Its own foot-lock settings (blend-out 3 frames in joint space, swing clearance 2 cm, stance drift 25 cm
+    # and turn 0.8 rad, stance follow 0.1 m/s beyond 3 cm, heel-off follow up to 0.999 x leg length and at
+    # most 0.8 rad) and its own filter (the rotations' lag compensation 0.75; fast.emw's 0.4 is not taken over).
     assert meta["foot_lock"] == {"blend_out_frames": 3, "swing_clearance": 0.02, "max_drift": 0.25, "max_turn": 0.8,
                                  "follow_speed": 0.1, "follow_radius": 0.03, "heel_off_follow": 0.999,
-                                 "heel_off_max_angle": 0.8}
-    assert "smoothing" in fast_meta and "smoothing" not in meta and "foot_lock" not in fast_meta
+                                 "heel_off_max_angle": 0.8, "blend_rotations": True}
+    assert meta["smoothing"]["rotations"]["lag_compensation"] == 0.75
+    assert fast_meta["smoothing"]["rotations"]["lag_compensation"] == 0.4 and "foot_lock" not in fast_meta
     h, kh = 256, 1024
     assert emw.dims_of(sd) == (113, kh, 96)
     for q in range(4):  # block-diagonal recurrence: member m's hidden units feed only member m's gates
