@@ -14612,14 +14612,14 @@ inline math::Vec3<float> knee_pole(const math::Vec3<float>& hip, const math::Vec
     return v;
 }
 
-/// Re-solves leg `c` so its ankle reaches `ankle_target` (world, metres) with the knee on the
-/// side `pole` gives, then sets the ankle's (and toe's) local rotation so their world rotations
-/// become `foot_world` / `toe_world`; updates the leg's subtree in `world`. noexcept.
-inline skeleton::IkClamp solve_leg(const skeleton::Skeleton<float>& s, const LegChain& c, std::span<math::Quat<float>> rotations,
-                                   std::span<const math::Vec3<float>> translations, std::span<math::Transform<float>> world,
-                                   const math::Vec3<float>& ankle_target, const math::Quat<float>& foot_world,
-                                   const math::Quat<float>& toe_world, const math::Vec3<float>& pole,
-                                   const skeleton::TwoBoneIkOptions<float>& ik) noexcept {
+/// Re-solves leg `c`'s local rotations so its ankle reaches `ankle_target` (world, metres) with
+/// the knee on the side `pole` gives, and sets the ankle's (and toe's) local rotation so their
+/// world rotations become `foot_world` / `toe_world`. Reads the leg's current world transforms;
+/// leaves them as they were (solve_leg updates them). noexcept.
+inline skeleton::IkClamp solve_leg_rotations(const skeleton::Skeleton<float>& s, const LegChain& c, std::span<math::Quat<float>> rotations,
+                                             std::span<const math::Transform<float>> world, const math::Vec3<float>& ankle_target,
+                                             const math::Quat<float>& foot_world, const math::Quat<float>& toe_world,
+                                             const math::Vec3<float>& pole, const skeleton::TwoBoneIkOptions<float>& ik) noexcept {
     const auto r = skeleton::solve_two_bone_ik<float>(world[c.upper].translation, world[c.lower].translation, world[c.foot].translation,
                                                       ankle_target, pole, ik);
     const std::size_t parent = static_cast<std::size_t>(s.parent(c.upper));
@@ -14628,8 +14628,18 @@ inline skeleton::IkClamp solve_leg(const skeleton::Skeleton<float>& s, const Leg
     const math::Quat<float> lower_world = world[parent].rotation * rotations[c.upper] * rotations[c.lower];
     rotations[c.foot] = (lower_world.conjugate() * foot_world).normalized();
     if (c.toe != LegChain::npos) rotations[c.toe] = (foot_world.conjugate() * toe_world).normalized();
-    forward_kinematics_range(s, rotations, translations, world, c.upper, c.subtree_end);
     return r.clamp;
+}
+
+/// solve_leg_rotations, then the leg's subtree in `world` updated. noexcept.
+inline skeleton::IkClamp solve_leg(const skeleton::Skeleton<float>& s, const LegChain& c, std::span<math::Quat<float>> rotations,
+                                   std::span<const math::Vec3<float>> translations, std::span<math::Transform<float>> world,
+                                   const math::Vec3<float>& ankle_target, const math::Quat<float>& foot_world,
+                                   const math::Quat<float>& toe_world, const math::Vec3<float>& pole,
+                                   const skeleton::TwoBoneIkOptions<float>& ik) noexcept {
+    const auto clamp = solve_leg_rotations(s, c, rotations, world, ankle_target, foot_world, toe_world, pole, ik);
+    forward_kinematics_range(s, rotations, translations, world, c.upper, c.subtree_end);
+    return clamp;
 }
 
 /// A leg's foot as forward kinematics left it: ankle and toe positions, foot and toe world
@@ -15034,12 +15044,12 @@ public:
             const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
                                                              s.offset(c.lower).norm());
             if (o.blend_rotations && !st.stepping && !descend && st.w < 1.0f) {
-                // Solve towards the lock itself, then slerp the leg's local rotations from the network's by the weight.
+                // Solve towards the lock itself, slerp the leg's local rotations from the network's by the weight, then FK once.
                 const std::array<std::size_t, 4> joints{c.upper, c.lower, c.foot, c.toe};
                 std::array<math::Quat<float>, 4> net{};
                 for (std::size_t k = 0; k < 4; ++k)
                     if (joints[k] != LegChain::npos) net[k] = rotations[joints[k]];
-                detail::solve_leg(s, c, rotations, translations, world, st.eff_pos, st.eff_foot, st.lock_toe, pole, o.ik);
+                detail::solve_leg_rotations(s, c, rotations, world, st.eff_pos, st.eff_foot, st.lock_toe, pole, o.ik);
                 for (std::size_t k = 0; k < 4; ++k)
                     if (joints[k] != LegChain::npos) rotations[joints[k]] = net[k].slerp(st.w, rotations[joints[k]]).normalized();
                 detail::forward_kinematics_range(s, rotations, translations, world, c.upper, c.subtree_end);
