@@ -37,6 +37,73 @@ from .rng import random_lstm_dense, self_test_inputs
 OPTION_HELP = "see docs/python.md and `envmotion train --help` (same options)"
 
 
+# train::default_position_joints: the legs of the hips-relative lower-body MPJPE.
+DEFAULT_POSITION_JOINTS = ["LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase", "RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"]
+
+
+class PositionTerm:
+    """train::PositionTerm: per frame, weight * sum over the measured joints of the squared
+    distance (metres) between their positions by forward kinematics of the predicted and of the
+    target rotations (expmap, de-normalised), from the root at the origin; autograd gives the
+    gradient the C++ trainer computes analytically. Computed in float64, as the C++ side."""
+
+    def __init__(self, torch, ds, weight, joints, device):
+        self.torch = torch
+        names, parents = list(ds.target_joints), list(ds.target_parents)
+
+        def bad(what):
+            raise ValueError("train::PositionTerm: " + what)
+        if not (weight >= 0.0) or not math.isfinite(weight):
+            bad("position_weight must be a finite number >= 0, found %g" % weight)
+        on, meas = set(), set()
+        for m in joints:
+            if m not in names:
+                bad("the target skeleton has no joint '%s'" % m)
+            j = names.index(m)
+            meas.add(j)
+            while j >= 0:
+                on.add(j)
+                j = parents[j]
+        chain = sorted(on)
+        slot = {j: i for i, j in enumerate(chain)}
+        self.parent = [slot[parents[j]] if parents[j] >= 0 else -1 for j in chain]
+        self.measured = [i for i, j in enumerate(chain) if j in meas]
+        self.weight = weight
+        ch = [3 * j + k for j in chain for k in range(3)]
+        f64 = torch.float64
+        self.ch = torch.tensor(ch, dtype=torch.long, device=device)
+        self.mean = torch.tensor(np.asarray(ds.target_mean, np.float64)[ch], dtype=f64, device=device).reshape(-1, 3)
+        self.std = torch.tensor(np.asarray(ds.target_std, np.float64)[ch], dtype=f64, device=device).reshape(-1, 3)
+        self.offset = torch.tensor([ds.target_offsets[j] for j in chain], dtype=f64, device=device)
+
+    def positions(self, y):
+        t = self.torch
+        v = y.index_select(-1, self.ch).double().reshape(y.shape[:-1] + (-1, 3)) * self.std + self.mean
+        th2 = (v * v).sum(-1, keepdim=True).unsqueeze(-1)
+        th = th2.clamp_min(1e-24).sqrt()
+        small = th2 < 1e-8
+        a = t.where(small, 1.0 - th2 / 6.0, t.sin(th) / th)
+        b = t.where(small, 0.5 - th2 / 24.0, (1.0 - t.cos(th)) / th2.clamp_min(1e-24))
+        z = t.zeros_like(v[..., 0])
+        K = t.stack([t.stack([z, -v[..., 2], v[..., 1]], -1), t.stack([v[..., 2], z, -v[..., 0]], -1),
+                     t.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+        R = t.eye(3, dtype=v.dtype, device=v.device) + a * K + b * (K @ K)
+        W, p = [], []
+        for i, q in enumerate(self.parent):
+            if q < 0:
+                W.append(R[..., i, :, :])
+                p.append(t.zeros_like(v[..., i, :]))
+            else:
+                W.append(W[q] @ R[..., i, :, :])
+                p.append(p[q] + (W[q] @ self.offset[i].unsqueeze(-1)).squeeze(-1))
+        return t.stack([p[i] for i in self.measured], -2)
+
+    def __call__(self, y, tg):
+        """Per-frame term of y, tg (..., Out), float64."""
+        e = self.positions(y) - self.positions(tg)
+        return self.weight * (e * e).sum((-1, -2))
+
+
 class Options:
     def __init__(self, **kw):
         self.hidden = 256
@@ -61,6 +128,8 @@ class Options:
         self.root_weight = 1.0
         self.contact_weight = 1.0
         self.velocity_weight = 0.0
+        self.position_weight = 0.0
+        self.position_joints = []   # empty = DEFAULT_POSITION_JOINTS
         self.joint_weights = []
         self.normalised_loss = False
         self.device = "auto"
@@ -142,6 +211,9 @@ class Trainer:
         if len(ds.contact_targets):
             u[len(u) - len(ds.contact_targets):] = 0.0
         self.u = torch.from_numpy(u.astype(np.float32)).to(self.device) if o.velocity_weight > 0 else None
+        self.position = None
+        if o.position_weight > 0:
+            self.position = PositionTerm(torch, ds, o.position_weight, o.position_joints or DEFAULT_POSITION_JOINTS, self.device)
         self.train_takes = ds.split("train")
         self.dev_takes = ds.split("dev")
         if not self.train_takes:
@@ -183,6 +255,11 @@ class Trainer:
             bad("packing: expected %s, found '%s'" % (" or ".join(emdata.PACKINGS), o.packing))
         if o.lr_schedule not in ("constant", "cosine", "exponential"):
             bad("lr schedule: expected constant, cosine or exponential, found '%s'" % o.lr_schedule)
+        if o.position_weight != 0.0 or o.position_joints:
+            if not (o.position_weight >= 0.0) or not math.isfinite(o.position_weight):
+                bad("position_weight must be a finite number >= 0, found %g" % o.position_weight)
+            if ds.encoding != "expmap":
+                bad("position_weight needs expmap outputs, the dataset's encoding is %s" % ds.encoding)
         if ds.frames == 0:
             bad("the dataset is empty")
         for name, v in (("input_std", ds.input_std), ("target_std", ds.target_std)):
@@ -210,6 +287,8 @@ class Trainer:
             v = d[1:] - d[:-1]
             pair = m[1:] * m[:-1] * keep[1:, :, 0]
             S = S + (pair * (self.u * v * v).sum(-1)).sum()
+        if self.position is not None:
+            S = S + (m.double() * self.position(y, tg)).sum().to(S.dtype)
         return S
 
     def _all_sum(self, values):
@@ -412,6 +491,9 @@ class Trainer:
             tr["contact_weight"] = o.contact_weight
         if o.velocity_weight > 0:
             tr["velocity_weight"] = o.velocity_weight
+        if o.position_weight > 0:
+            tr["position_weight"] = o.position_weight
+            tr["position_joints"] = list(o.position_joints or DEFAULT_POSITION_JOINTS)
         tr.update({"loss_units": "normalised" if o.normalised_loss else "encoding", "best_epoch": self.best_epoch,
                    "best_dev_loss": self.best_dev if math.isfinite(self.best_dev) else None, "stopped_early": self.stopped,
                    "train_frames": self.train_frames, "history": self.history})
@@ -455,6 +537,8 @@ def parser():
     a("--root-weight", type=float, default=1.0)
     a("--contact-weight", type=float, default=1.0)
     a("--velocity-weight", type=float, default=0.0)
+    a("--position-weight", type=float, default=0.0)
+    a("--position-joint", action="append", default=[], metavar="NAME")
     a("--joint-weight", action="append", default=[], metavar="NAME=W")
     a("--normalised-loss", action="store_true")
     a("--keep-last", action="store_true")
@@ -506,6 +590,8 @@ def main(argv=None):
         if not eq or not name:
             ap.error("--joint-weight: expected NAME=WEIGHT, found '%s'" % s)
         jw.append((name, float(w)))
+    if a.position_joint and not a.position_weight > 0:
+        ap.error("--position-joint: needs --position-weight W > 0, found %g" % a.position_weight)
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     local_rank = int(os.environ.get("LOCAL_RANK", "0"))
@@ -536,7 +622,8 @@ def main(argv=None):
     o = Options(hidden=a.hidden, epochs=a.epochs, window=a.window, batch=a.batch, threads=threads, seed=a.seed, lr=a.lr,
                 lr_schedule=a.lr_schedule, lr_final=a.lr_final, lr_gamma=a.lr_gamma, warmup=a.warmup, clip=a.clip,
                 patience=a.patience, min_delta=a.min_delta, keep_best=not a.keep_last, sequence_windows=a.sequence_windows, packing=a.packing,
-                max_steps=a.max_steps, root_weight=a.root_weight, contact_weight=a.contact_weight, velocity_weight=a.velocity_weight, joint_weights=jw,
+                max_steps=a.max_steps, root_weight=a.root_weight, contact_weight=a.contact_weight, velocity_weight=a.velocity_weight,
+                position_weight=a.position_weight, position_joints=a.position_joint, joint_weights=jw,
                 normalised_loss=a.normalised_loss, device=dev)
     try:
         # Every rank checks the header; only rank 0 scans the values (the C++ reader's finite check).

@@ -56,6 +56,27 @@ def test_cpp_and_python_trainers_give_the_same_losses(tmp_path, cli, torch, pack
     assert "PASS" in run([cli, "nn", "verify", "--model", str(tmp_path / "py.emw")]).stdout
 
 
+def test_position_term_gradients_agree_with_the_cpp_trainer(tmp_path, cli, torch):
+    """The position term: PyTorch's autograd through its own forward kinematics against the C++
+    trainer's analytic gradient (train::PositionTerm), update by update."""
+    d = synth.make_dataset(str(tmp_path / "s.emds"))
+    pos = ["--position-weight", "20", "--position-joint", "Spine", "--position-joint", "Head"]
+    run([cli, "train", "--data", d, "--out", str(tmp_path / "plain.emw"), "--step-log", str(tmp_path / "plain.jsonl")] + ARGS)
+    run([cli, "train", "--data", d, "--out", str(tmp_path / "cpp.emw"), "--step-log", str(tmp_path / "cpp.jsonl")] + ARGS + pos)
+    py_train(["--data", d, "--out", str(tmp_path / "py.emw"), "--step-log", str(tmp_path / "py.jsonl")] + ARGS + pos)
+    plain, a, b = steps(tmp_path / "plain.jsonl"), steps(tmp_path / "cpp.jsonl"), steps(tmp_path / "py.jsonl")
+    assert len(a) == len(b) == 25
+    # The term is a real part of the loss and of the gradient (not lost in the tolerance below).
+    assert a[0]["loss"] > 1.2 * plain[0]["loss"] and abs(a[0]["grad_norm"] - plain[0]["grad_norm"]) > 0.1 * plain[0]["grad_norm"]
+    for x, y in zip(a, b):
+        assert x["loss"] == pytest.approx(y["loss"], rel=1e-4)
+        assert y["grad_norm"] == pytest.approx(x["grad_norm"], rel=1e-4)
+    _, ma, _, _ = emw.read_model(tmp_path / "cpp.emw")
+    _, mb, _, _ = emw.read_model(tmp_path / "py.emw")
+    assert ma["training"]["position_weight"] == mb["training"]["position_weight"] == 20
+    assert ma["training"]["position_joints"] == mb["training"]["position_joints"] == ["Spine", "Head"]
+
+
 def test_resume_equals_an_uninterrupted_run(tmp_path, torch):
     d = synth.make_dataset(str(tmp_path / "s.emds"))
     base = ["--data", d, "--hidden", "8", "--batch", "4", "--window", "5", "--threads", "1", "--progress", "none", "--keep-last"]

@@ -277,6 +277,40 @@ TEST_CASE("trainer: dropout is deterministic, changes the updates and not the de
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(train::Trainer(ds, bad), "pose_noise needs the 51 upper-body pose inputs, the dataset has 4 inputs");
 }
 
+TEST_CASE("trainer: the position term enters the updates and the dev loss, is recorded, and bad settings are refused") {
+    const auto ds = tiny_dataset();
+    auto o = tiny_options();
+    o.epochs = 3;
+    train::Trainer plain(ds, o);
+    plain.train();
+    auto op = o;
+    op.loss.position_weight = 50.0;
+    op.loss.position_joints = {"J1"};  // the tiny skeleton's child joint, 0.1 m above the root
+    train::Trainer a(ds, op);
+    a.train();
+    CHECK(a.params().lstm.weight_hh != plain.params().lstm.weight_hh);
+    CHECK(a.history().back().train_loss < a.history().front().train_loss);
+    // The dev loss adds the term: with the plain trainer's parameters it is larger by a positive amount.
+    train::Trainer check(ds, op);
+    check.set_params(plain.params());
+    CHECK(check.dev_loss() > plain.dev_loss());
+    const auto mf = a.model_file();
+    const auto& t = mf.metadata.extra["training"];
+    CHECK(t["position_weight"] == 50.0);
+    CHECK(t["position_joints"] == nlohmann::json::array({"J1"}));
+    CHECK_FALSE(plain.model_file().metadata.extra["training"].contains("position_weight"));
+
+    auto bad = op;
+    bad.loss.position_weight = -2.0;
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(train::Trainer(ds, bad), "position_weight must be a finite number >= 0, found -2.000000");
+    bad = op;
+    bad.loss.position_joints.clear();  // the default joints are the CMU legs', which this skeleton lacks
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(train::Trainer(ds, bad), "the target skeleton has no joint 'LeftUpLeg'");
+    auto euler = ds;
+    euler.encoding = math::RotationEncoding::euler;
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(train::Trainer(euler, op), "position_weight needs expmap outputs, the dataset's encoding is euler");
+}
+
 TEST_CASE("trainer: the even packing fills every stream to the same length; least-loaded is the earlier plan") {
     // 5 train takes x 160 frames = 800 frames on 4 streams: 200 each, 20 windows of 10 per epoch.
     const auto ds = tiny_dataset();

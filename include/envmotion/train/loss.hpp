@@ -35,6 +35,15 @@ struct LossOptions {
     /// network trained with it does not flicker where the mocap is smooth, without the lag an
     /// output filter adds (docs/training.md). 0 (the default, the paper's loss) = off.
     double velocity_weight = 0.0;
+    /// Weight of the position term (train::PositionTerm): per frame, position_weight * sum over
+    /// position_joints of the squared distance (metres) between the joint's position by forward
+    /// kinematics of the predicted rotations and of the target's, hips-relative in the heading
+    /// frame. It weighs a rotation's error by how far it moves the feet, which the rotation loss
+    /// does not. 0 (the default, the paper's loss) = off; expmap outputs only.
+    double position_weight = 0.0;
+    /// The joints the position term measures; empty = default_position_joints() (the legs of
+    /// the lower-body MPJPE).
+    std::vector<std::string> position_joints;
     /// Joint name -> weight (joints not named weigh 1).
     std::vector<std::pair<std::string, double>> joint_weights;
     bool normalised_units = false;

@@ -11,6 +11,7 @@ ENVMOTION_GCC12_AVX512_GUARD_END
 #include <envmotion/error.hpp>
 #include <envmotion/train/detail/worker_pool.hpp>
 #include <envmotion/train/lstm_dense_net.hpp>
+#include <envmotion/train/position_loss.hpp>
 
 #include <cstddef>
 #include <string>
@@ -38,7 +39,8 @@ struct LossSum {
 ///
 /// Per frame (PyTorch nn.LSTM semantics, gates i, f, g, o): gates = Wx x + b_ih + Wh h + b_hh,
 /// c' = f c + i g, h' = o tanh(c'), y = Wd h' + bd (Wd (h' * d) + bd with set_dropout); loss = sum_frames mask * sum_k w_k
-/// (y_k - target_k)^2 / sum_frames mask, plus the optional velocity term (set_velocity_weights).
+/// (y_k - target_k)^2 / sum_frames mask, plus the optional velocity term (set_velocity_weights)
+/// and position term (set_position_term).
 /// Work is split over the pool's threads by hidden units
 /// (LSTM) and by frames / output rows (dense layer); large products are Eigen GEMMs over the
 /// whole window, the recurrent ones over the batch per step.
@@ -111,6 +113,11 @@ public:
         if (velocity_on_) R_.setZero(static_cast<Eigen::Index>(L_.output), static_cast<Eigen::Index>(B_ * T_));
     }
     const Vector& velocity_weights() const noexcept { return velocity_weights_; }
+    /// The position term (LossOptions::position_weight) added to every unpadded frame's loss,
+    /// with its gradient; nullptr (the default) or a term that is off = none. The engine keeps
+    /// the pointer: the term must outlive it or be unset.
+    void set_position_term(const PositionTerm* term) noexcept { position_ = (term && term->on()) ? term : nullptr; }
+    const PositionTerm* position_term() const noexcept { return position_; }
     /// Dropout on the LSTM output before the dense layer (training only): with it on, run()
     /// computes y = Wd (h' * d) + bd with d = dropout_mask() [H x steps*batch], which the caller
     /// fills before every run (0 for a dropped unit, 1 / (1 - p) for a kept one), and the
@@ -226,6 +233,11 @@ private:
             loss += static_cast<double>(m * (weights_.array() * d * d).sum());
             dY_.col(j).array() = (T(2) * m * inv_n) * weights_.array() * d;
         }
+        if (position_)
+            for (Index j = f0; j < f0 + nf; ++j) {
+                const T m = mask_[j];
+                if (m != T(0)) loss += static_cast<double>(m) * position_->add(Y_.col(j).data(), Tg_.col(j).data(), m * inv_n, dY_.col(j).data());
+            }
         if (velocity_on_) loss += velocity_term(f0, nf, inv_n);
         partial_[p] = loss;
         if (grads == nullptr) return;
@@ -321,6 +333,7 @@ private:
     bool dropout_on_ = false;
     Vector mask_, weights_, velocity_weights_;
     bool velocity_on_ = false;
+    const PositionTerm* position_ = nullptr;
     std::vector<unsigned char> resets_;
     std::vector<double> partial_;
     std::vector<Scratch> scratch_;

@@ -161,6 +161,12 @@ public:
         weights_ = w;
         const auto u = velocity_channel_weights(w, o_.loss, ds_.contact_targets.size());
         engine_->set_velocity_weights(Eigen::Map<const Eigen::VectorXd>(u.data(), static_cast<Eigen::Index>(u.size())).cast<float>());
+        if (o_.loss.position_weight > 0.0) {
+            position_ = std::make_unique<PositionTerm>(ds_.target_joints, ds_.target_parents, ds_.target_offsets, ds_.target_mean, ds_.target_std,
+                                     o_.loss.position_weight,
+                                     o_.loss.position_joints.empty() ? default_position_joints() : o_.loss.position_joints);
+            engine_->set_position_term(position_.get());
+        }
         // Normalised copies of the data (network units).
         xn_.resize(ds_.inputs.size());
         tn_.resize(ds_.targets.size());
@@ -498,6 +504,10 @@ public:
         t["root_height_weight"] = o_.loss.root_height_weight;
         if (!ds_.contact_targets.empty()) t["contact_weight"] = o_.loss.contact_weight;
         if (o_.loss.velocity_weight > 0.0) t["velocity_weight"] = o_.loss.velocity_weight;
+        if (o_.loss.position_weight > 0.0) {
+            t["position_weight"] = o_.loss.position_weight;
+            t["position_joints"] = o_.loss.position_joints.empty() ? default_position_joints() : o_.loss.position_joints;
+        }
         if (o_.pose_noise > 0.0) t["pose_noise"] = o_.pose_noise;
         if (o_.dropout > 0.0) t["dropout"] = o_.dropout;
         t["loss_units"] = o_.loss.normalised_units ? "normalised" : "encoding";
@@ -545,6 +555,15 @@ private:
         if (o_.pose_noise > 0.0 && input::upper_body_value_count(ds_.encoding) > ds_.input_dim)
             bad("pose_noise needs the " + std::to_string(input::upper_body_value_count(ds_.encoding)) +
                 " upper-body pose inputs, the dataset has " + std::to_string(ds_.input_dim) + " inputs");
+        if (o_.loss.position_weight != 0.0 || !o_.loss.position_joints.empty()) {
+            if (!(o_.loss.position_weight >= 0.0) || !std::isfinite(o_.loss.position_weight))
+                bad("position_weight must be a finite number >= 0, found " + std::to_string(o_.loss.position_weight));
+            if (ds_.encoding != math::RotationEncoding::expmap)
+                bad("position_weight needs expmap outputs, the dataset's encoding is " + std::string(math::to_string(ds_.encoding)));
+            if (ds_.target_parents.size() != ds_.target_joints.size() || ds_.target_offsets.size() != ds_.target_joints.size())
+                bad("position_weight needs the dataset's target skeleton (parents and offsets of its " +
+                    std::to_string(ds_.target_joints.size()) + " joints)");
+        }
         if (ds_.input_dim == 0 || ds_.target_dim == 0 || ds_.frames() == 0) bad("the dataset is empty");
         if (ds_.input_mean.size() != ds_.input_dim || ds_.input_std.size() != ds_.input_dim ||
             ds_.target_mean.size() != ds_.target_dim || ds_.target_std.size() != ds_.target_dim)
@@ -670,6 +689,7 @@ private:
             eval_ = std::make_unique<TbpttEngine<float>>(net_->layout(), B, o_.window, *pool_);
         eval_->channel_weights() = engine_->channel_weights();
         eval_->set_velocity_weights(engine_->velocity_weights());
+        eval_->set_position_term(engine_->position_term());
         std::vector<std::size_t> order = takes;
         std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return ds_.takes[a].frames > ds_.takes[b].frames; });
         std::vector<std::vector<Sequence>> streams(B);
@@ -715,6 +735,7 @@ private:
     std::unique_ptr<LstmDenseNet<float>> net_;
     std::vector<float> grads_, best_;
     Adam<float> adam_;
+    std::unique_ptr<PositionTerm> position_;  // before the engines, which point at it
     std::unique_ptr<TbpttEngine<float>> engine_, eval_;
     std::vector<double> weights_;
     std::vector<float> xn_, tn_;
