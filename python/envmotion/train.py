@@ -212,8 +212,9 @@ class Trainer:
             u[len(u) - len(ds.contact_targets):] = 0.0
         self.u = torch.from_numpy(u.astype(np.float32)).to(self.device) if o.velocity_weight > 0 else None
         self.position = None
-        if o.position_weight > 0:
-            self.position = PositionTerm(torch, ds, o.position_weight, o.position_joints or DEFAULT_POSITION_JOINTS, self.device)
+        if o.position_weight != 0.0 or o.position_joints:  # checked even when off, as the C++ trainer does
+            term = PositionTerm(torch, ds, o.position_weight, o.position_joints or DEFAULT_POSITION_JOINTS, self.device)
+            self.position = term if o.position_weight > 0 else None
         self.train_takes = ds.split("train")
         self.dev_takes = ds.split("dev")
         if not self.train_takes:
@@ -255,11 +256,9 @@ class Trainer:
             bad("packing: expected %s, found '%s'" % (" or ".join(emdata.PACKINGS), o.packing))
         if o.lr_schedule not in ("constant", "cosine", "exponential"):
             bad("lr schedule: expected constant, cosine or exponential, found '%s'" % o.lr_schedule)
-        if o.position_weight != 0.0 or o.position_joints:
-            if not (o.position_weight >= 0.0) or not math.isfinite(o.position_weight):
-                bad("position_weight must be a finite number >= 0, found %g" % o.position_weight)
-            if ds.encoding != "expmap":
-                bad("position_weight needs expmap outputs, the dataset's encoding is %s" % ds.encoding)
+        # The weight and the joints are PositionTerm's to check (constructed in __init__).
+        if (o.position_weight != 0.0 or o.position_joints) and ds.encoding != "expmap":
+            bad("position_weight needs expmap outputs, the dataset's encoding is %s" % ds.encoding)
         if ds.frames == 0:
             bad("the dataset is empty")
         for name, v in (("input_std", ds.input_std), ("target_std", ds.target_std)):

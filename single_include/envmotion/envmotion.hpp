@@ -12922,12 +12922,8 @@ private:
             const auto d = (Y_.col(j) - Tg_.col(j)).array();
             loss += static_cast<double>(m * (weights_.array() * d * d).sum());
             dY_.col(j).array() = (T(2) * m * inv_n) * weights_.array() * d;
+            if (position_) loss += static_cast<double>(m) * position_->add(Y_.col(j).data(), Tg_.col(j).data(), m * inv_n, dY_.col(j).data());
         }
-        if (position_)
-            for (Index j = f0; j < f0 + nf; ++j) {
-                const T m = mask_[j];
-                if (m != T(0)) loss += static_cast<double>(m) * position_->add(Y_.col(j).data(), Tg_.col(j).data(), m * inv_n, dY_.col(j).data());
-            }
         if (velocity_on_) loss += velocity_term(f0, nf, inv_n);
         partial_[p] = loss;
         if (grads == nullptr) return;
@@ -13184,7 +13180,7 @@ public:
         weights_ = w;
         const auto u = velocity_channel_weights(w, o_.loss, ds_.contact_targets.size());
         engine_->set_velocity_weights(Eigen::Map<const Eigen::VectorXd>(u.data(), static_cast<Eigen::Index>(u.size())).cast<float>());
-        if (o_.loss.position_weight > 0.0) {
+        if (position_term_requested()) {
             position_ = std::make_unique<PositionTerm>(ds_.target_joints, ds_.target_parents, ds_.target_offsets, ds_.target_mean, ds_.target_std,
                                      o_.loss.position_weight,
                                      o_.loss.position_joints.empty() ? default_position_joints() : o_.loss.position_joints);
@@ -13564,6 +13560,8 @@ private:
         return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
     }
 
+    bool position_term_requested() const noexcept { return o_.loss.position_weight != 0.0 || !o_.loss.position_joints.empty(); }
+
     void validate() const {
         auto bad = [](const std::string& what) { ENVMOTION_THROW(invalid_argument, "train::Trainer: " + what); };
         if (o_.hidden == 0) bad("hidden must be positive");
@@ -13578,15 +13576,9 @@ private:
         if (o_.pose_noise > 0.0 && input::upper_body_value_count(ds_.encoding) > ds_.input_dim)
             bad("pose_noise needs the " + std::to_string(input::upper_body_value_count(ds_.encoding)) +
                 " upper-body pose inputs, the dataset has " + std::to_string(ds_.input_dim) + " inputs");
-        if (o_.loss.position_weight != 0.0 || !o_.loss.position_joints.empty()) {
-            if (!(o_.loss.position_weight >= 0.0) || !std::isfinite(o_.loss.position_weight))
-                bad("position_weight must be a finite number >= 0, found " + std::to_string(o_.loss.position_weight));
-            if (ds_.encoding != math::RotationEncoding::expmap)
-                bad("position_weight needs expmap outputs, the dataset's encoding is " + std::string(math::to_string(ds_.encoding)));
-            if (ds_.target_parents.size() != ds_.target_joints.size() || ds_.target_offsets.size() != ds_.target_joints.size())
-                bad("position_weight needs the dataset's target skeleton (parents and offsets of its " +
-                    std::to_string(ds_.target_joints.size()) + " joints)");
-        }
+        // The weight, the joints and the skeleton are PositionTerm's to check (constructed below).
+        if (position_term_requested() && ds_.encoding != math::RotationEncoding::expmap)
+            bad("position_weight needs expmap outputs, the dataset's encoding is " + std::string(math::to_string(ds_.encoding)));
         if (ds_.input_dim == 0 || ds_.target_dim == 0 || ds_.frames() == 0) bad("the dataset is empty");
         if (ds_.input_mean.size() != ds_.input_dim || ds_.input_std.size() != ds_.input_dim ||
             ds_.target_mean.size() != ds_.target_dim || ds_.target_std.size() != ds_.target_dim)

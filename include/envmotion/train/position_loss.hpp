@@ -4,7 +4,6 @@
 #define ENVMOTION_TRAIN_POSITION_LOSS_HPP
 
 #include <envmotion/error.hpp>
-#include <envmotion/math/encoding.hpp>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>

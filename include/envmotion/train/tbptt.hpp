@@ -232,12 +232,8 @@ private:
             const auto d = (Y_.col(j) - Tg_.col(j)).array();
             loss += static_cast<double>(m * (weights_.array() * d * d).sum());
             dY_.col(j).array() = (T(2) * m * inv_n) * weights_.array() * d;
+            if (position_) loss += static_cast<double>(m) * position_->add(Y_.col(j).data(), Tg_.col(j).data(), m * inv_n, dY_.col(j).data());
         }
-        if (position_)
-            for (Index j = f0; j < f0 + nf; ++j) {
-                const T m = mask_[j];
-                if (m != T(0)) loss += static_cast<double>(m) * position_->add(Y_.col(j).data(), Tg_.col(j).data(), m * inv_n, dY_.col(j).data());
-            }
         if (velocity_on_) loss += velocity_term(f0, nf, inv_n);
         partial_[p] = loss;
         if (grads == nullptr) return;
