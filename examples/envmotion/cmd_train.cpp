@@ -83,9 +83,11 @@ int train(Args& a) {
     o.loss.contact_weight = real_option(a, "contact-weight", o.loss.contact_weight, 0.0, false);
     o.loss.velocity_weight = real_option(a, "velocity-weight", o.loss.velocity_weight, 0.0, false);
     o.loss.position_weight = real_option(a, "position-weight", o.loss.position_weight, 0.0, false);
+    o.loss.position_velocity_weight = real_option(a, "position-velocity-weight", o.loss.position_velocity_weight, 0.0, false);
     for (const auto& j : a.options("position-joint")) o.loss.position_joints.push_back(j);
-    if (!o.loss.position_joints.empty() && !(o.loss.position_weight > 0.0))
-        throw usage_error("--position-joint: needs --position-weight W > 0, found " + std::to_string(o.loss.position_weight));
+    if (!o.loss.position_joints.empty() && !(o.loss.position_weight > 0.0) && !(o.loss.position_velocity_weight > 0.0))
+        throw usage_error("--position-joint: needs --position-weight W > 0 or --position-velocity-weight V > 0, found " +
+                          std::to_string(o.loss.position_weight) + " and " + std::to_string(o.loss.position_velocity_weight));
     o.loss.normalised_units = a.flag("normalised-loss");
     o.pose_noise = real_option(a, "pose-noise", 0.0, 0.0, false);
     o.dropout = real_option(a, "dropout", 0.0, 0.0, false);
@@ -179,8 +181,8 @@ const Register r_train{{"train", "train the LSTM model on an .emds dataset (trun
                         "         [--seed 1] [--window 30] [--batch 32] [--lr 0.001] [--threads 2] [--resume CKPT]\n"
                         "         [--checkpoint OUT.ckpt] [--curve OUT.loss.svg] [--lr-schedule cosine|constant|exponential]\n"
                         "         [--lr-final 0.1] [--lr-gamma 0.9] [--warmup 0] [--clip 1.0] [--patience 0] [--min-delta 0]\n"
-                        "         [--root-weight 1] [--contact-weight 1] [--velocity-weight 0] [--position-weight 0] [--position-joint NAME ...]\n"
-                        "         [--joint-weight NAME=W ...] [--normalised-loss] [--sequence-windows 0] [--packing even]\n"
+                        "         [--root-weight 1] [--contact-weight 1] [--velocity-weight 0] [--position-weight 0] [--position-velocity-weight 0]\n"
+                        "         [--position-joint NAME ...] [--joint-weight NAME=W ...] [--normalised-loss] [--sequence-windows 0] [--packing even]\n"
                         "         [--pose-noise 0] [--dropout 0] [--max-steps 0] [--keep-last] [--bf16] [--progress auto|live|plain|none] [--step-log FILE.jsonl]\n\n"
                         "Trains In -> LSTM(H) -> Dense(Out) on the dataset's train takes with truncated BPTT (state carried between\n"
                         "windows of a take), --batch parallel streams (--packing even: the shuffled sequences fill every stream to\n"
@@ -191,7 +193,8 @@ const Register r_train{{"train", "train the LSTM model on an .emds dataset (trun
                         "--velocity-weight times the same weighted squared error of each frame's change from the previous frame,\n"
                         "plus --position-weight times the squared distances in metres, hips-relative in the heading frame, of the\n"
                         "--position-joint joints (default: both legs' UpLeg, Leg, Foot, ToeBase) placed by forward kinematics of the\n"
-                        "predicted and of the target rotations; expmap datasets),\n"
+                        "predicted and of the target rotations, plus --position-velocity-weight times the squared difference of\n"
+                        "those joints' frame-to-frame displacements, predicted against target; expmap datasets),\n"
                         "averaged over frames. Regularisers of the updates (0 = off): --pose-noise S adds Gaussian noise of S\n"
                         "standard deviations (of each channel's train statistics) to the upper-body pose inputs, --dropout P drops\n"
                         "each LSTM output before the dense layer with probability P; the dev loss and the model file see neither.\n"

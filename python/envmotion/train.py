@@ -45,9 +45,10 @@ class PositionTerm:
     """train::PositionTerm: per frame, weight * sum over the measured joints of the squared
     distance (metres) between their positions by forward kinematics of the predicted and of the
     target rotations (expmap, de-normalised), from the root at the origin; autograd gives the
-    gradient the C++ trainer computes analytically. Computed in float64, as the C++ side."""
+    gradient the C++ trainer computes analytically. Computed in float64, as the C++ side. Its
+    cross-frame part (velocity_weight) matches those joints' frame-to-frame displacements."""
 
-    def __init__(self, torch, ds, weight, joints, device):
+    def __init__(self, torch, ds, weight, joints, device, velocity_weight=0.0):
         self.torch = torch
         names, parents = list(ds.target_joints), list(ds.target_parents)
 
@@ -55,6 +56,8 @@ class PositionTerm:
             raise ValueError("train::PositionTerm: " + what)
         if not (weight >= 0.0) or not math.isfinite(weight):
             bad("position_weight must be a finite number >= 0, found %g" % weight)
+        if not (velocity_weight >= 0.0) or not math.isfinite(velocity_weight):
+            bad("position_velocity_weight must be a finite number >= 0, found %g" % velocity_weight)
         on, meas = set(), set()
         for m in joints:
             if m not in names:
@@ -69,6 +72,7 @@ class PositionTerm:
         self.parent = [slot[parents[j]] if parents[j] >= 0 else -1 for j in chain]
         self.measured = [i for i, j in enumerate(chain) if j in meas]
         self.weight = weight
+        self.velocity_weight = velocity_weight
         ch = [3 * j + k for j in chain for k in range(3)]
         f64 = torch.float64
         self.ch = torch.tensor(ch, dtype=torch.long, device=device)
@@ -98,10 +102,24 @@ class PositionTerm:
                 p.append(p[q] + (W[q] @ self.offset[i].unsqueeze(-1)).squeeze(-1))
         return t.stack([p[i] for i in self.measured], -2)
 
-    def __call__(self, y, tg):
-        """Per-frame term of y, tg (..., Out), float64."""
-        e = self.positions(y) - self.positions(tg)
-        return self.weight * (e * e).sum((-1, -2))
+    def on(self):
+        return self.weight > 0 or self.velocity_weight > 0
+
+    def __call__(self, y, tg, m, keep):
+        """The term's sum over a window: y, tg (steps, batch, Out), m the mask (steps, batch),
+        keep (steps, batch) 0 where a sequence starts; float64. Per frame weight * |p - q|^2,
+        and per pair of a stream's consecutive unpadded frames, no sequence starting at the
+        second, velocity_weight * |dp - dq|^2 (TbpttEngine::position_velocity_term)."""
+        p, q = self.positions(y), self.positions(tg)
+        S = 0.0
+        if self.weight > 0:
+            e = p - q
+            S = S + (m.double() * self.weight * (e * e).sum((-1, -2))).sum()
+        if self.velocity_weight > 0:
+            v = (p[1:] - p[:-1]) - (q[1:] - q[:-1])
+            pair = (m[1:] * m[:-1] * keep[1:]).double()
+            S = S + (pair * self.velocity_weight * (v * v).sum((-1, -2))).sum()
+        return S
 
 
 class Options:
@@ -129,6 +147,7 @@ class Options:
         self.contact_weight = 1.0
         self.velocity_weight = 0.0
         self.position_weight = 0.0
+        self.position_velocity_weight = 0.0
         self.position_joints = []   # empty = DEFAULT_POSITION_JOINTS
         self.joint_weights = []
         self.normalised_loss = False
@@ -212,9 +231,10 @@ class Trainer:
             u[len(u) - len(ds.contact_targets):] = 0.0
         self.u = torch.from_numpy(u.astype(np.float32)).to(self.device) if o.velocity_weight > 0 else None
         self.position = None
-        if o.position_weight != 0.0 or o.position_joints:  # checked even when off, as the C++ trainer does
-            term = PositionTerm(torch, ds, o.position_weight, o.position_joints or DEFAULT_POSITION_JOINTS, self.device)
-            self.position = term if o.position_weight > 0 else None
+        if o.position_weight != 0.0 or o.position_velocity_weight != 0.0 or o.position_joints:  # checked even when off, as the C++ trainer does
+            term = PositionTerm(torch, ds, o.position_weight, o.position_joints or DEFAULT_POSITION_JOINTS, self.device,
+                                o.position_velocity_weight)
+            self.position = term if term.on() else None
         self.train_takes = ds.split("train")
         self.dev_takes = ds.split("dev")
         if not self.train_takes:
@@ -257,7 +277,7 @@ class Trainer:
         if o.lr_schedule not in ("constant", "cosine", "exponential"):
             bad("lr schedule: expected constant, cosine or exponential, found '%s'" % o.lr_schedule)
         # The weight and the joints are PositionTerm's to check (constructed in __init__).
-        if (o.position_weight != 0.0 or o.position_joints) and ds.encoding != "expmap":
+        if (o.position_weight != 0.0 or o.position_velocity_weight != 0.0 or o.position_joints) and ds.encoding != "expmap":
             bad("position_weight needs expmap outputs, the dataset's encoding is %s" % ds.encoding)
         if ds.frames == 0:
             bad("the dataset is empty")
@@ -287,7 +307,7 @@ class Trainer:
             pair = m[1:] * m[:-1] * keep[1:, :, 0]
             S = S + (pair * (self.u * v * v).sum(-1)).sum()
         if self.position is not None:
-            S = S + (m.double() * self.position(y, tg)).sum().to(S.dtype)
+            S = S + self.position(y, tg, m, keep[..., 0]).to(S.dtype)
         return S
 
     def _all_sum(self, values):
@@ -490,8 +510,11 @@ class Trainer:
             tr["contact_weight"] = o.contact_weight
         if o.velocity_weight > 0:
             tr["velocity_weight"] = o.velocity_weight
-        if o.position_weight > 0:
-            tr["position_weight"] = o.position_weight
+        if o.position_weight > 0 or o.position_velocity_weight > 0:
+            if o.position_weight > 0:
+                tr["position_weight"] = o.position_weight
+            if o.position_velocity_weight > 0:
+                tr["position_velocity_weight"] = o.position_velocity_weight
             tr["position_joints"] = list(o.position_joints or DEFAULT_POSITION_JOINTS)
         tr.update({"loss_units": "normalised" if o.normalised_loss else "encoding", "best_epoch": self.best_epoch,
                    "best_dev_loss": self.best_dev if math.isfinite(self.best_dev) else None, "stopped_early": self.stopped,
@@ -537,6 +560,7 @@ def parser():
     a("--contact-weight", type=float, default=1.0)
     a("--velocity-weight", type=float, default=0.0)
     a("--position-weight", type=float, default=0.0)
+    a("--position-velocity-weight", type=float, default=0.0)
     a("--position-joint", action="append", default=[], metavar="NAME")
     a("--joint-weight", action="append", default=[], metavar="NAME=W")
     a("--normalised-loss", action="store_true")
@@ -589,8 +613,9 @@ def main(argv=None):
         if not eq or not name:
             ap.error("--joint-weight: expected NAME=WEIGHT, found '%s'" % s)
         jw.append((name, float(w)))
-    if a.position_joint and not a.position_weight > 0:
-        ap.error("--position-joint: needs --position-weight W > 0, found %g" % a.position_weight)
+    if a.position_joint and not a.position_weight > 0 and not a.position_velocity_weight > 0:
+        ap.error("--position-joint: needs --position-weight W > 0 or --position-velocity-weight V > 0, found %g and %g"
+                 % (a.position_weight, a.position_velocity_weight))
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = int(os.environ.get("RANK", "0"))
     local_rank = int(os.environ.get("LOCAL_RANK", "0"))
@@ -622,7 +647,7 @@ def main(argv=None):
                 lr_schedule=a.lr_schedule, lr_final=a.lr_final, lr_gamma=a.lr_gamma, warmup=a.warmup, clip=a.clip,
                 patience=a.patience, min_delta=a.min_delta, keep_best=not a.keep_last, sequence_windows=a.sequence_windows, packing=a.packing,
                 max_steps=a.max_steps, root_weight=a.root_weight, contact_weight=a.contact_weight, velocity_weight=a.velocity_weight,
-                position_weight=a.position_weight, position_joints=a.position_joint, joint_weights=jw,
+                position_weight=a.position_weight, position_velocity_weight=a.position_velocity_weight, position_joints=a.position_joint, joint_weights=jw,
                 normalised_loss=a.normalised_loss, device=dev)
     try:
         # Every rank checks the header; only rank 0 scans the values (the C++ reader's finite check).

@@ -11956,6 +11956,13 @@ struct LossOptions {
     /// frame. It weighs a rotation's error by how far it moves the feet, which the rotation loss
     /// does not. 0 (the default, the paper's loss) = off; expmap outputs only.
     double position_weight = 0.0;
+    /// Weight of the position term's cross-frame part: per frame (after the first of its window
+    /// and of its sequence), position_velocity_weight * sum over position_joints of the squared
+    /// difference (metres) between the joint's frame-to-frame displacement in the prediction and
+    /// in the target, placed as above. It matches the legs' motion, not only their poses: a
+    /// stance foot moving back under the hips as fast as the root moves forward does not skate.
+    /// 0 (the default) = off; expmap outputs only.
+    double position_velocity_weight = 0.0;
     /// The joints the position term measures; empty = default_position_joints() (the legs of
     /// the lower-body MPJPE).
     std::vector<std::string> position_joints;
@@ -12549,6 +12556,14 @@ inline const std::vector<std::string>& default_position_joints() {
 /// Jacobian of SO(3), W_parent the parent's world rotation), so
 ///   dL/dv_k = J_l(v_k)^T W_parent^T sum over measured descendants d of (p_d - p_k) x dL/dp_d.
 /// Works on expmap outputs only (the trainer refuses it for other encodings).
+///
+/// Its cross-frame part (LossOptions::position_velocity_weight) is
+///   velocity_weight * sum over m of |(p_m(y) - p_m(y')) - (p_m(t) - p_m(t'))|^2
+/// for a frame and its predecessor ' in the stream: the measured joints' frame-to-frame motion
+/// matched to the mocap's, so a stance foot moves back under the hips as fast as the root moves
+/// forward (no skating) and the legs do not flicker where the mocap is smooth. The engine keeps
+/// each frame's positions (add() writes them) and hands the gradient with respect to them back
+/// through add_position_gradient().
 class PositionTerm {
 public:
     /// At most this many joints on the measured joints' chains to the root (stack scratch).
@@ -12563,10 +12578,12 @@ public:
     /// finite number >= 0, or the chains are longer than max_chain.
     PositionTerm(const std::vector<std::string>& names, const std::vector<int>& parents,
                  const std::vector<std::array<double, 3>>& offsets, std::span<const float> mean, std::span<const float> std,
-                 double weight, const std::vector<std::string>& measured = default_position_joints())
-        : weight_(weight) {
+                 double weight, const std::vector<std::string>& measured = default_position_joints(), double velocity_weight = 0.0)
+        : weight_(weight), velocity_weight_(velocity_weight) {
         auto bad = [](const std::string& m) { ENVMOTION_THROW(invalid_argument, "train::PositionTerm: " + m); };
         if (!(weight >= 0.0) || !std::isfinite(weight)) bad("position_weight must be a finite number >= 0, found " + std::to_string(weight));
+        if (!(velocity_weight >= 0.0) || !std::isfinite(velocity_weight))
+            bad("position_velocity_weight must be a finite number >= 0, found " + std::to_string(velocity_weight));
         const std::size_t J = names.size();
         if (parents.size() != J || offsets.size() != J)
             bad(std::to_string(J) + " joint names but " + std::to_string(parents.size()) + " parents and " +
@@ -12595,6 +12612,7 @@ public:
             parent_.push_back(parents[j] < 0 ? -1 : slot[static_cast<std::size_t>(parents[j])]);
             offset_.push_back(Eigen::Vector3d(offsets[j][0], offsets[j][1], offsets[j][2]));
             measured_.push_back(meas[j]);
+            if (meas[j]) ++measured_count_;
             for (std::size_t k = 0; k < 3; ++k) {
                 mean_.push_back(mean[3 * j + k]);
                 std_.push_back(std[3 * j + k]);
@@ -12603,9 +12621,14 @@ public:
     }
 
     double weight() const noexcept { return weight_; }
-    bool on() const noexcept { return weight_ > 0.0 && !joint_.empty(); }
+    double velocity_weight() const noexcept { return velocity_weight_; }
+    /// Either part is on (a weight > 0).
+    bool on() const noexcept { return (weight_ > 0.0 || velocity_weight_ > 0.0) && !joint_.empty(); }
+    bool velocity_on() const noexcept { return velocity_weight_ > 0.0 && !joint_.empty(); }
     /// Skeleton indices of the joints that enter (the measured ones and their ancestors).
     const std::vector<std::size_t>& joints() const noexcept { return joint_; }
+    /// How many joints are measured: add() writes 3 x this many values per position buffer.
+    std::size_t measured_count() const noexcept { return measured_count_; }
 
     /// Positions of the chain joints (in joints() order) for normalised outputs y.
     template <class T>
@@ -12615,40 +12638,59 @@ public:
     }
 
     /// Adds scale * dL/dy to dy (the normalised output channels of the chain joints) and returns
-    /// L for one frame: y the network's normalised outputs, t the normalised targets. noexcept,
-    /// no allocation.
+    /// L for one frame (the per-frame part; 0 when its weight is 0): y the network's normalised
+    /// outputs, t the normalised targets. When py / pt are given, the measured joints' positions
+    /// of y and of t (x, y, z after one another, in joints() order) are written there, for the
+    /// cross-frame part. noexcept, no allocation.
     template <class T>
-    double add(const T* y, const T* t, T scale, T* dy) const noexcept {
+    double add(const T* y, const T* t, T scale, T* dy, double* py = nullptr, double* pt_out = nullptr) const noexcept {
         if (!on()) return 0.0;
         const std::size_t n = joint_.size();
         std::array<Eigen::Matrix3d, max_chain> W, Wt;
-        std::array<Eigen::Vector3d, max_chain> p, pt, g, torque;
+        std::array<Eigen::Vector3d, max_chain> p, pt, g;
         std::array<Eigen::Vector3d, max_chain> v;
         fk(y, W.data(), p.data(), v.data());
         fk(t, Wt.data(), pt.data());
+        if (py && pt_out) {
+            for (std::size_t i = 0, m = 0; i < n; ++i) {
+                if (!measured_[i]) continue;
+                for (std::size_t k = 0; k < 3; ++k) {
+                    py[3 * m + k] = p[i][static_cast<Eigen::Index>(k)];
+                    pt_out[3 * m + k] = pt[i][static_cast<Eigen::Index>(k)];
+                }
+                ++m;
+            }
+        }
+        if (!(weight_ > 0.0)) return 0.0;
         double loss = 0.0;
         for (std::size_t i = 0; i < n; ++i) {
-            torque[i].setZero();
             g[i].setZero();
             if (!measured_[i]) continue;
             const Eigen::Vector3d e = p[i] - pt[i];
             loss += e.squaredNorm();
             g[i] = 2.0 * weight_ * e;
         }
-        for (std::size_t d = 0; d < n; ++d) {
-            if (!measured_[d]) continue;
-            for (int a = parent_[d]; a >= 0; a = parent_[static_cast<std::size_t>(a)]) {
-                const auto ai = static_cast<std::size_t>(a);
-                torque[ai] += (p[d] - p[ai]).cross(g[d]);
-            }
-        }
-        for (std::size_t i = 0; i < n; ++i) {
-            const Eigen::Matrix3d Wp = parent_[i] < 0 ? Eigen::Matrix3d::Identity() : W[static_cast<std::size_t>(parent_[i])];
-            const Eigen::Vector3d dv = left_jacobian(v[i]).transpose() * (Wp.transpose() * torque[i]);
-            const std::size_t c = 3 * joint_[i];
-            for (std::size_t k = 0; k < 3; ++k) dy[c + k] += scale * static_cast<T>(dv[static_cast<Eigen::Index>(k)] * std_[3 * i + k]);
-        }
+        backprop(W.data(), p.data(), v.data(), g.data(), scale, dy);
         return weight_ * loss;
+    }
+
+    /// Adds scale * (dp/dy)^T g to dy for a gradient g with respect to the measured joints'
+    /// positions (laid out as add() writes them) at normalised outputs y: how the engine hands
+    /// the cross-frame part's gradient back to a frame's rotations. noexcept, no allocation.
+    template <class T>
+    void add_position_gradient(const T* y, const double* g_measured, T scale, T* dy) const noexcept {
+        if (joint_.empty()) return;
+        const std::size_t n = joint_.size();
+        std::array<Eigen::Matrix3d, max_chain> W;
+        std::array<Eigen::Vector3d, max_chain> p, g, v;
+        fk(y, W.data(), p.data(), v.data());
+        for (std::size_t i = 0, m = 0; i < n; ++i) {
+            g[i].setZero();
+            if (!measured_[i]) continue;
+            g[i] = Eigen::Vector3d(g_measured[3 * m], g_measured[3 * m + 1], g_measured[3 * m + 2]);
+            ++m;
+        }
+        backprop(W.data(), p.data(), v.data(), g.data(), scale, dy);
     }
 
     /// The left Jacobian of SO(3) at rotation vector v: exp(v + dv) = exp(J_l(v) dv) exp(v) to
@@ -12669,6 +12711,28 @@ public:
     }
 
 private:
+    /// dy += scale * dL/dy from g = dL/dp of the chain joints (nonzero on the measured ones).
+    template <class T>
+    void backprop(const Eigen::Matrix3d* W, const Eigen::Vector3d* p, const Eigen::Vector3d* v, const Eigen::Vector3d* g, T scale,
+                  T* dy) const noexcept {
+        const std::size_t n = joint_.size();
+        std::array<Eigen::Vector3d, max_chain> torque;
+        for (std::size_t i = 0; i < n; ++i) torque[i].setZero();
+        for (std::size_t d = 0; d < n; ++d) {
+            if (!measured_[d]) continue;
+            for (int a = parent_[d]; a >= 0; a = parent_[static_cast<std::size_t>(a)]) {
+                const auto ai = static_cast<std::size_t>(a);
+                torque[ai] += (p[d] - p[ai]).cross(g[d]);
+            }
+        }
+        for (std::size_t i = 0; i < n; ++i) {
+            const Eigen::Matrix3d Wp = parent_[i] < 0 ? Eigen::Matrix3d::Identity() : W[static_cast<std::size_t>(parent_[i])];
+            const Eigen::Vector3d dv = left_jacobian(v[i]).transpose() * (Wp.transpose() * torque[i]);
+            const std::size_t c = 3 * joint_[i];
+            for (std::size_t k = 0; k < 3; ++k) dy[c + k] += scale * static_cast<T>(dv[static_cast<Eigen::Index>(k)] * std_[3 * i + k]);
+        }
+    }
+
     template <class T>
     void fk(const T* y, Eigen::Matrix3d* W, Eigen::Vector3d* p, Eigen::Vector3d* v_out = nullptr) const noexcept {
         for (std::size_t i = 0; i < joint_.size(); ++i) {
@@ -12690,7 +12754,8 @@ private:
         }
     }
 
-    double weight_ = 0.0;
+    double weight_ = 0.0, velocity_weight_ = 0.0;
+    std::size_t measured_count_ = 0;
     std::vector<std::size_t> joint_;
     std::vector<int> parent_;
     std::vector<Eigen::Vector3d> offset_;
@@ -12804,9 +12869,20 @@ public:
     }
     const Vector& velocity_weights() const noexcept { return velocity_weights_; }
     /// The position term (LossOptions::position_weight) added to every unpadded frame's loss,
-    /// with its gradient; nullptr (the default) or a term that is off = none. The engine keeps
-    /// the pointer: the term must outlive it or be unset.
-    void set_position_term(const PositionTerm* term) noexcept { position_ = (term && term->on()) ? term : nullptr; }
+    /// with its gradient, and its cross-frame part (position_velocity_weight) to every frame
+    /// whose predecessor in its stream is in the same window, as the velocity term; nullptr (the
+    /// default) or a term that is off = none. The engine keeps the pointer: the term must
+    /// outlive it or be unset. Allocates the position buffers when the cross-frame part is on.
+    void set_position_term(const PositionTerm* term) {
+        position_ = (term && term->on()) ? term : nullptr;
+        position_velocity_on_ = position_ && position_->velocity_on();
+        if (position_velocity_on_) {
+            const auto rows = static_cast<Eigen::Index>(3 * position_->measured_count()), cols = static_cast<Eigen::Index>(B_ * T_);
+            Pp_.setZero(rows, cols);
+            Pt_.setZero(rows, cols);
+            Pg_.setZero(rows, cols);
+        }
+    }
     const PositionTerm* position_term() const noexcept { return position_; }
     /// Dropout on the LSTM output before the dense layer (training only): with it on, run()
     /// computes y = Wd (h' * d) + bd with d = dropout_mask() [H x steps*batch], which the caller
@@ -12922,9 +12998,12 @@ private:
             const auto d = (Y_.col(j) - Tg_.col(j)).array();
             loss += static_cast<double>(m * (weights_.array() * d * d).sum());
             dY_.col(j).array() = (T(2) * m * inv_n) * weights_.array() * d;
-            if (position_) loss += static_cast<double>(m) * position_->add(Y_.col(j).data(), Tg_.col(j).data(), m * inv_n, dY_.col(j).data());
+            if (position_)
+                loss += static_cast<double>(m) * position_->add(Y_.col(j).data(), Tg_.col(j).data(), m * inv_n, dY_.col(j).data(),
+                                                                position_velocity_on_ ? Pp_.col(j).data() : nullptr,
+                                                                position_velocity_on_ ? Pt_.col(j).data() : nullptr);
         }
-        if (velocity_on_) loss += velocity_term(f0, nf, inv_n);
+        if (velocity_on_ || position_velocity_on_) loss += velocity_term(f0, nf, inv_n);
         partial_[p] = loss;
         if (grads == nullptr) return;
         pool_.barrier();
@@ -12988,12 +13067,18 @@ private:
     /// residual's frame-to-frame change, loss m_j m_{j-B} sum_k u_k v_jk^2. Its gradient reaches
     /// frame j from v_j and v_{j+B}, so every thread first turns its frames' dY (2 m w d / n, from
     /// the position term) back into residuals in R_, and after a barrier adds both contributions.
+    /// The position term's cross-frame part the same way on the measured joints' positions,
+    /// which the loss loop stored in Pp_ / Pt_ before the barrier: dL/dp of each frame into Pg_,
+    /// then through the frame's forward kinematics into its dY.
     double velocity_term(Eigen::Index f0, Eigen::Index nf, T inv_n) noexcept {
         using Eigen::Index;
         const Index B = static_cast<Index>(B_), N = static_cast<Index>(B_ * T_);
-        for (Index j = f0; j < f0 + nf; ++j) R_.col(j) = Y_.col(j) - Tg_.col(j);
+        if (velocity_on_)
+            for (Index j = f0; j < f0 + nf; ++j) R_.col(j) = Y_.col(j) - Tg_.col(j);
         pool_.barrier();
         double loss = 0.0;
+        if (position_velocity_on_) loss += position_velocity_term(f0, nf, inv_n);
+        if (!velocity_on_) return loss;
         const auto u = velocity_weights_.array();
         for (Index j = f0; j < f0 + nf; ++j) {
             if (has_predecessor(j)) {
@@ -13010,12 +13095,41 @@ private:
         return loss;
     }
 
+    double position_velocity_term(Eigen::Index f0, Eigen::Index nf, T inv_n) noexcept {
+        using Eigen::Index;
+        const Index B = static_cast<Index>(B_), N = static_cast<Index>(B_ * T_);
+        const double w = position_->velocity_weight(), in = static_cast<double>(inv_n);
+        double loss = 0.0;
+        for (Index j = f0; j < f0 + nf; ++j) {
+            auto g = Pg_.col(j);
+            g.setZero();
+            bool any = false;
+            if (has_predecessor(j)) {
+                const double mm = static_cast<double>(mask_[j] * mask_[j - B]);
+                const auto v = (Pp_.col(j) - Pp_.col(j - B)) - (Pt_.col(j) - Pt_.col(j - B));
+                loss += mm * w * v.squaredNorm();
+                g += (2.0 * mm * w * in) * v;
+                any = true;
+            }
+            if (j + B < N && has_predecessor(j + B)) {
+                const double mm = static_cast<double>(mask_[j + B] * mask_[j]);
+                g -= (2.0 * mm * w * in) * ((Pp_.col(j + B) - Pp_.col(j)) - (Pt_.col(j + B) - Pt_.col(j)));
+                any = true;
+            }
+            if (any) position_->add_position_gradient(Y_.col(j).data(), g.data(), T(1), dY_.col(j).data());
+        }
+        return loss;
+    }
+
     ParamLayout L_;
     std::size_t B_, T_;
     detail::WorkerPool& pool_;
     Matrix X_, Y_, Tg_, dY_, Gt_, dG_, C_, Cprev_, Hout_, Hprev_, dHo_, h_, c_, dhn_, dcn_;
     Matrix R_;       // residuals y - t (velocity term only)
     Matrix D_, Hd_;  // dropout mask and the masked LSTM output (dropout only)
+    // Measured joints' positions, predicted / target, and dL/dp (position velocity only).
+    Eigen::MatrixXd Pp_, Pt_, Pg_;
+    bool position_velocity_on_ = false;
     bool dropout_on_ = false;
     Vector mask_, weights_, velocity_weights_;
     bool velocity_on_ = false;
@@ -13183,7 +13297,8 @@ public:
         if (position_term_requested()) {
             position_ = std::make_unique<PositionTerm>(ds_.target_joints, ds_.target_parents, ds_.target_offsets, ds_.target_mean, ds_.target_std,
                                      o_.loss.position_weight,
-                                     o_.loss.position_joints.empty() ? default_position_joints() : o_.loss.position_joints);
+                                     o_.loss.position_joints.empty() ? default_position_joints() : o_.loss.position_joints,
+                                     o_.loss.position_velocity_weight);
             engine_->set_position_term(position_.get());
         }
         // Normalised copies of the data (network units).
@@ -13523,8 +13638,9 @@ public:
         t["root_height_weight"] = o_.loss.root_height_weight;
         if (!ds_.contact_targets.empty()) t["contact_weight"] = o_.loss.contact_weight;
         if (o_.loss.velocity_weight > 0.0) t["velocity_weight"] = o_.loss.velocity_weight;
-        if (o_.loss.position_weight > 0.0) {
-            t["position_weight"] = o_.loss.position_weight;
+        if (o_.loss.position_weight > 0.0 || o_.loss.position_velocity_weight > 0.0) {
+            if (o_.loss.position_weight > 0.0) t["position_weight"] = o_.loss.position_weight;
+            if (o_.loss.position_velocity_weight > 0.0) t["position_velocity_weight"] = o_.loss.position_velocity_weight;
             t["position_joints"] = o_.loss.position_joints.empty() ? default_position_joints() : o_.loss.position_joints;
         }
         if (o_.pose_noise > 0.0) t["pose_noise"] = o_.pose_noise;
@@ -13560,7 +13676,9 @@ private:
         return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
     }
 
-    bool position_term_requested() const noexcept { return o_.loss.position_weight != 0.0 || !o_.loss.position_joints.empty(); }
+    bool position_term_requested() const noexcept {
+        return o_.loss.position_weight != 0.0 || o_.loss.position_velocity_weight != 0.0 || !o_.loss.position_joints.empty();
+    }
 
     void validate() const {
         auto bad = [](const std::string& what) { ENVMOTION_THROW(invalid_argument, "train::Trainer: " + what); };

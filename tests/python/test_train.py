@@ -56,11 +56,14 @@ def test_cpp_and_python_trainers_give_the_same_losses(tmp_path, cli, torch, pack
     assert "PASS" in run([cli, "nn", "verify", "--model", str(tmp_path / "py.emw")]).stdout
 
 
-def test_position_term_gradients_agree_with_the_cpp_trainer(tmp_path, cli, torch):
-    """The position term: PyTorch's autograd through its own forward kinematics against the C++
-    trainer's analytic gradient (train::PositionTerm), update by update."""
+@pytest.mark.parametrize("part", ["position", "velocity"])
+def test_position_term_gradients_agree_with_the_cpp_trainer(tmp_path, cli, torch, part):
+    """The position term, per frame or its cross-frame part alone: PyTorch's autograd through its
+    own forward kinematics against the C++ trainer's analytic gradient (train::PositionTerm,
+    TbpttEngine::position_velocity_term), update by update."""
     d = synth.make_dataset(str(tmp_path / "s.emds"))
-    pos = ["--position-weight", "20", "--position-joint", "Spine", "--position-joint", "Head"]
+    weight = ["--position-weight", "20"] if part == "position" else ["--position-velocity-weight", "300"]
+    pos = weight + ["--position-joint", "Spine", "--position-joint", "Head"]
     run([cli, "train", "--data", d, "--out", str(tmp_path / "plain.emw"), "--step-log", str(tmp_path / "plain.jsonl")] + ARGS)
     run([cli, "train", "--data", d, "--out", str(tmp_path / "cpp.emw"), "--step-log", str(tmp_path / "cpp.jsonl")] + ARGS + pos)
     py_train(["--data", d, "--out", str(tmp_path / "py.emw"), "--step-log", str(tmp_path / "py.jsonl")] + ARGS + pos)
@@ -73,7 +76,8 @@ def test_position_term_gradients_agree_with_the_cpp_trainer(tmp_path, cli, torch
         assert y["grad_norm"] == pytest.approx(x["grad_norm"], rel=1e-4)
     _, ma, _, _ = emw.read_model(tmp_path / "cpp.emw")
     _, mb, _, _ = emw.read_model(tmp_path / "py.emw")
-    assert ma["training"]["position_weight"] == mb["training"]["position_weight"] == 20
+    key = "position_weight" if part == "position" else "position_velocity_weight"
+    assert ma["training"][key] == mb["training"][key] == float(weight[1])
     assert ma["training"]["position_joints"] == mb["training"]["position_joints"] == ["Spine", "Head"]
 
 

@@ -209,6 +209,121 @@ TEST_CASE("position term: the engine adds it to every unpadded frame, gradient c
     }
 }
 
+TEST_CASE("position term: the cross-frame part matches the legs' frame-to-frame motion, gradient checked through the network") {
+    const auto r = position_test::rig();
+    const std::size_t J = r.names.size(), In = 4, H = 5, Out = 3 * J + 1, B = 2, S = 5;
+    std::vector<float> mean, sd;
+    position_test::stats(Out, mean, sd);
+    const double wv = 300.0;
+    // Where the measured joints are, by the chain positions of positions() (another path than add()'s buffers).
+    auto measured = [&](const train::PositionTerm& t, const double* y) {
+        std::vector<Eigen::Vector3d> chain(t.joints().size()), out;
+        t.positions(y, chain);
+        for (std::size_t i = 0; i < t.joints().size(); ++i)
+            for (const auto& m : train::default_position_joints())
+                if (r.names[t.joints()[i]] == m) out.push_back(chain[i]);
+        return out;
+    };
+    for (double wp : {0.0, 25.0}) {
+        const train::PositionTerm term(r.names, r.parents, r.offsets, mean, sd, wp, train::default_position_joints(), wv);
+        const train::PositionTerm still(r.names, r.parents, r.offsets, mean, sd, wp);  // the per-frame part alone
+        REQUIRE(term.on());
+        REQUIRE(term.velocity_on());
+        REQUIRE(term.measured_count() == 8);
+        CHECK(still.on() == (wp > 0.0));
+        for (unsigned threads : {1u, 2u}) {
+            CAPTURE(wp);
+            CAPTURE(threads);
+            train::detail::WorkerPool pool(threads);
+            train::LstmDenseNet<double> net(nn::random_lstm_dense(In, H, Out, 23), threads);
+            nn::detail::SplitMix64 rng{9};
+            for (auto& v : net.values()) v = 1.5 * v + rng.uniform(-1e-3, 1e-3);
+            train::TbpttEngine<double> e(net.layout(), B, S, pool);
+            for (Eigen::Index j = 0; j < e.inputs().cols(); ++j) {
+                for (Eigen::Index k = 0; k < e.inputs().rows(); ++k) e.inputs()(k, j) = rng.uniform(-1.5, 1.5);
+                for (Eigen::Index k = 0; k < e.targets().rows(); ++k) e.targets()(k, j) = rng.uniform(-1.0, 1.0);
+                e.mask()[j] = 1.0;
+            }
+            e.mask()[static_cast<Eigen::Index>((S - 1) * B)] = 0.0;  // a padded frame: neither pair it is in counts
+            e.resets().assign(B * S, 0);
+            e.resets()[2 * B + 1] = 1;  // stream 1 starts a new sequence at step 2: no pair across it
+            std::vector<double> p = net.values(), g(net.size());
+            auto loss_at = [&](const std::vector<double>& q, double* grads) {
+                e.reset_state();
+                return e.run(q.data(), grads).value();
+            };
+            e.set_position_term(&still);
+            const double base = loss_at(p, nullptr);
+            e.set_position_term(&term);
+            const double with = loss_at(p, g.data());
+            // Known answer: the sum over the frame pairs (j - B, j) of one stream, both unpadded, no
+            // new sequence at j, of wv |dp - dq|^2 over the 8 measured joints, over the unpadded frames.
+            double expected = 0.0;
+            std::size_t pairs = 0;
+            for (std::size_t j = B; j < B * S; ++j) {
+                const auto jj = static_cast<Eigen::Index>(j), jp = static_cast<Eigen::Index>(j - B);
+                if (e.mask()[jj] == 0.0 || e.mask()[jp] == 0.0 || e.resets()[j]) continue;
+                const auto a = measured(term, e.outputs().col(jj).data()), a0 = measured(term, e.outputs().col(jp).data());
+                const auto b = measured(term, e.targets().col(jj).data()), b0 = measured(term, e.targets().col(jp).data());
+                REQUIRE(a.size() == 8);
+                for (std::size_t m = 0; m < a.size(); ++m) expected += wv * ((a[m] - a0[m]) - (b[m] - b0[m])).squaredNorm();
+                ++pairs;
+            }
+            CHECK(pairs == B * (S - 1) - 1 - 1);  // 8 pairs, less the padded last frame's one, less the reset's one
+            CHECK(expected > 0.0);
+            CHECK(with - base == doctest::Approx(expected / static_cast<double>(B * S - 1)).epsilon(1e-12));
+            double num2 = 0.0, den2 = 0.0;
+            for (std::size_t i = 0; i < p.size(); i += 3) {
+                const double h = 1e-6 * std::max(1.0, std::abs(p[i])), saved = p[i];
+                p[i] = saved + h;
+                const double lp = loss_at(p, nullptr);
+                p[i] = saved - h;
+                const double lm = loss_at(p, nullptr);
+                p[i] = saved;
+                const double fd = (lp - lm) / (2 * h);
+                num2 += (fd - g[i]) * (fd - g[i]);
+                den2 += std::max(fd * fd, g[i] * g[i]);
+            }
+            const double rel = std::sqrt(num2 / den2);
+            MESSAGE("relative error " << rel);
+            CHECK(rel <= 1e-6);
+        }
+    }
+}
+
+TEST_CASE("position term: a pose held still costs the cross-frame part nothing however wrong it is") {
+    const auto r = position_test::rig();
+    const std::size_t J = r.names.size(), In = 4, H = 5, Out = 3 * J + 1, B = 2, S = 5;
+    std::vector<float> mean, sd;
+    position_test::stats(Out, mean, sd);
+    const double wv = 300.0;
+    {
+        const train::PositionTerm term(r.names, r.parents, r.offsets, mean, sd, 0.0, train::default_position_joints(), wv);
+        train::detail::WorkerPool pool(1);
+        train::LstmDenseNet<double> net(nn::random_lstm_dense(In, H, Out, 23), 1);
+        for (auto& v : net.values()) v = 0.0;  // y = bias: the same prediction every frame
+        nn::detail::SplitMix64 rng{3};
+        for (std::size_t k = 0; k < Out; ++k) net.values()[net.layout().off_bd() + k] = rng.uniform(-1.0, 1.0);
+        train::TbpttEngine<double> e(net.layout(), B, S, pool);
+        Eigen::VectorXd target(static_cast<Eigen::Index>(Out));
+        for (Eigen::Index k = 0; k < target.size(); ++k) target[k] = rng.uniform(-1.0, 1.0);
+        for (Eigen::Index j = 0; j < e.inputs().cols(); ++j) {
+            for (Eigen::Index k = 0; k < e.inputs().rows(); ++k) e.inputs()(k, j) = rng.uniform(-1.5, 1.5);
+            e.targets().col(j) = target;
+            e.mask()[j] = 1.0;
+        }
+        e.resets().assign(B * S, 0);
+        std::vector<double> g(net.size());
+        e.set_position_term(&term);
+        const double with = e.run(net.values().data(), g.data()).value();
+        e.set_position_term(nullptr);
+        e.reset_state();
+        const double plain = e.run(net.values().data(), nullptr).value();
+        CHECK(plain > 0.0);
+        CHECK(with == doctest::Approx(plain).epsilon(1e-14));
+    }
+}
+
 TEST_CASE("position term: refused settings name the field and what was found") {
     const auto r = position_test::rig();
     const std::size_t J = r.names.size();
@@ -219,6 +334,8 @@ TEST_CASE("position term: refused settings name the field and what was found") {
                          doctest::Contains("the target skeleton has no joint 'LeftKnee'"), invalid_argument);
     CHECK_THROWS_WITH_AS(train::PositionTerm(r.names, r.parents, r.offsets, std::span<const float>(mean).first(6), sd, 1.0),
                          doctest::Contains("expected at least 36 output statistics"), invalid_argument);
+    CHECK_THROWS_WITH_AS(train::PositionTerm(r.names, r.parents, r.offsets, mean, sd, 1.0, train::default_position_joints(), -3.0),
+                         doctest::Contains("position_velocity_weight must be a finite number >= 0, found -3"), invalid_argument);
     // Weight 0 builds a term that is off: the engine then runs without it.
     const train::PositionTerm off(r.names, r.parents, r.offsets, mean, sd, 0.0);
     CHECK_FALSE(off.on());

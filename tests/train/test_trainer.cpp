@@ -299,8 +299,29 @@ TEST_CASE("trainer: the position term enters the updates and the dev loss, is re
     CHECK(t["position_weight"] == 50.0);
     CHECK(t["position_joints"] == nlohmann::json::array({"J1"}));
     CHECK_FALSE(plain.model_file().metadata.extra["training"].contains("position_weight"));
+    CHECK_FALSE(t.contains("position_velocity_weight"));
+
+    // The cross-frame part alone: its own updates, its own record, and the dev loss sees it too.
+    auto ov = o;
+    ov.loss.position_velocity_weight = 200.0;
+    ov.loss.position_joints = {"J1"};
+    train::Trainer v(ds, ov);
+    v.train();
+    CHECK(v.params().lstm.weight_hh != plain.params().lstm.weight_hh);
+    CHECK(v.params().lstm.weight_hh != a.params().lstm.weight_hh);
+    train::Trainer vcheck(ds, ov);
+    vcheck.set_params(plain.params());
+    CHECK(vcheck.dev_loss() > plain.dev_loss());
+    const auto mv = v.model_file();
+    const auto& tv = mv.metadata.extra["training"];
+    CHECK(tv["position_velocity_weight"] == 200.0);
+    CHECK_FALSE(tv.contains("position_weight"));
+    CHECK(tv["position_joints"] == nlohmann::json::array({"J1"}));
 
     auto bad = op;
+    bad.loss.position_velocity_weight = -1.0;
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(train::Trainer(ds, bad), "position_velocity_weight must be a finite number >= 0, found -1.000000");
+    bad = op;
     bad.loss.position_weight = -2.0;
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(train::Trainer(ds, bad), "position_weight must be a finite number >= 0, found -2.000000");
     bad = op;

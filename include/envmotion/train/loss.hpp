@@ -41,6 +41,13 @@ struct LossOptions {
     /// frame. It weighs a rotation's error by how far it moves the feet, which the rotation loss
     /// does not. 0 (the default, the paper's loss) = off; expmap outputs only.
     double position_weight = 0.0;
+    /// Weight of the position term's cross-frame part: per frame (after the first of its window
+    /// and of its sequence), position_velocity_weight * sum over position_joints of the squared
+    /// difference (metres) between the joint's frame-to-frame displacement in the prediction and
+    /// in the target, placed as above. It matches the legs' motion, not only their poses: a
+    /// stance foot moving back under the hips as fast as the root moves forward does not skate.
+    /// 0 (the default) = off; expmap outputs only.
+    double position_velocity_weight = 0.0;
     /// The joints the position term measures; empty = default_position_joints() (the legs of
     /// the lower-body MPJPE).
     std::vector<std::string> position_joints;

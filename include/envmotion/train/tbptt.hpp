@@ -114,9 +114,20 @@ public:
     }
     const Vector& velocity_weights() const noexcept { return velocity_weights_; }
     /// The position term (LossOptions::position_weight) added to every unpadded frame's loss,
-    /// with its gradient; nullptr (the default) or a term that is off = none. The engine keeps
-    /// the pointer: the term must outlive it or be unset.
-    void set_position_term(const PositionTerm* term) noexcept { position_ = (term && term->on()) ? term : nullptr; }
+    /// with its gradient, and its cross-frame part (position_velocity_weight) to every frame
+    /// whose predecessor in its stream is in the same window, as the velocity term; nullptr (the
+    /// default) or a term that is off = none. The engine keeps the pointer: the term must
+    /// outlive it or be unset. Allocates the position buffers when the cross-frame part is on.
+    void set_position_term(const PositionTerm* term) {
+        position_ = (term && term->on()) ? term : nullptr;
+        position_velocity_on_ = position_ && position_->velocity_on();
+        if (position_velocity_on_) {
+            const auto rows = static_cast<Eigen::Index>(3 * position_->measured_count()), cols = static_cast<Eigen::Index>(B_ * T_);
+            Pp_.setZero(rows, cols);
+            Pt_.setZero(rows, cols);
+            Pg_.setZero(rows, cols);
+        }
+    }
     const PositionTerm* position_term() const noexcept { return position_; }
     /// Dropout on the LSTM output before the dense layer (training only): with it on, run()
     /// computes y = Wd (h' * d) + bd with d = dropout_mask() [H x steps*batch], which the caller
@@ -232,9 +243,12 @@ private:
             const auto d = (Y_.col(j) - Tg_.col(j)).array();
             loss += static_cast<double>(m * (weights_.array() * d * d).sum());
             dY_.col(j).array() = (T(2) * m * inv_n) * weights_.array() * d;
-            if (position_) loss += static_cast<double>(m) * position_->add(Y_.col(j).data(), Tg_.col(j).data(), m * inv_n, dY_.col(j).data());
+            if (position_)
+                loss += static_cast<double>(m) * position_->add(Y_.col(j).data(), Tg_.col(j).data(), m * inv_n, dY_.col(j).data(),
+                                                                position_velocity_on_ ? Pp_.col(j).data() : nullptr,
+                                                                position_velocity_on_ ? Pt_.col(j).data() : nullptr);
         }
-        if (velocity_on_) loss += velocity_term(f0, nf, inv_n);
+        if (velocity_on_ || position_velocity_on_) loss += velocity_term(f0, nf, inv_n);
         partial_[p] = loss;
         if (grads == nullptr) return;
         pool_.barrier();
@@ -298,12 +312,18 @@ private:
     /// residual's frame-to-frame change, loss m_j m_{j-B} sum_k u_k v_jk^2. Its gradient reaches
     /// frame j from v_j and v_{j+B}, so every thread first turns its frames' dY (2 m w d / n, from
     /// the position term) back into residuals in R_, and after a barrier adds both contributions.
+    /// The position term's cross-frame part the same way on the measured joints' positions,
+    /// which the loss loop stored in Pp_ / Pt_ before the barrier: dL/dp of each frame into Pg_,
+    /// then through the frame's forward kinematics into its dY.
     double velocity_term(Eigen::Index f0, Eigen::Index nf, T inv_n) noexcept {
         using Eigen::Index;
         const Index B = static_cast<Index>(B_), N = static_cast<Index>(B_ * T_);
-        for (Index j = f0; j < f0 + nf; ++j) R_.col(j) = Y_.col(j) - Tg_.col(j);
+        if (velocity_on_)
+            for (Index j = f0; j < f0 + nf; ++j) R_.col(j) = Y_.col(j) - Tg_.col(j);
         pool_.barrier();
         double loss = 0.0;
+        if (position_velocity_on_) loss += position_velocity_term(f0, nf, inv_n);
+        if (!velocity_on_) return loss;
         const auto u = velocity_weights_.array();
         for (Index j = f0; j < f0 + nf; ++j) {
             if (has_predecessor(j)) {
@@ -320,12 +340,41 @@ private:
         return loss;
     }
 
+    double position_velocity_term(Eigen::Index f0, Eigen::Index nf, T inv_n) noexcept {
+        using Eigen::Index;
+        const Index B = static_cast<Index>(B_), N = static_cast<Index>(B_ * T_);
+        const double w = position_->velocity_weight(), in = static_cast<double>(inv_n);
+        double loss = 0.0;
+        for (Index j = f0; j < f0 + nf; ++j) {
+            auto g = Pg_.col(j);
+            g.setZero();
+            bool any = false;
+            if (has_predecessor(j)) {
+                const double mm = static_cast<double>(mask_[j] * mask_[j - B]);
+                const auto v = (Pp_.col(j) - Pp_.col(j - B)) - (Pt_.col(j) - Pt_.col(j - B));
+                loss += mm * w * v.squaredNorm();
+                g += (2.0 * mm * w * in) * v;
+                any = true;
+            }
+            if (j + B < N && has_predecessor(j + B)) {
+                const double mm = static_cast<double>(mask_[j + B] * mask_[j]);
+                g -= (2.0 * mm * w * in) * ((Pp_.col(j + B) - Pp_.col(j)) - (Pt_.col(j + B) - Pt_.col(j)));
+                any = true;
+            }
+            if (any) position_->add_position_gradient(Y_.col(j).data(), g.data(), T(1), dY_.col(j).data());
+        }
+        return loss;
+    }
+
     ParamLayout L_;
     std::size_t B_, T_;
     detail::WorkerPool& pool_;
     Matrix X_, Y_, Tg_, dY_, Gt_, dG_, C_, Cprev_, Hout_, Hprev_, dHo_, h_, c_, dhn_, dcn_;
     Matrix R_;       // residuals y - t (velocity term only)
     Matrix D_, Hd_;  // dropout mask and the masked LSTM output (dropout only)
+    // Measured joints' positions, predicted / target, and dL/dp (position velocity only).
+    Eigen::MatrixXd Pp_, Pt_, Pg_;
+    bool position_velocity_on_ = false;
     bool dropout_on_ = false;
     Vector mask_, weights_, velocity_weights_;
     bool velocity_on_ = false;

@@ -164,7 +164,8 @@ public:
         if (position_term_requested()) {
             position_ = std::make_unique<PositionTerm>(ds_.target_joints, ds_.target_parents, ds_.target_offsets, ds_.target_mean, ds_.target_std,
                                      o_.loss.position_weight,
-                                     o_.loss.position_joints.empty() ? default_position_joints() : o_.loss.position_joints);
+                                     o_.loss.position_joints.empty() ? default_position_joints() : o_.loss.position_joints,
+                                     o_.loss.position_velocity_weight);
             engine_->set_position_term(position_.get());
         }
         // Normalised copies of the data (network units).
@@ -504,8 +505,9 @@ public:
         t["root_height_weight"] = o_.loss.root_height_weight;
         if (!ds_.contact_targets.empty()) t["contact_weight"] = o_.loss.contact_weight;
         if (o_.loss.velocity_weight > 0.0) t["velocity_weight"] = o_.loss.velocity_weight;
-        if (o_.loss.position_weight > 0.0) {
-            t["position_weight"] = o_.loss.position_weight;
+        if (o_.loss.position_weight > 0.0 || o_.loss.position_velocity_weight > 0.0) {
+            if (o_.loss.position_weight > 0.0) t["position_weight"] = o_.loss.position_weight;
+            if (o_.loss.position_velocity_weight > 0.0) t["position_velocity_weight"] = o_.loss.position_velocity_weight;
             t["position_joints"] = o_.loss.position_joints.empty() ? default_position_joints() : o_.loss.position_joints;
         }
         if (o_.pose_noise > 0.0) t["pose_noise"] = o_.pose_noise;
@@ -541,7 +543,9 @@ private:
         return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
     }
 
-    bool position_term_requested() const noexcept { return o_.loss.position_weight != 0.0 || !o_.loss.position_joints.empty(); }
+    bool position_term_requested() const noexcept {
+        return o_.loss.position_weight != 0.0 || o_.loss.position_velocity_weight != 0.0 || !o_.loss.position_joints.empty();
+    }
 
     void validate() const {
         auto bad = [](const std::string& what) { ENVMOTION_THROW(invalid_argument, "train::Trainer: " + what); };
