@@ -57,6 +57,25 @@ inline void stats(std::size_t n, std::vector<float>& mean, std::vector<float>& s
     }
 }
 
+/// Relative error sqrt(sum (fd - g)^2 / sum max(fd^2, g^2)) of the analytic gradient g against
+/// central differences of loss_at(p, nullptr), over every third parameter (all tensors).
+template <class LossAt>
+double gradient_error(std::vector<double>& p, const std::vector<double>& g, LossAt&& loss_at) {
+    double num2 = 0.0, den2 = 0.0;
+    for (std::size_t i = 0; i < p.size(); i += 3) {
+        const double h = 1e-6 * std::max(1.0, std::abs(p[i])), saved = p[i];
+        p[i] = saved + h;
+        const double lp = loss_at(p, nullptr);
+        p[i] = saved - h;
+        const double lm = loss_at(p, nullptr);
+        p[i] = saved;
+        const double fd = (lp - lm) / (2 * h);
+        num2 += (fd - g[i]) * (fd - g[i]);
+        den2 += std::max(fd * fd, g[i] * g[i]);
+    }
+    return std::sqrt(num2 / den2);
+}
+
 }  // namespace position_test
 
 TEST_CASE("position term: forward kinematics equals the skeleton module's, hips-relative") {
@@ -189,19 +208,7 @@ TEST_CASE("position term: the engine adds it to every unpadded frame, gradient c
         for (Eigen::Index j = 0; j < e.outputs().cols(); ++j)
             if (e.mask()[j] != 0.0) expected += term.add(e.outputs().col(j).data(), e.targets().col(j).data(), 1.0, scratch.data());
         CHECK(with - plain == doctest::Approx(expected / static_cast<double>(B * S - 1)).epsilon(1e-12));
-        double num2 = 0.0, den2 = 0.0;
-        for (std::size_t i = 0; i < p.size(); i += 3) {  // every third parameter, all tensors
-            const double h = 1e-6 * std::max(1.0, std::abs(p[i])), saved = p[i];
-            p[i] = saved + h;
-            const double lp = loss_at(p, nullptr);
-            p[i] = saved - h;
-            const double lm = loss_at(p, nullptr);
-            p[i] = saved;
-            const double fd = (lp - lm) / (2 * h);
-            num2 += (fd - g[i]) * (fd - g[i]);
-            den2 += std::max(fd * fd, g[i] * g[i]);
-        }
-        const double rel = std::sqrt(num2 / den2);
+        const double rel = position_test::gradient_error(p, g, loss_at);
         MESSAGE("relative error " << rel);
         CHECK(rel <= 1e-6);
         e.set_position_term(nullptr);
@@ -272,19 +279,7 @@ TEST_CASE("position term: the cross-frame part matches the legs' frame-to-frame 
             CHECK(pairs == B * (S - 1) - 1 - 1);  // 8 pairs, less the padded last frame's one, less the reset's one
             CHECK(expected > 0.0);
             CHECK(with - base == doctest::Approx(expected / static_cast<double>(B * S - 1)).epsilon(1e-12));
-            double num2 = 0.0, den2 = 0.0;
-            for (std::size_t i = 0; i < p.size(); i += 3) {
-                const double h = 1e-6 * std::max(1.0, std::abs(p[i])), saved = p[i];
-                p[i] = saved + h;
-                const double lp = loss_at(p, nullptr);
-                p[i] = saved - h;
-                const double lm = loss_at(p, nullptr);
-                p[i] = saved;
-                const double fd = (lp - lm) / (2 * h);
-                num2 += (fd - g[i]) * (fd - g[i]);
-                den2 += std::max(fd * fd, g[i] * g[i]);
-            }
-            const double rel = std::sqrt(num2 / den2);
+            const double rel = position_test::gradient_error(p, g, loss_at);
             MESSAGE("relative error " << rel);
             CHECK(rel <= 1e-6);
         }
