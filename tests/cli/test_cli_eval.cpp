@@ -16,7 +16,7 @@ TEST_CASE("eval: rows with driver options on a recorded take that walks 3 m into
     const std::string take = envmotion::test::repo_path("examples/data/wavehand_upper.csv") + "|" + envmotion::test::repo_path("examples/scenes/corridor.json") + "|polyline:1.0:0,0;0,3";
     // A row whose PATH:OPTIONS is longer than a file name may be (255 bytes): the library's own
     // values of ten foot-lock fields default.emw does not declare, so it drives as "default" does.
-    const std::string same = "foot-lock.contact_on=0.6,foot-lock.contact_off=0.4,foot-lock.height_on=0.035,foot-lock.height_off=0.06,"
+    const std::string same = "foot-lock.max_root_distance=0.6,foot-lock.contact_off=0.4,foot-lock.height_on=0.035,foot-lock.height_off=0.06,"
                              "foot-lock.ground_rise=0.05,foot-lock.speed_on=0.8,foot-lock.speed_off=1.6,foot-lock.blend_in_frames=2,"
                              "foot-lock.step_frames=6,foot-lock.step_lift_share=0.2";
     const auto r = run_cli("eval --no-dev --model 'net=" + envmotion::test::repo_path("examples/models/default.emw") + ":network-only,no-ground' --model " +

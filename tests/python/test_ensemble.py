@@ -91,7 +91,8 @@ def test_the_command_line(tmp_path, torch):
 
 def test_the_shipped_default_is_four_members_of_the_speed_copy_recipe():
     """examples/models/default.emw = ensemble(seeds 1-4 of fast.emw's recipe trained on the build with
-    speed copies, --time-warp 0.75,0.87,1.15,1.3, and the position term, --position-weight 100), declaring its foot-lock settings (examples/models/README.md)."""
+    speed copies, --time-warp 0.75,0.87,1.15,1.3, and the position term, --position-weight 100
+    --position-velocity-weight 3000), declaring its foot-lock settings (examples/models/README.md)."""
     from conftest import SOURCE
     models = os.path.join(SOURCE, "examples", "models")
     sd, meta, _, dtype = emw.read_model(os.path.join(models, "default.emw"))
@@ -104,8 +105,9 @@ def test_the_shipped_default_is_four_members_of_the_speed_copy_recipe():
         t = m["training"]
         assert (t["hidden"], t["epochs"], t["batch"], t["window"], t["lr"], t["velocity_weight"], t["packing"]) == \
             (256, 30, 16, 30, 0.003, 8.0, "even")
-        # The position term on the legs (stop 36), weight 100.
+        # The position term on the legs (stop 36), weight 100, and its cross-frame part (stop 37), 3000.
         assert t["position_weight"] == 100.0
+        assert t["position_velocity_weight"] == 3000.0
         assert t["position_joints"] == ["LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase",
                                         "RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"]
         # The speed copies: each take once more per factor, 1/f as long -> 1 + sum(1/f) = 5.12 x fast.emw's frames.
@@ -114,11 +116,11 @@ def test_the_shipped_default_is_four_members_of_the_speed_copy_recipe():
         assert abs(ratio - (1 + 1 / 0.75 + 1 / 0.87 + 1 / 1.15 + 1 / 1.3)) < 0.05, ratio
     # Its own foot-lock settings (blend-out 3 frames in joint space, swing clearance 2 cm, stance drift 25 cm
     # and turn 0.8 rad, stance follow 0.1 m/s beyond 3 cm, heel-off follow up to 0.999 x leg length and at
-    # most 0.8 rad) and its own filter (the rotations' lag compensation 0.6; fast.emw's 0.4 is not taken over).
+    # most 0.8 rad, the lock engaging at contact 0.5, stop 37) and its own filter (the rotations' lag compensation 1.0; fast.emw's 0.4 is not taken over).
     assert meta["foot_lock"] == {"blend_out_frames": 3, "swing_clearance": 0.02, "max_drift": 0.25, "max_turn": 0.8,
                                  "follow_speed": 0.1, "follow_radius": 0.03, "heel_off_follow": 0.999,
-                                 "heel_off_max_angle": 0.8, "blend_rotations": True}
-    assert meta["smoothing"]["rotations"]["lag_compensation"] == 0.6
+                                 "heel_off_max_angle": 0.8, "blend_rotations": True, "contact_on": 0.5}
+    assert meta["smoothing"]["rotations"]["lag_compensation"] == 1.0
     assert fast_meta["smoothing"]["rotations"]["lag_compensation"] == 0.4 and "foot_lock" not in fast_meta
     h, kh = 256, 1024
     assert emw.dims_of(sd) == (113, kh, 96)
