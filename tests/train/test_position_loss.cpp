@@ -57,6 +57,18 @@ inline void stats(std::size_t n, std::vector<float>& mean, std::vector<float>& s
     }
 }
 
+/// A window of B streams x S steps: random inputs in [-1.5, 1.5] and targets in [-1, 1], every
+/// frame unpadded but stream 0's last (a padded frame), no sequence starting inside.
+inline void fill_window(train::TbpttEngine<double>& e, nn::detail::SplitMix64& rng, std::size_t B, std::size_t S) {
+    for (Eigen::Index j = 0; j < e.inputs().cols(); ++j) {
+        for (Eigen::Index k = 0; k < e.inputs().rows(); ++k) e.inputs()(k, j) = rng.uniform(-1.5, 1.5);
+        for (Eigen::Index k = 0; k < e.targets().rows(); ++k) e.targets()(k, j) = rng.uniform(-1.0, 1.0);
+        e.mask()[j] = 1.0;
+    }
+    e.mask()[static_cast<Eigen::Index>((S - 1) * B)] = 0.0;
+    e.resets().assign(B * S, 0);
+}
+
 /// Relative error sqrt(sum (fd - g)^2 / sum max(fd^2, g^2)) of the analytic gradient g against
 /// central differences of loss_at(p, nullptr), over every third parameter (all tensors).
 template <class LossAt>
@@ -186,13 +198,7 @@ TEST_CASE("position term: the engine adds it to every unpadded frame, gradient c
         nn::detail::SplitMix64 rng{4};
         for (auto& v : net.values()) v = 1.5 * v + rng.uniform(-1e-3, 1e-3);
         train::TbpttEngine<double> e(net.layout(), B, S, pool);
-        for (Eigen::Index j = 0; j < e.inputs().cols(); ++j) {
-            for (Eigen::Index k = 0; k < e.inputs().rows(); ++k) e.inputs()(k, j) = rng.uniform(-1.5, 1.5);
-            for (Eigen::Index k = 0; k < e.targets().rows(); ++k) e.targets()(k, j) = rng.uniform(-1.0, 1.0);
-            e.mask()[j] = 1.0;
-        }
-        e.mask()[static_cast<Eigen::Index>((S - 1) * B)] = 0.0;  // a padded frame
-        e.resets().assign(B * S, 0);
+        position_test::fill_window(e, rng, B, S);
         std::vector<double> p = net.values(), g(net.size());
         auto loss_at = [&](const std::vector<double>& q, double* grads) {
             e.reset_state();
@@ -246,14 +252,8 @@ TEST_CASE("position term: the cross-frame part matches the legs' frame-to-frame 
             nn::detail::SplitMix64 rng{9};
             for (auto& v : net.values()) v = 1.5 * v + rng.uniform(-1e-3, 1e-3);
             train::TbpttEngine<double> e(net.layout(), B, S, pool);
-            for (Eigen::Index j = 0; j < e.inputs().cols(); ++j) {
-                for (Eigen::Index k = 0; k < e.inputs().rows(); ++k) e.inputs()(k, j) = rng.uniform(-1.5, 1.5);
-                for (Eigen::Index k = 0; k < e.targets().rows(); ++k) e.targets()(k, j) = rng.uniform(-1.0, 1.0);
-                e.mask()[j] = 1.0;
-            }
-            e.mask()[static_cast<Eigen::Index>((S - 1) * B)] = 0.0;  // a padded frame: neither pair it is in counts
-            e.resets().assign(B * S, 0);
-            e.resets()[2 * B + 1] = 1;  // stream 1 starts a new sequence at step 2: no pair across it
+            position_test::fill_window(e, rng, B, S);  // the padded frame: the one pair it ends does not count
+            e.resets()[2 * B + 1] = 1;                 // stream 1 starts a new sequence at step 2: no pair across it
             std::vector<double> p = net.values(), g(net.size());
             auto loss_at = [&](const std::vector<double>& q, double* grads) {
                 e.reset_state();
