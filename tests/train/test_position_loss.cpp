@@ -292,31 +292,29 @@ TEST_CASE("position term: a pose held still costs the cross-frame part nothing h
     std::vector<float> mean, sd;
     position_test::stats(Out, mean, sd);
     const double wv = 300.0;
-    {
-        const train::PositionTerm term(r.names, r.parents, r.offsets, mean, sd, 0.0, train::default_position_joints(), wv);
-        train::detail::WorkerPool pool(1);
-        train::LstmDenseNet<double> net(nn::random_lstm_dense(In, H, Out, 23), 1);
-        for (auto& v : net.values()) v = 0.0;  // y = bias: the same prediction every frame
-        nn::detail::SplitMix64 rng{3};
-        for (std::size_t k = 0; k < Out; ++k) net.values()[net.layout().off_bd() + k] = rng.uniform(-1.0, 1.0);
-        train::TbpttEngine<double> e(net.layout(), B, S, pool);
-        Eigen::VectorXd target(static_cast<Eigen::Index>(Out));
-        for (Eigen::Index k = 0; k < target.size(); ++k) target[k] = rng.uniform(-1.0, 1.0);
-        for (Eigen::Index j = 0; j < e.inputs().cols(); ++j) {
-            for (Eigen::Index k = 0; k < e.inputs().rows(); ++k) e.inputs()(k, j) = rng.uniform(-1.5, 1.5);
-            e.targets().col(j) = target;
-            e.mask()[j] = 1.0;
-        }
-        e.resets().assign(B * S, 0);
-        std::vector<double> g(net.size());
-        e.set_position_term(&term);
-        const double with = e.run(net.values().data(), g.data()).value();
-        e.set_position_term(nullptr);
-        e.reset_state();
-        const double plain = e.run(net.values().data(), nullptr).value();
-        CHECK(plain > 0.0);
-        CHECK(with == doctest::Approx(plain).epsilon(1e-14));
+    const train::PositionTerm term(r.names, r.parents, r.offsets, mean, sd, 0.0, train::default_position_joints(), wv);
+    train::detail::WorkerPool pool(1);
+    train::LstmDenseNet<double> net(nn::random_lstm_dense(In, H, Out, 23), 1);
+    for (auto& v : net.values()) v = 0.0;  // y = bias: the same prediction every frame
+    nn::detail::SplitMix64 rng{3};
+    for (std::size_t k = 0; k < Out; ++k) net.values()[net.layout().off_bd() + k] = rng.uniform(-1.0, 1.0);
+    train::TbpttEngine<double> e(net.layout(), B, S, pool);
+    Eigen::VectorXd target(static_cast<Eigen::Index>(Out));
+    for (Eigen::Index k = 0; k < target.size(); ++k) target[k] = rng.uniform(-1.0, 1.0);
+    for (Eigen::Index j = 0; j < e.inputs().cols(); ++j) {
+        for (Eigen::Index k = 0; k < e.inputs().rows(); ++k) e.inputs()(k, j) = rng.uniform(-1.5, 1.5);
+        e.targets().col(j) = target;
+        e.mask()[j] = 1.0;
     }
+    e.resets().assign(B * S, 0);
+    std::vector<double> g(net.size());
+    e.set_position_term(&term);
+    const double with = e.run(net.values().data(), g.data()).value();
+    e.set_position_term(nullptr);
+    e.reset_state();
+    const double plain = e.run(net.values().data(), nullptr).value();
+    CHECK(plain > 0.0);
+    CHECK(with == doctest::Approx(plain).epsilon(1e-14));
 }
 
 TEST_CASE("position term: refused settings name the field and what was found") {

@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstddef>
@@ -92,7 +93,6 @@ public:
             parent_.push_back(parents[j] < 0 ? -1 : slot[static_cast<std::size_t>(parents[j])]);
             offset_.push_back(Eigen::Vector3d(offsets[j][0], offsets[j][1], offsets[j][2]));
             measured_.push_back(meas[j]);
-            if (meas[j]) ++measured_count_;
             for (std::size_t k = 0; k < 3; ++k) {
                 mean_.push_back(mean[3 * j + k]);
                 std_.push_back(std[3 * j + k]);
@@ -108,7 +108,7 @@ public:
     /// Skeleton indices of the joints that enter (the measured ones and their ancestors).
     const std::vector<std::size_t>& joints() const noexcept { return joint_; }
     /// How many joints are measured: add() writes 3 x this many values per position buffer.
-    std::size_t measured_count() const noexcept { return measured_count_; }
+    std::size_t measured_count() const noexcept { return static_cast<std::size_t>(std::count(measured_.begin(), measured_.end(), 1)); }
 
     /// Positions of the chain joints (in joints() order) for normalised outputs y.
     template <class T>
@@ -235,7 +235,6 @@ private:
     }
 
     double weight_ = 0.0, velocity_weight_ = 0.0;
-    std::size_t measured_count_ = 0;
     std::vector<std::size_t> joint_;
     std::vector<int> parent_;
     std::vector<Eigen::Vector3d> offset_;
