@@ -788,7 +788,7 @@ int eval_cmd(Args& a) {
               "take's expected label; crouched under ceiling / upright in open = takes whose label is right in more than half of their "
               "ceiling / open frames; onset lag = first frame of >= 5 crouched frames minus the first frame under the ceiling (negative = "
               "early); exit lag = first frame of >= 5 upright frames after it minus the first frame past the ceiling (positive = stays "
-              "down past the edge); lower-body lag = shift (+-10 frames) maximising the cross-correlation of the hips-relative leg "
+              "down past the edge; a take still down at its end counts its frames past the edge, the least its lag can be); lower-body lag = shift (+-10 frames) maximising the cross-correlation of the hips-relative leg "
               "positions (positive = late).\n\n";
     }
     if (!recorded.empty()) {

@@ -18391,10 +18391,13 @@ struct CrouchTiming {
     /// nullopt: never down under this ceiling.
     std::optional<double> onset;
     /// up frame - leave frame: leave = the first frame after the ceiling's run, up = the first
-    /// frame after the onset that starts `hold` consecutive upright frames. Positive = still down
-    /// after leaving (in time); negative = up under the ceiling. nullopt: no onset, or still down
-    /// at the end of the clip.
+    /// frame after the onset that starts `hold` consecutive upright frames (fewer at the clip's
+    /// end). Positive = still down after leaving (in time); negative = up under the ceiling. Still
+    /// down at the clip's last frame: F - leave, the least the lag can be (`exit_censored`), so a
+    /// take that never stands up counts at least as late as its end instead of leaving the mean.
+    /// nullopt: no onset, or down to the end of a ceiling that lasts to the clip's end.
     std::optional<double> exit;
+    bool exit_censored = false;  ///< exit is a lower bound: still down at the end of the clip
 };
 
 /// CrouchTiming from a per-frame crouch label (non-zero = crouched) and ceiling heights (finite =
@@ -18424,7 +18427,9 @@ inline CrouchTiming crouch_timing(std::span<const unsigned char> crouched, std::
     t.onset = double(onset) - double(edge);
     std::size_t up = onset + 1;
     while (up < F && !run(up, false)) ++up;
-    if (up < F) t.exit = double(up) - double(leave);
+    if (up == F && leave == F) return t;
+    t.exit = double(up) - double(leave);
+    t.exit_censored = up == F;
     return t;
 }
 

@@ -285,13 +285,27 @@ TEST_CASE("definitions: crouch onset and exit relative to the ceiling's edges") 
     t = crouch_timing(label(23, 36), ceiling);
     CHECK(t.onset == std::optional<double>(3));
     CHECK(t.exit == std::optional<double>(-4));
-    // Never down; down to the end of the clip; no ceiling.
+    CHECK(!t.exit_censored);
+    // Never down; down to the end of the clip (the exit counts as F - leave = 20, a lower bound);
+    // up for the last 3 frames only (a run cut by the clip's end counts: 57 - 40); no ceiling.
     t = crouch_timing(label(0, 0), ceiling);
     CHECK(!t.onset);
     CHECK(!t.exit);
     t = crouch_timing(label(18, F), ceiling);
     CHECK(t.onset == std::optional<double>(-2));
+    CHECK(t.exit == std::optional<double>(20));
+    CHECK(t.exit_censored);
+    t = crouch_timing(label(18, 57), ceiling);
+    CHECK(t.exit == std::optional<double>(17));
+    CHECK(!t.exit_censored);
+    // A ceiling that lasts to the clip's end: nothing to leave while down; up under it is negative.
+    std::vector<double> to_end(F, kNaN);
+    for (std::size_t f = 20; f < F; ++f) to_end[f] = 1.2;
+    t = crouch_timing(label(18, F), to_end);
+    CHECK(t.onset == std::optional<double>(-2));
     CHECK(!t.exit);
+    t = crouch_timing(label(18, 50), to_end);
+    CHECK(t.exit == std::optional<double>(-10));
     CHECK(!crouch_timing(c, std::vector<double>(F, kNaN)).has_ceiling);
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(crouch_timing(c, std::vector<double>(3, kNaN)), "expected 60 ceiling heights (one per frame), found 3");
 }
