@@ -452,6 +452,29 @@ TEST_CASE("definitions: evaluate, evaluate_motion, combine, JSON and the tables"
     older["definitions"].erase("posture_vs_ground_truth");
     CHECK(eval_metrics_from_json(older).quality.posture_vs_gt.frames() == 0);
     CHECK(back.quality.posture_vs_gt.frames() == 60);
+    // A lower-bound exit is counted as such through combine and JSON; reports from before the
+    // count read back with none; more than the takes is refused.
+    TakeMean censored_exits;
+    censored_exits.add(20.0, true);
+    censored_exits.add(17.0);
+    censored_exits.add(std::nullopt, true);  // no value: neither a take nor a lower bound
+    CHECK(censored_exits.takes == 2);
+    CHECK(censored_exits.censored == 1);
+    auto two = back;
+    two.quality.exit_lag = censored_exits;
+    const std::vector<EvalMetrics> pair{two, two};
+    const auto joined = combine(pair);
+    CHECK(joined.quality.exit_lag.takes == 4);
+    CHECK(joined.quality.exit_lag.censored == 2);
+    const auto jc = to_json(joined);
+    CHECK(jc["definitions"]["crouch_exit_lag_frames"]["predicted"]["censored"] == 2);
+    CHECK(eval_metrics_from_json(nlohmann::ordered_json::parse(jc.dump())).quality.exit_lag.censored == 2);
+    auto uncounted = jc;
+    uncounted["definitions"]["crouch_exit_lag_frames"]["predicted"].erase("censored");
+    CHECK(eval_metrics_from_json(uncounted).quality.exit_lag.censored == 0);
+    auto too_many = jc;
+    too_many["definitions"]["crouch_exit_lag_frames"]["predicted"]["censored"] = 5u;
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(eval_metrics_from_json(too_many), "crouch_exit_lag_frames.predicted.censored: expected at most takes (4), found 5");
 
     // Tables.
     const std::vector<AblationRow> rows{{"model", c, m2, m}};

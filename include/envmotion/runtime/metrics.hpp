@@ -651,11 +651,15 @@ PenetrationResult head_joint_penetration(const skeleton::Skeleton<T>& s, const M
 struct TakeMean {
     double sum = 0;
     std::size_t takes = 0;
+    /// Of `takes`, those whose value is a lower bound (CrouchTiming::exit_censored: still down at
+    /// the clip's end), so a reader can tell a mean that includes them.
+    std::size_t censored = 0;
     double mean() const noexcept { return detail::ratio(sum, double(takes)); }
-    void add(std::optional<double> v) noexcept {
+    void add(std::optional<double> v, bool lower_bound = false) noexcept {
         if (v && std::isfinite(*v)) {
             sum += *v;
             ++takes;
+            if (lower_bound) ++censored;
         }
     }
 };
@@ -955,8 +959,8 @@ EvalMetrics evaluate(const skeleton::Skeleton<T>& s, const JointGroups& g, const
     q.penetration_gt = b.penetration;
     q.onset_lag.add(a.timing.onset);
     q.onset_lag_gt.add(b.timing.onset);
-    q.exit_lag.add(a.timing.exit);
-    q.exit_lag_gt.add(b.timing.exit);
+    q.exit_lag.add(a.timing.exit, a.timing.exit_censored);
+    q.exit_lag_gt.add(b.timing.exit, b.timing.exit_censored);
     if (const auto lag = lower_body_lag(s, pred, gt, o.max_lag)) q.lower_lag.add(double(*lag));
     // b.down: the ground truth's own crouched/upright class, the label of posture_vs_gt (filled,
     // like its crouch timing, whenever the take has a ceiling).
@@ -1004,7 +1008,7 @@ EvalMetrics evaluate_motion(const skeleton::Skeleton<T>& s, const MotionView<T>&
     }
     q.penetration = a.penetration;
     q.onset_lag.add(a.timing.onset);
-    q.exit_lag.add(a.timing.exit);
+    q.exit_lag.add(a.timing.exit, a.timing.exit_censored);
     detail::take_counts(q, m.posture, nullptr);
     return m;
 }
@@ -1045,6 +1049,7 @@ inline SpeedStat pool_speeds(std::span<const EvalMetrics> parts, SpeedStat Quali
 inline void add_take_mean(TakeMean& to, const TakeMean& x) noexcept {
     to.sum += x.sum;
     to.takes += x.takes;
+    to.censored += x.censored;
 }
 
 inline PenetrationResult combine_penetration(std::span<const EvalMetrics> parts, bool gt, bool quality = false) {
@@ -1204,7 +1209,7 @@ inline nlohmann::ordered_json speed_json(const SpeedStat& s) {
     return {{"median", num_or_null(s.median)}, {"samples", s.count}};
 }
 inline nlohmann::ordered_json take_mean_json(const TakeMean& t) {
-    return {{"mean", num_or_null(t.mean())}, {"sum", t.sum}, {"takes", t.takes}};
+    return {{"mean", num_or_null(t.mean())}, {"sum", t.sum}, {"takes", t.takes}, {"censored", t.censored}};
 }
 inline nlohmann::ordered_json quality_json(const QualityMetrics& q) {
     nlohmann::ordered_json j;
@@ -1266,6 +1271,11 @@ inline TakeMean take_mean_from(const nlohmann::ordered_json& j, const std::strin
     TakeMean t;
     t.sum = num_from(j, "sum", w);
     t.takes = count_from(j, "takes", w);
+    // Absent in reports from before stop 39: none counted as lower bounds.
+    t.censored = j.contains("censored") ? count_from(j, "censored", w) : 0;
+    if (t.censored > t.takes)
+        ENVMOTION_THROW(parse_error, "metrics JSON: " + w + ".censored: expected at most takes (" + std::to_string(t.takes) + "), found " +
+                                         std::to_string(t.censored));
     return t;
 }
 inline PenetrationResult penetration_from(const nlohmann::ordered_json& j, const std::string& w);
@@ -1335,8 +1345,9 @@ inline PenetrationResult penetration_from(const nlohmann::ordered_json& j, const
 ///                       {median, samples}, ground_truth}, path_speed_m_per_s: {median, samples},
 ///                       stop_toe_speed_m_per_s: {takes, predicted, ground_truth}, ceiling_penetration:
 ///                       {predicted, ground_truth}, crouch_onset_lag_frames / crouch_exit_lag_frames:
-///                       {predicted: {mean, sum, takes}, ground_truth}, lower_body_lag_frames: {mean, sum,
-///                       takes}, takes: {ceiling, crouched, crouched_ground_truth, open, upright,
+///                       {predicted: {mean, sum, takes, censored}, ground_truth} (censored: takes whose
+///                       exit is a lower bound, still down at the clip's end), lower_body_lag_frames:
+///                       {mean, sum, takes, censored}, takes: {ceiling, crouched, crouched_ground_truth, open, upright,
 ///                       upright_ground_truth}}}
 inline nlohmann::ordered_json to_json(const EvalMetrics& m) {
     using detail::num_or_null;
