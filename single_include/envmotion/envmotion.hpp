@@ -9916,7 +9916,7 @@ std::size_t frames_revisiting_ceiling(std::span<const math::Vec3<T>> path, const
 #endif
 // ---- end include/envmotion/dataset/scene_gen.hpp ----
 // ---- begin include/envmotion/runtime/locomotion.hpp ----
-// runtime locomotion features: root speed / turn rate / path look-ahead / ceiling ahead in the heading frame, shared by dataset and driver.
+// runtime locomotion features: root speed / turn rate / path look-ahead / ceiling ahead and behind in the heading frame, shared by dataset and driver.
 #ifndef ENVMOTION_RUNTIME_LOCOMOTION_HPP
 #define ENVMOTION_RUNTIME_LOCOMOTION_HPP
 
@@ -9950,11 +9950,26 @@ enum class LocomotionFeature : std::uint8_t {
     ceiling_0,       ///< 1 if a scene box overlaps the head column above the look-ahead point 0, else 0
     ceiling_1,
     ceiling_2,
+    /// 1 if a scene box overlaps the head column above the point behind_metres[0] back along the
+    /// path the root has travelled (LocomotionTracker::point_behind), else 0: whether the body has
+    /// cleared a ceiling it walked under. Optional: datasets add them with
+    /// DatasetOptions::ceiling_behind, models that list them get them.
+    ceiling_behind_0,
+    ceiling_behind_1,
+    ceiling_behind_2,
 };
-inline constexpr std::size_t locomotion_feature_count = 12;
+inline constexpr std::size_t locomotion_feature_count = 15;
+/// The features `dataset build --locomotion` gives (speed, turn rate, look-ahead, ceiling ahead):
+/// the first 12 in enum order; the ceiling-behind ones follow with --ceiling-behind.
+inline constexpr std::size_t locomotion_base_feature_count = 12;
+inline constexpr std::size_t ceiling_behind_count = locomotion_feature_count - locomotion_base_feature_count;
 
 /// Path look-ahead times (seconds after the current frame).
 inline constexpr std::array<float, 3> lookahead_seconds{0.25f, 0.5f, 1.0f};
+/// Ceiling-behind distances (metres of travelled path, arc length, before the current root).
+/// A distance, not a time: whether the body has cleared a ceiling depends on how far it has
+/// walked past the edge, at any speed.
+inline constexpr std::array<float, ceiling_behind_count> behind_metres{0.25f, 0.5f, 0.75f};
 /// Velocity and turn rate are finite differences over this window (a box filter of the
 /// per-frame velocity: 6 frames at 30 fps). Short enough that a stop reads 0 m/s 0.2 s later,
 /// long enough to average most of the root's per-step sway in mocap.
@@ -9970,7 +9985,8 @@ inline constexpr float ceiling_radius = 0.2f;
 inline constexpr std::array<std::string_view, locomotion_feature_count> locomotion_feature_names{
     "speed_forward",       "speed_sideways",     "turn_rate",         "ahead_0.25s_x",
     "ahead_0.25s_z",       "ahead_0.5s_x",       "ahead_0.5s_z",      "ahead_1s_x",
-    "ahead_1s_z",          "ceiling_ahead_0.25s", "ceiling_ahead_0.5s", "ceiling_ahead_1s"};
+    "ahead_1s_z",          "ceiling_ahead_0.25s", "ceiling_ahead_0.5s", "ceiling_ahead_1s",
+    "ceiling_behind_0.25m", "ceiling_behind_0.5m", "ceiling_behind_0.75m"};
 
 inline std::optional<LocomotionFeature> parse_locomotion_feature(std::string_view name) noexcept {
     for (std::size_t i = 0; i < locomotion_feature_count; ++i)
@@ -10026,7 +10042,8 @@ inline float ceiling_ahead(const sensor::BoxBvh<float>& bvh, float x, float z, f
 /// The root's recent floor positions and headings (a fixed ring, no allocation), giving the
 /// velocity and turn rate as finite differences over the last min(window, frames seen - 1)
 /// frames: (p_now - p_then) / (k / fps). 0 before the second frame. Headings are unwrapped
-/// (successive differences wrapped to [-pi, pi]).
+/// (successive differences wrapped to [-pi, pi]). Also the point a given arc length back along
+/// the travelled path (point_behind).
 class LocomotionTracker {
 public:
     static constexpr std::size_t max_window = 63;
@@ -10046,10 +10063,10 @@ public:
             const Entry& last = ring_[(count_ - 1) % ring_.size()];
             float d = heading - last.wrapped;
             d = std::remainder(d, 6.283185307179586f);
-            Entry e{x, z, last.heading + d, heading};
+            Entry e{x, z, last.heading + d, heading, std::hypot(x - last.x, z - last.z)};
             ring_[count_ % ring_.size()] = e;
         } else {
-            ring_[0] = Entry{x, z, heading, heading};
+            ring_[0] = Entry{x, z, heading, heading, 0.0f};
         }
         ++count_;
     }
@@ -10070,9 +10087,31 @@ public:
         return (at(0).heading - at(k).heading) * static_cast<float>(fps_ / static_cast<double>(k));
     }
 
+    /// The floor point (x, z) `metres` of arc length back along the path of the frames pushed
+    /// (straight lines between frames, interpolated within one). Fewer metres travelled in the
+    /// ring (max_window + 1 frames) or since reset(): the oldest point kept, so a root that has
+    /// not moved gives its own position. {0, 0} before the first push.
+    std::array<float, 2> point_behind(float metres) const noexcept {
+        if (count_ == 0) return {0.0f, 0.0f};
+        const std::size_t kept = std::min(count_, ring_.size());
+        float travelled = 0.0f;
+        for (std::size_t back = 0; back + 1 < kept; ++back) {
+            const Entry& a = at(back);  // newer end of the segment back .. back + 1
+            if (travelled + a.step >= metres && a.step > 0.0f) {
+                const Entry& b = at(back + 1);
+                const float t = (metres - travelled) / a.step;
+                return {a.x + (b.x - a.x) * t, a.z + (b.z - a.z) * t};
+            }
+            travelled += a.step;
+        }
+        const Entry& oldest = at(kept - 1);
+        return {oldest.x, oldest.z};
+    }
+
 private:
     struct Entry {
         float x = 0, z = 0, heading = 0, wrapped = 0;
+        float step = 0;  ///< distance from the previous frame's point (0 for the first)
     };
     std::size_t span() const noexcept { return count_ == 0 ? 0 : std::min(window_, count_ - 1); }
     /// The entry `back` frames before the newest.
@@ -10298,6 +10337,10 @@ struct DatasetOptions {
     /// ahead at those points), from the target's root path and smoothed hip heading through the
     /// same runtime::LocomotionTracker the driver uses. Off = the paper's inputs.
     bool locomotion = false;
+    /// With `locomotion`: also the 3 ceiling-behind inputs (ceiling_behind_0.25m / 0.5m / 0.75m,
+    /// runtime::behind_metres: the head column above the point that far back along the root's
+    /// travelled path) after the 12. Needs `locomotion`.
+    bool ceiling_behind = false;
     /// Foot-contact targets after the root height: contact_left, contact_right in {0, 1} (see contact_labels).
     bool contacts = false;
     double contact_height = 0.05;  ///< metres above the clip's floor for that joint
@@ -10468,12 +10511,13 @@ std::vector<float> contact_labels(const skeleton::Clip<T>& clip, double height =
 }
 
 namespace detail {
-/// Appends the 12 locomotion inputs of target frame tf (runtime::LocomotionFeature order);
-/// `tracker` must have been pushed this frame's root already. path: floor points per frame.
+/// Appends the 12 locomotion inputs of target frame tf (runtime::LocomotionFeature order), and
+/// the 3 ceiling-behind ones with `behind`; `tracker` must have been pushed this frame's root
+/// already. path: floor points per frame.
 template <class T>
 void append_locomotion(std::vector<float>& out, const runtime::LocomotionTracker& tracker, const std::vector<math::Vec3<T>>& path,
                        const std::vector<T>& headings, std::size_t tf, double fps, const sensor::BoxBvh<float>& bvh, float floor,
-                       float head_top) {
+                       float head_top, bool behind) {
     const float h = static_cast<float>(headings[tf]);
     const auto v = tracker.velocity();
     const auto vl = runtime::heading_frame(v[0], v[1], h);
@@ -10495,6 +10539,11 @@ void append_locomotion(std::vector<float>& out, const runtime::LocomotionTracker
         out.push_back(l[1]);
     }
     for (std::size_t i = 0; i < 3; ++i) out.push_back(runtime::ceiling_ahead(bvh, world[i][0], world[i][1], floor, head_top));
+    if (behind)
+        for (const float d : runtime::behind_metres) {
+            const auto p = tracker.point_behind(d);
+            out.push_back(runtime::ceiling_ahead(bvh, p[0], p[1], floor, head_top));
+        }
 }
 
 /// "train" / "dev" per file: the first max(1, round(dev_fraction * n)) of a shuffle go to dev.
@@ -10547,7 +10596,11 @@ inline Dataset dataset_frame(const skeleton::Skeleton<double>& skel, double head
     const std::size_t J = skel.size();
     const std::size_t v = math::values_per_joint(o.encoding);
     const std::size_t pose_dim = input::upper_body_value_count(o.encoding);
-    ds.input_dim = pose_dim + (o.with_sensor ? DatasetSensor::cell_count : 0) + (o.locomotion ? runtime::locomotion_feature_count : 0);
+    if (o.ceiling_behind && !o.locomotion)
+        ENVMOTION_THROW(invalid_argument, "build_dataset: option ceiling_behind needs locomotion (the ceiling-behind inputs follow the 12 locomotion inputs)");
+    const std::size_t loco_count =
+        o.locomotion ? runtime::locomotion_base_feature_count + (o.ceiling_behind ? runtime::ceiling_behind_count : 0) : 0;
+    ds.input_dim = pose_dim + (o.with_sensor ? DatasetSensor::cell_count : 0) + loco_count;
     ds.target_dim = J * v + 1 + (o.contacts ? 2 : 0);
     for (std::size_t u = 0; u < 17; ++u)
         for (std::size_t k = 0; k < v; ++k)
@@ -10555,11 +10608,10 @@ inline Dataset dataset_frame(const skeleton::Skeleton<double>& skel, double head
     if (o.with_sensor)
         for (std::size_t i = 0; i < DatasetSensor::cell_count; ++i)
             ds.input_names.push_back("cell_l" + std::to_string(i / 25) + "_r" + std::to_string((i / 5) % 5) + "_c" + std::to_string(i % 5));
-    if (o.locomotion)
-        for (const auto n : runtime::locomotion_feature_names) {
-            ds.locomotion_inputs.emplace_back(n);
-            ds.input_names.emplace_back(n);
-        }
+    for (std::size_t i = 0; i < loco_count; ++i) {
+        ds.locomotion_inputs.emplace_back(runtime::locomotion_feature_names[i]);
+        ds.input_names.emplace_back(runtime::locomotion_feature_names[i]);
+    }
     for (std::size_t j = 0; j < J; ++j) {
         ds.target_joints.push_back(skel.name(j));
         ds.target_parents.push_back(skel.parent(j));
@@ -10885,7 +10937,7 @@ inline PlanRows make_variant_rows(const TakePlan& plan, std::size_t variant, con
                 // The tracker starts at the take's first row, as a driver does after reset().
                 tracker.push(static_cast<float>(path[tf].x()), static_cast<float>(path[tf].z()), static_cast<float>(headings[tf]));
                 detail::append_locomotion(rows.inputs, tracker, path, headings, tf, o.fps, *bvh, static_cast<float>(o.scene.floor_height),
-                                          static_cast<float>(head_top));
+                                          static_cast<float>(head_top), o.ceiling_behind);
             }
             // Targets: heading-free root rotation, other joints as they are, root height.
             const math::Quat<T> unheading(Eigen::AngleAxis<T>(-headings[tf], math::Vec3<T>::UnitY()));
@@ -11229,6 +11281,7 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
                      {"mirror", o.mirror},
                      {"time_warps", o.time_warps},
                      {"locomotion", o.locomotion},
+                     {"ceiling_behind", o.ceiling_behind},
                      {"contacts", o.contacts},
                      {"contact_thresholds", {{"height_m", o.contact_height}, {"speed_m_s", o.contact_speed}, {"smooth_radius_frames", o.contact_smooth_radius}}},
                      {"spine", o.spine == SeatedSpine::upright ? "upright" : "follow"},
@@ -16043,6 +16096,7 @@ struct DriverModel {
     std::vector<std::string> locomotion_inputs;
     std::vector<LocomotionFeature> locomotion_features;  ///< the same, parsed
     std::size_t locomotion_offset = 0;                   ///< input index of the first one
+    bool uses_ceiling_behind = false;                    ///< any of the ceiling_behind_* features
     /// Standing head top above the floor (metres; `extra.standing_head_top`, else the standing
     /// head height + head-top offset): the ceiling-ahead columns are placed relative to it.
     float standing_head_top = 1.43f;
@@ -16203,8 +16257,9 @@ struct FullBodyPose {
     /// The model's foot contacts (left, right), de-normalised and clamped to [0, 1]; 0 when the
     /// model has none (DriverModel::has_contacts).
     std::array<float, 2> contact{};
-    /// The locomotion features this frame (index = runtime::LocomotionFeature; all 12 computed
-    /// when the model takes any, zero otherwise), before normalisation.
+    /// The locomotion features this frame (index = runtime::LocomotionFeature; the first 12
+    /// computed when the model takes any, the ceiling-behind ones when it takes one of them, zero
+    /// otherwise), before normalisation.
     std::array<float, locomotion_feature_count> locomotion{};
     /// Foot lock, per foot (0 left, 1 right): the contact value it used (the model's contact
     /// output, or its kinematic estimate 0 / 1) and the lock weight applied (0 = the network's
@@ -16434,7 +16489,7 @@ private:
         // 3b. Locomotion inputs (models with extra.locomotion_inputs), heading frame of this frame.
         if (!m.locomotion_features.empty()) {
             tracker_.push(root.position.x(), root.position.z(), root.heading);
-            compute_locomotion(root, floor);
+            compute_locomotion(root, floor, m.uses_ceiling_behind);
             for (std::size_t i = 0; i < m.locomotion_features.size(); ++i)
                 x_[m.locomotion_offset + i] = pose_.locomotion[static_cast<std::size_t>(m.locomotion_features[i])];
         }
@@ -16555,8 +16610,9 @@ public:
     std::span<const float> network_input() const noexcept { return x_; }
 
 private:
-    /// All 12 locomotion features into pose_.locomotion (see RootMotion for the optional fields).
-    void compute_locomotion(const RootMotion& root, float floor) noexcept {
+    /// The 12 locomotion features into pose_.locomotion (see RootMotion for the optional fields),
+    /// and with `behind` the ceiling-behind ones (0 otherwise).
+    void compute_locomotion(const RootMotion& root, float floor, bool behind) noexcept {
         auto& L = pose_.locomotion;
         const auto fin = [](const math::Vec3<float>& p) { return std::isfinite(p.x()) && std::isfinite(p.z()); };
         std::array<float, 2> vw = tracker_.velocity();
@@ -16582,6 +16638,14 @@ private:
             L[static_cast<std::size_t>(LocomotionFeature::ahead_0_z) + 2 * i] = local[1];
             L[static_cast<std::size_t>(LocomotionFeature::ceiling_0) + i] =
                 ceiling_ahead(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top);
+        }
+        for (std::size_t i = 0; i < ceiling_behind_count; ++i) {
+            float v = 0.0f;
+            if (behind) {
+                const auto p = tracker_.point_behind(behind_metres[i]);
+                v = ceiling_ahead(scene_.current().bvh(), p[0], p[1], floor, model_->standing_head_top);
+            }
+            L[static_cast<std::size_t>(LocomotionFeature::ceiling_behind_0) + i] = v;
         }
     }
 
@@ -16894,6 +16958,7 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
                 ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.locomotion_inputs[" + std::to_string(i) + "]': " + li[i].dump() + " is listed twice");
             m->locomotion_features.push_back(*f);
             m->locomotion_inputs.push_back(li[i].get<std::string>());
+            if (static_cast<std::size_t>(*f) >= locomotion_base_feature_count) m->uses_ceiling_behind = true;
         }
         if (m->locomotion_features.size() > in)
             ENVMOTION_THROW(dimension_error, name + ": metadata field 'extra.locomotion_inputs': " + std::to_string(m->locomotion_features.size()) +

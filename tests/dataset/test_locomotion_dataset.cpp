@@ -8,6 +8,7 @@
 #include "test_support.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 using namespace envmotion;
@@ -61,23 +62,27 @@ TEST_CASE("contact_labels: a standing clip is in contact throughout; a walk alte
         CHECK_FALSE((w[2 * f] != w[2 * f - 2] && w[2 * f] != w[2 * f + 2]));
 }
 
-TEST_CASE("dataset --locomotion --contacts: dims, names, features from the target's root path, file round trip, trainer metadata") {
+TEST_CASE("dataset --locomotion --ceiling-behind --contacts: dims, names, features from the target's root path, file round trip, trainer metadata") {
     const auto a = clip_file("07_01"), b = clip_file("05_01");
     if (!a || !b) {
         ENVMOTION_REQUIRE_DATA(missing, "mocap/cmu/07_01.bvh");
         return;
     }
     dataset::DatasetOptions o;
-    o.locomotion = true;
+    o.ceiling_behind = true;
     o.contacts = true;
     o.crouch_fraction = 1.0;
     o.dev_fraction = 0.5;
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::build_dataset({*a, *b}, o), "option ceiling_behind needs locomotion");
+    o.locomotion = true;
     const auto ds = dataset::build_dataset({*a, *b}, o);
-    REQUIRE(ds.input_dim == 101 + 12);
+    REQUIRE(ds.input_dim == 101 + 15);
     REQUIRE(ds.target_dim == 94 + 2);
     CHECK(ds.input_names[101] == "speed_forward");
     CHECK(ds.input_names[112] == "ceiling_ahead_1s");
-    CHECK(ds.locomotion_inputs.size() == 12);
+    CHECK(ds.input_names[113] == "ceiling_behind_0.25m");
+    CHECK(ds.input_names[115] == "ceiling_behind_0.75m");
+    CHECK(ds.locomotion_inputs.size() == 15);
     CHECK(ds.target_names[93] == "root_height");
     CHECK(ds.target_names[94] == "contact_left");
     CHECK(ds.contact_targets == std::vector<std::string>{"contact_left", "contact_right"});
@@ -126,15 +131,32 @@ TEST_CASE("dataset --locomotion --contacts: dims, names, features from the targe
     CHECK(mean_fwd > 0.9);
     CHECK(mean_fwd < 1.8);
     // Upright takes never see a ceiling ahead along the path; crouch copies do, and before the
-    // sensor's overhead cell: the 1 s column fires first.
+    // sensor's overhead cell: the 1 s column fires first. Behind the root the columns go off
+    // after the overhead cell in order of their distance, 0.25 m of walking (5-10 frames) apart.
+    std::size_t behind_checked = 0;
     for (const auto& t : ds.takes) {
-        std::size_t first_1s = t.frames, first_overhead = t.frames, on = 0;
+        std::size_t first_1s = t.frames, first_overhead = t.frames, on = 0, behind_on = 0;
+        std::array<std::size_t, 4> last_on{};  // overhead cell, behind 0.25 / 0.5 / 0.75 m: last frame on + 1
         for (std::size_t r = 0; r < t.frames; ++r) {
             const float* x = &ds.inputs[(t.first + r) * ds.input_dim];
             on += x[112] > 0.5f;
             if (x[112] > 0.5f && first_1s == t.frames) first_1s = r;
             if (x[51 + (0 * 5 + 2) * 5 + 2] > 0.5f && first_overhead == t.frames) first_overhead = r;
+            for (std::size_t k = 0; k < 4; ++k)
+                if (x[k == 0 ? 51 + (0 * 5 + 2) * 5 + 2 : 112 + k] > 0.5f) last_on[k] = r + 1;
+            for (std::size_t k = 113; k < 116; ++k) {
+                CHECK((x[k] == 0.0f || x[k] == 1.0f));
+                behind_on += x[k] > 0.5f;
+            }
         }
+        // (The 0.75 m column may still be under the ceiling at the take's end.)
+        if (t.variant == "crouch" && last_on[0] > 0 && last_on[2] < t.frames) {
+            ++behind_checked;
+            CHECK_MESSAGE(last_on[0] <= last_on[1], t.name);
+            CHECK_MESSAGE(last_on[1] + 4 <= last_on[2], t.name << " behind 0.25 m off at " << last_on[1] << ", 0.5 m at " << last_on[2]);
+            CHECK_MESSAGE(last_on[2] <= last_on[3], t.name);
+        }
+        if (t.variant != "crouch" && t.source == "07_01.bvh") CHECK_MESSAGE(behind_on == 0, t.name);
         if (t.variant == "crouch") {
             CHECK_MESSAGE(on > 0, t.name);
             // At walking speed the 1 s point reaches the ceiling's edge ~0.7 s before the root
@@ -145,6 +167,7 @@ TEST_CASE("dataset --locomotion --contacts: dims, names, features from the targe
             CHECK_MESSAGE(on == 0, t.name);
         }
     }
+    CHECK(behind_checked == 2);  // both crouch copies walk out from under their ceiling
     // Contacts are 0 / 1 targets.
     for (std::size_t r = 0; r < ds.frames(); ++r)
         for (std::size_t k : {94, 95}) {
@@ -170,7 +193,7 @@ TEST_CASE("dataset --locomotion --contacts: dims, names, features from the targe
         bytes.append(reinterpret_cast<const char*>(ds.inputs.data()), ds.inputs.size() * 4);
         bytes.append(reinterpret_cast<const char*>(ds.targets.data()), ds.targets.size() * 4);
         ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::parse_dataset(bytes, "x.emds"),
-                                           "x.emds: header field 'locomotion_inputs': expected the last 12 entries of 'input_names'");
+                                           "x.emds: header field 'locomotion_inputs': expected the last 15 entries of 'input_names'");
     }
 
     // The trainer: contact channels weighted by contact_weight, metadata for the runtime.
@@ -200,7 +223,7 @@ TEST_CASE("dataset --locomotion --contacts: dims, names, features from the targe
     tr.train();
     const auto mf = tr.model_file();
     CHECK(mf.metadata.extra["training"]["velocity_weight"] == 0.25);
-    CHECK(mf.metadata.extra["locomotion_inputs"].size() == 12);
+    CHECK(mf.metadata.extra["locomotion_inputs"].size() == 15);
     CHECK(mf.metadata.extra["locomotion_inputs"][0] == "speed_forward");
     CHECK(mf.metadata.extra["contact_channels"] == nlohmann::json::array({94, 95}));
     CHECK(mf.metadata.extra["root_height_channel"] == 93);

@@ -26,12 +26,14 @@ std::filesystem::path shipped(const char* n) { return std::filesystem::path(ENVM
 float feat(const rt::FullBodyPose& p, Feature f) { return p.locomotion[static_cast<std::size_t>(f)]; }
 
 /// A small random model on the shipped model's skeleton (metadata copied), with `loco`
-/// locomotion inputs after pose + sensor and optional contact outputs whose output mean is
+/// locomotion inputs (the 12 of `dataset build --locomotion`, + the 3 ceiling-behind ones with
+/// `behind`) after pose + sensor and optional contact outputs whose output mean is
 /// `contact_mean` (the dense rows of the contacts are zeroed, so contact = that mean).
-em::io::ModelFile locomotion_model(bool loco, bool contacts, float contact_mean = 0.7f) {
+em::io::ModelFile locomotion_model(bool loco, bool contacts, float contact_mean = 0.7f, bool behind = false) {
     auto mf = em::io::read_model_file(shipped("nosensor.emw"));
     auto& md = mf.metadata;
-    const std::size_t pose = 51, sensor = 50, nl = loco ? rt::locomotion_feature_count : 0;
+    const std::size_t pose = 51, sensor = 50,
+                      nl = loco ? (behind ? rt::locomotion_feature_count : rt::locomotion_base_feature_count) : 0;
     const std::size_t in = pose + sensor + nl, out = 31 * 3 + 1 + (contacts ? 2 : 0);
     mf.dtype = em::io::WeightDtype::f32;
     mf.params = em::nn::random_lstm_dense(in, 8, out, 5);
@@ -52,7 +54,7 @@ em::io::ModelFile locomotion_model(bool loco, bool contacts, float contact_mean 
     md.extra["standing_head_top"] = 1.43;
     if (loco) {
         auto names = nlohmann::json::array();
-        for (auto n : rt::locomotion_feature_names) names.push_back(std::string(n));
+        for (std::size_t i = 0; i < nl; ++i) names.push_back(std::string(rt::locomotion_feature_names[i]));
         md.extra["locomotion_inputs"] = names;
     }
     mf.self_test = em::io::make_self_test(mf.params, 4, 1);
@@ -115,6 +117,68 @@ TEST_CASE("locomotion tracker: a stop reads exactly zero once the 0.2 s window h
     }
     CHECK(t.velocity()[1] == 0.0f);
     CHECK(t.turn_rate() == 0.0f);
+}
+
+TEST_CASE("locomotion tracker: the point behind along the travelled path, round a corner, standing, and past the ring") {
+    using A = std::array<float, 2>;
+    auto near = [](A a, A b) { return std::abs(a[0] - b[0]) < 1e-5f && std::abs(a[1] - b[1]) < 1e-5f; };
+    rt::LocomotionTracker t(30.0);
+    CHECK(near(t.point_behind(0.5f), A{0, 0}));  // nothing seen
+    // 0.1 m per frame along +Z from (2, 0) for 10 frames (z = 0 .. 0.9), then along +X for 5 (x = 2.1 .. 2.5).
+    for (int f = 0; f < 10; ++f) t.push(2.0f, 0.1f * static_cast<float>(f), 0.0f);
+    CHECK(near(t.point_behind(0.0f), A{2.0f, 0.9f}));
+    CHECK(near(t.point_behind(0.25f), A{2.0f, 0.65f}));  // between frames: interpolated
+    CHECK(near(t.point_behind(5.0f), A{2.0f, 0.0f}));    // farther than travelled: the first point
+    for (int f = 1; f <= 5; ++f) t.push(2.0f + 0.1f * static_cast<float>(f), 0.9f, 1.5708f);
+    CHECK(near(t.point_behind(0.3f), A{2.2f, 0.9f}));
+    CHECK(near(t.point_behind(0.75f), A{2.0f, 0.65f}));  // 0.5 m back to the corner, 0.25 m more along +Z
+    // Standing still: every distance is where the path was that far back, not the current point.
+    for (int f = 0; f < 20; ++f) t.push(2.5f, 0.9f, 1.5708f);
+    CHECK(near(t.point_behind(0.25f), A{2.25f, 0.9f}));
+    // A slow walk (1 cm per frame): 0.75 m would be 75 frames back, the ring keeps 64 frames, so
+    // the oldest kept point, 0.63 m back.
+    t.reset();
+    for (int f = 0; f < 100; ++f) t.push(0.0f, 0.01f * static_cast<float>(f), 0.0f);
+    CHECK(near(t.point_behind(0.5f), A{0.0f, 0.49f}));
+    CHECK(near(t.point_behind(0.75f), A{0.0f, 0.99f - 0.63f}));
+}
+
+TEST_CASE("driver: ceiling behind along the path, for models that take it") {
+    // A ceiling slab over z in [1, 2] at 1.3 m (the column above a point reaches 0.2 m around it).
+    const auto scene = std::make_shared<const rt::SceneIndex>(
+        std::vector<em::math::Aabb<float>>{em::math::Aabb<float>::from_min_max({-1.0f, 1.3f, 1.0f}, {1.0f, 2.0f, 2.0f})}, 0.0);
+    const auto dm = rt::DriverModel::from_file(locomotion_model(true, false, 0.7f, true), "behind");
+    CHECK(dm->locomotion_features.size() == 15);
+    CHECK(dm->uses_ceiling_behind);
+    CHECK_FALSE(rt::DriverModel::from_file(locomotion_model(true, false), "loco")->uses_ceiling_behind);
+    rt::AvatarDriver d(dm);
+    d.set_scene(scene);
+    rt::AvatarDriver plain(rt::DriverModel::from_file(locomotion_model(true, false), "loco"));
+    plain.set_scene(scene);
+    rt::UpperBodyFrame in;
+    const auto path = rt::RootPath::straight(1.0, 0.0);  // 1 m/s along +Z from the origin
+    int seen = 0;
+    for (int f = 0; f <= 90; ++f) {
+        const auto r = path.at_with_lookahead(f / 30.0);
+        d.step(in, r);
+        plain.step(in, r);
+        const float z = r.position.z();
+        const auto& p = d.pose();
+        for (std::size_t i = 0; i < 3; ++i) {
+            // Known answer: the column around z - d overlaps [1, 2] when |z - d - 1.5| < 0.7
+            // (before the walk started, the first point: z = 0).
+            const float back = std::max(0.0f, z - rt::behind_metres[i]);
+            if (std::abs(std::abs(back - 1.5f) - 0.7f) < 0.02f) continue;  // at an edge: float rounding
+            const float want = std::abs(back - 1.5f) < 0.7f ? 1.0f : 0.0f;
+            CHECK_MESSAGE(p.locomotion[static_cast<std::size_t>(Feature::ceiling_behind_0) + i] == want, "frame " << f << " i " << i);
+            CHECK(d.network_input()[101 + 12 + i] == p.locomotion[static_cast<std::size_t>(Feature::ceiling_behind_0) + i]);
+            CHECK(plain.pose().locomotion[static_cast<std::size_t>(Feature::ceiling_behind_0) + i] == 0.0f);  // not computed
+            seen += want > 0.5f;
+        }
+        for (std::size_t k = 0; k < 12; ++k) CHECK(plain.pose().locomotion[k] == p.locomotion[k]);
+    }
+    CHECK(seen > 90);  // each column is on for ~42 of the 91 frames
+    CHECK(rt::parse_locomotion_feature("ceiling_behind_0.5m") == Feature::ceiling_behind_1);
 }
 
 TEST_CASE("extrapolate_arc: straight lines and a quarter circle") {

@@ -230,6 +230,10 @@ struct DatasetOptions {
     /// ahead at those points), from the target's root path and smoothed hip heading through the
     /// same runtime::LocomotionTracker the driver uses. Off = the paper's inputs.
     bool locomotion = false;
+    /// With `locomotion`: also the 3 ceiling-behind inputs (ceiling_behind_0.25m / 0.5m / 0.75m,
+    /// runtime::behind_metres: the head column above the point that far back along the root's
+    /// travelled path) after the 12. Needs `locomotion`.
+    bool ceiling_behind = false;
     /// Foot-contact targets after the root height: contact_left, contact_right in {0, 1} (see contact_labels).
     bool contacts = false;
     double contact_height = 0.05;  ///< metres above the clip's floor for that joint
@@ -400,12 +404,13 @@ std::vector<float> contact_labels(const skeleton::Clip<T>& clip, double height =
 }
 
 namespace detail {
-/// Appends the 12 locomotion inputs of target frame tf (runtime::LocomotionFeature order);
-/// `tracker` must have been pushed this frame's root already. path: floor points per frame.
+/// Appends the 12 locomotion inputs of target frame tf (runtime::LocomotionFeature order), and
+/// the 3 ceiling-behind ones with `behind`; `tracker` must have been pushed this frame's root
+/// already. path: floor points per frame.
 template <class T>
 void append_locomotion(std::vector<float>& out, const runtime::LocomotionTracker& tracker, const std::vector<math::Vec3<T>>& path,
                        const std::vector<T>& headings, std::size_t tf, double fps, const sensor::BoxBvh<float>& bvh, float floor,
-                       float head_top) {
+                       float head_top, bool behind) {
     const float h = static_cast<float>(headings[tf]);
     const auto v = tracker.velocity();
     const auto vl = runtime::heading_frame(v[0], v[1], h);
@@ -427,6 +432,11 @@ void append_locomotion(std::vector<float>& out, const runtime::LocomotionTracker
         out.push_back(l[1]);
     }
     for (std::size_t i = 0; i < 3; ++i) out.push_back(runtime::ceiling_ahead(bvh, world[i][0], world[i][1], floor, head_top));
+    if (behind)
+        for (const float d : runtime::behind_metres) {
+            const auto p = tracker.point_behind(d);
+            out.push_back(runtime::ceiling_ahead(bvh, p[0], p[1], floor, head_top));
+        }
 }
 
 /// "train" / "dev" per file: the first max(1, round(dev_fraction * n)) of a shuffle go to dev.
@@ -479,7 +489,11 @@ inline Dataset dataset_frame(const skeleton::Skeleton<double>& skel, double head
     const std::size_t J = skel.size();
     const std::size_t v = math::values_per_joint(o.encoding);
     const std::size_t pose_dim = input::upper_body_value_count(o.encoding);
-    ds.input_dim = pose_dim + (o.with_sensor ? DatasetSensor::cell_count : 0) + (o.locomotion ? runtime::locomotion_feature_count : 0);
+    if (o.ceiling_behind && !o.locomotion)
+        ENVMOTION_THROW(invalid_argument, "build_dataset: option ceiling_behind needs locomotion (the ceiling-behind inputs follow the 12 locomotion inputs)");
+    const std::size_t loco_count =
+        o.locomotion ? runtime::locomotion_base_feature_count + (o.ceiling_behind ? runtime::ceiling_behind_count : 0) : 0;
+    ds.input_dim = pose_dim + (o.with_sensor ? DatasetSensor::cell_count : 0) + loco_count;
     ds.target_dim = J * v + 1 + (o.contacts ? 2 : 0);
     for (std::size_t u = 0; u < 17; ++u)
         for (std::size_t k = 0; k < v; ++k)
@@ -487,11 +501,10 @@ inline Dataset dataset_frame(const skeleton::Skeleton<double>& skel, double head
     if (o.with_sensor)
         for (std::size_t i = 0; i < DatasetSensor::cell_count; ++i)
             ds.input_names.push_back("cell_l" + std::to_string(i / 25) + "_r" + std::to_string((i / 5) % 5) + "_c" + std::to_string(i % 5));
-    if (o.locomotion)
-        for (const auto n : runtime::locomotion_feature_names) {
-            ds.locomotion_inputs.emplace_back(n);
-            ds.input_names.emplace_back(n);
-        }
+    for (std::size_t i = 0; i < loco_count; ++i) {
+        ds.locomotion_inputs.emplace_back(runtime::locomotion_feature_names[i]);
+        ds.input_names.emplace_back(runtime::locomotion_feature_names[i]);
+    }
     for (std::size_t j = 0; j < J; ++j) {
         ds.target_joints.push_back(skel.name(j));
         ds.target_parents.push_back(skel.parent(j));
@@ -817,7 +830,7 @@ inline PlanRows make_variant_rows(const TakePlan& plan, std::size_t variant, con
                 // The tracker starts at the take's first row, as a driver does after reset().
                 tracker.push(static_cast<float>(path[tf].x()), static_cast<float>(path[tf].z()), static_cast<float>(headings[tf]));
                 detail::append_locomotion(rows.inputs, tracker, path, headings, tf, o.fps, *bvh, static_cast<float>(o.scene.floor_height),
-                                          static_cast<float>(head_top));
+                                          static_cast<float>(head_top), o.ceiling_behind);
             }
             // Targets: heading-free root rotation, other joints as they are, root height.
             const math::Quat<T> unheading(Eigen::AngleAxis<T>(-headings[tf], math::Vec3<T>::UnitY()));
@@ -1161,6 +1174,7 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
                      {"mirror", o.mirror},
                      {"time_warps", o.time_warps},
                      {"locomotion", o.locomotion},
+                     {"ceiling_behind", o.ceiling_behind},
                      {"contacts", o.contacts},
                      {"contact_thresholds", {{"height_m", o.contact_height}, {"speed_m_s", o.contact_speed}, {"smooth_radius_frames", o.contact_smooth_radius}}},
                      {"spine", o.spine == SeatedSpine::upright ? "upright" : "follow"},

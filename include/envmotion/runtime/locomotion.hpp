@@ -1,4 +1,4 @@
-// runtime locomotion features: root speed / turn rate / path look-ahead / ceiling ahead in the heading frame, shared by dataset and driver.
+// runtime locomotion features: root speed / turn rate / path look-ahead / ceiling ahead and behind in the heading frame, shared by dataset and driver.
 // SPDX-License-Identifier: MIT
 #ifndef ENVMOTION_RUNTIME_LOCOMOTION_HPP
 #define ENVMOTION_RUNTIME_LOCOMOTION_HPP
@@ -36,11 +36,26 @@ enum class LocomotionFeature : std::uint8_t {
     ceiling_0,       ///< 1 if a scene box overlaps the head column above the look-ahead point 0, else 0
     ceiling_1,
     ceiling_2,
+    /// 1 if a scene box overlaps the head column above the point behind_metres[0] back along the
+    /// path the root has travelled (LocomotionTracker::point_behind), else 0: whether the body has
+    /// cleared a ceiling it walked under. Optional: datasets add them with
+    /// DatasetOptions::ceiling_behind, models that list them get them.
+    ceiling_behind_0,
+    ceiling_behind_1,
+    ceiling_behind_2,
 };
-inline constexpr std::size_t locomotion_feature_count = 12;
+inline constexpr std::size_t locomotion_feature_count = 15;
+/// The features `dataset build --locomotion` gives (speed, turn rate, look-ahead, ceiling ahead):
+/// the first 12 in enum order; the ceiling-behind ones follow with --ceiling-behind.
+inline constexpr std::size_t locomotion_base_feature_count = 12;
+inline constexpr std::size_t ceiling_behind_count = locomotion_feature_count - locomotion_base_feature_count;
 
 /// Path look-ahead times (seconds after the current frame).
 inline constexpr std::array<float, 3> lookahead_seconds{0.25f, 0.5f, 1.0f};
+/// Ceiling-behind distances (metres of travelled path, arc length, before the current root).
+/// A distance, not a time: whether the body has cleared a ceiling depends on how far it has
+/// walked past the edge, at any speed.
+inline constexpr std::array<float, ceiling_behind_count> behind_metres{0.25f, 0.5f, 0.75f};
 /// Velocity and turn rate are finite differences over this window (a box filter of the
 /// per-frame velocity: 6 frames at 30 fps). Short enough that a stop reads 0 m/s 0.2 s later,
 /// long enough to average most of the root's per-step sway in mocap.
@@ -56,7 +71,8 @@ inline constexpr float ceiling_radius = 0.2f;
 inline constexpr std::array<std::string_view, locomotion_feature_count> locomotion_feature_names{
     "speed_forward",       "speed_sideways",     "turn_rate",         "ahead_0.25s_x",
     "ahead_0.25s_z",       "ahead_0.5s_x",       "ahead_0.5s_z",      "ahead_1s_x",
-    "ahead_1s_z",          "ceiling_ahead_0.25s", "ceiling_ahead_0.5s", "ceiling_ahead_1s"};
+    "ahead_1s_z",          "ceiling_ahead_0.25s", "ceiling_ahead_0.5s", "ceiling_ahead_1s",
+    "ceiling_behind_0.25m", "ceiling_behind_0.5m", "ceiling_behind_0.75m"};
 
 inline std::optional<LocomotionFeature> parse_locomotion_feature(std::string_view name) noexcept {
     for (std::size_t i = 0; i < locomotion_feature_count; ++i)
@@ -112,7 +128,8 @@ inline float ceiling_ahead(const sensor::BoxBvh<float>& bvh, float x, float z, f
 /// The root's recent floor positions and headings (a fixed ring, no allocation), giving the
 /// velocity and turn rate as finite differences over the last min(window, frames seen - 1)
 /// frames: (p_now - p_then) / (k / fps). 0 before the second frame. Headings are unwrapped
-/// (successive differences wrapped to [-pi, pi]).
+/// (successive differences wrapped to [-pi, pi]). Also the point a given arc length back along
+/// the travelled path (point_behind).
 class LocomotionTracker {
 public:
     static constexpr std::size_t max_window = 63;
@@ -132,10 +149,10 @@ public:
             const Entry& last = ring_[(count_ - 1) % ring_.size()];
             float d = heading - last.wrapped;
             d = std::remainder(d, 6.283185307179586f);
-            Entry e{x, z, last.heading + d, heading};
+            Entry e{x, z, last.heading + d, heading, std::hypot(x - last.x, z - last.z)};
             ring_[count_ % ring_.size()] = e;
         } else {
-            ring_[0] = Entry{x, z, heading, heading};
+            ring_[0] = Entry{x, z, heading, heading, 0.0f};
         }
         ++count_;
     }
@@ -156,9 +173,31 @@ public:
         return (at(0).heading - at(k).heading) * static_cast<float>(fps_ / static_cast<double>(k));
     }
 
+    /// The floor point (x, z) `metres` of arc length back along the path of the frames pushed
+    /// (straight lines between frames, interpolated within one). Fewer metres travelled in the
+    /// ring (max_window + 1 frames) or since reset(): the oldest point kept, so a root that has
+    /// not moved gives its own position. {0, 0} before the first push.
+    std::array<float, 2> point_behind(float metres) const noexcept {
+        if (count_ == 0) return {0.0f, 0.0f};
+        const std::size_t kept = std::min(count_, ring_.size());
+        float travelled = 0.0f;
+        for (std::size_t back = 0; back + 1 < kept; ++back) {
+            const Entry& a = at(back);  // newer end of the segment back .. back + 1
+            if (travelled + a.step >= metres && a.step > 0.0f) {
+                const Entry& b = at(back + 1);
+                const float t = (metres - travelled) / a.step;
+                return {a.x + (b.x - a.x) * t, a.z + (b.z - a.z) * t};
+            }
+            travelled += a.step;
+        }
+        const Entry& oldest = at(kept - 1);
+        return {oldest.x, oldest.z};
+    }
+
 private:
     struct Entry {
         float x = 0, z = 0, heading = 0, wrapped = 0;
+        float step = 0;  ///< distance from the previous frame's point (0 for the first)
     };
     std::size_t span() const noexcept { return count_ == 0 ? 0 : std::min(window_, count_ - 1); }
     /// The entry `back` frames before the newest.
