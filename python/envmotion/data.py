@@ -32,7 +32,8 @@ ENCODINGS = ("expmap", "euler", "rot6d")
 LOCOMOTION_FEATURES = ("speed_forward", "speed_sideways", "turn_rate", "ahead_0.25s_x", "ahead_0.25s_z",
                        "ahead_0.5s_x", "ahead_0.5s_z", "ahead_1s_x", "ahead_1s_z", "ceiling_ahead_0.25s",
                        "ceiling_ahead_0.5s", "ceiling_ahead_1s",
-                       "ceiling_behind_0.25m", "ceiling_behind_0.5m", "ceiling_behind_0.75m")
+                       "ceiling_behind_0.25m", "ceiling_behind_0.5m", "ceiling_behind_0.75m", "ceiling_drop_now",
+                       "ceiling_drop_0.25s", "ceiling_drop_0.5s", "ceiling_drop_1s")
 
 
 def values_per_joint(encoding):

@@ -9957,12 +9957,24 @@ enum class LocomotionFeature : std::uint8_t {
     ceiling_behind_0,
     ceiling_behind_1,
     ceiling_behind_2,
+    /// How far below the standing head top the lowest underside of the boxes over the head
+    /// column lies (metres, clamped to [0, ceiling_below]; 0 without a box): above the root now,
+    /// then above the look-ahead points 0, 1, 2. How deep a ceiling asks the avatar to crouch,
+    /// which the binary cells and ceiling_ahead values do not say. Optional: datasets add them
+    /// with DatasetOptions::ceiling_drop.
+    ceiling_drop_now,
+    ceiling_drop_0,
+    ceiling_drop_1,
+    ceiling_drop_2,
 };
-inline constexpr std::size_t locomotion_feature_count = 15;
+inline constexpr std::size_t locomotion_feature_count = 19;
 /// The features `dataset build --locomotion` gives (speed, turn rate, look-ahead, ceiling ahead):
-/// the first 12 in enum order; the ceiling-behind ones follow with --ceiling-behind.
+/// the first 12 in enum order; the ceiling-behind ones follow with --ceiling-behind, then the
+/// ceiling-drop ones with --ceiling-drop.
 inline constexpr std::size_t locomotion_base_feature_count = 12;
-inline constexpr std::size_t ceiling_behind_count = locomotion_feature_count - locomotion_base_feature_count;
+inline constexpr std::size_t ceiling_behind_count = 3;
+inline constexpr std::size_t ceiling_drop_count = 4;
+static_assert(locomotion_base_feature_count + ceiling_behind_count + ceiling_drop_count == locomotion_feature_count);
 
 /// Path look-ahead times (seconds after the current frame).
 inline constexpr std::array<float, 3> lookahead_seconds{0.25f, 0.5f, 1.0f};
@@ -9986,7 +9998,8 @@ inline constexpr std::array<std::string_view, locomotion_feature_count> locomoti
     "speed_forward",       "speed_sideways",     "turn_rate",         "ahead_0.25s_x",
     "ahead_0.25s_z",       "ahead_0.5s_x",       "ahead_0.5s_z",      "ahead_1s_x",
     "ahead_1s_z",          "ceiling_ahead_0.25s", "ceiling_ahead_0.5s", "ceiling_ahead_1s",
-    "ceiling_behind_0.25m", "ceiling_behind_0.5m", "ceiling_behind_0.75m"};
+    "ceiling_behind_0.25m", "ceiling_behind_0.5m", "ceiling_behind_0.75m", "ceiling_drop_now",
+    "ceiling_drop_0.25s",   "ceiling_drop_0.5s",   "ceiling_drop_1s"};
 
 inline std::optional<LocomotionFeature> parse_locomotion_feature(std::string_view name) noexcept {
     for (std::size_t i = 0; i < locomotion_feature_count; ++i)
@@ -10037,6 +10050,18 @@ inline float ceiling_ahead(const sensor::BoxBvh<float>& bvh, float x, float z, f
         return false;
     });
     return hit ? 1.0f : 0.0f;
+}
+
+/// How far (metres) below the standing head top the lowest underside of the boxes of `bvh` that
+/// overlap the ceiling column above (x, z) lies, clamped to [0, ceiling_below]; 0 when none does
+/// (also for a box whose underside is at or above the standing head top). noexcept, no allocation.
+inline float ceiling_drop(const sensor::BoxBvh<float>& bvh, float x, float z, float floor, float standing_head_top) noexcept {
+    float drop = 0.0f;
+    bvh.query(ceiling_column(x, z, floor, standing_head_top), [&](const math::Aabb<float>& b, std::size_t) {
+        drop = std::max(drop, floor + standing_head_top - b.min.y());
+        return true;
+    });
+    return std::clamp(drop, 0.0f, ceiling_below);
 }
 
 /// The root's recent floor positions and headings (a fixed ring, no allocation), giving the
@@ -10341,6 +10366,12 @@ struct DatasetOptions {
     /// runtime::behind_metres: the head column above the point that far back along the root's
     /// travelled path) after the 12. Needs `locomotion`.
     bool ceiling_behind = false;
+    /// With `locomotion`: also the 4 ceiling-drop inputs (ceiling_drop_now / 0.25s / 0.5s / 1s,
+    /// runtime::ceiling_drop: how far below the standing head top the ceiling over the root and
+    /// over each look-ahead point is) after those. They tell a model how deep to crouch, so a
+    /// build with them usually sets crouch_for_lowest_ceiling = false (the CLI's --ceiling-drop
+    /// does both). Needs `locomotion`.
+    bool ceiling_drop = false;
     /// Foot-contact targets after the root height: contact_left, contact_right in {0, 1} (see contact_labels).
     bool contacts = false;
     double contact_height = 0.05;  ///< metres above the clip's floor for that joint
@@ -10511,13 +10542,24 @@ std::vector<float> contact_labels(const skeleton::Clip<T>& clip, double height =
 }
 
 namespace detail {
-/// Appends the 12 locomotion inputs of target frame tf (runtime::LocomotionFeature order), and
-/// the 3 ceiling-behind ones with `behind`; `tracker` must have been pushed this frame's root
-/// already. path: floor points per frame.
+/// The locomotion inputs a build with these options writes, in input order (enum order): the 12,
+/// then the ceiling-behind ones, then the ceiling-drop ones; none without `locomotion`.
+inline std::vector<runtime::LocomotionFeature> dataset_locomotion_features(const DatasetOptions& o) {
+    std::vector<runtime::LocomotionFeature> f;
+    if (!o.locomotion) return f;
+    const std::size_t behind = runtime::locomotion_base_feature_count, drop = behind + runtime::ceiling_behind_count;
+    for (std::size_t i = 0; i < runtime::locomotion_feature_count; ++i)
+        if (i < behind || (i < drop ? o.ceiling_behind : o.ceiling_drop)) f.push_back(static_cast<runtime::LocomotionFeature>(i));
+    return f;
+}
+
+/// Appends the 12 locomotion inputs of target frame tf (runtime::LocomotionFeature order), the 3
+/// ceiling-behind ones with `behind` and the 4 ceiling-drop ones with `drop`; `tracker` must have
+/// been pushed this frame's root already. path: floor points per frame.
 template <class T>
 void append_locomotion(std::vector<float>& out, const runtime::LocomotionTracker& tracker, const std::vector<math::Vec3<T>>& path,
                        const std::vector<T>& headings, std::size_t tf, double fps, const sensor::BoxBvh<float>& bvh, float floor,
-                       float head_top, bool behind) {
+                       float head_top, bool behind, bool drop) {
     const float h = static_cast<float>(headings[tf]);
     const auto v = tracker.velocity();
     const auto vl = runtime::heading_frame(v[0], v[1], h);
@@ -10544,6 +10586,10 @@ void append_locomotion(std::vector<float>& out, const runtime::LocomotionTracker
             const auto p = tracker.point_behind(d);
             out.push_back(runtime::ceiling_ahead(bvh, p[0], p[1], floor, head_top));
         }
+    if (drop) {
+        out.push_back(runtime::ceiling_drop(bvh, static_cast<float>(path[tf].x()), static_cast<float>(path[tf].z()), floor, head_top));
+        for (std::size_t i = 0; i < 3; ++i) out.push_back(runtime::ceiling_drop(bvh, world[i][0], world[i][1], floor, head_top));
+    }
 }
 
 /// "train" / "dev" per file: the first max(1, round(dev_fraction * n)) of a shuffle go to dev.
@@ -10596,11 +10642,11 @@ inline Dataset dataset_frame(const skeleton::Skeleton<double>& skel, double head
     const std::size_t J = skel.size();
     const std::size_t v = math::values_per_joint(o.encoding);
     const std::size_t pose_dim = input::upper_body_value_count(o.encoding);
-    if (o.ceiling_behind && !o.locomotion)
-        ENVMOTION_THROW(invalid_argument, "build_dataset: option ceiling_behind needs locomotion (the ceiling-behind inputs follow the 12 locomotion inputs)");
-    const std::size_t loco_count =
-        o.locomotion ? runtime::locomotion_base_feature_count + (o.ceiling_behind ? runtime::ceiling_behind_count : 0) : 0;
-    ds.input_dim = pose_dim + (o.with_sensor ? DatasetSensor::cell_count : 0) + loco_count;
+    if ((o.ceiling_behind || o.ceiling_drop) && !o.locomotion)
+        ENVMOTION_THROW(invalid_argument, std::string("build_dataset: option ") + (o.ceiling_behind ? "ceiling_behind" : "ceiling_drop") +
+                                              " needs locomotion (its inputs follow the 12 locomotion inputs)");
+    const auto loco = detail::dataset_locomotion_features(o);
+    ds.input_dim = pose_dim + (o.with_sensor ? DatasetSensor::cell_count : 0) + loco.size();
     ds.target_dim = J * v + 1 + (o.contacts ? 2 : 0);
     for (std::size_t u = 0; u < 17; ++u)
         for (std::size_t k = 0; k < v; ++k)
@@ -10608,9 +10654,9 @@ inline Dataset dataset_frame(const skeleton::Skeleton<double>& skel, double head
     if (o.with_sensor)
         for (std::size_t i = 0; i < DatasetSensor::cell_count; ++i)
             ds.input_names.push_back("cell_l" + std::to_string(i / 25) + "_r" + std::to_string((i / 5) % 5) + "_c" + std::to_string(i % 5));
-    for (std::size_t i = 0; i < loco_count; ++i) {
-        ds.locomotion_inputs.emplace_back(runtime::locomotion_feature_names[i]);
-        ds.input_names.emplace_back(runtime::locomotion_feature_names[i]);
+    for (const auto f : loco) {
+        ds.locomotion_inputs.emplace_back(runtime::locomotion_feature_names[static_cast<std::size_t>(f)]);
+        ds.input_names.emplace_back(runtime::locomotion_feature_names[static_cast<std::size_t>(f)]);
     }
     for (std::size_t j = 0; j < J; ++j) {
         ds.target_joints.push_back(skel.name(j));
@@ -10937,7 +10983,7 @@ inline PlanRows make_variant_rows(const TakePlan& plan, std::size_t variant, con
                 // The tracker starts at the take's first row, as a driver does after reset().
                 tracker.push(static_cast<float>(path[tf].x()), static_cast<float>(path[tf].z()), static_cast<float>(headings[tf]));
                 detail::append_locomotion(rows.inputs, tracker, path, headings, tf, o.fps, *bvh, static_cast<float>(o.scene.floor_height),
-                                          static_cast<float>(head_top), o.ceiling_behind);
+                                          static_cast<float>(head_top), o.ceiling_behind, o.ceiling_drop);
             }
             // Targets: heading-free root rotation, other joints as they are, root height.
             const math::Quat<T> unheading(Eigen::AngleAxis<T>(-headings[tf], math::Vec3<T>::UnitY()));
@@ -11282,6 +11328,8 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
                      {"time_warps", o.time_warps},
                      {"locomotion", o.locomotion},
                      {"ceiling_behind", o.ceiling_behind},
+                     {"ceiling_drop", o.ceiling_drop},
+                     {"crouch_for_lowest_ceiling", o.crouch_for_lowest_ceiling},
                      {"contacts", o.contacts},
                      {"contact_thresholds", {{"height_m", o.contact_height}, {"speed_m_s", o.contact_speed}, {"smooth_radius_frames", o.contact_smooth_radius}}},
                      {"spine", o.spine == SeatedSpine::upright ? "upright" : "follow"},
@@ -16097,6 +16145,7 @@ struct DriverModel {
     std::vector<LocomotionFeature> locomotion_features;  ///< the same, parsed
     std::size_t locomotion_offset = 0;                   ///< input index of the first one
     bool uses_ceiling_behind = false;                    ///< any of the ceiling_behind_* features
+    bool uses_ceiling_drop = false;                      ///< any of the ceiling_drop_* features
     /// Standing head top above the floor (metres; `extra.standing_head_top`, else the standing
     /// head height + head-top offset): the ceiling-ahead columns are placed relative to it.
     float standing_head_top = 1.43f;
@@ -16258,8 +16307,8 @@ struct FullBodyPose {
     /// model has none (DriverModel::has_contacts).
     std::array<float, 2> contact{};
     /// The locomotion features this frame (index = runtime::LocomotionFeature; the first 12
-    /// computed when the model takes any, the ceiling-behind ones when it takes one of them, zero
-    /// otherwise), before normalisation.
+    /// computed when the model takes any, the ceiling-behind and the ceiling-drop ones when it
+    /// takes one of that group, zero otherwise), before normalisation.
     std::array<float, locomotion_feature_count> locomotion{};
     /// Foot lock, per foot (0 left, 1 right): the contact value it used (the model's contact
     /// output, or its kinematic estimate 0 / 1) and the lock weight applied (0 = the network's
@@ -16489,7 +16538,7 @@ private:
         // 3b. Locomotion inputs (models with extra.locomotion_inputs), heading frame of this frame.
         if (!m.locomotion_features.empty()) {
             tracker_.push(root.position.x(), root.position.z(), root.heading);
-            compute_locomotion(root, floor, m.uses_ceiling_behind);
+            compute_locomotion(root, floor, m.uses_ceiling_behind, m.uses_ceiling_drop);
             for (std::size_t i = 0; i < m.locomotion_features.size(); ++i)
                 x_[m.locomotion_offset + i] = pose_.locomotion[static_cast<std::size_t>(m.locomotion_features[i])];
         }
@@ -16611,8 +16660,8 @@ public:
 
 private:
     /// The 12 locomotion features into pose_.locomotion (see RootMotion for the optional fields),
-    /// and with `behind` the ceiling-behind ones (0 otherwise).
-    void compute_locomotion(const RootMotion& root, float floor, bool behind) noexcept {
+    /// with `behind` the ceiling-behind ones, with `drop` the ceiling-drop ones (0 otherwise).
+    void compute_locomotion(const RootMotion& root, float floor, bool behind, bool drop) noexcept {
         auto& L = pose_.locomotion;
         const auto fin = [](const math::Vec3<float>& p) { return std::isfinite(p.x()) && std::isfinite(p.z()); };
         std::array<float, 2> vw = tracker_.velocity();
@@ -16638,7 +16687,11 @@ private:
             L[static_cast<std::size_t>(LocomotionFeature::ahead_0_z) + 2 * i] = local[1];
             L[static_cast<std::size_t>(LocomotionFeature::ceiling_0) + i] =
                 ceiling_ahead(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top);
+            L[static_cast<std::size_t>(LocomotionFeature::ceiling_drop_0) + i] =
+                drop ? ceiling_drop(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top) : 0.0f;
         }
+        L[static_cast<std::size_t>(LocomotionFeature::ceiling_drop_now)] =
+            drop ? ceiling_drop(scene_.current().bvh(), root.position.x(), root.position.z(), floor, model_->standing_head_top) : 0.0f;
         for (std::size_t i = 0; i < ceiling_behind_count; ++i) {
             float v = 0.0f;
             if (behind) {
@@ -16958,7 +17011,11 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
                 ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.locomotion_inputs[" + std::to_string(i) + "]': " + li[i].dump() + " is listed twice");
             m->locomotion_features.push_back(*f);
             m->locomotion_inputs.push_back(li[i].get<std::string>());
-            if (static_cast<std::size_t>(*f) >= locomotion_base_feature_count) m->uses_ceiling_behind = true;
+            const auto fi = static_cast<std::size_t>(*f);
+            if (fi >= locomotion_base_feature_count + ceiling_behind_count)
+                m->uses_ceiling_drop = true;
+            else if (fi >= locomotion_base_feature_count)
+                m->uses_ceiling_behind = true;
         }
         if (m->locomotion_features.size() > in)
             ENVMOTION_THROW(dimension_error, name + ": metadata field 'extra.locomotion_inputs': " + std::to_string(m->locomotion_features.size()) +

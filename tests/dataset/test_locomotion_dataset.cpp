@@ -70,19 +70,23 @@ TEST_CASE("dataset --locomotion --ceiling-behind --contacts: dims, names, featur
     }
     dataset::DatasetOptions o;
     o.ceiling_behind = true;
+    o.ceiling_drop = true;
+    o.crouch_for_lowest_ceiling = false;  // as --ceiling-drop sets it
     o.contacts = true;
     o.crouch_fraction = 1.0;
     o.dev_fraction = 0.5;
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::build_dataset({*a, *b}, o), "option ceiling_behind needs locomotion");
     o.locomotion = true;
     const auto ds = dataset::build_dataset({*a, *b}, o);
-    REQUIRE(ds.input_dim == 101 + 15);
+    REQUIRE(ds.input_dim == 101 + 19);
     REQUIRE(ds.target_dim == 94 + 2);
     CHECK(ds.input_names[101] == "speed_forward");
     CHECK(ds.input_names[112] == "ceiling_ahead_1s");
     CHECK(ds.input_names[113] == "ceiling_behind_0.25m");
     CHECK(ds.input_names[115] == "ceiling_behind_0.75m");
-    CHECK(ds.locomotion_inputs.size() == 15);
+    CHECK(ds.input_names[116] == "ceiling_drop_now");
+    CHECK(ds.input_names[119] == "ceiling_drop_1s");
+    CHECK(ds.locomotion_inputs.size() == 19);
     CHECK(ds.target_names[93] == "root_height");
     CHECK(ds.target_names[94] == "contact_left");
     CHECK(ds.contact_targets == std::vector<std::string>{"contact_left", "contact_right"});
@@ -157,6 +161,40 @@ TEST_CASE("dataset --locomotion --ceiling-behind --contacts: dims, names, featur
             CHECK_MESSAGE(last_on[2] <= last_on[3], t.name);
         }
         if (t.variant != "crouch" && t.source == "07_01.bvh") CHECK_MESSAGE(behind_on == 0, t.name);
+        // Ceiling drop: under a crouch copy's slab the slab's depth below the head top, one value
+        // per take in the drawn range [0.08, 0.25] m; the target's pelvis goes down by that plus
+        // the 0.05-0.12 m margin (the root height under the slab against the upright take of the
+        // same clip).
+        float drop = 0.0f;
+        std::size_t drop_1s_first = t.frames, drop_now_first = t.frames;
+        std::vector<float> under, open;
+        for (const auto& u : ds.takes)
+            if (u.variant == "upright" && u.source == t.source && u.mirrored == t.mirrored)
+                for (std::size_t r = 0; r < u.frames; ++r) open.push_back(ds.targets[(u.first + r) * ds.target_dim + 93]);
+        for (std::size_t r = 0; r < t.frames; ++r) {
+            const float* x = &ds.inputs[(t.first + r) * ds.input_dim];
+            if (x[119] > 0.0f && drop_1s_first == t.frames) drop_1s_first = r;
+            if (x[116] > 0.0f && drop_now_first == t.frames) drop_now_first = r;
+            if (x[116] > 0.0f) {
+                if (drop == 0.0f) drop = x[116];
+                CHECK(x[116] == doctest::Approx(drop).epsilon(1e-5));
+                under.push_back(ds.targets[(t.first + r) * ds.target_dim + 93]);
+            }
+        }
+        if (t.variant == "crouch") {
+            CHECK_MESSAGE(drop >= 0.08f - 1e-4f, t.name);
+            CHECK_MESSAGE(drop <= 0.25f + 1e-4f, t.name);
+            CHECK_MESSAGE(drop_1s_first + 10 <= drop_now_first, t.name);
+            REQUIRE(!under.empty());
+            REQUIRE(!open.empty());
+            std::sort(under.begin(), under.end());
+            std::sort(open.begin(), open.end());
+            const float lowered = open[open.size() / 2] - under[under.size() / 2];
+            CHECK_MESSAGE(lowered > drop, t.name << ": pelvis " << lowered << " m down under a slab " << drop << " m below the head top");
+            CHECK_MESSAGE(lowered < drop + 0.16f, t.name << ": pelvis " << lowered << " m down under a slab " << drop << " m below the head top");
+        } else if (t.source == "07_01.bvh") {
+            CHECK_MESSAGE(drop == 0.0f, t.name);
+        }
         if (t.variant == "crouch") {
             CHECK_MESSAGE(on > 0, t.name);
             // At walking speed the 1 s point reaches the ceiling's edge ~0.7 s before the root
@@ -193,7 +231,7 @@ TEST_CASE("dataset --locomotion --ceiling-behind --contacts: dims, names, featur
         bytes.append(reinterpret_cast<const char*>(ds.inputs.data()), ds.inputs.size() * 4);
         bytes.append(reinterpret_cast<const char*>(ds.targets.data()), ds.targets.size() * 4);
         ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::parse_dataset(bytes, "x.emds"),
-                                           "x.emds: header field 'locomotion_inputs': expected the last 15 entries of 'input_names'");
+                                           "x.emds: header field 'locomotion_inputs': expected the last 19 entries of 'input_names'");
     }
 
     // The trainer: contact channels weighted by contact_weight, metadata for the runtime.
@@ -223,7 +261,7 @@ TEST_CASE("dataset --locomotion --ceiling-behind --contacts: dims, names, featur
     tr.train();
     const auto mf = tr.model_file();
     CHECK(mf.metadata.extra["training"]["velocity_weight"] == 0.25);
-    CHECK(mf.metadata.extra["locomotion_inputs"].size() == 15);
+    CHECK(mf.metadata.extra["locomotion_inputs"].size() == 19);
     CHECK(mf.metadata.extra["locomotion_inputs"][0] == "speed_forward");
     CHECK(mf.metadata.extra["contact_channels"] == nlohmann::json::array({94, 95}));
     CHECK(mf.metadata.extra["root_height_channel"] == 93);

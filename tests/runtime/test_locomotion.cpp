@@ -29,11 +29,14 @@ float feat(const rt::FullBodyPose& p, Feature f) { return p.locomotion[static_ca
 /// locomotion inputs (the 12 of `dataset build --locomotion`, + the 3 ceiling-behind ones with
 /// `behind`) after pose + sensor and optional contact outputs whose output mean is
 /// `contact_mean` (the dense rows of the contacts are zeroed, so contact = that mean).
-em::io::ModelFile locomotion_model(bool loco, bool contacts, float contact_mean = 0.7f, bool behind = false) {
+em::io::ModelFile locomotion_model(bool loco, bool contacts, float contact_mean = 0.7f, bool behind = false, bool drop = false) {
     auto mf = em::io::read_model_file(shipped("nosensor.emw"));
     auto& md = mf.metadata;
-    const std::size_t pose = 51, sensor = 50,
-                      nl = loco ? (behind ? rt::locomotion_feature_count : rt::locomotion_base_feature_count) : 0;
+    std::vector<std::size_t> features;
+    for (std::size_t i = 0; loco && i < rt::locomotion_feature_count; ++i)
+        if (i < rt::locomotion_base_feature_count || (i < rt::locomotion_base_feature_count + rt::ceiling_behind_count ? behind : drop))
+            features.push_back(i);
+    const std::size_t pose = 51, sensor = 50, nl = features.size();
     const std::size_t in = pose + sensor + nl, out = 31 * 3 + 1 + (contacts ? 2 : 0);
     mf.dtype = em::io::WeightDtype::f32;
     mf.params = em::nn::random_lstm_dense(in, 8, out, 5);
@@ -54,7 +57,7 @@ em::io::ModelFile locomotion_model(bool loco, bool contacts, float contact_mean 
     md.extra["standing_head_top"] = 1.43;
     if (loco) {
         auto names = nlohmann::json::array();
-        for (std::size_t i = 0; i < nl; ++i) names.push_back(std::string(rt::locomotion_feature_names[i]));
+        for (const std::size_t i : features) names.push_back(std::string(rt::locomotion_feature_names[i]));
         md.extra["locomotion_inputs"] = names;
     }
     mf.self_test = em::io::make_self_test(mf.params, 4, 1);
@@ -181,6 +184,39 @@ TEST_CASE("driver: ceiling behind along the path, for models that take it") {
     CHECK(rt::parse_locomotion_feature("ceiling_behind_0.5m") == Feature::ceiling_behind_1);
 }
 
+TEST_CASE("driver: ceiling drop over the root and the look-ahead points, for models that take it") {
+    // A slab over z in [1, 2] with its underside at 1.25 m: 0.18 m below the head top 1.43.
+    const auto scene = std::make_shared<const rt::SceneIndex>(
+        std::vector<em::math::Aabb<float>>{em::math::Aabb<float>::from_min_max({-1.0f, 1.25f, 1.0f}, {1.0f, 2.0f, 2.0f})}, 0.0);
+    const auto dm = rt::DriverModel::from_file(locomotion_model(true, false, 0.7f, false, true), "drop");
+    REQUIRE(dm->locomotion_features.size() == 16);
+    CHECK(dm->uses_ceiling_drop);
+    CHECK_FALSE(dm->uses_ceiling_behind);
+    rt::AvatarDriver d(dm);
+    d.set_scene(scene);
+    rt::UpperBodyFrame in;
+    const auto path = rt::RootPath::straight(1.0, 0.0);
+    const float ahead[4] = {0.0f, 0.25f, 0.5f, 1.0f};
+    int on = 0;
+    for (int f = 0; f <= 90; ++f) {
+        const auto r = path.at_with_lookahead(f / 30.0);
+        d.step(in, r);
+        const auto& p = d.pose();
+        for (std::size_t i = 0; i < 4; ++i) {
+            // The look-ahead points are held at the path's end (straight paths have none): z + t.
+            const float z = r.position.z() + ahead[i];
+            if (std::abs(std::abs(z - 1.5f) - 0.7f) < 0.02f) continue;  // at an edge
+            const float want = std::abs(z - 1.5f) < 0.7f ? 0.18f : 0.0f;
+            const float got = p.locomotion[static_cast<std::size_t>(Feature::ceiling_drop_now) + i];
+            CHECK_MESSAGE(got == doctest::Approx(want).epsilon(1e-4), "frame " << f << " point " << i);
+            CHECK(d.network_input()[101 + 12 + i] == got);  // identity normalisation, right after the 12
+            on += want > 0.0f;
+        }
+        for (std::size_t i = 0; i < 3; ++i) CHECK(p.locomotion[static_cast<std::size_t>(Feature::ceiling_behind_0) + i] == 0.0f);
+    }
+    CHECK(on > 120);
+}
+
 TEST_CASE("extrapolate_arc: straight lines and a quarter circle") {
     const auto a = rt::extrapolate_arc(0.0f, 1.2f, 0.0f, 0.5f);
     CHECK(a[0] == 0.0f);
@@ -206,7 +242,24 @@ TEST_CASE("ceiling_ahead: the head column above a point, against a scene's boxes
     CHECK(rt::ceiling_ahead(bvh, 0.0f, 1.75f, 0.0f, 1.43f) == 0.0f);  // reaches only 1.95
     CHECK(rt::ceiling_ahead(bvh, 0.0f, 2.5f, 0.3f, 1.43f) == 1.0f);   // floor 0.3: column 1.38-1.83
     CHECK(rt::ceiling_ahead(bvh, 0.0f, 2.5f, -0.5f, 1.43f) == 0.0f);  // column tops at 1.03 < 1.25
+    // How deep: the underside 1.25 m is 0.18 m below the standing head top 1.43; with the floor
+    // at 0.3 it is 0.48 below (clamped to the column's 0.35); a second, lower box wins.
+    CHECK(rt::ceiling_drop(bvh, 0.0f, 2.5f, 0.0f, 1.43f) == doctest::Approx(0.18));
+    CHECK(rt::ceiling_drop(bvh, 0.0f, 1.75f, 0.0f, 1.43f) == 0.0f);
+    CHECK(rt::ceiling_drop(bvh, 0.0f, 2.5f, 0.3f, 1.43f) == doctest::Approx(0.35));
+    CHECK(rt::ceiling_drop(bvh, 0.0f, 2.5f, -0.5f, 1.43f) == 0.0f);
+    std::vector<em::math::Aabb<float>> two{boxes[0], em::math::Aabb<float>::from_min_max({-0.1f, 1.2f, 2.4f}, {0.1f, 1.22f, 2.6f})};
+    em::sensor::BoxBvh<float> bvh2{std::span<const em::math::Aabb<float>>(two)};
+    CHECK(rt::ceiling_drop(bvh2, 0.0f, 2.5f, 0.0f, 1.43f) == doctest::Approx(0.23));
+    CHECK(rt::ceiling_drop(bvh2, 0.0f, 2.0f, 0.0f, 1.43f) == doctest::Approx(0.18));  // the small one is out of reach
+    // A box over the column's top only (underside above the standing head top): nothing to duck.
+    std::vector<em::math::Aabb<float>> high{em::math::Aabb<float>::from_min_max({-1, 1.5f, 2}, {1, 2.5f, 3})};
+    em::sensor::BoxBvh<float> bvh3{std::span<const em::math::Aabb<float>>(high)};
+    CHECK(rt::ceiling_ahead(bvh3, 0.0f, 2.5f, 0.0f, 1.43f) == 1.0f);
+    CHECK(rt::ceiling_drop(bvh3, 0.0f, 2.5f, 0.0f, 1.43f) == 0.0f);
     CHECK(rt::parse_locomotion_feature("ahead_0.5s_z") == Feature::ahead_1_z);
+    CHECK(rt::parse_locomotion_feature("ceiling_drop_now") == Feature::ceiling_drop_now);
+    CHECK(rt::parse_locomotion_feature("ceiling_drop_1s") == Feature::ceiling_drop_2);
     CHECK_FALSE(rt::parse_locomotion_feature("ahead_2s_z"));
 }
 

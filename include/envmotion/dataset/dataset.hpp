@@ -234,6 +234,12 @@ struct DatasetOptions {
     /// runtime::behind_metres: the head column above the point that far back along the root's
     /// travelled path) after the 12. Needs `locomotion`.
     bool ceiling_behind = false;
+    /// With `locomotion`: also the 4 ceiling-drop inputs (ceiling_drop_now / 0.25s / 0.5s / 1s,
+    /// runtime::ceiling_drop: how far below the standing head top the ceiling over the root and
+    /// over each look-ahead point is) after those. They tell a model how deep to crouch, so a
+    /// build with them usually sets crouch_for_lowest_ceiling = false (the CLI's --ceiling-drop
+    /// does both). Needs `locomotion`.
+    bool ceiling_drop = false;
     /// Foot-contact targets after the root height: contact_left, contact_right in {0, 1} (see contact_labels).
     bool contacts = false;
     double contact_height = 0.05;  ///< metres above the clip's floor for that joint
@@ -404,13 +410,24 @@ std::vector<float> contact_labels(const skeleton::Clip<T>& clip, double height =
 }
 
 namespace detail {
-/// Appends the 12 locomotion inputs of target frame tf (runtime::LocomotionFeature order), and
-/// the 3 ceiling-behind ones with `behind`; `tracker` must have been pushed this frame's root
-/// already. path: floor points per frame.
+/// The locomotion inputs a build with these options writes, in input order (enum order): the 12,
+/// then the ceiling-behind ones, then the ceiling-drop ones; none without `locomotion`.
+inline std::vector<runtime::LocomotionFeature> dataset_locomotion_features(const DatasetOptions& o) {
+    std::vector<runtime::LocomotionFeature> f;
+    if (!o.locomotion) return f;
+    const std::size_t behind = runtime::locomotion_base_feature_count, drop = behind + runtime::ceiling_behind_count;
+    for (std::size_t i = 0; i < runtime::locomotion_feature_count; ++i)
+        if (i < behind || (i < drop ? o.ceiling_behind : o.ceiling_drop)) f.push_back(static_cast<runtime::LocomotionFeature>(i));
+    return f;
+}
+
+/// Appends the 12 locomotion inputs of target frame tf (runtime::LocomotionFeature order), the 3
+/// ceiling-behind ones with `behind` and the 4 ceiling-drop ones with `drop`; `tracker` must have
+/// been pushed this frame's root already. path: floor points per frame.
 template <class T>
 void append_locomotion(std::vector<float>& out, const runtime::LocomotionTracker& tracker, const std::vector<math::Vec3<T>>& path,
                        const std::vector<T>& headings, std::size_t tf, double fps, const sensor::BoxBvh<float>& bvh, float floor,
-                       float head_top, bool behind) {
+                       float head_top, bool behind, bool drop) {
     const float h = static_cast<float>(headings[tf]);
     const auto v = tracker.velocity();
     const auto vl = runtime::heading_frame(v[0], v[1], h);
@@ -437,6 +454,10 @@ void append_locomotion(std::vector<float>& out, const runtime::LocomotionTracker
             const auto p = tracker.point_behind(d);
             out.push_back(runtime::ceiling_ahead(bvh, p[0], p[1], floor, head_top));
         }
+    if (drop) {
+        out.push_back(runtime::ceiling_drop(bvh, static_cast<float>(path[tf].x()), static_cast<float>(path[tf].z()), floor, head_top));
+        for (std::size_t i = 0; i < 3; ++i) out.push_back(runtime::ceiling_drop(bvh, world[i][0], world[i][1], floor, head_top));
+    }
 }
 
 /// "train" / "dev" per file: the first max(1, round(dev_fraction * n)) of a shuffle go to dev.
@@ -489,11 +510,11 @@ inline Dataset dataset_frame(const skeleton::Skeleton<double>& skel, double head
     const std::size_t J = skel.size();
     const std::size_t v = math::values_per_joint(o.encoding);
     const std::size_t pose_dim = input::upper_body_value_count(o.encoding);
-    if (o.ceiling_behind && !o.locomotion)
-        ENVMOTION_THROW(invalid_argument, "build_dataset: option ceiling_behind needs locomotion (the ceiling-behind inputs follow the 12 locomotion inputs)");
-    const std::size_t loco_count =
-        o.locomotion ? runtime::locomotion_base_feature_count + (o.ceiling_behind ? runtime::ceiling_behind_count : 0) : 0;
-    ds.input_dim = pose_dim + (o.with_sensor ? DatasetSensor::cell_count : 0) + loco_count;
+    if ((o.ceiling_behind || o.ceiling_drop) && !o.locomotion)
+        ENVMOTION_THROW(invalid_argument, std::string("build_dataset: option ") + (o.ceiling_behind ? "ceiling_behind" : "ceiling_drop") +
+                                              " needs locomotion (its inputs follow the 12 locomotion inputs)");
+    const auto loco = detail::dataset_locomotion_features(o);
+    ds.input_dim = pose_dim + (o.with_sensor ? DatasetSensor::cell_count : 0) + loco.size();
     ds.target_dim = J * v + 1 + (o.contacts ? 2 : 0);
     for (std::size_t u = 0; u < 17; ++u)
         for (std::size_t k = 0; k < v; ++k)
@@ -501,9 +522,9 @@ inline Dataset dataset_frame(const skeleton::Skeleton<double>& skel, double head
     if (o.with_sensor)
         for (std::size_t i = 0; i < DatasetSensor::cell_count; ++i)
             ds.input_names.push_back("cell_l" + std::to_string(i / 25) + "_r" + std::to_string((i / 5) % 5) + "_c" + std::to_string(i % 5));
-    for (std::size_t i = 0; i < loco_count; ++i) {
-        ds.locomotion_inputs.emplace_back(runtime::locomotion_feature_names[i]);
-        ds.input_names.emplace_back(runtime::locomotion_feature_names[i]);
+    for (const auto f : loco) {
+        ds.locomotion_inputs.emplace_back(runtime::locomotion_feature_names[static_cast<std::size_t>(f)]);
+        ds.input_names.emplace_back(runtime::locomotion_feature_names[static_cast<std::size_t>(f)]);
     }
     for (std::size_t j = 0; j < J; ++j) {
         ds.target_joints.push_back(skel.name(j));
@@ -830,7 +851,7 @@ inline PlanRows make_variant_rows(const TakePlan& plan, std::size_t variant, con
                 // The tracker starts at the take's first row, as a driver does after reset().
                 tracker.push(static_cast<float>(path[tf].x()), static_cast<float>(path[tf].z()), static_cast<float>(headings[tf]));
                 detail::append_locomotion(rows.inputs, tracker, path, headings, tf, o.fps, *bvh, static_cast<float>(o.scene.floor_height),
-                                          static_cast<float>(head_top), o.ceiling_behind);
+                                          static_cast<float>(head_top), o.ceiling_behind, o.ceiling_drop);
             }
             // Targets: heading-free root rotation, other joints as they are, root height.
             const math::Quat<T> unheading(Eigen::AngleAxis<T>(-headings[tf], math::Vec3<T>::UnitY()));
@@ -1175,6 +1196,8 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
                      {"time_warps", o.time_warps},
                      {"locomotion", o.locomotion},
                      {"ceiling_behind", o.ceiling_behind},
+                     {"ceiling_drop", o.ceiling_drop},
+                     {"crouch_for_lowest_ceiling", o.crouch_for_lowest_ceiling},
                      {"contacts", o.contacts},
                      {"contact_thresholds", {{"height_m", o.contact_height}, {"speed_m_s", o.contact_speed}, {"smooth_radius_frames", o.contact_smooth_radius}}},
                      {"spine", o.spine == SeatedSpine::upright ? "upright" : "follow"},

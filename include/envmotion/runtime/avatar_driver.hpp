@@ -116,6 +116,7 @@ struct DriverModel {
     std::vector<LocomotionFeature> locomotion_features;  ///< the same, parsed
     std::size_t locomotion_offset = 0;                   ///< input index of the first one
     bool uses_ceiling_behind = false;                    ///< any of the ceiling_behind_* features
+    bool uses_ceiling_drop = false;                      ///< any of the ceiling_drop_* features
     /// Standing head top above the floor (metres; `extra.standing_head_top`, else the standing
     /// head height + head-top offset): the ceiling-ahead columns are placed relative to it.
     float standing_head_top = 1.43f;
@@ -277,8 +278,8 @@ struct FullBodyPose {
     /// model has none (DriverModel::has_contacts).
     std::array<float, 2> contact{};
     /// The locomotion features this frame (index = runtime::LocomotionFeature; the first 12
-    /// computed when the model takes any, the ceiling-behind ones when it takes one of them, zero
-    /// otherwise), before normalisation.
+    /// computed when the model takes any, the ceiling-behind and the ceiling-drop ones when it
+    /// takes one of that group, zero otherwise), before normalisation.
     std::array<float, locomotion_feature_count> locomotion{};
     /// Foot lock, per foot (0 left, 1 right): the contact value it used (the model's contact
     /// output, or its kinematic estimate 0 / 1) and the lock weight applied (0 = the network's
@@ -508,7 +509,7 @@ private:
         // 3b. Locomotion inputs (models with extra.locomotion_inputs), heading frame of this frame.
         if (!m.locomotion_features.empty()) {
             tracker_.push(root.position.x(), root.position.z(), root.heading);
-            compute_locomotion(root, floor, m.uses_ceiling_behind);
+            compute_locomotion(root, floor, m.uses_ceiling_behind, m.uses_ceiling_drop);
             for (std::size_t i = 0; i < m.locomotion_features.size(); ++i)
                 x_[m.locomotion_offset + i] = pose_.locomotion[static_cast<std::size_t>(m.locomotion_features[i])];
         }
@@ -630,8 +631,8 @@ public:
 
 private:
     /// The 12 locomotion features into pose_.locomotion (see RootMotion for the optional fields),
-    /// and with `behind` the ceiling-behind ones (0 otherwise).
-    void compute_locomotion(const RootMotion& root, float floor, bool behind) noexcept {
+    /// with `behind` the ceiling-behind ones, with `drop` the ceiling-drop ones (0 otherwise).
+    void compute_locomotion(const RootMotion& root, float floor, bool behind, bool drop) noexcept {
         auto& L = pose_.locomotion;
         const auto fin = [](const math::Vec3<float>& p) { return std::isfinite(p.x()) && std::isfinite(p.z()); };
         std::array<float, 2> vw = tracker_.velocity();
@@ -657,7 +658,11 @@ private:
             L[static_cast<std::size_t>(LocomotionFeature::ahead_0_z) + 2 * i] = local[1];
             L[static_cast<std::size_t>(LocomotionFeature::ceiling_0) + i] =
                 ceiling_ahead(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top);
+            L[static_cast<std::size_t>(LocomotionFeature::ceiling_drop_0) + i] =
+                drop ? ceiling_drop(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top) : 0.0f;
         }
+        L[static_cast<std::size_t>(LocomotionFeature::ceiling_drop_now)] =
+            drop ? ceiling_drop(scene_.current().bvh(), root.position.x(), root.position.z(), floor, model_->standing_head_top) : 0.0f;
         for (std::size_t i = 0; i < ceiling_behind_count; ++i) {
             float v = 0.0f;
             if (behind) {
@@ -977,7 +982,11 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
                 ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.locomotion_inputs[" + std::to_string(i) + "]': " + li[i].dump() + " is listed twice");
             m->locomotion_features.push_back(*f);
             m->locomotion_inputs.push_back(li[i].get<std::string>());
-            if (static_cast<std::size_t>(*f) >= locomotion_base_feature_count) m->uses_ceiling_behind = true;
+            const auto fi = static_cast<std::size_t>(*f);
+            if (fi >= locomotion_base_feature_count + ceiling_behind_count)
+                m->uses_ceiling_drop = true;
+            else if (fi >= locomotion_base_feature_count)
+                m->uses_ceiling_behind = true;
         }
         if (m->locomotion_features.size() > in)
             ENVMOTION_THROW(dimension_error, name + ": metadata field 'extra.locomotion_inputs': " + std::to_string(m->locomotion_features.size()) +

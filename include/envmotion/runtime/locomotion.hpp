@@ -43,12 +43,24 @@ enum class LocomotionFeature : std::uint8_t {
     ceiling_behind_0,
     ceiling_behind_1,
     ceiling_behind_2,
+    /// How far below the standing head top the lowest underside of the boxes over the head
+    /// column lies (metres, clamped to [0, ceiling_below]; 0 without a box): above the root now,
+    /// then above the look-ahead points 0, 1, 2. How deep a ceiling asks the avatar to crouch,
+    /// which the binary cells and ceiling_ahead values do not say. Optional: datasets add them
+    /// with DatasetOptions::ceiling_drop.
+    ceiling_drop_now,
+    ceiling_drop_0,
+    ceiling_drop_1,
+    ceiling_drop_2,
 };
-inline constexpr std::size_t locomotion_feature_count = 15;
+inline constexpr std::size_t locomotion_feature_count = 19;
 /// The features `dataset build --locomotion` gives (speed, turn rate, look-ahead, ceiling ahead):
-/// the first 12 in enum order; the ceiling-behind ones follow with --ceiling-behind.
+/// the first 12 in enum order; the ceiling-behind ones follow with --ceiling-behind, then the
+/// ceiling-drop ones with --ceiling-drop.
 inline constexpr std::size_t locomotion_base_feature_count = 12;
-inline constexpr std::size_t ceiling_behind_count = locomotion_feature_count - locomotion_base_feature_count;
+inline constexpr std::size_t ceiling_behind_count = 3;
+inline constexpr std::size_t ceiling_drop_count = 4;
+static_assert(locomotion_base_feature_count + ceiling_behind_count + ceiling_drop_count == locomotion_feature_count);
 
 /// Path look-ahead times (seconds after the current frame).
 inline constexpr std::array<float, 3> lookahead_seconds{0.25f, 0.5f, 1.0f};
@@ -72,7 +84,8 @@ inline constexpr std::array<std::string_view, locomotion_feature_count> locomoti
     "speed_forward",       "speed_sideways",     "turn_rate",         "ahead_0.25s_x",
     "ahead_0.25s_z",       "ahead_0.5s_x",       "ahead_0.5s_z",      "ahead_1s_x",
     "ahead_1s_z",          "ceiling_ahead_0.25s", "ceiling_ahead_0.5s", "ceiling_ahead_1s",
-    "ceiling_behind_0.25m", "ceiling_behind_0.5m", "ceiling_behind_0.75m"};
+    "ceiling_behind_0.25m", "ceiling_behind_0.5m", "ceiling_behind_0.75m", "ceiling_drop_now",
+    "ceiling_drop_0.25s",   "ceiling_drop_0.5s",   "ceiling_drop_1s"};
 
 inline std::optional<LocomotionFeature> parse_locomotion_feature(std::string_view name) noexcept {
     for (std::size_t i = 0; i < locomotion_feature_count; ++i)
@@ -123,6 +136,18 @@ inline float ceiling_ahead(const sensor::BoxBvh<float>& bvh, float x, float z, f
         return false;
     });
     return hit ? 1.0f : 0.0f;
+}
+
+/// How far (metres) below the standing head top the lowest underside of the boxes of `bvh` that
+/// overlap the ceiling column above (x, z) lies, clamped to [0, ceiling_below]; 0 when none does
+/// (also for a box whose underside is at or above the standing head top). noexcept, no allocation.
+inline float ceiling_drop(const sensor::BoxBvh<float>& bvh, float x, float z, float floor, float standing_head_top) noexcept {
+    float drop = 0.0f;
+    bvh.query(ceiling_column(x, z, floor, standing_head_top), [&](const math::Aabb<float>& b, std::size_t) {
+        drop = std::max(drop, floor + standing_head_top - b.min.y());
+        return true;
+    });
+    return std::clamp(drop, 0.0f, ceiling_below);
 }
 
 /// The root's recent floor positions and headings (a fixed ring, no allocation), giving the
