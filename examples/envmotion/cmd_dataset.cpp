@@ -71,6 +71,9 @@ int dataset_build(Args& a) {
     o.ceiling_drop = a.flag("ceiling-drop");
     if (o.ceiling_drop && !o.locomotion) throw usage_error("--ceiling-drop: needs --locomotion (its 4 inputs follow the 12 locomotion inputs)");
     if (o.ceiling_drop) o.crouch_for_lowest_ceiling = false;  // the inputs say how low: crouch just enough for each slab
+    o.crouch_ceiling_margin = a.number("crouch-margin", 0.0);
+    if (!(o.crouch_ceiling_margin >= 0.0 && o.crouch_ceiling_margin <= 0.2))
+        throw usage_error("--crouch-margin: expected metres in [0, 0.2], found " + std::to_string(o.crouch_ceiling_margin));
     o.contacts = a.flag("contacts");
     o.seed = static_cast<std::uint64_t>(a.number("seed", 1.0));
     o.spine = spine_option(a);
@@ -147,7 +150,7 @@ const Register r_build{{"dataset build", "build training data (.emds) from a fol
                         "usage: envmotion dataset build --bvh DIR --out data.emds [--scale 0.056444] [--fps 30]\n"
                         "         [--crouch-fraction 0.5] [--mirror] [--time-warp F,F,...] [--seed 1] [--report report.json] [--dev-fraction 0.2]\n"
                         "         [--seated-spine upright|follow] [--encoding expmap|euler|rot6d] [--no-sensor] [--sensor-mode binary|graded]\n"
-                        "         [--locomotion [--ceiling-behind] [--ceiling-drop]] [--contacts] [--threads N] [--shard-frames N]\n\n"
+                        "         [--locomotion [--ceiling-behind] [--ceiling-drop]] [--crouch-margin M] [--contacts] [--threads N] [--shard-frames N]\n\n"
                         "Reads every .bvh in DIR, drops T-pose/zero frames, scales to metres, resamples, adds crouched copies with a\n"
                         "ceiling over their walking middle (share --crouch-fraction of the takes), runs the virtual seated operator\n"
                         "(random 100-400 ms reaction delay, then estimated and corrected), generates a scene per take, and writes\n"
@@ -157,7 +160,8 @@ const Register r_build{{"dataset build", "build training data (.emds) from a fol
                         "0.25 / 0.5 / 1 s ahead in the heading frame, ceiling ahead at those points); --ceiling-behind then appends 3\n"
                         "more (ceiling over the points 0.25 / 0.5 / 0.75 m back along the path travelled); --ceiling-drop appends 4 (how far\n"
                         "below the standing head top the ceiling over the root and over the 3 look-ahead points is, metres) and makes each\n"
-                        "crouch copy crouch just enough for its own slab instead of the lowest one; --contacts appends two foot-contact\n"
+                        "crouch copy crouch just enough for its own slab instead of the lowest one; --crouch-margin M: the crouch targets\n"
+                        "clear a ceiling M metres lower than that (default 0); --contacts appends two foot-contact\n"
                         "targets (ankle or toe within 5 cm of its floor and slower than 0.3 m/s, 5-frame majority vote).\n"
                         "--time-warp 0.85,1.2: one more copy of every take (and mirror) per factor, played that many times as fast\n"
                         "(cadence, speed and arm swing scale together; factors in [0.5, 2], not 1), named e.g. 07_01/speed0.85.\n"

@@ -10345,6 +10345,10 @@ struct DatasetOptions {
     /// learned as its mean, which leaves the head in the lower slabs (docs/dataset.md). false:
     /// each target crouches just enough for its own slab.
     bool crouch_for_lowest_ceiling = true;
+    /// The crouch target clears a ceiling this much (metres, >= 0) lower than the one above
+    /// (its slab, or the lowest of the range): a margin for a network whose crouch depth is off
+    /// by a few centimetres, so the head stays out of the slab without the driver's safety net.
+    double crouch_ceiling_margin = 0.0;
     /// A crouch copy whose path comes back near its slab outside the crouch keeps this many
     /// seconds either side of the ceiling span (and is dropped if the path comes back even there;
     /// up to the check's own 1.5 s guard it cannot: slow wandering takes, e.g. 01_05 at 0.4 m/s,
@@ -10799,7 +10803,7 @@ inline TakePlan plan_take(TakeSource&& src, bool crouch, double head_top, const 
             const auto first = wa + static_cast<std::size_t>((0.2 + 0.15 * uni(rng)) * static_cast<double>(run));
             const auto end = wa + static_cast<std::size_t>((0.65 + 0.2 * uni(rng)) * static_cast<double>(run));
             const T ceiling = head_top - (o.ceiling_below_head_min + uni(rng) * (o.ceiling_below_head_max - o.ceiling_below_head_min));
-            const T posture_ceiling = o.crouch_for_lowest_ceiling ? T(head_top - o.ceiling_below_head_max) : ceiling;
+            const T posture_ceiling = (o.crouch_for_lowest_ceiling ? T(head_top - o.ceiling_below_head_max) : ceiling) - o.crouch_ceiling_margin;
             CrouchOptions<T> co;
             co.depth = std::clamp(head_top - posture_ceiling + 0.05 + 0.07 * uni(rng), o.depth_min, o.depth_max);
             co.segments = {CrouchSegment{first, end}};
@@ -11098,6 +11102,8 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
     for (const double w : o.time_warps)
         if (!is_time_warp_factor(w))
             ENVMOTION_THROW(invalid_argument, "build_dataset: time_warps: expected factors in [0.5, 2] other than 1, found " + std::to_string(w));
+    if (!(o.crouch_ceiling_margin >= 0.0 && o.crouch_ceiling_margin <= 0.2))
+        ENVMOTION_THROW(invalid_argument, "build_dataset: crouch_ceiling_margin: expected metres in [0, 0.2], found " + std::to_string(o.crouch_ceiling_margin));
     const std::size_t n = files.size();
     const std::size_t threads = std::min(o.threads, n);
     std::mutex mutex;
@@ -11330,6 +11336,7 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
                      {"ceiling_behind", o.ceiling_behind},
                      {"ceiling_drop", o.ceiling_drop},
                      {"crouch_for_lowest_ceiling", o.crouch_for_lowest_ceiling},
+                     {"crouch_ceiling_margin_m", o.crouch_ceiling_margin},
                      {"contacts", o.contacts},
                      {"contact_thresholds", {{"height_m", o.contact_height}, {"speed_m_s", o.contact_speed}, {"smooth_radius_frames", o.contact_smooth_radius}}},
                      {"spine", o.spine == SeatedSpine::upright ? "upright" : "follow"},

@@ -206,6 +206,29 @@ TEST_CASE("dataset --locomotion --ceiling-behind --contacts: dims, names, featur
         }
     }
     CHECK(behind_checked == 2);  // both crouch copies walk out from under their ceiling
+    {
+        // A crouch margin lowers the targets' pelvis under the slab by that much (same draws, same
+        // rows); out of range is refused.
+        auto om = o;
+        om.crouch_ceiling_margin = 0.05;
+        const auto dm = dataset::build_dataset({*a, *b}, om);
+        REQUIRE(dm.frames() == ds.frames());
+        std::size_t under = 0;
+        for (const auto& t : ds.takes) {
+            if (t.variant != "crouch") continue;
+            std::vector<float> diff;
+            for (std::size_t r = 0; r < t.frames; ++r)
+                if (ds.inputs[(t.first + r) * ds.input_dim + 116] > 0.0f)
+                    diff.push_back(ds.targets[(t.first + r) * ds.target_dim + 93] - dm.targets[(t.first + r) * dm.target_dim + 93]);
+            REQUIRE(!diff.empty());
+            std::sort(diff.begin(), diff.end());
+            CHECK_MESSAGE(diff[diff.size() / 2] == doctest::Approx(0.05).epsilon(0.02), t.name);
+            under += diff.size();
+        }
+        CHECK(under > 20);
+        om.crouch_ceiling_margin = -0.01;
+        ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::build_dataset({*a, *b}, om), "crouch_ceiling_margin: expected metres in [0, 0.2], found -0.01");
+    }
     // Contacts are 0 / 1 targets.
     for (std::size_t r = 0; r < ds.frames(); ++r)
         for (std::size_t k : {94, 95}) {
