@@ -532,6 +532,9 @@ int eval_cmd(Args& a) {
         dso.encoding = base_model->encoding;
         dso.with_sensor = base_model->with_sensor;
         dso.locomotion = !base_model->locomotion_inputs.empty();
+        dso.ceiling_behind = base_model->uses_ceiling_behind;
+        dso.ceiling_drop = base_model->uses_ceiling_drop;
+        dso.crouch_for_lowest_ceiling = !dso.ceiling_drop;  // as `dataset build --ceiling-drop`
         dso.contacts = base_model->has_contacts;
         std::cerr << "nearest neighbour: building the training frames of " << base_row << " from " << files.size() << " files...\n";
         const auto ds = em::dataset::build_dataset(files, dso);
