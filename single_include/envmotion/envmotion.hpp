@@ -9976,6 +9976,15 @@ inline constexpr std::size_t ceiling_behind_count = 3;
 inline constexpr std::size_t ceiling_drop_count = 4;
 static_assert(locomotion_base_feature_count + ceiling_behind_count + ceiling_drop_count == locomotion_feature_count);
 
+/// The groups a dataset build adds together (and a driver computes together).
+enum class LocomotionGroup : std::uint8_t { base, ceiling_behind, ceiling_drop };
+inline constexpr LocomotionGroup locomotion_group(LocomotionFeature f) noexcept {
+    const auto i = static_cast<std::size_t>(f);
+    return i < locomotion_base_feature_count                          ? LocomotionGroup::base
+           : i < locomotion_base_feature_count + ceiling_behind_count ? LocomotionGroup::ceiling_behind
+                                                                      : LocomotionGroup::ceiling_drop;
+}
+
 /// Path look-ahead times (seconds after the current frame).
 inline constexpr std::array<float, 3> lookahead_seconds{0.25f, 0.5f, 1.0f};
 /// Ceiling-behind distances (metres of travelled path, arc length, before the current root).
@@ -10551,9 +10560,12 @@ namespace detail {
 inline std::vector<runtime::LocomotionFeature> dataset_locomotion_features(const DatasetOptions& o) {
     std::vector<runtime::LocomotionFeature> f;
     if (!o.locomotion) return f;
-    const std::size_t behind = runtime::locomotion_base_feature_count, drop = behind + runtime::ceiling_behind_count;
-    for (std::size_t i = 0; i < runtime::locomotion_feature_count; ++i)
-        if (i < behind || (i < drop ? o.ceiling_behind : o.ceiling_drop)) f.push_back(static_cast<runtime::LocomotionFeature>(i));
+    for (std::size_t i = 0; i < runtime::locomotion_feature_count; ++i) {
+        const auto feature = static_cast<runtime::LocomotionFeature>(i);
+        const auto group = runtime::locomotion_group(feature);
+        if (group == runtime::LocomotionGroup::base || (group == runtime::LocomotionGroup::ceiling_behind ? o.ceiling_behind : o.ceiling_drop))
+            f.push_back(feature);
+    }
     return f;
 }
 
@@ -17018,11 +17030,8 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
                 ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.locomotion_inputs[" + std::to_string(i) + "]': " + li[i].dump() + " is listed twice");
             m->locomotion_features.push_back(*f);
             m->locomotion_inputs.push_back(li[i].get<std::string>());
-            const auto fi = static_cast<std::size_t>(*f);
-            if (fi >= locomotion_base_feature_count + ceiling_behind_count)
-                m->uses_ceiling_drop = true;
-            else if (fi >= locomotion_base_feature_count)
-                m->uses_ceiling_behind = true;
+            m->uses_ceiling_behind = m->uses_ceiling_behind || locomotion_group(*f) == LocomotionGroup::ceiling_behind;
+            m->uses_ceiling_drop = m->uses_ceiling_drop || locomotion_group(*f) == LocomotionGroup::ceiling_drop;
         }
         if (m->locomotion_features.size() > in)
             ENVMOTION_THROW(dimension_error, name + ": metadata field 'extra.locomotion_inputs': " + std::to_string(m->locomotion_features.size()) +

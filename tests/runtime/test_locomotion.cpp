@@ -33,9 +33,10 @@ em::io::ModelFile locomotion_model(bool loco, bool contacts, float contact_mean 
     auto mf = em::io::read_model_file(shipped("nosensor.emw"));
     auto& md = mf.metadata;
     std::vector<std::size_t> features;
-    for (std::size_t i = 0; loco && i < rt::locomotion_feature_count; ++i)
-        if (i < rt::locomotion_base_feature_count || (i < rt::locomotion_base_feature_count + rt::ceiling_behind_count ? behind : drop))
-            features.push_back(i);
+    for (std::size_t i = 0; loco && i < rt::locomotion_feature_count; ++i) {
+        const auto group = rt::locomotion_group(static_cast<Feature>(i));
+        if (group == rt::LocomotionGroup::base || (group == rt::LocomotionGroup::ceiling_behind ? behind : drop)) features.push_back(i);
+    }
     const std::size_t pose = 51, sensor = 50, nl = features.size();
     const std::size_t in = pose + sensor + nl, out = 31 * 3 + 1 + (contacts ? 2 : 0);
     mf.dtype = em::io::WeightDtype::f32;

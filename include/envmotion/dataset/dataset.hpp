@@ -419,9 +419,12 @@ namespace detail {
 inline std::vector<runtime::LocomotionFeature> dataset_locomotion_features(const DatasetOptions& o) {
     std::vector<runtime::LocomotionFeature> f;
     if (!o.locomotion) return f;
-    const std::size_t behind = runtime::locomotion_base_feature_count, drop = behind + runtime::ceiling_behind_count;
-    for (std::size_t i = 0; i < runtime::locomotion_feature_count; ++i)
-        if (i < behind || (i < drop ? o.ceiling_behind : o.ceiling_drop)) f.push_back(static_cast<runtime::LocomotionFeature>(i));
+    for (std::size_t i = 0; i < runtime::locomotion_feature_count; ++i) {
+        const auto feature = static_cast<runtime::LocomotionFeature>(i);
+        const auto group = runtime::locomotion_group(feature);
+        if (group == runtime::LocomotionGroup::base || (group == runtime::LocomotionGroup::ceiling_behind ? o.ceiling_behind : o.ceiling_drop))
+            f.push_back(feature);
+    }
     return f;
 }
 

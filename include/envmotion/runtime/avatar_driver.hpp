@@ -982,11 +982,8 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
                 ENVMOTION_THROW(parse_error, name + ": metadata field 'extra.locomotion_inputs[" + std::to_string(i) + "]': " + li[i].dump() + " is listed twice");
             m->locomotion_features.push_back(*f);
             m->locomotion_inputs.push_back(li[i].get<std::string>());
-            const auto fi = static_cast<std::size_t>(*f);
-            if (fi >= locomotion_base_feature_count + ceiling_behind_count)
-                m->uses_ceiling_drop = true;
-            else if (fi >= locomotion_base_feature_count)
-                m->uses_ceiling_behind = true;
+            m->uses_ceiling_behind = m->uses_ceiling_behind || locomotion_group(*f) == LocomotionGroup::ceiling_behind;
+            m->uses_ceiling_drop = m->uses_ceiling_drop || locomotion_group(*f) == LocomotionGroup::ceiling_drop;
         }
         if (m->locomotion_features.size() > in)
             ENVMOTION_THROW(dimension_error, name + ": metadata field 'extra.locomotion_inputs': " + std::to_string(m->locomotion_features.size()) +

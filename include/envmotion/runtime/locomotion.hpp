@@ -62,6 +62,15 @@ inline constexpr std::size_t ceiling_behind_count = 3;
 inline constexpr std::size_t ceiling_drop_count = 4;
 static_assert(locomotion_base_feature_count + ceiling_behind_count + ceiling_drop_count == locomotion_feature_count);
 
+/// The groups a dataset build adds together (and a driver computes together).
+enum class LocomotionGroup : std::uint8_t { base, ceiling_behind, ceiling_drop };
+inline constexpr LocomotionGroup locomotion_group(LocomotionFeature f) noexcept {
+    const auto i = static_cast<std::size_t>(f);
+    return i < locomotion_base_feature_count                          ? LocomotionGroup::base
+           : i < locomotion_base_feature_count + ceiling_behind_count ? LocomotionGroup::ceiling_behind
+                                                                      : LocomotionGroup::ceiling_drop;
+}
+
 /// Path look-ahead times (seconds after the current frame).
 inline constexpr std::array<float, 3> lookahead_seconds{0.25f, 0.5f, 1.0f};
 /// Ceiling-behind distances (metres of travelled path, arc length, before the current root).
