@@ -2,20 +2,26 @@
 # Compare training recipes on several held-out splits of the data instead of the one dev split.
 # SPDX-License-Identifier: MIT
 """usage: /usr/bin/python3 tools/crossval.py --cli build/bin/envmotion --bvh DIR --out DIR
-           --recipe NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK] [--recipe ...] [--splits 1,2,3,4]
-           [--members 4] [--config examples/eval/ablation.json] [--data-dir DIR] [--no-recorded]
+           --recipe NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK[:SMOOTHING]] [--recipe ...] [--splits 1,2,3,4]
+           [--members 4 | --seeds 5,6,7,8] [--network-alone] [--reuse]
+           [--config examples/eval/ablation.json] [--data-dir DIR] [--no-recorded]
 
 The dev split of the shared data holds three upright walks, and one set of training seeds moves
 their lower-body MPJPE by more than a centimetre (examples/models/README.md), so a recipe change
 of that size cannot be seen on it. This runs each recipe on every split seed S: `envmotion dataset
 build --bvh DIR --seed S DATASET_ARGS` (the seed picks the dev clips, the operator's noise and the
-crouch copies), `envmotion train ... --seed k TRAIN_ARGS` for k = 1..members (on top of the shipped
+crouch copies), `envmotion train ... --seed k TRAIN_ARGS` for k = 1..members or each of --seeds (on top of the shipped
 models' recipe: LSTM 256, 30 epochs, batch 16, lr 0.003, --velocity-weight 8, --bf16; later options
 win), `python3 -m envmotion.ensemble` over the members, and `envmotion eval --seed S` of the
 ensemble with the driver's defaults (the config's takes and scenes; no nearest-neighbour or mean
 rows). FOOT_LOCK (optional) is what `envmotion nn foot-lock --set` writes into the ensemble before
 it is evaluated, e.g. `blend_out_frames=3`: the model then declares those foot-lock settings, as a
-shipped one would. Recipes with the same DATASET_ARGS and TRAIN_ARGS share one dataset and one
+shipped one would; SMOOTHING (optional) is what `envmotion nn smoothing --rotations` writes, e.g.
+`lag_compensation=1`. --network-alone adds a second eval row per recipe, NAME-net, the same model
+with `network-only` (foot lock, safety net and filter off), whose crouch penetration columns say how
+much of the ceiling avoidance the network does itself (issue 13: <= 5 %). --reuse keeps a dataset,
+member or ensemble file already in OUT instead of making it again (to continue a run that was cut
+short; the files' names are NAME_splitS.emds, NAME_splitS_mK.emw, NAME_splitS.emw). Recipes with the same DATASET_ARGS and TRAIN_ARGS share one dataset and one
 ensemble per split (trained once). Every recipe of one split gets the same dev clips and training
 seeds, so the per-split differences are the recipe's. Prints a table per split and the mean and the per-split wins of each
 recipe against the first; writes OUT/crossval.json. Example (stop 31, docs/results):
@@ -28,6 +34,7 @@ import argparse
 import json
 import os
 import shlex
+import shutil
 import subprocess
 import sys
 import time
@@ -37,16 +44,23 @@ SOURCE = os.path.normpath(os.path.join(HERE, ".."))
 BASE_TRAIN = ["--hidden", "256", "--epochs", "30", "--batch", "16", "--window", "30", "--lr", "0.003", "--threads", "2",
               "--bf16", "--velocity-weight", "8"]
 # (column, where in report.json, scale): lower-body MPJPE (hips-relative, cm), skating, jitter, posture.
-COLUMNS = ["upright_cm", "walks_cm", "crouch_cm", "skating_pct", "jitter", "posture_vs_mocap_pct", "recorded_skating_pct"]
-LOWER_IS_BETTER = {"upright_cm", "walks_cm", "crouch_cm", "skating_pct", "jitter", "recorded_skating_pct"}
+COLUMNS = ["upright_cm", "walks_cm", "crouch_cm", "skating_pct", "jitter", "posture_vs_mocap_pct", "recorded_skating_pct",
+           "crouch_exit_frames", "crouch_onset_frames", "crouch_penetration_pct", "recorded_penetration_pct"]
+LOWER_IS_BETTER = {"upright_cm", "walks_cm", "crouch_cm", "skating_pct", "jitter", "recorded_skating_pct", "crouch_penetration_pct",
+                   "recorded_penetration_pct"}
+# Lags are better nearer the mocap's: no "lower is better" win count for them (the table gives the mocap's in mocap_*).
+NO_WINS = {"crouch_exit_frames", "crouch_onset_frames"}
 
 
 def parse_recipe(text):
-    """NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK] -> (name, dataset args, train args, foot-lock fields or '')."""
+    """NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK[:SMOOTHING]] -> (name, dataset args, train args, foot-lock fields or '',
+    smoothing rotation fields or '')."""
     parts = text.split(":")
-    if len(parts) not in (3, 4) or not parts[0]:
-        raise SystemExit("--recipe: expected NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK] (the args parts may be empty), found '%s'" % text)
-    return parts[0], shlex.split(parts[1]), shlex.split(parts[2]), (parts[3].strip() if len(parts) == 4 else "")
+    if len(parts) not in (3, 4, 5) or not parts[0] or "/" in parts[0]:
+        raise SystemExit("--recipe: expected NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK[:SMOOTHING]] (a NAME without '/'; "
+                         "the other parts may be empty), found '%s'" % text)
+    return (parts[0], shlex.split(parts[1]), shlex.split(parts[2]), (parts[3].strip() if len(parts) >= 4 else ""),
+            (parts[4].strip() if len(parts) == 5 else ""))
 
 
 def run(cmd, log, env=None):
@@ -73,12 +87,23 @@ def metrics(report, name):
     crouch = row("crouch_takes")
     acc = crouch["definitions"]["posture_vs_ground_truth"]["accuracy"] if crouch else None
     out["posture_vs_mocap_pct"] = 100.0 * acc if acc is not None else None
-    sk = fr = 0
+    for col, key in (("crouch_exit_frames", "crouch_exit_lag_frames"), ("crouch_onset_frames", "crouch_onset_lag_frames")):
+        lag = crouch["definitions"][key] if crouch else None
+        out[col] = lag["predicted"]["mean"] if lag else None
+        out["mocap_" + col] = lag["ground_truth"]["mean"] if lag else None
+    pen = crouch["definitions"]["ceiling_penetration"]["predicted"]["share"] if crouch else None
+    out["crouch_penetration_pct"] = 100.0 * pen if pen is not None else None
+    sk = fr = pf = cf = 0
     for t in report.get("recorded", []):
-        s = t["methods"][name]["definitions"]["foot_skating"]["predicted"]
+        d = t["methods"][name]["definitions"]
+        s = d["foot_skating"]["predicted"]
         sk += s["skating_frames"]
         fr += s["frames"]
+        p = d["ceiling_penetration"]["predicted"]
+        pf += p["penetrating_frames"]
+        cf += p["ceiling_frames"]
     out["recorded_skating_pct"] = 100.0 * sk / fr if fr else None
+    out["recorded_penetration_pct"] = 100.0 * pf / cf if cf else None
     gt = skating.get("ground_truth")
     out["mocap_skating_pct"] = 100.0 * gt["share"] if gt else None
     out["mocap_jitter"] = every["jitter_m_per_s3"].get("ground_truth")
@@ -98,6 +123,9 @@ def main():
     ap.add_argument("--recipe", action="append", required=True)
     ap.add_argument("--splits", default="1,2,3,4", help="dataset/eval seeds, comma-separated")
     ap.add_argument("--members", type=int, default=4, help="training seeds 1..N per ensemble")
+    ap.add_argument("--seeds", default=None, help="the training seeds, comma-separated (instead of 1..--members), e.g. 5,6,7,8")
+    ap.add_argument("--network-alone", action="store_true", help="also evaluate each ensemble with network-only (row NAME-net)")
+    ap.add_argument("--reuse", action="store_true", help="keep dataset, member and ensemble files already in --out")
     ap.add_argument("--config", default=os.path.join(SOURCE, "examples", "eval", "ablation.json"))
     ap.add_argument("--data-dir", default=None, help="the eval config's $DATA (default: ENVMOTION_DATA_DIR or ../shared/data)")
     ap.add_argument("--no-recorded", action="store_true", help="leave out the config's recorded takes")
@@ -109,29 +137,46 @@ def main():
         splits = [int(s) for s in a.splits.split(",")]
     except ValueError:
         raise SystemExit("--splits: expected comma-separated whole numbers, found '%s'" % a.splits)
-    if a.members < 1:
-        raise SystemExit("--members: expected at least 1, found %d" % a.members)
+    if a.seeds is not None:
+        try:
+            seeds = [int(k) for k in a.seeds.split(",")]
+        except ValueError:
+            raise SystemExit("--seeds: expected comma-separated whole numbers, found '%s'" % a.seeds)
+        if len(set(seeds)) != len(seeds):
+            raise SystemExit("--seeds: expected different seeds, found '%s'" % a.seeds)
+    else:
+        if a.members < 1:
+            raise SystemExit("--members: expected at least 1, found %d" % a.members)
+        seeds = list(range(1, a.members + 1))
     os.makedirs(a.out, exist_ok=True)
     log = os.path.join(a.out, "crossval.log")
     env_py = dict(os.environ, PYTHONPATH=os.path.join(SOURCE, "python"))
-    results = {"splits": splits, "members": a.members,
-               "recipes": [{"name": n, "dataset_args": d, "train_args": t, "foot_lock": f} for n, d, t, f in recipes], "runs": {}}
+    results = {"splits": splits, "members": len(seeds), "seeds": seeds,
+               "recipes": [{"name": n, "dataset_args": d, "train_args": t, "foot_lock": f, "smoothing": sm}
+                           for n, d, t, f, sm in recipes], "runs": {}}
+
+    def made(path):  # with --reuse, an output already there is kept
+        return a.reuse and os.path.exists(path)
+
     for s in splits:
         trained = {}  # (dataset args, train args) -> this split's ensemble
-        for name, dargs, targs, foot_lock in recipes:
+        for name, dargs, targs, foot_lock, smoothing in recipes:
             t0 = time.time()
             tag = os.path.join(a.out, "%s_split%d" % (name, s))
             key = (tuple(dargs), tuple(targs))
             if key not in trained:
-                run([a.cli, "dataset", "build", "--bvh", a.bvh, "--seed", str(s)] + dargs + ["--out", tag + ".emds"], log)
+                if not made(tag + ".emds"):
+                    run([a.cli, "dataset", "build", "--bvh", a.bvh, "--seed", str(s)] + dargs + ["--out", tag + ".emds"], log)
                 members = []
-                for k in range(1, a.members + 1):
+                for k in seeds:
                     m = "%s_m%d.emw" % (tag, k)
-                    run([a.cli, "train", "--data", tag + ".emds"] + BASE_TRAIN + ["--seed", str(k), "--progress", "none"] + targs + ["--out", m], log)
+                    if not made(m):
+                        run([a.cli, "train", "--data", tag + ".emds"] + BASE_TRAIN + ["--seed", str(k), "--progress", "none"] + targs
+                            + ["--out", m], log)
                     members.append(m)
                 if len(members) == 1:
-                    os.replace(members[0], tag + ".emw")
-                else:
+                    shutil.copyfile(members[0], tag + ".emw")
+                elif not made(tag + ".emw"):
                     run(["/usr/bin/python3", "-m", "envmotion.ensemble", "--out", tag + ".emw"] + members, log, env_py)
                 trained[key] = tag + ".emw"
             model = trained[key]
@@ -139,20 +184,29 @@ def main():
                 declared = tag + "_foot_lock.emw"
                 run([a.cli, "nn", "foot-lock", "--model", model, "--out", declared, "--set", foot_lock], log)
                 model = declared
+            if smoothing:
+                filtered = tag + "_smoothing.emw"
+                run([a.cli, "nn", "smoothing", "--model", model, "--out", filtered, "--rotations", smoothing], log)
+                model = filtered
+            rows = [name] + (["%s-net" % name] if a.network_alone else [])
             ev = [a.cli, "eval", "--config", a.config, "--model", "%s=%s" % (name, model), "--seed", str(s),
                   "--no-nearest-neighbour", "--no-mean-lower-body", "--out", tag + "_eval"]
+            if a.network_alone:
+                ev += ["--model", "%s-net=%s:network-only" % (name, model)]
             if a.data_dir:
                 ev += ["--data-dir", a.data_dir]
             if a.no_recorded:
                 ev.append("--no-recorded")
             run(ev, log)
             with open(os.path.join(tag + "_eval", "report.json")) as f:
-                m = metrics(json.load(f), name)
-            m["seconds"] = round(time.time() - t0, 1)
-            results["runs"].setdefault(str(s), {})[name] = m
-            print("split %d %-12s %s  (%.0f s)" % (s, name, "  ".join("%s %s" % (c, fmt(m[c])) for c in COLUMNS), m["seconds"]),
-                  file=sys.stderr, flush=True)
-    names = [r[0] for r in recipes]
+                report = json.load(f)
+            for r in rows:
+                m = metrics(report, r)
+                m["seconds"] = round(time.time() - t0, 1)
+                results["runs"].setdefault(str(s), {})[r] = m
+                print("split %d %-12s %s  (%.0f s)" % (s, r, "  ".join("%s %s" % (c, fmt(m[c])) for c in COLUMNS), m["seconds"]),
+                      file=sys.stderr, flush=True)
+    names = [n for r in recipes for n in ([r[0]] + (["%s-net" % r[0]] if a.network_alone else []))]
     lines = ["| split | recipe | " + " | ".join(COLUMNS) + " |", "|---|---|" + "---:|" * len(COLUMNS)]
     for s in splits:
         for n in names:
@@ -167,6 +221,9 @@ def main():
             mean[c] = sum(vals) / len(vals) if all(v is not None for v in vals) else None
             if n != names[0]:
                 ref = [results["runs"][str(s)][names[0]][c] for s in splits]
+                if c in NO_WINS:
+                    wins[c] = "-"
+                    continue
                 better = [(v < r) if c in LOWER_IS_BETTER else (v > r) for v, r in zip(vals, ref) if v is not None and r is not None]
                 wins[c] = "%d/%d" % (sum(better), len(better))
         summary[n] = {"mean": mean, "better_than_%s" % names[0]: wins} if wins else {"mean": mean}
@@ -174,7 +231,13 @@ def main():
     for n in names[1:]:
         w = summary[n]["better_than_%s" % names[0]]
         lines.append("| better than %s | %s | " % (names[0], n) + " | ".join(w[c] for c in COLUMNS) + " |")
+    mocap = {}
+    for c in NO_WINS:  # the mocap's lags over the same crouch takes (every recipe of a split has the same takes)
+        vals = [results["runs"][str(s)][names[0]]["mocap_" + c] for s in splits]
+        mocap[c] = sum(vals) / len(vals) if all(v is not None for v in vals) else None
+    lines.append("| mean | the mocap | " + " | ".join(fmt(mocap[c]) if c in mocap else "" for c in COLUMNS) + " |")
     results["summary"] = summary
+    results["mocap_mean"] = mocap
     results["table"] = "\n".join(lines)
     with open(os.path.join(a.out, "crossval.json"), "w") as f:
         json.dump(results, f, indent=1)
