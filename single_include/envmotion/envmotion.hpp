@@ -10073,6 +10073,23 @@ inline float ceiling_drop(const sensor::BoxBvh<float>& bvh, float x, float z, fl
     return std::clamp(drop, 0.0f, ceiling_below);
 }
 
+/// Both of the above from one query of the column: `ahead` as ceiling_ahead, `drop` as
+/// ceiling_drop (the driver's per-frame inputs of a model that takes both). noexcept, no allocation.
+struct CeilingProbe {
+    float ahead = 0.0f;
+    float drop = 0.0f;
+};
+inline CeilingProbe ceiling_probe(const sensor::BoxBvh<float>& bvh, float x, float z, float floor, float standing_head_top) noexcept {
+    CeilingProbe p;
+    bvh.query(ceiling_column(x, z, floor, standing_head_top), [&](const math::Aabb<float>& b, std::size_t) {
+        p.ahead = 1.0f;
+        p.drop = std::max(p.drop, floor + standing_head_top - b.min.y());
+        return true;
+    });
+    p.drop = std::clamp(p.drop, 0.0f, ceiling_below);
+    return p;
+}
+
 /// The root's recent floor positions and headings (a fixed ring, no allocation), giving the
 /// velocity and turn rate as finite differences over the last min(window, frames seen - 1)
 /// frames: (p_now - p_then) / (k / fps). 0 before the second frame. Headings are unwrapped
@@ -16704,10 +16721,11 @@ private:
             }
             L[static_cast<std::size_t>(LocomotionFeature::ahead_0_x) + 2 * i] = local[0];
             L[static_cast<std::size_t>(LocomotionFeature::ahead_0_z) + 2 * i] = local[1];
-            L[static_cast<std::size_t>(LocomotionFeature::ceiling_0) + i] =
-                ceiling_ahead(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top);
-            L[static_cast<std::size_t>(LocomotionFeature::ceiling_drop_0) + i] =
-                drop ? ceiling_drop(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top) : 0.0f;
+            // One query of the column when the model takes both of its values (ceiling_probe).
+            const CeilingProbe probe = drop ? ceiling_probe(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top)
+                                            : CeilingProbe{ceiling_ahead(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top), 0.0f};
+            L[static_cast<std::size_t>(LocomotionFeature::ceiling_0) + i] = probe.ahead;
+            L[static_cast<std::size_t>(LocomotionFeature::ceiling_drop_0) + i] = probe.drop;
         }
         L[static_cast<std::size_t>(LocomotionFeature::ceiling_drop_now)] =
             drop ? ceiling_drop(scene_.current().bvh(), root.position.x(), root.position.z(), floor, model_->standing_head_top) : 0.0f;

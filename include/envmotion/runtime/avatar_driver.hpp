@@ -656,10 +656,11 @@ private:
             }
             L[static_cast<std::size_t>(LocomotionFeature::ahead_0_x) + 2 * i] = local[0];
             L[static_cast<std::size_t>(LocomotionFeature::ahead_0_z) + 2 * i] = local[1];
-            L[static_cast<std::size_t>(LocomotionFeature::ceiling_0) + i] =
-                ceiling_ahead(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top);
-            L[static_cast<std::size_t>(LocomotionFeature::ceiling_drop_0) + i] =
-                drop ? ceiling_drop(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top) : 0.0f;
+            // One query of the column when the model takes both of its values (ceiling_probe).
+            const CeilingProbe probe = drop ? ceiling_probe(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top)
+                                            : CeilingProbe{ceiling_ahead(scene_.current().bvh(), world[0], world[1], floor, model_->standing_head_top), 0.0f};
+            L[static_cast<std::size_t>(LocomotionFeature::ceiling_0) + i] = probe.ahead;
+            L[static_cast<std::size_t>(LocomotionFeature::ceiling_drop_0) + i] = probe.drop;
         }
         L[static_cast<std::size_t>(LocomotionFeature::ceiling_drop_now)] =
             drop ? ceiling_drop(scene_.current().bvh(), root.position.x(), root.position.z(), floor, model_->standing_head_top) : 0.0f;
