@@ -78,6 +78,8 @@ TEST_CASE("make_network: compiled shapes stay compiled in header-only code, any 
     CHECK(rt::make_network(mf, rt::NetworkKernel::reference)->kernel() == "dynamic 64x64x94 reference f32");
     mf.params = nn::random_lstm_dense(113, 256, 96, 3);  // fast.emw's shape, one of DefaultShapes
     CHECK(rt::make_network(mf)->kernel() == "compiled 113x256x96 simd f32");
+    mf.params = nn::random_lstm_dense(117, 256, 96, 3);  // default.emw's members' shape
+    CHECK(rt::make_network(mf)->kernel() == "compiled 117x256x96 simd f32");
     mf.params = nn::random_lstm_dense(101, 256, 94, 3);  // not shipped, so not compiled in
     CHECK(rt::make_network(mf)->kernel() == std::string("dynamic 101x256x94 simd ") + nn::detail::simd::kernel_table().isa + " f32");
     mf.dtype = envmotion::io::WeightDtype::bf16;

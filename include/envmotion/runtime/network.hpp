@@ -430,15 +430,16 @@ struct Shape {
 };
 
 /// The shapes make_network runs with compile-time sized SIMD kernels in header-only code: the
-/// shipped single-LSTM models (fast.emw: 113 inputs = 51 pose values + 50 sensor cells + 12
-/// locomotion inputs, LSTM 256 -> 31 CMU joints x 3 + root height + 2 contacts = 96; nosensor.emw:
-/// 51 -> 256 -> 94; paper.emw: 101 -> 1000 -> 94). Every shape listed costs each translation unit
+/// shipped single-LSTM models and ensemble members (fast.emw: 113 inputs = 51 pose values + 50
+/// sensor cells + 12 locomotion inputs, LSTM 256 -> 31 CMU joints x 3 + root height + 2 contacts =
+/// 96; default.emw's four members: 117 = the same + 4 ceiling-drop inputs -> 256 -> 96;
+/// nosensor.emw: 51 -> 256 -> 94; paper.emw: 101 -> 1000 -> 94). Every shape listed costs each translation unit
 /// that calls make_network two more instantiations (f32 and bf16 storage: about 1.7 s of g++ -O3
 /// per shape), so the list holds what ships and nothing else. Other shapes run on SimdNetwork (the same
 /// kernels, sizes padded at load: tests/nn/test_dynamic_simd.cpp checks it equals the compiled
 /// type); compile yours in with make_network<YourShapes>. The compiled parts
 /// (ENVMOTION_RUNTIME_DISPATCH) run every shape on SimdNetwork with the kernels chosen from CPUID.
-using DefaultShapes = std::tuple<Shape<113, 256, 96>, Shape<51, 256, 94>, Shape<101, 1000, 94>>;
+using DefaultShapes = std::tuple<Shape<117, 256, 96>, Shape<113, 256, 96>, Shape<51, 256, 94>, Shape<101, 1000, 94>>;
 
 /// How make_network chooses.
 enum class NetworkKernel {
