@@ -91,7 +91,8 @@ def test_the_command_line(tmp_path, torch):
 
 def test_the_shipped_default_is_four_members_of_the_speed_copy_recipe():
     """examples/models/default.emw = ensemble(seeds 1-4 of fast.emw's recipe trained on the build with
-    speed copies, --time-warp 0.75,0.87,1.15,1.3, and the position term, --position-weight 100
+    speed copies, --time-warp 0.75,0.87,1.15,1.3, the ceiling-drop inputs with per-slab crouch targets
+    4 cm deep, --ceiling-drop --crouch-margin 0.04, and the position term, --position-weight 100
     --position-velocity-weight 3000), declaring its foot-lock settings (examples/models/README.md)."""
     from conftest import SOURCE
     models = os.path.join(SOURCE, "examples", "models")
@@ -121,9 +122,14 @@ def test_the_shipped_default_is_four_members_of_the_speed_copy_recipe():
                                  "follow_speed": 0.1, "follow_radius": 0.03, "heel_off_follow": 0.999,
                                  "heel_off_max_angle": 0.8, "blend_rotations": True, "contact_on": 0.5}
     assert meta["smoothing"]["rotations"]["lag_compensation"] == 1.0
+    # and its root-height filter's speed estimate at 2 Hz (stop 40; the library's 1 Hz held the crouch's exit back)
+    assert meta["smoothing"]["root_height"]["d_cutoff"] == 2.0
     assert fast_meta["smoothing"]["rotations"]["lag_compensation"] == 0.4 and "foot_lock" not in fast_meta
     h, kh = 256, 1024
-    assert emw.dims_of(sd) == (113, kh, 96)
+    # fast.emw's 113 inputs and the four ceiling-drop inputs after them (stop 40).
+    assert emw.dims_of(sd) == (117, kh, 96)
+    assert meta["locomotion_inputs"] == fast_meta["locomotion_inputs"] + [
+        "ceiling_drop_now", "ceiling_drop_0.25s", "ceiling_drop_0.5s", "ceiling_drop_1s"]
     for q in range(4):  # block-diagonal recurrence: member m's hidden units feed only member m's gates
         for m in range(4):
             rows = slice(q * kh + m * h, q * kh + (m + 1) * h)
