@@ -193,7 +193,8 @@ EM_API em_status em_driver_step_ex(em_driver* driver, const float* upper_quats, 
                                    float* out_local_quats, float* out_world_positions, em_frame_info* info) EM_NOEXCEPT;
 
 /** Number of locomotion inputs the driver's model takes (0 for the paper's models; 12 for
- *  models trained with `dataset build --locomotion`, 15 with `--ceiling-behind` too); 0 on error. */
+ *  models trained with `dataset build --locomotion`, 15 with `--ceiling-behind` too, 16 with
+ *  `--ceiling-drop` (the shipped default.emw), 19 with both); 0 on error. */
 EM_API size_t em_driver_locomotion_input_count(const em_driver* driver) EM_NOEXCEPT;
 
 /** The model's foot contacts of the last step (left, right; in [0, 1]) into out_lr[2]. Returns

@@ -5,6 +5,7 @@
 #   c_api_crowd          em_crowd on 2 threads = em_drivers bit for bit, no allocation per step, scenes
 #                        replaced from another thread while it steps
 #   c_api_c99            tests/c_api/test_c_api.c, strict C99, against reference.txt
+#   c_api_*_default      the reference and the C99 test again on the shipped default.emw
 #   c_api_exports        the library exports the em_* functions and nothing else
 #   c_api_csharp         P/Invoke from C# (mcs + mono); SKIP (77) without Mono unless CI=true
 if(NOT TARGET envmotion_c)  # ENVMOTION_BUILD_C_API=OFF
@@ -55,6 +56,14 @@ endif()
 target_compile_definitions(test_c_api_c99 PRIVATE EMT_DEFAULT_MODEL="${_em_model}" EMT_DEFAULT_REFERENCE="${_em_ref}")
 add_test(NAME c_api_c99 COMMAND test_c_api_c99 "${_em_model}" "${_em_ref}")
 set_tests_properties(c_api_c99 PROPERTIES FIXTURES_REQUIRED em_c_api_reference LABELS "unit;c_api")
+# The same two on the shipped default.emw: an ensemble whose members take the ceiling-drop inputs,
+# which the C API's driver computes from the scene and the root stream as the C++ one does.
+set(_em_default "${PROJECT_SOURCE_DIR}/examples/models/default.emw")
+set(_em_default_ref "${CMAKE_CURRENT_BINARY_DIR}/reference_default.txt")
+add_test(NAME c_api_reference_default COMMAND c_api_reference --write "${_em_default}" "${_em_default_ref}")
+set_tests_properties(c_api_reference_default PROPERTIES FIXTURES_SETUP em_c_api_reference_default LABELS "unit;c_api")
+add_test(NAME c_api_c99_default COMMAND test_c_api_c99 "${_em_default}" "${_em_default_ref}")
+set_tests_properties(c_api_c99_default PROPERTIES FIXTURES_REQUIRED em_c_api_reference_default LABELS "unit;c_api")
 
 # The dynamic symbol table: em_* only (version script cmake/envmotion_c.map).
 find_program(ENVMOTION_NM NAMES nm)

@@ -391,7 +391,8 @@ static void test_step_ex(const char* model_path) {
     if (!a || !b || !c) return;
     J = em_driver_joint_count(a);
     loco = em_driver_locomotion_input_count(a);
-    CHECK(loco == 0 || loco == 12);
+    /* 12 with --locomotion; + 3 ceiling-behind and / or + 4 ceiling-drop inputs (default.emw: 16) */
+    CHECK(loco == 0 || loco == 12 || loco == 15 || loco == 16 || loco == 19);
     CHECK(em_driver_input_size(a) == 101 + loco || em_driver_input_size(a) == 51 + loco);
     for (k = 0; k < 17; ++k) {
         q[4 * k] = 1;
