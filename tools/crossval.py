@@ -111,6 +111,11 @@ def metrics(report, name):
     return out
 
 
+def net_row(name):
+    """The --network-alone row of recipe `name` (an eval row name: no '/')."""
+    return name + "-net"
+
+
 def fmt(v):
     return "-" if v is None else "%.2f" % v
 
@@ -188,11 +193,11 @@ def main():
                 filtered = tag + "_smoothing.emw"
                 run([a.cli, "nn", "smoothing", "--model", model, "--out", filtered, "--rotations", smoothing], log)
                 model = filtered
-            rows = [name] + (["%s-net" % name] if a.network_alone else [])
+            rows = [name] + ([net_row(name)] if a.network_alone else [])
             ev = [a.cli, "eval", "--config", a.config, "--model", "%s=%s" % (name, model), "--seed", str(s),
                   "--no-nearest-neighbour", "--no-mean-lower-body", "--out", tag + "_eval"]
             if a.network_alone:
-                ev += ["--model", "%s-net=%s:network-only" % (name, model)]
+                ev += ["--model", "%s=%s:network-only" % (net_row(name), model)]
             if a.data_dir:
                 ev += ["--data-dir", a.data_dir]
             if a.no_recorded:
@@ -206,7 +211,7 @@ def main():
                 results["runs"].setdefault(str(s), {})[r] = m
                 print("split %d %-12s %s  (%.0f s)" % (s, r, "  ".join("%s %s" % (c, fmt(m[c])) for c in COLUMNS), m["seconds"]),
                       file=sys.stderr, flush=True)
-    names = [n for r in recipes for n in ([r[0]] + (["%s-net" % r[0]] if a.network_alone else []))]
+    names = [n for r in recipes for n in ([r[0]] + ([net_row(r[0])] if a.network_alone else []))]
     lines = ["| split | recipe | " + " | ".join(COLUMNS) + " |", "|---|---|" + "---:|" * len(COLUMNS)]
     for s in splits:
         for n in names:

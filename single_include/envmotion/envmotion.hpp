@@ -10061,20 +10061,8 @@ inline float ceiling_ahead(const sensor::BoxBvh<float>& bvh, float x, float z, f
     return hit ? 1.0f : 0.0f;
 }
 
-/// How far (metres) below the standing head top the lowest underside of the boxes of `bvh` that
-/// overlap the ceiling column above (x, z) lies, clamped to [0, ceiling_below]; 0 when none does
-/// (also for a box whose underside is at or above the standing head top). noexcept, no allocation.
-inline float ceiling_drop(const sensor::BoxBvh<float>& bvh, float x, float z, float floor, float standing_head_top) noexcept {
-    float drop = 0.0f;
-    bvh.query(ceiling_column(x, z, floor, standing_head_top), [&](const math::Aabb<float>& b, std::size_t) {
-        drop = std::max(drop, floor + standing_head_top - b.min.y());
-        return true;
-    });
-    return std::clamp(drop, 0.0f, ceiling_below);
-}
-
-/// Both of the above from one query of the column: `ahead` as ceiling_ahead, `drop` as
-/// ceiling_drop (the driver's per-frame inputs of a model that takes both). noexcept, no allocation.
+/// Both column values from one query: `ahead` as ceiling_ahead, `drop` as ceiling_drop below (the
+/// driver's per-frame inputs of a model that takes both). noexcept, no allocation.
 struct CeilingProbe {
     float ahead = 0.0f;
     float drop = 0.0f;
@@ -10088,6 +10076,13 @@ inline CeilingProbe ceiling_probe(const sensor::BoxBvh<float>& bvh, float x, flo
     });
     p.drop = std::clamp(p.drop, 0.0f, ceiling_below);
     return p;
+}
+
+/// How far (metres) below the standing head top the lowest underside of the boxes of `bvh` that
+/// overlap the ceiling column above (x, z) lies, clamped to [0, ceiling_below]; 0 when none does
+/// (also for a box whose underside is at or above the standing head top). noexcept, no allocation.
+inline float ceiling_drop(const sensor::BoxBvh<float>& bvh, float x, float z, float floor, float standing_head_top) noexcept {
+    return ceiling_probe(bvh, x, z, floor, standing_head_top).drop;
 }
 
 /// The root's recent floor positions and headings (a fixed ring, no allocation), giving the

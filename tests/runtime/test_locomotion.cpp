@@ -258,15 +258,22 @@ TEST_CASE("ceiling_ahead: the head column above a point, against a scene's boxes
     em::sensor::BoxBvh<float> bvh3{std::span<const em::math::Aabb<float>>(high)};
     CHECK(rt::ceiling_ahead(bvh3, 0.0f, 2.5f, 0.0f, 1.43f) == 1.0f);
     CHECK(rt::ceiling_drop(bvh3, 0.0f, 2.5f, 0.0f, 1.43f) == 0.0f);
-    // ceiling_probe gives both from one query: the same values as the two functions, over a grid of
-    // points and floors round the three scenes' boxes.
-    for (const auto* b : {&bvh, &bvh2, &bvh3})
+    // ceiling_probe gives both from one query (ceiling_drop is its second value): the same values as
+    // ceiling_ahead's early-exit query and as a brute-force pass over the boxes, over a grid of points
+    // and floors round the three scenes' boxes.
+    const std::pair<const em::sensor::BoxBvh<float>*, const std::vector<em::math::Aabb<float>>*> scenes[] = {
+        {&bvh, &boxes}, {&bvh2, &two}, {&bvh3, &high}};
+    for (const auto& [b, list] : scenes)
         for (float floor : {-0.5f, 0.0f, 0.1f, 0.3f})
             for (float x = -1.4f; x <= 1.41f; x += 0.2f)
                 for (float z = 1.5f; z <= 3.51f; z += 0.05f) {
                     const auto p = rt::ceiling_probe(*b, x, z, floor, 1.43f);
                     CHECK(p.ahead == rt::ceiling_ahead(*b, x, z, floor, 1.43f));
-                    CHECK(p.drop == rt::ceiling_drop(*b, x, z, floor, 1.43f));
+                    float drop = 0.0f;
+                    for (const auto& box : *list)
+                        if (box.overlaps(rt::ceiling_column(x, z, floor, 1.43f))) drop = std::max(drop, floor + 1.43f - box.min.y());
+                    CHECK(p.drop == std::clamp(drop, 0.0f, rt::ceiling_below));
+                    CHECK(rt::ceiling_drop(*b, x, z, floor, 1.43f) == p.drop);
                 }
     CHECK(rt::ceiling_probe(bvh2, 0.0f, 2.5f, 0.0f, 1.43f).drop == doctest::Approx(0.23));
     CHECK(rt::ceiling_probe(bvh3, 0.0f, 2.5f, 0.0f, 1.43f).ahead == 1.0f);
