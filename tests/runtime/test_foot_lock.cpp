@@ -465,21 +465,22 @@ TEST_CASE("model contact values: hysteresis between contact_off and contact_on")
     }
 }
 
-TEST_CASE("driver: the foot lock on a shipped model — locked feet hold within 1 mm, flags and weights agree, off = untouched") {
+TEST_CASE("driver: the foot lock on a shipped model — locked feet hold within 1 mm (settle: horizontally, never up), flags and weights agree, off = untouched") {
     // nosensor.emw has no contact outputs, so this drives the kinematic contact estimate; on this
     // synthetic input the default model (contact outputs) plants a foot in only 9 of 300 foot-frames,
     // too few held-lock checks to mean anything. Its contact path is covered by the eval's takes.
     const auto model = rt::DriverModel::load(std::filesystem::path(ENVMOTION_TEST_SOURCE_DIR) / ".." / "examples" / "models" / "nosensor.emw");
     REQUIRE_FALSE(model->has_contacts);
-    rt::DriverOptions on, off;
+    rt::DriverOptions on, fixed, off;
+    fixed.foot_lock.settle = false;
     off.foot_lock.enabled = false;
-    rt::AvatarDriver a(model, on), b(model, off);
+    rt::AvatarDriver a(model, on), c(model, fixed), b(model, off);
     const auto legs = std::array<rt::LegChain, 2>{rt::LegChain::find(*model->skeleton, "LeftFoot", "LeftToeBase"),
                                                   rt::LegChain::find(*model->skeleton, "RightFoot", "RightToeBase")};
     rt::UpperBodyFrame in;
-    std::array<Vec3<float>, 2> prev{};
-    std::array<float, 2> prev_w{};
-    std::size_t locked_frames = 0, held_checks = 0;
+    std::array<Vec3<float>, 2> prev{}, prev_fixed{};
+    std::array<float, 2> prev_w{}, prev_w_fixed{};
+    std::size_t locked_frames = 0, held_checks = 0, held_checks_fixed = 0, settled = 0;
     for (int t = 0; t < 150; ++t) {
         in.rotations[5] = Quat<float>(Eigen::AngleAxis<float>(0.5f * std::sin(0.2f * static_cast<float>(t)), Vec3<float>::UnitX()));
         in.rotations[9] = Quat<float>(Eigen::AngleAxis<float>(0.5f * std::cos(0.2f * static_cast<float>(t)), Vec3<float>::UnitX()));
@@ -487,6 +488,7 @@ TEST_CASE("driver: the foot lock on a shipped model — locked feet hold within 
         root.position = Vec3<float>(0, 0, 0.02f * static_cast<float>(t));  // 0.6 m/s
         const auto& p = a.step(in, root);
         const auto& q = b.step(in, root);
+        const auto& f = c.step(in, root);
         CHECK(q.foot_lock_weight[0] == 0.0f);
         CHECK((q.flags & (rt::foot_locked_left | rt::foot_locked_right)) == 0);
         for (std::size_t side = 0; side < 2; ++side) {
@@ -495,19 +497,31 @@ TEST_CASE("driver: the foot lock on a shipped model — locked feet hold within 
             // The locked foot's toe joint (the ball of the foot) holds; its heel may rise (heel-off).
             const Vec3<float> ankle = p.world[legs[side].toe].translation;
             if (p.foot_lock_weight[side] == 1.0f && prev_w[side] == 1.0f) {
-                CHECK((ankle - prev[side]).norm() < 1e-3f);
+                // settle (default): it may come down with the network's foot, never move along the ground or up.
+                CHECK(std::hypot(ankle.x() - prev[side].x(), ankle.z() - prev[side].z()) < 1e-3f);
+                CHECK(ankle.y() - prev[side].y() < 1e-3f);
+                settled += ankle.y() < prev[side].y() - 1e-3f ? 1 : 0;
                 ++held_checks;
             }
             locked_frames += p.foot_lock_weight[side] > 0.0f ? 1 : 0;
             prev[side] = ankle;
             prev_w[side] = p.foot_lock_weight[side];
+            const Vec3<float> toe_fixed = f.world[legs[side].toe].translation;  // settle off: held in 3D
+            if (f.foot_lock_weight[side] == 1.0f && prev_w_fixed[side] == 1.0f) {
+                CHECK((toe_fixed - prev_fixed[side]).norm() < 1e-3f);
+                ++held_checks_fixed;
+            }
+            prev_fixed[side] = toe_fixed;
+            prev_w_fixed[side] = f.foot_lock_weight[side];
         }
         // The upper body is not touched by the foot lock.
         const std::size_t head = model->head_joint;
         CHECK((p.world[head].translation - q.world[head].translation).norm() < 1e-6f);
     }
     CHECK(held_checks > 20);
-    MESSAGE(locked_frames << " locked foot-frames of 300, " << held_checks << " held-lock checks");
+    CHECK(held_checks_fixed > 20);
+    MESSAGE(locked_frames << " locked foot-frames of 300, " << held_checks << " held-lock checks (" << settled << " coming down), "
+                          << held_checks_fixed << " with settle off");
 }
 
 TEST_CASE("support fallback: with the model's contacts both off, the lower foot resting on the ground is planted; off, nothing is locked") {
@@ -526,8 +540,7 @@ TEST_CASE("support fallback: with the model's contacts both off, the lower foot 
             // Standing still, then the pelvis drifts forward 1 cm per frame from frame 4 while the
             // network's left foot stays 2 mm lower than its right (the pose slides with the pelvis).
             p.set(Vec3<float>(0, h, t < 4 ? 0.0f : 0.01f * static_cast<float>(t - 3)), knee);
-            p.trans[*s.find("LeftUpLeg")].y() -= 0.002f;
-            p.update();
+            p.shift_left_hip(Vec3<float>(0, -0.002f, 0));
             const auto r = p.lock_frame(lock, o, model);
             if (!fallback) {
                 CHECK(r.locked == 0u);
@@ -747,6 +760,50 @@ TEST_CASE("stance follow: in single support a planted foot creeps after the netw
             CHECK(std::abs(held.x() - landed.x() - expected) < 1e-5f);
             CHECK(std::abs(held.z() - landed.z()) < 1e-6f);
             if (t >= 1) CHECK((p.pos("LeftFoot") - held).norm() < 1e-4f);  // fully locked: the leg reaches the held ankle
+        }
+    }
+}
+
+TEST_CASE("settle: a lock that starts while the ankle still comes down follows it down, never up; off, the landing height is held") {
+    // The left contact on from t = 0 while the network's left ankle is 3 cm above its stance
+    // height and comes down 1 cm per frame (its hip shifted up by 3, 2, 1, 0 cm), stays there to
+    // t = 5, then rises 1 cm per frame (t = 6 .. 8). With settle the held ankle is the landing
+    // spot horizontally and min(heights so far) vertically: +3, +2, +1, then 0 cm for good; and
+    // once the network's ankle is down its leg and the output leg are the same (the lock holds
+    // where the network stands). Off: +3 cm throughout, the output knee bent past the network's.
+    const auto s = fl_biped();
+    const float knee = 0.6f;
+    const float h = fl_hip_height(knee);
+    for (const bool settle : {true, false}) {
+        CAPTURE(settle);
+        FlBipedPose p(s);
+        rt::FootLock lock(s);
+        rt::FootLockOptions o;
+        o.settle = settle;
+        o.support_fallback = false;
+        o.heel_off = false;    // the output ankle is the held one
+        o.max_stretch = 2.0f;  // no release
+        o.swing_clearance = 0.0f;
+        const std::array<float, 2> model{1.0f, 0.0f};
+        Vec3<float> landed = Vec3<float>::Zero();
+        for (int t = 0; t < 9; ++t) {  // (at t = 9 the leg, 4 cm up, would be straight)
+            CAPTURE(t);
+            const float dy = t <= 5 ? 0.01f * static_cast<float>(std::max(0, 3 - t)) : 0.01f * static_cast<float>(t - 5);
+            p.set(Vec3<float>(0, h, 0), knee);
+            p.shift_left_hip(Vec3<float>(0, dy, 0));
+            const Vec3<float> pred_knee = p.pos("LeftLeg");
+            if (t == 0) landed = p.pos("LeftFoot");
+            const auto r = p.lock_frame(lock, o, model);
+            CHECK(r.locked == 1u);
+            const Vec3<float> held = lock.lock_position(0);
+            const float expected = settle ? 0.01f * static_cast<float>(std::max(0, 3 - std::min(t, 3))) : 0.03f;
+            CHECK(std::abs(held.y() - (landed.y() - 0.03f) - expected) < 1e-5f);
+            CHECK(std::hypot(held.x() - landed.x(), held.z() - landed.z()) < 1e-6f);
+            if (t >= 1) CHECK((p.pos("LeftFoot") - held).norm() < 1e-4f);  // fully locked from t = 1 (blend-in 2)
+            if (t >= 3 && t <= 5) {
+                if (settle) CHECK((p.pos("LeftLeg") - pred_knee).norm() < 1e-4f);  // the network's leg
+                else CHECK((p.pos("LeftLeg") - pred_knee).norm() > 0.02f);         // 3 cm shorter: the knee 2+ cm forward
+            }
         }
     }
 }

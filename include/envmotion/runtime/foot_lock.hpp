@@ -204,6 +204,15 @@ struct FootLockOptions {
     /// before heel-off and the release tests. 0 = off.
     float follow_speed = 0.0f;
     float follow_radius = 0.0f;
+    /// While a foot is locked, its held ankle comes down with the network's ankle: each frame
+    /// its height becomes the predicted ankle's where that is lower (never higher; the
+    /// horizontal position stays where it landed). The model's contact value crosses
+    /// contact_on a frame or two before its heel is down, the ankle still some centimetres
+    /// above where it stands in stance; held at that height through the stance, the leg is
+    /// shorter than the network's by that much and its knee, near full extension, bends
+    /// forward several centimetres more (a CMU walk, 07_04: 3 cm high, knee 13 cm off in
+    /// mid-stance; docs/runtime.md "Foot lock"). false = the landing height is held.
+    bool settle = true;
     /// How a lock blends in (after landing) and out (after contact ends, not a catch-up step):
     /// false = the ankle target moves between the network's ankle and the lock by the weight and
     /// the leg is solved towards it; true = the leg is solved towards the lock itself and its
@@ -310,6 +319,7 @@ inline constexpr FootLockField foot_lock_fields[] = {
     detail::fl_real("max_turn", 0.0, 3.14159265358979, &FootLockOptions::max_turn),
     detail::fl_real("follow_speed", 0.0, 5.0, &FootLockOptions::follow_speed),
     detail::fl_real("follow_radius", 0.0, 5.0, &FootLockOptions::follow_radius),
+    detail::fl_bool("settle", &FootLockOptions::settle),
     detail::fl_bool("blend_rotations", &FootLockOptions::blend_rotations),
     detail::fl_int("step_frames", 0, 60, &FootLockOptions::step_frames),
     detail::fl_real("step_lift_share", 0.0, 0.45, &FootLockOptions::step_lift_share),
@@ -356,8 +366,8 @@ struct FootLockFrame {
 /// the kinematic estimate of FootLockOptions); when contact starts (or a forced release's step
 /// has ended with the foot still in contact), the ankle's world position
 /// and the foot's and toe's world rotations are recorded where the foot landed (the blended
-/// output at that frame, so a lock that starts during another's blend-out does not jump); while
-/// locked, the leg is re-solved with skeleton::solve_two_bone_ik so the ankle reaches
+/// output at that frame, so a lock that starts during another's blend-out does not jump; its
+/// height then comes down with the network's ankle, FootLockOptions::settle); while locked, the leg is re-solved with skeleton::solve_two_bone_ik so the ankle reaches
 /// lerp(predicted, locked, weight), the knee on the side the network bent it (pole from the
 /// predicted knee: no flips), the foot and toe re-oriented by slerp(predicted, locked, weight).
 /// Built from a skeleton once; apply() is noexcept and allocation-free.
@@ -464,6 +474,7 @@ public:
                         st.lock_pos.z() += dz * (move / d);
                     }
                 }
+                if (o.settle) st.lock_pos.y() = std::min(st.lock_pos.y(), ankle.y());  // down with the network's ankle, never up
                 const math::Vec3<float>& hip = world[c.upper].translation;
                 st.heel_angle = 0.0f;
                 st.eff_pos = st.lock_pos;
