@@ -433,8 +433,12 @@ class Trainer:
         S, W = self.evaluate(self.dev_takes)
         return S / W if W > 0 else float("nan")
 
+    def exports_best_epoch(self):
+        """Whether best_state (and so the written model) is the best dev epoch's, not the last's."""
+        return bool(self.o.keep_best and self.dev_takes and self.history)
+
     def best_state(self):
-        if not self.o.keep_best or not self.dev_takes or not self.history:
+        if not self.exports_best_epoch():
             return self.net.numpy_state()
         return self.best
 
@@ -516,8 +520,13 @@ class Trainer:
             if o.position_velocity_weight > 0:
                 tr["position_velocity_weight"] = o.position_velocity_weight
             tr["position_joints"] = list(o.position_joints or DEFAULT_POSITION_JOINTS)
+        best = self.exports_best_epoch()  # which epoch's parameters the file holds (the C++ trainer's fields)
         tr.update({"loss_units": "normalised" if o.normalised_loss else "encoding", "best_epoch": self.best_epoch,
-                   "best_dev_loss": self.best_dev if math.isfinite(self.best_dev) else None, "stopped_early": self.stopped,
+                   "best_dev_loss": self.best_dev if math.isfinite(self.best_dev) else None,
+                   "exported": "best_dev_epoch" if best else "last_epoch"})
+        if self.history:
+            tr["exported_epoch"] = self.best_epoch if best else self.history[-1]["epoch"]
+        tr.update({"stopped_early": self.stopped,
                    "train_frames": self.train_frames, "history": self.history})
         m["training"] = tr
         return m

@@ -361,7 +361,7 @@ TEST_CASE("trainer: the even packing fills every stream to the same length; leas
     CHECK_FALSE(train::parse_packing("tight").has_value());
 }
 
-TEST_CASE("trainer: early stopping after `patience` epochs without enough dev improvement; best epoch kept") {
+TEST_CASE("trainer: early stopping after `patience` epochs without enough dev improvement; best epoch kept (keep_best off: the last) and named") {
     const auto ds = tiny_dataset();
     auto o = tiny_options();
     o.epochs = 10;
@@ -379,6 +379,22 @@ TEST_CASE("trainer: early stopping after `patience` epochs without enough dev im
     CHECK_FALSE(tr.history()[1].best);
     CHECK(tr.best_params().dense.weight == best_after_first);
     CHECK(tr.params().dense.weight != best_after_first);
+    // The model file holds the best epoch's parameters and says which epoch that is.
+    const auto mf = tr.model_file();
+    CHECK(mf.params.dense.weight == best_after_first);
+    CHECK(mf.metadata.extra["training"]["exported"] == "best_dev_epoch");
+    CHECK(mf.metadata.extra["training"]["exported_epoch"] == tr.history()[0].epoch);
+    // keep_best off (`train --keep-last`): the same run exports its last epoch, and says so.
+    o.keep_best = false;
+    train::Trainer last(ds, o);
+    last.train();
+    CHECK(last.epochs_done() == 3);
+    const auto ml = last.model_file();
+    CHECK(ml.params.dense.weight == last.params().dense.weight);
+    CHECK(last.best_params().dense.weight == last.params().dense.weight);  // best_params is the last epoch's too
+    CHECK(ml.metadata.extra["training"]["exported"] == "last_epoch");
+    CHECK(ml.metadata.extra["training"]["exported_epoch"] == last.history().back().epoch);
+    CHECK(ml.metadata.extra["training"]["best_epoch"] == tr.history()[0].epoch);  // still reported
 }
 
 TEST_CASE("trainer: the model file carries dims, normalisation, names, and a passing self-test (f32 and bf16)") {

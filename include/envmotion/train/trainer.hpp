@@ -202,9 +202,12 @@ public:
 
     /// Parameters now (PyTorch layout).
     nn::LstmDenseParams params() const { return net_->params(); }
+    /// Whether best_params (and so model_file) holds the best dev epoch's parameters: keep_best, a
+    /// dev split and at least one epoch; otherwise they are the current (last epoch's) ones.
+    bool exports_best_epoch() const noexcept { return o_.keep_best && !dev_takes_.empty() && !history_.empty(); }
     /// Parameters of the best dev epoch (the current ones without a dev split or keep_best).
     nn::LstmDenseParams best_params() const {
-        if (!o_.keep_best || dev_takes_.empty() || history_.empty()) return params();
+        if (!exports_best_epoch()) return params();
         LstmDenseNet<float> tmp(*net_);
         tmp.values() = best_;
         return tmp.params();
@@ -515,6 +518,11 @@ public:
         t["loss_units"] = o_.loss.normalised_units ? "normalised" : "encoding";
         t["best_epoch"] = best_epoch_;
         t["best_dev_loss"] = std::isfinite(best_dev_) ? nlohmann::json(best_dev_) : nlohmann::json(nullptr);
+        // Which epoch's parameters the file holds (best_params): the best dev epoch's, or the last's
+        // (keep_best off, `train --keep-last`, or no dev split); best_epoch alone does not say.
+        const bool exports_best = exports_best_epoch();
+        t["exported"] = exports_best ? "best_dev_epoch" : "last_epoch";
+        if (!history_.empty()) t["exported_epoch"] = exports_best ? best_epoch_ : history_.back().epoch;
         t["stopped_early"] = stopped_;
         t["train_frames"] = train_frames_;
         t["history"] = nlohmann::json::parse(history_json().dump());
