@@ -109,6 +109,8 @@ def test_the_shipped_default_is_four_members_of_the_speed_copy_recipe():
         # The position term on the legs (stop 36), weight 100, and its cross-frame part (stop 37), 3000.
         assert t["position_weight"] == 100.0
         assert t["position_velocity_weight"] == 3000.0
+        # Each member holds its last epoch (`--keep-last`, stop 41), and says so.
+        assert (t["exported"], t["exported_epoch"]) == ("last_epoch", t["epochs"] - 1)
         assert t["position_joints"] == ["LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase",
                                         "RightUpLeg", "RightLeg", "RightFoot", "RightToeBase"]
         # The speed copies: each take once more per factor, 1/f as long -> 1 + sum(1/f) = 5.12 x fast.emw's frames.
@@ -117,10 +119,11 @@ def test_the_shipped_default_is_four_members_of_the_speed_copy_recipe():
         assert abs(ratio - (1 + 1 / 0.75 + 1 / 0.87 + 1 / 1.15 + 1 / 1.3)) < 0.05, ratio
     # Its own foot-lock settings (blend-out 3 frames in joint space, swing clearance 2 cm, stance drift 25 cm
     # and turn 0.8 rad, stance follow 0.1 m/s beyond 3 cm, heel-off follow up to 0.999 x leg length and at
-    # most 0.8 rad, the lock engaging at contact 0.5, stop 37) and its own filter (the rotations' lag compensation 1.0; fast.emw's 0.4 is not taken over).
+    # most 0.8 rad, the lock engaging at contact 0.5, stop 37; the locked ankle settling with the network's, stop 41,
+    # the library's default declared) and its own filter (the rotations' lag compensation 1.0; fast.emw's 0.4 is not taken over).
     assert meta["foot_lock"] == {"blend_out_frames": 3, "swing_clearance": 0.02, "max_drift": 0.25, "max_turn": 0.8,
                                  "follow_speed": 0.1, "follow_radius": 0.03, "heel_off_follow": 0.999,
-                                 "heel_off_max_angle": 0.8, "blend_rotations": True, "contact_on": 0.5}
+                                 "heel_off_max_angle": 0.8, "blend_rotations": True, "contact_on": 0.5, "settle": True}
     assert meta["smoothing"]["rotations"]["lag_compensation"] == 1.0
     # and its root-height filter's speed estimate at 2 Hz (stop 40; the library's 1 Hz held the crouch's exit back)
     assert meta["smoothing"]["root_height"]["d_cutoff"] == 2.0
