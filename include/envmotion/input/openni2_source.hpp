@@ -185,10 +185,18 @@ public:
         // A playing file's reader thread keeps pushing frames until close() joins it; Debian's
         // OniFile driver gives that join a timeout and frees the player anyway, so a busy machine
         // crashed inside the thread (1 run in 7-20 under load). Manual speed first: the thread
-        // then waits for requests instead of reading.
-        if (device_.isValid() && device_.isFile() && device_.getPlaybackControl() != nullptr)
-            device_.getPlaybackControl()->setSpeed(-1.0f);
+        // then waits for requests instead of reading. And a file's stream is destroyed only after
+        // close() has joined that thread: a frame it was still delivering when the stream was
+        // destroyed first crashed it too (stop 41: 2-5 runs in 100 with both cores busy, none in
+        // 200 in this order).
+        const bool file = device_.isValid() && device_.isFile();
+        if (file && device_.getPlaybackControl() != nullptr) device_.getPlaybackControl()->setSpeed(-1.0f);
         if (depth_started_) depth_.stop();
+        if (file) {
+            device_.close();
+            if (depth_.isValid()) depth_.destroy();
+            return;
+        }
         if (depth_.isValid()) depth_.destroy();
         device_.close();
     }
