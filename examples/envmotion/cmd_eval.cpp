@@ -521,6 +521,7 @@ int eval_cmd(Args& a) {
         }
     }
     const bool want_nn = !no_nn_flag && cfg.nn && !files.empty();
+    nlohmann::ordered_json nn_info;  // report.json "nearest_neighbour": what its frames were built from
     if (want_nn) {
         // The base model's training data (same split and defaults as `envmotion dataset build`), train rows only.
         const auto tn = std::chrono::steady_clock::now();
@@ -536,7 +537,14 @@ int eval_cmd(Args& a) {
         dso.ceiling_drop = base_model->uses_ceiling_drop;
         dso.crouch_for_lowest_ceiling = !dso.ceiling_drop;  // as `dataset build --ceiling-drop`
         dso.contacts = base_model->has_contacts;
-        std::cerr << "nearest neighbour: building the training frames of " << base_row << " from " << files.size() << " files...\n";
+        // A model file that records its dataset's build options (training.dataset, since stop 41)
+        // gets its frames rebuilt with them (mirror, speed copies, crouch targets, ...); the split
+        // stays this evaluation's, so its dev clips are not among them.
+        const bool recorded_options = base_model->training_dataset.is_object();
+        if (recorded_options)
+            dso = em::dataset::options_from_build_record(base_model->training_dataset, dso, base->model_file + ": metadata field 'training.dataset'");
+        std::cerr << "nearest neighbour: building the training frames of " << base_row << " from " << files.size() << " files ("
+                  << (recorded_options ? "the dataset options its model file records" : "dataset build's defaults for its inputs") << ")...\n";
         const auto ds = em::dataset::build_dataset(files, dso);
         if (ds.input_dim != base_model->input_size() || ds.target_dim != base_model->output_size()) {
             skipped.push_back("nearest neighbour (the dataset rebuilt for row '" + base->name + "' has " + std::to_string(ds.input_dim) +
@@ -548,6 +556,15 @@ int eval_cmd(Args& a) {
             nn.model = base_model->with_network(rt::nearest_neighbour_network(*base_model, ds), "nearest neighbour");
             nn.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - tn).count();
             methods.push_back(std::move(nn));
+            std::size_t nn_frames = 0;
+            for (const auto& t : ds.takes) nn_frames += t.split == "train" ? t.frames : 0;
+            nn_info = {{"base_row", base_row},
+                       {"train_frames", nn_frames},
+                       {"dataset_options", recorded_options ? "recorded in the model file (training.dataset)" : "dataset build's defaults for the model's inputs"},
+                       {"mirror", dso.mirror},
+                       {"time_warps", dso.time_warps},
+                       {"crouch_for_lowest_ceiling", dso.crouch_for_lowest_ceiling},
+                       {"crouch_ceiling_margin_m", dso.crouch_ceiling_margin}};
         }
     }
     const bool want_mean = !no_mean_flag && cfg.mean_lower_body && !chosen.empty();
@@ -718,6 +735,7 @@ int eval_cmd(Args& a) {
     report["rows"] = rows_json;
     report["skipped_rows"] = skipped;
     report["baselines_from"] = base_row;
+    report["nearest_neighbour"] = nn_info;
     report["config"] = config_file ? nlohmann::ordered_json(*config_file) : nlohmann::ordered_json(nullptr);
     report["bvh"] = bvh_opt ? nlohmann::ordered_json(*bvh_opt) : nlohmann::ordered_json(nullptr);
     report["split"] = clips_opt ? std::string("--clips") : split;
@@ -774,7 +792,11 @@ int eval_cmd(Args& a) {
            << (no_crouch ? "" : " and, when it walks >= 1.5 s, a crouched copy under a ceiling " + rt::detail::cell(to.ceiling_below_head) + " m below the standing head top")
            << "\n- input: the virtual seated operator (spine upright, 4 mm jitter, dropouts, seed 1), no delay; path = the target's root trajectory\n"
            << "- predictions are retargeted onto each clip's own skeleton (errors measure pose, not body proportions)\n"
-           << "- baselines from **" << base_row << "** (`" << base_file << "`): nearest neighbour over its training frames; mean lower body = upper body from the ground truth, lower body, root rotation and height from the training mean\n";
+           << "- baselines from **" << base_row << "** (`" << base_file << "`): nearest neighbour over its training frames"
+           << (nn_info.is_object() ? " (" + std::to_string(nn_info["train_frames"].get<std::size_t>()) + " frames, rebuilt with " +
+                                         nn_info["dataset_options"].get<std::string>() + ")"
+                                   : std::string())
+           << "; mean lower body = upper body from the ground truth, lower body, root rotation and height from the training mean\n";
     }
     if (!recorded_json.empty())
         md << "- recorded-input takes: " << recorded_json.size() << " (" << recorded_frames << " frames), no ground truth (table below)\n";

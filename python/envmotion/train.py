@@ -526,8 +526,10 @@ class Trainer:
                    "exported": "best_dev_epoch" if best else "last_epoch"})
         if self.history:
             tr["exported_epoch"] = self.best_epoch if best else self.history[-1]["epoch"]
-        tr.update({"stopped_early": self.stopped,
-                   "train_frames": self.train_frames, "history": self.history})
+        tr.update({"stopped_early": self.stopped, "train_frames": self.train_frames})
+        if isinstance(self.ds.build, dict):  # the dataset's build options, as the C++ trainer records them
+            tr["dataset"] = {k: v for k, v in self.ds.build.items() if k not in ("build_seconds", "notes", "shard")}
+        tr["history"] = self.history
         m["training"] = tr
         return m
 

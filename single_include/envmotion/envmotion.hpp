@@ -11371,6 +11371,80 @@ inline Dataset build_dataset_streamed(const std::vector<std::filesystem::path>& 
     return ds;
 }
 
+/// The options a dataset's build record (Dataset::build_info, or what a model file copies of it
+/// as metadata `training.dataset`) says its frames were made with, over `base`: mirror,
+/// time_warps, crouch_fraction, crouch_for_lowest_ceiling, crouch_ceiling_margin_m, spine,
+/// delay_ms_range and contact_thresholds, each where the record has it (older records lack the
+/// newer fields). Split, seed, scale, fps and the input / output layout stay `base`'s: the caller
+/// decides which clips are held out and what the model takes. `what` names the record in errors
+/// (a field of the wrong type or out of range: invalid_argument naming it and what was found).
+inline DatasetOptions options_from_build_record(const nlohmann::json& build, DatasetOptions base, const std::string& what) {
+    if (!build.is_object()) ENVMOTION_THROW(invalid_argument, what + ": expected an object, found " + build.dump());
+    const auto bad = [&](const char* field, const char* expected) -> std::string {
+        return what + ": field '" + field + "': expected " + expected + ", found " + build.at(field).dump();
+    };
+    const auto number = [&](const nlohmann::json& v) { return v.is_number() && std::isfinite(v.get<double>()); };
+    if (build.contains("mirror")) {
+        if (!build["mirror"].is_boolean()) ENVMOTION_THROW(invalid_argument, bad("mirror", "true or false"));
+        base.mirror = build["mirror"].get<bool>();
+    }
+    if (build.contains("time_warps")) {
+        const auto& w = build["time_warps"];
+        if (!w.is_array()) ENVMOTION_THROW(invalid_argument, bad("time_warps", "an array of factors"));
+        base.time_warps.clear();
+        for (const auto& f : w) {
+            if (!number(f) || !is_time_warp_factor(f.get<double>()))
+                ENVMOTION_THROW(invalid_argument, bad("time_warps", "factors in [0.5, 2] other than 1"));
+            base.time_warps.push_back(f.get<double>());
+        }
+    }
+    if (build.contains("crouch_fraction")) {
+        const auto& v = build["crouch_fraction"];
+        if (!number(v) || v.get<double>() < 0.0 || v.get<double>() > 1.0) ENVMOTION_THROW(invalid_argument, bad("crouch_fraction", "a share in [0, 1]"));
+        base.crouch_fraction = v.get<double>();
+    }
+    if (build.contains("crouch_for_lowest_ceiling")) {
+        if (!build["crouch_for_lowest_ceiling"].is_boolean()) ENVMOTION_THROW(invalid_argument, bad("crouch_for_lowest_ceiling", "true or false"));
+        base.crouch_for_lowest_ceiling = build["crouch_for_lowest_ceiling"].get<bool>();
+    }
+    if (build.contains("crouch_ceiling_margin_m")) {
+        const auto& v = build["crouch_ceiling_margin_m"];
+        if (!number(v) || v.get<double>() < 0.0 || v.get<double>() > 0.2) ENVMOTION_THROW(invalid_argument, bad("crouch_ceiling_margin_m", "metres in [0, 0.2]"));
+        base.crouch_ceiling_margin = v.get<double>();
+    }
+    if (build.contains("spine")) {
+        const auto& v = build["spine"];
+        if (v == "upright") base.spine = SeatedSpine::upright;
+        else if (v == "follow") base.spine = SeatedSpine::follow;
+        else ENVMOTION_THROW(invalid_argument, bad("spine", "\"upright\" or \"follow\""));
+    }
+    if (build.contains("delay_ms_range")) {
+        const auto& v = build["delay_ms_range"];
+        if (!v.is_array() || v.size() != 2 || !number(v[0]) || !number(v[1]) || v[0].get<double>() < 0.0 || v[1].get<double>() < v[0].get<double>())
+            ENVMOTION_THROW(invalid_argument, bad("delay_ms_range", "[min, max] milliseconds, 0 <= min <= max"));
+        base.delay_min_ms = v[0].get<double>();
+        base.delay_max_ms = v[1].get<double>();
+    }
+    if (build.contains("contact_thresholds")) {
+        const auto& v = build["contact_thresholds"];
+        if (!v.is_object()) ENVMOTION_THROW(invalid_argument, bad("contact_thresholds", "an object"));
+        const auto field = [&](const char* key, double& out) {
+            if (!v.contains(key)) return;
+            if (!number(v[key]) || v[key].get<double>() < 0.0)
+                ENVMOTION_THROW(invalid_argument, what + ": field 'contact_thresholds." + key + "': expected a non-negative number, found " + v[key].dump());
+            out = v[key].get<double>();
+        };
+        field("height_m", base.contact_height);
+        field("speed_m_s", base.contact_speed);
+        if (v.contains("smooth_radius_frames")) {
+            const auto& r = v["smooth_radius_frames"];
+            if (!r.is_number_unsigned()) ENVMOTION_THROW(invalid_argument, what + ": field 'contact_thresholds.smooth_radius_frames': expected a non-negative integer, found " + r.dump());
+            base.contact_smooth_radius = r.get<std::size_t>();
+        }
+    }
+    return base;
+}
+
 /// Builds the training data from BVH files (see DatasetOptions; README/docs explain each stage):
 /// clean + scale + resample -> align the path with +Z -> [mirror] -> [crouch copy with a ceiling
 /// over its walking middle] -> virtual seated operator (upright spine by default, imitating the
@@ -13789,6 +13863,13 @@ public:
         if (!history_.empty()) t["exported_epoch"] = exports_best ? best_epoch_ : history_.back().epoch;
         t["stopped_early"] = stopped_;
         t["train_frames"] = train_frames_;
+        // The options the training frames were built with (the dataset's build record without its
+        // timing, notes and shard fields): what `envmotion eval` rebuilds a nearest neighbour from.
+        if (ds_.build_info.is_object()) {
+            auto b = nlohmann::json::parse(ds_.build_info.dump());
+            for (const char* k : {"build_seconds", "notes", "shard"}) b.erase(k);
+            t["dataset"] = std::move(b);
+        }
         t["history"] = nlohmann::json::parse(history_json().dump());
         x["training"] = t;
         m.extra = x;
@@ -16214,6 +16295,11 @@ struct DriverModel {
     /// it). Empty: the library's defaults suit the model. Drivers run the declared fields while
     /// FootLockOptions::use_model_settings is on.
     std::optional<DeclaredFootLock> foot_lock;
+    /// The options its training frames were built with: metadata `training.dataset` (what
+    /// `envmotion train` copies of the dataset's build record since stop 41; an ensemble's is its
+    /// first member's), null for files without it. dataset::options_from_build_record reads it;
+    /// `envmotion eval` rebuilds its nearest neighbour's frames with it.
+    nlohmann::json training_dataset;
 
     /// `o.smoothing`'s two filters as a driver of this model runs them: the model's where it
     /// declares one and `o.smoothing.use_model_filter` is on, else `o.smoothing`'s. `enabled` and
@@ -17029,6 +17115,16 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
     if (x.contains("fps") && x["fps"].is_number()) m->fps = x["fps"].get<double>();
     if (x.contains("smoothing")) m->smoothing = detail::smoothing_from_json(x["smoothing"], name);
     if (x.contains("foot_lock")) m->foot_lock = detail::foot_lock_from_json(x["foot_lock"], name);
+    if (x.contains("training") && x["training"].is_object()) {
+        const auto& t = x["training"];
+        if (t.contains("dataset")) {
+            m->training_dataset = t["dataset"];
+        } else if (t.contains("members") && t["members"].is_array() && !t["members"].empty()) {
+            const auto& first = t["members"][0];
+            if (first.is_object() && first.contains("training") && first["training"].is_object() && first["training"].contains("dataset"))
+                m->training_dataset = first["training"]["dataset"];
+        }
+    }
     // Normalisation (empty = identity).
     auto norm = [&](const std::vector<float>& src, std::size_t n, float identity, const char* field) {
         if (src.empty()) return std::vector<float>(n, identity);

@@ -251,6 +251,16 @@ TEST_CASE("eval: every method on a dev clip; the oracle upper body of 'mean lowe
     CHECK(j["upright_walk_takes"]["methods"][0]["metrics"]["definitions"]["lower_mpjpe_hips_cm"] ==
           j["upright_takes"]["methods"][0]["metrics"]["definitions"]["lower_mpjpe_hips_cm"]);
     CHECK(methods[0]["metrics"].contains("counterfactual"));
+    // The nearest neighbour (from default.emw, the first row: neither model takes the paper's 101
+    // inputs) is rebuilt with the dataset options the file records (training.dataset, stop 41).
+    REQUIRE(j["baselines_from"] == "default");
+    const auto& nn = j["nearest_neighbour"];
+    CHECK(nn["dataset_options"] == "recorded in the model file (training.dataset)");
+    CHECK(nn["mirror"] == true);
+    CHECK(nn["time_warps"] == nlohmann::json::array({0.75, 0.87, 1.15, 1.3}));
+    CHECK(nn["crouch_for_lowest_ceiling"] == false);
+    CHECK(nn["crouch_ceiling_margin_m"] == 0.04);
+    CHECK(nn["train_frames"].get<std::size_t>() > 100000);  // the train split, each take 10 times (mirror x speeds)
     const auto md = envmotion::test::read_text(dir / "report.md");
     CHECK(md.find("| metric | default | nosensor | nearest neighbour | mean lower body | ground truth |") != std::string::npos);
 }

@@ -255,6 +255,69 @@ TEST_CASE("dataset: time warp plays a clip faster or slower at the same fps; tim
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::build_dataset({*p}, o), "time_warps: expected factors in [0.5, 2] other than 1, found 1");
 }
 
+TEST_CASE("dataset: a build record gives back its options (options_from_build_record): the same frames; bad fields named") {
+    auto p = test::data_file("mocap/cmu/07_01.bvh");
+    if (!p) return;
+    dataset::DatasetOptions o;  // every recorded option off its default
+    o.mirror = true;
+    o.time_warps = {0.85};
+    o.crouch_fraction = 1.0;
+    o.locomotion = true;
+    o.ceiling_drop = true;
+    o.crouch_for_lowest_ceiling = false;
+    o.crouch_ceiling_margin = 0.05;
+    o.spine = dataset::SeatedSpine::follow;
+    o.delay_min_ms = 50.0;
+    o.delay_max_ms = 150.0;
+    o.contacts = true;
+    o.contact_height = 0.04;
+    o.contact_speed = 0.25;
+    o.contact_smooth_radius = 1;
+    const auto ds = dataset::build_dataset({*p}, o);
+    const auto record = nlohmann::json::parse(ds.build_info.dump());
+    // Over the defaults, with the layout (locomotion, ceiling drop, contacts) the caller's.
+    dataset::DatasetOptions base;
+    base.locomotion = base.ceiling_drop = base.contacts = true;
+    const auto back = dataset::options_from_build_record(record, base, "m.emw: metadata field 'training.dataset'");
+    CHECK(back.mirror);
+    CHECK(back.time_warps == std::vector<double>{0.85});
+    CHECK(back.crouch_fraction == 1.0);
+    CHECK_FALSE(back.crouch_for_lowest_ceiling);
+    CHECK(back.crouch_ceiling_margin == 0.05);
+    CHECK(back.spine == dataset::SeatedSpine::follow);
+    CHECK(back.delay_min_ms == 50.0);
+    CHECK(back.delay_max_ms == 150.0);
+    CHECK(back.contact_height == 0.04);
+    CHECK(back.contact_speed == 0.25);
+    CHECK(back.contact_smooth_radius == 1);
+    // Rebuilt with them: the same takes and values, bit for bit.
+    const auto again = dataset::build_dataset({*p}, back);
+    REQUIRE(again.takes.size() == ds.takes.size());
+    CHECK(again.inputs == ds.inputs);
+    CHECK(again.targets == ds.targets);
+    // An older record without the newer fields keeps the base's; a wrong field is named.
+    auto old = record;
+    old.erase("crouch_ceiling_margin_m");
+    old.erase("time_warps");
+    CHECK(dataset::options_from_build_record(old, base, "x").crouch_ceiling_margin == 0.0);
+    CHECK(dataset::options_from_build_record(old, base, "x").time_warps.empty());
+    auto bad = record;
+    bad["time_warps"] = {1.0};
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::options_from_build_record(bad, base, "m.emw: metadata field 'training.dataset'"),
+                                       "m.emw: metadata field 'training.dataset': field 'time_warps': expected factors in [0.5, 2] other than 1, found [1.0]");
+    bad = record;
+    bad["spine"] = "sideways";
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::options_from_build_record(bad, base, "r"), "r: field 'spine': expected \"upright\" or \"follow\", found \"sideways\"");
+    bad = record;
+    bad["crouch_ceiling_margin_m"] = 0.5;
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::options_from_build_record(bad, base, "r"), "r: field 'crouch_ceiling_margin_m': expected metres in [0, 0.2], found 0.5");
+    bad = record;
+    bad["contact_thresholds"]["smooth_radius_frames"] = -1;
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::options_from_build_record(bad, base, "r"),
+                                       "r: field 'contact_thresholds.smooth_radius_frames': expected a non-negative integer, found -1");
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(dataset::options_from_build_record(nlohmann::json::array(), base, "r"), "r: expected an object, found []");
+}
+
 TEST_CASE("dataset: .emds round trip and malformed files with exact messages") {
     const auto files = some_clips();
     if (files.empty()) return;

@@ -50,6 +50,7 @@ def test_cpp_and_python_trainers_give_the_same_losses(tmp_path, cli, torch, pack
     assert ma["training"]["packing"] == mb["training"]["packing"] == packing
     assert set(mb["training"]) - set(ma["training"]) == {"processes"}
     assert (ma["training"]["exported"], ma["training"]["exported_epoch"]) == (mb["training"]["exported"], mb["training"]["exported_epoch"])
+    assert ma["training"]["dataset"] == mb["training"]["dataset"] and "build_seconds" not in ma["training"]["dataset"]
     for k in emw.KEYS:
         assert np.abs(sa[k] - sb[k]).max() < 1e-5, k
     assert mb["contact_channels"] == [10, 11] and mb["locomotion_inputs"] == ["speed_forward", "turn_rate"]

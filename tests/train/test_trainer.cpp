@@ -398,7 +398,9 @@ TEST_CASE("trainer: early stopping after `patience` epochs without enough dev im
 }
 
 TEST_CASE("trainer: the model file carries dims, normalisation, names, and a passing self-test (f32 and bf16)") {
-    const auto ds = tiny_dataset();
+    auto ds = tiny_dataset();
+    // The dataset's build record goes into training.dataset without its timing, notes and shard.
+    ds.build_info = {{"seed", 7}, {"mirror", true}, {"time_warps", {0.85}}, {"build_seconds", 1.5}, {"notes", {"a note"}}, {"shard", {{"index", 0}}}};
     auto o = tiny_options();
     o.epochs = 2;
     train::Trainer tr(ds, o);
@@ -418,6 +420,7 @@ TEST_CASE("trainer: the model file carries dims, normalisation, names, and a pas
         CHECK(mf.metadata.output_joints == ds.target_joints);
         CHECK(mf.metadata.input_joints == std::vector<std::string>{"A", "B"});
         CHECK(mf.metadata.extra["training"]["seed"] == 3);
+        CHECK(mf.metadata.extra["training"]["dataset"] == nlohmann::json({{"seed", 7}, {"mirror", true}, {"time_warps", {0.85}}}));
         CHECK(mf.metadata.extra["output_channels"].size() == 7);
         REQUIRE(mf.self_test.has_value());
         using Model = nn::LstmDense<float, 4, 16, 7, nn::backend::Reference>;

@@ -134,6 +134,11 @@ struct DriverModel {
     /// it). Empty: the library's defaults suit the model. Drivers run the declared fields while
     /// FootLockOptions::use_model_settings is on.
     std::optional<DeclaredFootLock> foot_lock;
+    /// The options its training frames were built with: metadata `training.dataset` (what
+    /// `envmotion train` copies of the dataset's build record since stop 41; an ensemble's is its
+    /// first member's), null for files without it. dataset::options_from_build_record reads it;
+    /// `envmotion eval` rebuilds its nearest neighbour's frames with it.
+    nlohmann::json training_dataset;
 
     /// `o.smoothing`'s two filters as a driver of this model runs them: the model's where it
     /// declares one and `o.smoothing.use_model_filter` is on, else `o.smoothing`'s. `enabled` and
@@ -949,6 +954,16 @@ inline std::shared_ptr<const DriverModel> DriverModel::from_file(const io::Model
     if (x.contains("fps") && x["fps"].is_number()) m->fps = x["fps"].get<double>();
     if (x.contains("smoothing")) m->smoothing = detail::smoothing_from_json(x["smoothing"], name);
     if (x.contains("foot_lock")) m->foot_lock = detail::foot_lock_from_json(x["foot_lock"], name);
+    if (x.contains("training") && x["training"].is_object()) {
+        const auto& t = x["training"];
+        if (t.contains("dataset")) {
+            m->training_dataset = t["dataset"];
+        } else if (t.contains("members") && t["members"].is_array() && !t["members"].empty()) {
+            const auto& first = t["members"][0];
+            if (first.is_object() && first.contains("training") && first["training"].is_object() && first["training"].contains("dataset"))
+                m->training_dataset = first["training"]["dataset"];
+        }
+    }
     // Normalisation (empty = identity).
     auto norm = [&](const std::vector<float>& src, std::size_t n, float identity, const char* field) {
         if (src.empty()) return std::vector<float>(n, identity);

@@ -525,6 +525,13 @@ public:
         if (!history_.empty()) t["exported_epoch"] = exports_best ? best_epoch_ : history_.back().epoch;
         t["stopped_early"] = stopped_;
         t["train_frames"] = train_frames_;
+        // The options the training frames were built with (the dataset's build record without its
+        // timing, notes and shard fields): what `envmotion eval` rebuilds a nearest neighbour from.
+        if (ds_.build_info.is_object()) {
+            auto b = nlohmann::json::parse(ds_.build_info.dump());
+            for (const char* k : {"build_seconds", "notes", "shard"}) b.erase(k);
+            t["dataset"] = std::move(b);
+        }
         t["history"] = nlohmann::json::parse(history_json().dump());
         x["training"] = t;
         m.extra = x;
