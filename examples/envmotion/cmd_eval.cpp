@@ -522,6 +522,7 @@ int eval_cmd(Args& a) {
     }
     const bool want_nn = !no_nn_flag && cfg.nn && !files.empty();
     nlohmann::ordered_json nn_info;  // report.json "nearest_neighbour": what its frames were built from
+    std::string nn_built_from;       // the same in words (stderr, report.md)
     if (want_nn) {
         // The base model's training data (same split and defaults as `envmotion dataset build`), train rows only.
         const auto tn = std::chrono::steady_clock::now();
@@ -541,10 +542,11 @@ int eval_cmd(Args& a) {
         // gets its frames rebuilt with them (mirror, speed copies, crouch targets, ...); the split
         // stays this evaluation's, so its dev clips are not among them.
         const bool recorded_options = base_model->training_dataset.is_object();
+        nn_built_from = recorded_options ? "the dataset options its model file records (training.dataset)" : "dataset build's defaults for the model's inputs";
         if (recorded_options)
             dso = em::dataset::options_from_build_record(base_model->training_dataset, dso, base->model_file + ": metadata field 'training.dataset'");
         std::cerr << "nearest neighbour: building the training frames of " << base_row << " from " << files.size() << " files ("
-                  << (recorded_options ? "the dataset options its model file records" : "dataset build's defaults for its inputs") << ")...\n";
+                  << nn_built_from << ")...\n";
         const auto ds = em::dataset::build_dataset(files, dso);
         if (ds.input_dim != base_model->input_size() || ds.target_dim != base_model->output_size()) {
             skipped.push_back("nearest neighbour (the dataset rebuilt for row '" + base->name + "' has " + std::to_string(ds.input_dim) +
@@ -794,7 +796,7 @@ int eval_cmd(Args& a) {
            << "- predictions are retargeted onto each clip's own skeleton (errors measure pose, not body proportions)\n"
            << "- baselines from **" << base_row << "** (`" << base_file << "`): nearest neighbour over its training frames"
            << (nn_info.is_object() ? " (" + std::to_string(nn_info["train_frames"].get<std::size_t>()) + " frames, rebuilt with " +
-                                         nn_info["dataset_options"].get<std::string>() + ")"
+                                         nn_built_from + ")"
                                    : std::string())
            << "; mean lower body = upper body from the ground truth, lower body, root rotation and height from the training mean\n";
     }

@@ -11384,10 +11384,18 @@ inline DatasetOptions options_from_build_record(const nlohmann::json& build, Dat
         return what + ": field '" + field + "': expected " + expected + ", found " + build.at(field).dump();
     };
     const auto number = [&](const nlohmann::json& v) { return v.is_number() && std::isfinite(v.get<double>()); };
-    if (build.contains("mirror")) {
-        if (!build["mirror"].is_boolean()) ENVMOTION_THROW(invalid_argument, bad("mirror", "true or false"));
-        base.mirror = build["mirror"].get<bool>();
-    }
+    const auto boolean = [&](const char* field, bool& out) {
+        if (!build.contains(field)) return;
+        if (!build[field].is_boolean()) ENVMOTION_THROW(invalid_argument, bad(field, "true or false"));
+        out = build[field].get<bool>();
+    };
+    const auto ranged = [&](const char* field, double lo, double hi, const char* expected, double& out) {
+        if (!build.contains(field)) return;
+        const auto& v = build[field];
+        if (!number(v) || v.get<double>() < lo || v.get<double>() > hi) ENVMOTION_THROW(invalid_argument, bad(field, expected));
+        out = v.get<double>();
+    };
+    boolean("mirror", base.mirror);
     if (build.contains("time_warps")) {
         const auto& w = build["time_warps"];
         if (!w.is_array()) ENVMOTION_THROW(invalid_argument, bad("time_warps", "an array of factors"));
@@ -11398,20 +11406,9 @@ inline DatasetOptions options_from_build_record(const nlohmann::json& build, Dat
             base.time_warps.push_back(f.get<double>());
         }
     }
-    if (build.contains("crouch_fraction")) {
-        const auto& v = build["crouch_fraction"];
-        if (!number(v) || v.get<double>() < 0.0 || v.get<double>() > 1.0) ENVMOTION_THROW(invalid_argument, bad("crouch_fraction", "a share in [0, 1]"));
-        base.crouch_fraction = v.get<double>();
-    }
-    if (build.contains("crouch_for_lowest_ceiling")) {
-        if (!build["crouch_for_lowest_ceiling"].is_boolean()) ENVMOTION_THROW(invalid_argument, bad("crouch_for_lowest_ceiling", "true or false"));
-        base.crouch_for_lowest_ceiling = build["crouch_for_lowest_ceiling"].get<bool>();
-    }
-    if (build.contains("crouch_ceiling_margin_m")) {
-        const auto& v = build["crouch_ceiling_margin_m"];
-        if (!number(v) || v.get<double>() < 0.0 || v.get<double>() > 0.2) ENVMOTION_THROW(invalid_argument, bad("crouch_ceiling_margin_m", "metres in [0, 0.2]"));
-        base.crouch_ceiling_margin = v.get<double>();
-    }
+    ranged("crouch_fraction", 0.0, 1.0, "a share in [0, 1]", base.crouch_fraction);
+    boolean("crouch_for_lowest_ceiling", base.crouch_for_lowest_ceiling);
+    ranged("crouch_ceiling_margin_m", 0.0, 0.2, "metres in [0, 0.2]", base.crouch_ceiling_margin);
     if (build.contains("spine")) {
         const auto& v = build["spine"];
         if (v == "upright") base.spine = SeatedSpine::upright;
