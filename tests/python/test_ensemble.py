@@ -118,15 +118,17 @@ def test_the_shipped_default_is_four_members_of_the_speed_copy_recipe():
         ratio = t["train_frames"] / fast_meta["training"]["train_frames"]
         assert abs(ratio - (1 + 1 / 0.75 + 1 / 0.87 + 1 / 1.15 + 1 / 1.3)) < 0.05, ratio
     # Its own foot-lock settings (blend-out 3 frames in joint space, swing clearance 2 cm, stance drift 25 cm
-    # and turn 0.8 rad, stance follow 0.1 m/s beyond 3 cm, heel-off follow up to 0.999 x leg length and at
+    # and turn 0.8 rad, stance follow 0.1 m/s beyond 1.5 cm (3 cm until stop 41), heel-off follow up to 0.999 x leg length and at
     # most 0.8 rad, the lock engaging at contact 0.5, stop 37; the locked ankle settling with the network's, stop 41,
     # the library's default declared) and its own filter (the rotations' lag compensation 1.0; fast.emw's 0.4 is not taken over).
     assert meta["foot_lock"] == {"blend_out_frames": 3, "swing_clearance": 0.02, "max_drift": 0.25, "max_turn": 0.8,
-                                 "follow_speed": 0.1, "follow_radius": 0.03, "heel_off_follow": 0.999,
+                                 "follow_speed": 0.1, "follow_radius": 0.015, "heel_off_follow": 0.999,
                                  "heel_off_max_angle": 0.8, "blend_rotations": True, "contact_on": 0.5, "settle": True}
     assert meta["smoothing"]["rotations"]["lag_compensation"] == 1.0
-    # and its root-height filter's speed estimate at 2 Hz (stop 40; the library's 1 Hz held the crouch's exit back)
+    # and its root-height filter's speed estimate at 2 Hz (stop 40; the library's 1 Hz held the crouch's exit back),
+    # opening with beta 16 instead of the library's 2 while the height changes fast (stop 42: a stand-up passes sooner)
     assert meta["smoothing"]["root_height"]["d_cutoff"] == 2.0
+    assert meta["smoothing"]["root_height"]["beta"] == 16.0
     assert fast_meta["smoothing"]["rotations"]["lag_compensation"] == 0.4 and "foot_lock" not in fast_meta
     h, kh = 256, 1024
     # fast.emw's 113 inputs and the four ceiling-drop inputs after them (stop 40).
