@@ -56,12 +56,40 @@ std::vector<std::string> split_list(const std::string& s, char sep = ',') {
 }
 
 /// The driver options a row can set, by name: NAME, no-NAME, NAME=VALUE. The names are those of
+/// The safety net's numeric fields (runtime::ClearanceOptions) a row may set as clearance.FIELD=VALUE, with the
+/// range each accepts (metres, seconds, m/s, radians).
+struct ClearanceField {
+    const char* name;
+    float rt::ClearanceOptions::*member;
+    double lo, hi;
+};
+constexpr ClearanceField clearance_fields[] = {
+    {"head_radius", &rt::ClearanceOptions::head_radius, 0.0, 1.0},
+    {"body_radius", &rt::ClearanceOptions::body_radius, 0.0, 1.0},
+    {"margin", &rt::ClearanceOptions::margin, 0.0, 0.5},
+    {"lookahead_seconds", &rt::ClearanceOptions::lookahead_seconds, 0.0, 5.0},
+    {"max_rate", &rt::ClearanceOptions::max_rate, 0.001, 10.0},
+    {"release_rate", &rt::ClearanceOptions::release_rate, 0.001, 10.0},
+    {"pelvis_share", &rt::ClearanceOptions::pelvis_share, 0.0, 1.0},
+    {"max_pelvis_drop", &rt::ClearanceOptions::max_pelvis_drop, 0.0, 2.0},
+    {"hard_max_pelvis_drop", &rt::ClearanceOptions::hard_max_pelvis_drop, 0.0, 2.0},
+    {"max_spine_flexion", &rt::ClearanceOptions::max_spine_flexion, 0.0, 3.15},
+    {"max_root_speed", &rt::ClearanceOptions::max_root_speed, 0.01, 20.0},
+};
+
+std::string clearance_field_list() {
+    std::string out;
+    for (const auto& f : clearance_fields) out += (out.empty() ? "" : ", ") + std::string(f.name);
+    return out;
+}
+
 /// runtime::DriverOptions (avatar_driver.hpp) plus the row's own switches.
 std::string known_options() {
     return "foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing, no-smoothing, network-only (all three off), "
            "ground=clamp|none (no-ground = none), min-confidence=X, crouch-below=M, smooth-cutoff=HZ, smooth-beta=B, smooth-lag=X, smooth-dcutoff=HZ, no-two-tap, height-cutoff=HZ, height-beta=B, height-dcutoff=HZ, "
            "lock-blend-in=N, lock-blend-out=N, swing-clearance=M, lock-max-stretch=X, lock-max-root-distance=M, step-frames=N, step-height=M, step-lift-share=X, no-step-land, support-speed=V, no-support-during-step, no-support-fallback, no-heel-off, "
-           "foot-lock.FIELD=VALUE (any foot-lock field by its C++ name: " + rt::detail::foot_lock_field_list() + "), sensor-off, no-counterfactual, no-recorded";
+           "foot-lock.FIELD=VALUE (any foot-lock field by its C++ name: " + rt::detail::foot_lock_field_list() + "), "
+           "clearance.FIELD=VALUE (a safety-net field by its C++ name: " + clearance_field_list() + "), sensor-off, no-counterfactual, no-recorded";
 }
 
 std::string fmt_number(double x) {
@@ -109,6 +137,15 @@ void apply_option(Method& m, const std::string& token, const std::string& where)
         if (!error.empty()) throw usage_error(where + ": driver option '" + key + "': " + error);
         m.driver.foot_lock = d.applied_to(m.driver.foot_lock);
         return;
+    }
+    if (key.rfind("clearance.", 0) == 0) {  // a safety-net field by its C++ name (runtime::ClearanceOptions)
+        const std::string field = key.substr(10);
+        for (const auto& f : clearance_fields)
+            if (field == f.name) {
+                m.driver.clearance.*f.member = static_cast<float>(bounded(f.lo, f.hi));
+                return;
+            }
+        throw usage_error(where + ": driver option '" + key + "': unknown safety-net field '" + field + "' (known: " + clearance_field_list() + ")");
     }
     if (key == "network-only") {
         no_value();
@@ -884,8 +921,8 @@ const Register r_eval{
      "no-ground, min-confidence=X, crouch-below=M, smooth-cutoff=HZ / smooth-beta=B / smooth-lag=X / smooth-dcutoff=HZ / no-two-tap (the One-Euro filter of the\n"
      "rotations; height-cutoff=HZ / height-beta=B / height-dcutoff=HZ the root height's), lock-blend-in=N / lock-blend-out=N / swing-clearance=M / lock-max-stretch=X /\n"
      "lock-max-root-distance=M / step-frames=N / step-height=M / step-lift-share=X / no-step-land / support-speed=V / no-support-during-step / no-support-fallback / no-heel-off (the foot lock),\n"
-     "foot-lock.FIELD=VALUE (any foot-lock field by its C++ name, e.g. foot-lock.contact_on=0.5; `envmotion nn foot-lock`), sensor-off (every\n"
-     "sensor cell 0), no-counterfactual, no-recorded);\n"
+     "foot-lock.FIELD=VALUE (any foot-lock field by its C++ name, e.g. foot-lock.contact_on=0.5; `envmotion nn foot-lock`), clearance.FIELD=VALUE\n"
+     "(a numeric safety-net field by its C++ name, e.g. clearance.max_rate=0.4), sensor-off (every sensor cell 0), no-counterfactual, no-recorded);\n"
      "each --baseline M2.emw is a row without options (the driver's defaults). Or a config\n"
      "(examples/eval/ablation.json): {\"bvh\": DIR, \"manifest\": CSV, \"rows\": [{\"name\", \"model\", \"options\": [...], \"optional\": bool}],\n"
      "\"recorded\": [{\"name\", \"input\", \"scene\", \"path\"}], \"nearest_neighbour\": ROW | false, \"mean_lower_body\": bool};\n"

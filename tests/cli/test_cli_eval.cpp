@@ -15,10 +15,11 @@ TEST_CASE("eval: rows with driver options on a recorded take that walks 3 m into
     const auto dir = envmotion::test::temp_dir("cli_eval_rows");
     const std::string take = envmotion::test::repo_path("examples/data/wavehand_upper.csv") + "|" + envmotion::test::repo_path("examples/scenes/corridor.json") + "|polyline:1.0:0,0;0,3";
     // A row whose PATH:OPTIONS is longer than a file name may be (255 bytes): the library's own
-    // values of ten foot-lock fields default.emw does not declare, so it drives as "default" does.
+    // values of ten foot-lock fields default.emw does not declare and of two safety-net fields, so it
+    // drives as "default" does.
     const std::string same = "foot-lock.max_root_distance=0.6,foot-lock.contact_off=0.4,foot-lock.height_on=0.035,foot-lock.height_off=0.06,"
                              "foot-lock.ground_rise=0.05,foot-lock.speed_on=0.8,foot-lock.speed_off=1.6,foot-lock.blend_in_frames=2,"
-                             "foot-lock.step_frames=6,foot-lock.step_lift_share=0.2";
+                             "foot-lock.step_frames=6,foot-lock.step_lift_share=0.2,clearance.max_rate=0.6,clearance.lookahead_seconds=1";
     const auto r = run_cli("eval --no-dev --model 'net=" + envmotion::test::repo_path("examples/models/default.emw") + ":network-only,no-ground' --model " +
                            envmotion::test::repo_path("examples/models/default.emw") + " --model 'long=" +
                            envmotion::test::repo_path("examples/models/default.emw") + ":" + same + "' --recorded '" + take + "' --out " + dir.string());
@@ -30,7 +31,7 @@ TEST_CASE("eval: rows with driver options on a recorded take that walks 3 m into
     CHECK(j["rows"][0]["options"] == nlohmann::json::array({"network-only", "no-ground"}));
     CHECK(j["rows"][1]["name"] == "default");
     CHECK(j["rows"][2]["name"] == "long");
-    CHECK(j["rows"][2]["options"].size() == 10);
+    CHECK(j["rows"][2]["options"].size() == 12);
     CHECK(same.size() + envmotion::test::repo_path("examples/models/default.emw").size() > 255);
     REQUIRE(j["recorded"].size() == 1);
     const auto& t = j["recorded"][0];
@@ -101,6 +102,18 @@ TEST_CASE("eval: errors name the row, the option and the field") {
     r = run_cli("eval --no-dev --model 'x=" + m + ":height-beta=-1' --out /tmp/unused");
     CHECK(r.exit_code == 2);
     CHECK(r.err.find("driver option 'height-beta': expected a number in [0, 1000], found '-1'") != std::string::npos);
+    // Safety-net fields by their C++ name: unknown, out of range, without a value.
+    const std::pair<const char*, const char*> clearance_errors[] = {
+        {"clearance.max_rat=0.4",
+         "driver option 'clearance.max_rat': unknown safety-net field 'max_rat' (known: head_radius, body_radius, margin, lookahead_seconds, max_rate,"},
+        {"clearance.max_rate=0", "driver option 'clearance.max_rate': expected a number in [0.001, 10], found '0'"},
+        {"clearance.margin", "driver option 'clearance.margin': expected clearance.margin=NUMBER"}};
+    for (const auto& [option, message] : clearance_errors) {
+        r = run_cli("eval --no-dev --model 'x=" + m + ":" + option + "' --out /tmp/unused");
+        INFO(option << ": " << r.err);
+        CHECK(r.exit_code == 2);
+        CHECK(r.err.find(message) != std::string::npos);
+    }
     r = run_cli("eval --no-dev --model a=" + m + " --model a=" + m + " --out /tmp/unused");
     CHECK(r.exit_code == 2);
     CHECK(r.err.find("a second row named 'a'") != std::string::npos);

@@ -121,7 +121,7 @@ TEST_CASE("walking under a ceiling edge: eased in ahead of it at max_rate, no ha
     const auto s = cl_biped();
     rt::Clearance c(s);
     ClBody b(s);
-    rt::ClearanceOptions o;  // look-ahead 1 s, max_rate 0.4 m/s, release 0.15 m/s
+    rt::ClearanceOptions o;  // look-ahead 1 s, max_rate 0.6 m/s, release 0.15 m/s
     // Underside 1.40 m: a drop the pelvis alone makes (flexion, beyond max_pelvis_drop, would move
     // the head forward into the box ahead of the look-ahead; see the standing case above).
     std::vector<Aabb<float>> boxes{Aabb<float>::from_min_max({-2, 1.40f, 2.0f}, {2, 2.6f, 3.0f})};
@@ -149,9 +149,12 @@ TEST_CASE("walking under a ceiling edge: eased in ahead of it at max_rate, no ha
     }
     INFO("first drop at frame " << first_drop << ", head reaches the edge at frame " << entry);
     REQUIRE(first_drop >= 0);
-    // The drop needed is 0.256 m (head 1.546 m + 0.10 m - 1.40 m + margin); at 0.4 m/s that takes
-    // 19 frames: it must start that early.
-    CHECK(first_drop < entry - 15);
+    // The drop needed is 0.256 m (head 1.546 m + 0.10 m - 1.40 m + margin); at 0.6 m/s that takes
+    // 12.8 frames: it must start that early, and not much earlier (the ease-in is the look-ahead's
+    // depth - max_rate x t, so it begins when t = depth / max_rate, 0.43 s = 13 frames ahead).
+    CHECK(o.max_rate == 0.6f);
+    CHECK(first_drop <= entry - 13);
+    CHECK(first_drop >= entry - 16);
     CHECK(max_pen < 1e-3f);
     CHECK(prev == 0.0f);  // back upright 1.7 s after the ceiling (0.256 m at 0.15 m/s)
 }

@@ -36,10 +36,13 @@ struct ClearanceOptions {
     /// Ease in: the drop a sphere will need when it reaches a box `t` seconds ahead along the
     /// root's current velocity (estimated from the RootMotion stream), t <= lookahead_seconds,
     /// is approached at max_rate, so the body is already low when the head reaches the edge.
-    /// lookahead_seconds * max_rate is the largest drop eased in fully (0.4 m); 0 = no look-ahead
-    /// (then the drop is applied at once when needed).
+    /// lookahead_seconds * max_rate is the largest drop eased in fully (0.6 m); 0 = no look-ahead
+    /// (then the drop is applied at once when needed). The need ahead is judged on this frame's
+    /// pose, before the network has crouched for the ceiling: the slower the ease-in, the earlier
+    /// it starts and the more of a crouch the network would make anyway it takes over (0.4 m/s
+    /// until stop 42 started 06_04's crouch two frames before the network's).
     float lookahead_seconds = 1.0f;
-    float max_rate = 0.4f;       ///< m/s: how fast the drop grows while easing in
+    float max_rate = 0.6f;       ///< m/s: how fast the drop grows while easing in
     float release_rate = 0.15f;  ///< m/s: how fast it shrinks after the obstacle (ease out)
     /// How the drop is made: the pelvis takes pelvis_share of it (at most max_pelvis_drop: by
     /// default the pelvis first, like the crouch solver's depth), spine flexion the rest (at most
