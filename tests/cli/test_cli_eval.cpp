@@ -108,7 +108,8 @@ TEST_CASE("eval: errors name the row, the option and the field") {
          "driver option 'clearance.max_rat': unknown safety-net field 'max_rat' (known: head_radius, body_radius, margin, lookahead_seconds, max_rate,"},
         {"clearance.max_rate=0", "driver option 'clearance.max_rate': expected a number in [0.001, 10], found '0'"},
         {"clearance.margin", "driver option 'clearance.margin': expected clearance.margin=NUMBER"}};
-    for (const auto& [option, message] : clearance_errors) {
+    for (const auto& e : clearance_errors) {  // (not a structured binding: clang 14 cannot capture one in INFO)
+        const std::string option = e.first, message = e.second;
         r = run_cli("eval --no-dev --model 'x=" + m + ":" + option + "' --out /tmp/unused");
         INFO(option << ": " << r.err);
         CHECK(r.exit_code == 2);
