@@ -55,7 +55,6 @@ std::vector<std::string> split_list(const std::string& s, char sep = ',') {
     return out;
 }
 
-/// The driver options a row can set, by name: NAME, no-NAME, NAME=VALUE. The names are those of
 /// The safety net's numeric fields (runtime::ClearanceOptions) a row may set as clearance.FIELD=VALUE, with the
 /// range each accepts (metres, seconds, m/s, radians).
 struct ClearanceField {
@@ -83,6 +82,7 @@ std::string clearance_field_list() {
     return out;
 }
 
+/// The driver options a row can set, by name: NAME, no-NAME, NAME=VALUE. The names are those of
 /// runtime::DriverOptions (avatar_driver.hpp) plus the row's own switches.
 std::string known_options() {
     return "foot-lock, no-foot-lock, safety-net (= clearance), no-safety-net, smoothing, no-smoothing, network-only (all three off), "
