@@ -92,6 +92,7 @@ int train(Args& a) {
     o.pose_noise = real_option(a, "pose-noise", 0.0, 0.0, false);
     o.dropout = real_option(a, "dropout", 0.0, 0.0, false);
     if (!(o.dropout < 1.0)) throw usage_error("--dropout: expected a probability in [0, 1), found " + std::to_string(o.dropout));
+    o.adam.weight_decay = real_option(a, "weight-decay", 0.0, 0.0, false);
     for (const auto& jw : a.options("joint-weight")) {
         const auto eq = jw.find('=');
         if (eq == std::string::npos || eq == 0) throw usage_error("--joint-weight: expected NAME=WEIGHT, found '" + jw + "'");
@@ -183,7 +184,7 @@ const Register r_train{{"train", "train the LSTM model on an .emds dataset (trun
                         "         [--lr-final 0.1] [--lr-gamma 0.9] [--warmup 0] [--clip 1.0] [--patience 0] [--min-delta 0]\n"
                         "         [--root-weight 1] [--contact-weight 1] [--velocity-weight 0] [--position-weight 0] [--position-velocity-weight 0]\n"
                         "         [--position-joint NAME ...] [--joint-weight NAME=W ...] [--normalised-loss] [--sequence-windows 0] [--packing even]\n"
-                        "         [--pose-noise 0] [--dropout 0] [--max-steps 0] [--keep-last] [--bf16] [--progress auto|live|plain|none] [--step-log FILE.jsonl]\n\n"
+                        "         [--pose-noise 0] [--dropout 0] [--weight-decay 0] [--max-steps 0] [--keep-last] [--bf16] [--progress auto|live|plain|none] [--step-log FILE.jsonl]\n\n"
                         "Trains In -> LSTM(H) -> Dense(Out) on the dataset's train takes with truncated BPTT (state carried between\n"
                         "windows of a take), --batch parallel streams (--packing even: the shuffled sequences fill every stream to\n"
                         "the same length; least-loaded: each whole to the least-loaded stream, the plan before stop 31, which the\n"
@@ -198,6 +199,7 @@ const Register r_train{{"train", "train the LSTM model on an .emds dataset (trun
                         "averaged over frames. Regularisers of the updates (0 = off): --pose-noise S adds Gaussian noise of S\n"
                         "standard deviations (of each channel's train statistics) to the upper-body pose inputs, --dropout P drops\n"
                         "each LSTM output before the dense layer with probability P; the dev loss and the model file see neither.\n"
+                        "--weight-decay D shrinks every parameter by lr x D per update before its Adam step (AdamW's decoupled decay).\n"
                         "After each epoch: dev loss, checkpoint (--resume continues it up\n"
                         "to --epochs), early stopping after --patience epochs without improvement. Writes the model of the best dev\n"
                         "epoch (--keep-last: the last) with normalisation, joint names, sensor layout and a self-test block, the\n"

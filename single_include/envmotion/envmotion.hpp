@@ -11988,11 +11988,15 @@ struct AdamOptions {
     double beta1 = 0.9;
     double beta2 = 0.999;
     double eps = 1e-8;
+    /// Decoupled weight decay (torch.optim.AdamW's): every parameter is first shrunk by
+    /// lr * weight_decay, p *= 1 - lr * weight_decay, then takes the Adam step. 0 = plain Adam.
+    double weight_decay = 0.0;
 };
 
-/// Adam over a flat parameter vector, the update of torch.optim.Adam (no weight decay, no
-/// amsgrad): m = b1 m + (1 - b1) g; v = b2 v + (1 - b2) g^2; with bias corrections
-/// c1 = 1 - b1^t, c2 = 1 - b2^t: p -= (lr / c1) * m / (sqrt(v) / sqrt(c2) + eps).
+/// Adam over a flat parameter vector, the update of torch.optim.Adam (no amsgrad): m = b1 m +
+/// (1 - b1) g; v = b2 v + (1 - b2) g^2; with bias corrections c1 = 1 - b1^t, c2 = 1 - b2^t:
+/// p -= (lr / c1) * m / (sqrt(v) / sqrt(c2) + eps). With AdamOptions::weight_decay > 0 the
+/// update of torch.optim.AdamW: p *= 1 - lr * weight_decay before that step.
 template <class T>
 class Adam {
 public:
@@ -12015,6 +12019,8 @@ public:
         const double c2 = 1.0 - std::pow(o_.beta2, static_cast<double>(t_));
         const T step_size = static_cast<T>(lr / c1), c2s = static_cast<T>(std::sqrt(c2));
         const T b1 = static_cast<T>(o_.beta1), b2 = static_cast<T>(o_.beta2), eps = static_cast<T>(o_.eps);
+        const bool decay = o_.weight_decay != 0.0;
+        const T shrink = static_cast<T>(1.0 - lr * o_.weight_decay);
         auto part = [&](std::size_t p, std::size_t parts) {
             const auto [a, e] = detail::split_range(m_.size(), parts, p, 16);
             T* m = m_.data();
@@ -12023,6 +12029,7 @@ public:
                 const T g = grads[i];
                 m[i] = b1 * m[i] + (T(1) - b1) * g;
                 v[i] = b2 * v[i] + (T(1) - b2) * g * g;
+                if (decay) params[i] *= shrink;
                 params[i] -= step_size * m[i] / (std::sqrt(v[i]) / c2s + eps);
             }
         };
@@ -13850,6 +13857,7 @@ public:
         }
         if (o_.pose_noise > 0.0) t["pose_noise"] = o_.pose_noise;
         if (o_.dropout > 0.0) t["dropout"] = o_.dropout;
+        if (o_.adam.weight_decay > 0.0) t["weight_decay"] = o_.adam.weight_decay;
         t["loss_units"] = o_.loss.normalised_units ? "normalised" : "encoding";
         t["best_epoch"] = best_epoch_;
         t["best_dev_loss"] = std::isfinite(best_dev_) ? nlohmann::json(best_dev_) : nlohmann::json(nullptr);
@@ -13908,6 +13916,8 @@ private:
         if (!(o_.pose_noise >= 0.0) || !std::isfinite(o_.pose_noise))
             bad("pose_noise must be a finite number >= 0, found " + std::to_string(o_.pose_noise));
         if (!(o_.dropout >= 0.0 && o_.dropout < 1.0)) bad("dropout must be in [0, 1), found " + std::to_string(o_.dropout));
+        if (!(o_.adam.weight_decay >= 0.0) || !std::isfinite(o_.adam.weight_decay))
+            bad("weight_decay must be a finite number >= 0, found " + std::to_string(o_.adam.weight_decay));
         if (o_.pose_noise > 0.0 && input::upper_body_value_count(ds_.encoding) > ds_.input_dim)
             bad("pose_noise needs the " + std::to_string(input::upper_body_value_count(ds_.encoding)) +
                 " upper-body pose inputs, the dataset has " + std::to_string(ds_.input_dim) + " inputs");

@@ -257,6 +257,32 @@ TEST_CASE("tbptt: forward outputs equal nn::DynamicLstmDense over windows with c
     CHECK(back.lstm.bias_hh == params.lstm.bias_hh);
 }
 
+TEST_CASE("adam: weight decay is torch.optim.AdamW's decoupled decay (values from torch 1.13)") {
+    // torch.optim.AdamW([p], lr=0.01, weight_decay=0.1) in float64 over these three gradients;
+    // the expected parameters after each step were printed by /usr/bin/python3 with Debian's torch.
+    train::AdamOptions o;
+    o.weight_decay = 0.1;
+    train::Adam<double> adam(5, o);
+    std::vector<double> p = {0.5, -1.25, 2.0, 0.0, -0.3};
+    const double grads[3][5] = {{0.2, -0.1, 0.05, 1.0, -0.4}, {0.1, 0.3, -0.05, 0.5, 0.0}, {-0.2, 0.1, 0.0, 0.25, 0.4}};
+    const double torch_p[3][5] = {{0.4895000005, -1.2387500010, 1.9880000020, -0.0099999999, -0.2897000002},
+                                  {0.4796887047, -1.2424531491, 1.9865383177, -0.0193117962, -0.2827097179},
+                                  {0.4781011853, -1.2467798966, 1.9849586229, -0.0277195009, -0.2832856853}};
+    for (int t = 0; t < 3; ++t) {
+        adam.step(p.data(), grads[t], 0.01);
+        for (int i = 0; i < 5; ++i) {
+            INFO("step " << t + 1 << ", parameter " << i);
+            CHECK(p[static_cast<std::size_t>(i)] == doctest::Approx(torch_p[t][i]).epsilon(1e-9));
+        }
+    }
+    // Without decay the same steps leave a zero-gradient parameter where it was.
+    train::Adam<double> plain(1);
+    double q = 0.7;
+    const double zero = 0.0;
+    plain.step(&q, &zero, 0.01);
+    CHECK(q == 0.7);
+}
+
 TEST_CASE("adam: the update rule on a known answer; clipping scales to the max norm") {
     // One parameter, g = 2 at every step: m_t = 2 (1 - b1^t), v_t = 4 (1 - b2^t), so after bias
     // correction every step moves by lr * 2 / (2 + eps) ~ lr.

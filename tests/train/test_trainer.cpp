@@ -277,6 +277,30 @@ TEST_CASE("trainer: dropout is deterministic, changes the updates and not the de
     ENVMOTION_CHECK_THROWS_WITH_SUBSTR(train::Trainer(ds, bad), "pose_noise needs the 51 upper-body pose inputs, the dataset has 4 inputs");
 }
 
+TEST_CASE("trainer: weight decay shrinks the weights, is recorded, and a negative one is refused") {
+    const auto ds = tiny_dataset();
+    auto o = tiny_options();
+    o.epochs = 3;
+    train::Trainer plain(ds, o);
+    plain.train();
+    auto ow = o;
+    ow.adam.weight_decay = 5.0;  // 5 % per update at lr 0.01: visible after a few updates
+    train::Trainer a(ds, ow);
+    a.train();
+    auto sq = [](const std::vector<float>& w) {
+        double s = 0.0;
+        for (const float x : w) s += static_cast<double>(x) * static_cast<double>(x);
+        return s;
+    };
+    CHECK(sq(a.params().lstm.weight_hh) < sq(plain.params().lstm.weight_hh));
+    CHECK(sq(a.params().dense.weight) < sq(plain.params().dense.weight));
+    CHECK(a.model_file().metadata.extra["training"]["weight_decay"] == 5.0);
+    CHECK_FALSE(plain.model_file().metadata.extra["training"].contains("weight_decay"));
+    auto bad = o;
+    bad.adam.weight_decay = -0.01;
+    ENVMOTION_CHECK_THROWS_WITH_SUBSTR(train::Trainer(ds, bad), "weight_decay must be a finite number >= 0, found -0.010000");
+}
+
 TEST_CASE("trainer: the position term enters the updates and the dev loss, is recorded, and bad settings are refused") {
     const auto ds = tiny_dataset();
     auto o = tiny_options();

@@ -21,11 +21,15 @@ struct AdamOptions {
     double beta1 = 0.9;
     double beta2 = 0.999;
     double eps = 1e-8;
+    /// Decoupled weight decay (torch.optim.AdamW's): every parameter is first shrunk by
+    /// lr * weight_decay, p *= 1 - lr * weight_decay, then takes the Adam step. 0 = plain Adam.
+    double weight_decay = 0.0;
 };
 
-/// Adam over a flat parameter vector, the update of torch.optim.Adam (no weight decay, no
-/// amsgrad): m = b1 m + (1 - b1) g; v = b2 v + (1 - b2) g^2; with bias corrections
-/// c1 = 1 - b1^t, c2 = 1 - b2^t: p -= (lr / c1) * m / (sqrt(v) / sqrt(c2) + eps).
+/// Adam over a flat parameter vector, the update of torch.optim.Adam (no amsgrad): m = b1 m +
+/// (1 - b1) g; v = b2 v + (1 - b2) g^2; with bias corrections c1 = 1 - b1^t, c2 = 1 - b2^t:
+/// p -= (lr / c1) * m / (sqrt(v) / sqrt(c2) + eps). With AdamOptions::weight_decay > 0 the
+/// update of torch.optim.AdamW: p *= 1 - lr * weight_decay before that step.
 template <class T>
 class Adam {
 public:
@@ -48,6 +52,8 @@ public:
         const double c2 = 1.0 - std::pow(o_.beta2, static_cast<double>(t_));
         const T step_size = static_cast<T>(lr / c1), c2s = static_cast<T>(std::sqrt(c2));
         const T b1 = static_cast<T>(o_.beta1), b2 = static_cast<T>(o_.beta2), eps = static_cast<T>(o_.eps);
+        const bool decay = o_.weight_decay != 0.0;
+        const T shrink = static_cast<T>(1.0 - lr * o_.weight_decay);
         auto part = [&](std::size_t p, std::size_t parts) {
             const auto [a, e] = detail::split_range(m_.size(), parts, p, 16);
             T* m = m_.data();
@@ -56,6 +62,7 @@ public:
                 const T g = grads[i];
                 m[i] = b1 * m[i] + (T(1) - b1) * g;
                 v[i] = b2 * v[i] + (T(1) - b2) * g * g;
+                if (decay) params[i] *= shrink;
                 params[i] -= step_size * m[i] / (std::sqrt(v[i]) / c2s + eps);
             }
         };

@@ -515,6 +515,7 @@ public:
         }
         if (o_.pose_noise > 0.0) t["pose_noise"] = o_.pose_noise;
         if (o_.dropout > 0.0) t["dropout"] = o_.dropout;
+        if (o_.adam.weight_decay > 0.0) t["weight_decay"] = o_.adam.weight_decay;
         t["loss_units"] = o_.loss.normalised_units ? "normalised" : "encoding";
         t["best_epoch"] = best_epoch_;
         t["best_dev_loss"] = std::isfinite(best_dev_) ? nlohmann::json(best_dev_) : nlohmann::json(nullptr);
@@ -573,6 +574,8 @@ private:
         if (!(o_.pose_noise >= 0.0) || !std::isfinite(o_.pose_noise))
             bad("pose_noise must be a finite number >= 0, found " + std::to_string(o_.pose_noise));
         if (!(o_.dropout >= 0.0 && o_.dropout < 1.0)) bad("dropout must be in [0, 1), found " + std::to_string(o_.dropout));
+        if (!(o_.adam.weight_decay >= 0.0) || !std::isfinite(o_.adam.weight_decay))
+            bad("weight_decay must be a finite number >= 0, found " + std::to_string(o_.adam.weight_decay));
         if (o_.pose_noise > 0.0 && input::upper_body_value_count(ds_.encoding) > ds_.input_dim)
             bad("pose_noise needs the " + std::to_string(input::upper_body_value_count(ds_.encoding)) +
                 " upper-body pose inputs, the dataset has " + std::to_string(ds_.input_dim) + " inputs");
