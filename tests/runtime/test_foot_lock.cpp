@@ -444,6 +444,49 @@ TEST_CASE("heel-off follow: the heel rises until the leg is as extended as the n
     }
 }
 
+TEST_CASE("toe-off: a contact release farther than release_step_distance from the network's foot leaves on the arc, up first") {
+    // The left foot in contact for frames 0-4 (model value 1, then 0), the pelvis 2 cm further
+    // forward every frame: when the contact ends the network's ankle is 10 cm ahead of the lock.
+    // Known answers, blend_out_frames 3 (u = k / 3 in the k-th frame after the contact ends),
+    // step_lift_share 0.2: the ankle is 1 - smoothstep((u - 0.2) / 0.6) = 0.874, 0.126 of the way
+    // from the prediction to the lock horizontally and at least 4 u (1 - u) x step_height over the
+    // lock's height; then it is the network's. Beyond the gap, or off, the plain blend: smoothstep(1
+    // - u) = 0.741 of the way, at the prediction's height.
+    const auto s = fl_biped();
+    const float knee = 0.3f, h = fl_hip_height(knee);
+    for (const float distance : {0.03f, 0.2f, 0.0f}) {
+        CAPTURE(distance);
+        FlBipedPose p(s);
+        rt::FootLock lock(s);
+        rt::FootLockOptions o = stretch_release_options(false);
+        o.support_fallback = false;
+        o.blend_out_frames = 3;
+        o.step_lift_share = 0.2f;
+        o.release_step_distance = distance;
+        const bool arc = distance > 0.0f && distance < 0.1f;
+        Vec3<float> held = Vec3<float>::Zero();
+        for (int t = 0; t < 8; ++t) {
+            p.set(Vec3<float>(0, h, 0.02f * static_cast<float>(t)), knee);
+            const Vec3<float> pred = p.pos("LeftFoot");
+            const float c[2] = {t < 5 ? 1.0f : 0.0f, 0.0f};
+            if (t < 5) held = lock.lock_position(0);
+            p.lock_frame(lock, o, std::span<const float>(c, 2));
+            const Vec3<float> ankle = p.pos("LeftFoot");
+            const int k = t - 4;
+            if (k < 1) continue;
+            CAPTURE(k);
+            const float toward_lock = k == 3 ? 0.0f : arc ? (k == 1 ? 0.8737997f : 0.1262003f)
+                                                          : (k == 1 ? 0.7407407f : 0.2592593f);
+            const Vec3<float> want = pred + (held - pred) * toward_lock;
+            CHECK(std::hypot(ankle.x() - want.x(), ankle.z() - want.z()) < 2e-3f);
+            const float lift = arc && k < 3 ? 4.0f * (1.0f / 3.0f) * (2.0f / 3.0f) * o.step_height : 0.0f;
+            CHECK(std::abs(ankle.y() - pred.y() - lift) < 1e-3f);
+            if (k == 1) CHECK(std::hypot(held.x() - pred.x(), held.z() - pred.z()) == doctest::Approx(0.10f).epsilon(0.02));
+        }
+        CHECK_FALSE(lock.locked(0));
+    }
+}
+
 TEST_CASE("model contact values: hysteresis between contact_off and contact_on") {
     const auto s = fl_biped();
     FlBipedPose p(s);

@@ -262,6 +262,15 @@ struct FootLockOptions {
     /// where the stance foot stands, and the network's swing foot, whose height it does not
     /// know exactly, would otherwise sweep below it. 0 = off (negative disables it too).
     float swing_clearance = 0.01f;
+    /// Toe-off: a foot whose contact ends while its lock is farther than release_step_distance
+    /// (horizontally, metres) from the network's ankle leaves on the catch-up step's arc (up
+    /// first, then across; FootLockOptions::step_lift_share, step_height) over blend_out_frames,
+    /// its ankle at least the arc's height over where it stood, instead of blending across the
+    /// ground. The model's contact value falls at about the other foot's heel strike, when the
+    /// network often still has this foot's toe on the ground centimetres from the lock: a plain
+    /// blend slid the toe there while it was the lower one (a subject held out of training, stop
+    /// 43: 71 of its 97 skating frames, the network's toe a median 6 cm from the lock). 0 = off.
+    float release_step_distance = 0.0f;
     skeleton::TwoBoneIkOptions<float> ik{};
     /// Where the model declares foot-lock settings it was tuned with (metadata `extra.foot_lock`,
     /// DriverModel::foot_lock), a driver runs the declared fields in place of these while this
@@ -333,6 +342,7 @@ inline constexpr FootLockField foot_lock_fields[] = {
     detail::fl_real("support_fallback_speed", 0.0, 100.0, &FootLockOptions::support_fallback_speed),
     detail::fl_bool("support_during_step", &FootLockOptions::support_during_step),
     detail::fl_real("swing_clearance", 0.0, 0.5, &FootLockOptions::swing_clearance),
+    detail::fl_real("release_step_distance", 0.0, 5.0, &FootLockOptions::release_step_distance),
 };
 static_assert(std::size(foot_lock_fields) <= 32, "DeclaredFootLock::fields has 32 bits");
 
@@ -443,7 +453,7 @@ public:
             Leg& st = state_[side];
             const auto [ankle, toe, foot_rot, toe_rot] = detail::foot_world(c, world);
             const bool contact = st.contact;
-            if (st.stepping && st.phase <= 0.0f) st.stepping = false;  // the step after a forced release is done
+            if (st.stepping && st.phase <= 0.0f) st.stepping = st.release_step = false;  // the step after a release is done
             // 2. Lock state: start, hold, release.
             if (contact && !st.locked && !st.stepping) {
                 // Where it landed: the output this frame would have had (the blend of an old lock, if
@@ -458,6 +468,9 @@ public:
                 st.locked = true;
             } else if (!contact && st.locked) {
                 st.locked = false;
+                // Far from the network's foot: leave on the step's arc (up first) instead of along the ground.
+                if (o.release_step_distance > 0.0f && std::hypot(ankle.x() - st.eff_pos.x(), ankle.z() - st.eff_pos.z()) > o.release_step_distance)
+                    st.stepping = st.release_step = true;
             }
             if (!st.stepping || !contact) st.landing = false;
             if (st.locked) {
@@ -489,6 +502,7 @@ public:
                 if (reach > o.max_stretch * c.length || root_dist > o.max_root_distance || drifted) {
                     st.locked = false;
                     st.stepping = true;
+                    st.release_step = false;
                     out.released |= 1u << side;
                 }
             }
@@ -496,7 +510,7 @@ public:
             // and falls by 1 / blend_out_frames per released one (continuous when contact toggles).
             if (st.locked) st.phase = o.blend_in_frames > 0 ? std::min(1.0f, st.phase + 1.0f / static_cast<float>(o.blend_in_frames)) : 1.0f;
             else {
-                const int k = st.stepping && o.step_frames > 0 ? o.step_frames : o.blend_out_frames;
+                const int k = st.stepping && o.step_frames > 0 && !st.release_step ? o.step_frames : o.blend_out_frames;
                 st.phase = k > 0 ? st.phase - 1.0f / static_cast<float>(k) : 0.0f;
             }
             if (st.phase < 1e-4f) st.phase = 0.0f;  // k steps of 1 / k do not sum to exactly 1 in float
@@ -522,7 +536,8 @@ public:
                 target.x() = st.land.x();
                 target.z() = st.land.z();
             }
-            target.y() += lift;
+            if (st.release_step) target.y() = std::max(target.y(), st.eff_pos.y() + lift);  // at least the arc over where it stood
+            else target.y() += lift;
             const math::Quat<float> foot_w = foot_rot.slerp(st.w, st.eff_foot).normalized();
             const math::Quat<float> toe_w = toe_rot.slerp(st.w, st.lock_toe).normalized();
             const math::Vec3<float> pole = detail::knee_pole(world[c.upper].translation, world[c.lower].translation, ankle, toe,
@@ -618,6 +633,7 @@ private:
         float phase = 0.0f;  ///< blend phase in [0, 1]
         float w = 0.0f;      ///< lock weight = smoothstep(phase)
         float heel_angle = 0.0f;  ///< heel-off pivot of this frame, radians
+        bool release_step = false;  ///< the step is a contact release's (release_step_distance), not a forced one
         /// Where the foot landed (lock_*) and where it is held this frame (eff_*: raised by
         /// heel-off; kept through a blend-out).
         math::Vec3<float> lock_pos = math::Vec3<float>::Zero(), prev_low = math::Vec3<float>::Zero(), eff_pos = math::Vec3<float>::Zero();
