@@ -120,10 +120,12 @@ def test_the_shipped_default_is_four_members_of_the_speed_copy_recipe():
     # Its own foot-lock settings (blend-out 3 frames in joint space, swing clearance 2 cm, stance drift 25 cm
     # and turn 0.8 rad, stance follow 0.1 m/s beyond 1.5 cm (3 cm until stop 41), heel-off follow up to 0.999 x leg length and at
     # most 0.8 rad, the lock engaging at contact 0.5, stop 37; the locked ankle settling with the network's, stop 41,
-    # the library's default declared) and its own filter (the rotations' lag compensation 1.0; fast.emw's 0.4 is not taken over).
+    # the library's default declared; a contact release more than 3 cm from the network's ankle leaving on the step's arc,
+    # stop 43) and its own filter (the rotations' lag compensation 1.0; fast.emw's 0.4 is not taken over).
     assert meta["foot_lock"] == {"blend_out_frames": 3, "swing_clearance": 0.02, "max_drift": 0.25, "max_turn": 0.8,
                                  "follow_speed": 0.1, "follow_radius": 0.015, "heel_off_follow": 0.999,
-                                 "heel_off_max_angle": 0.8, "blend_rotations": True, "contact_on": 0.5, "settle": True}
+                                 "heel_off_max_angle": 0.8, "blend_rotations": True, "contact_on": 0.5, "settle": True,
+                                 "release_step_distance": 0.03}
     assert meta["smoothing"]["rotations"]["lag_compensation"] == 1.0
     # and its root-height filter's speed estimate at 2 Hz (stop 40; the library's 1 Hz held the crouch's exit back),
     # opening with beta 16 instead of the library's 2 while the height changes fast (stop 42: a stand-up passes sooner)
