@@ -3,7 +3,7 @@
 # SPDX-License-Identifier: MIT
 """usage: /usr/bin/python3 tools/crossval.py --cli build/bin/envmotion --bvh DIR --out DIR
            --recipe NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK[:SMOOTHING]] [--recipe ...] [--splits 1,2,3,4]
-           [--members 4 | --seeds 5,6,7,8] [--network-alone] [--reuse]
+           [--members 4 | --seeds 5,6,7,8] [--network-alone] [--reuse] [--hold-out 07,02]
            [--config examples/eval/ablation.json] [--data-dir DIR] [--no-recorded]
 
 The dev split of the shared data holds three upright walks, and one set of training seeds moves
@@ -24,7 +24,15 @@ member or ensemble file already in OUT instead of making it again (to continue a
 short; the files' names are NAME_splitS.emds, NAME_splitS_mK.emw, NAME_splitS.emw). Recipes with the same DATASET_ARGS and TRAIN_ARGS share one dataset and one
 ensemble per split (trained once). Every recipe of one split gets the same dev clips and training
 seeds, so the per-split differences are the recipe's. Prints a table per split and the mean and the per-split wins of each
-recipe against the first; writes OUT/crossval.json. Example (stop 31, docs/results):
+recipe against the first; writes OUT/crossval.json.
+
+--hold-out SUBJECTS (comma-separated CMU subject numbers, instead of --splits): one split per
+subject that holds out all of that subject's files (named SUBJECT_*.bvh): the dataset is built
+from every other file of DIR (`--seed 1`, and `--dev-fraction 0.05` unless DATASET_ARGS give one:
+the dev takes only feed the trainer's dev loss) and the ensemble evaluated on the subject's files
+alone (`eval --bvh OUT/holdout_SUBJECT/eval --split all`, the manifest beside DIR). The file-held-
+out splits keep other files of a held-out file's subject in training; this measures the models on
+people they have never seen (docs/results/crossval_timewarp.md "Stop 43"). Example (stop 31, docs/results):
 
     /usr/bin/python3 tools/crossval.py --cli build/bin/envmotion --bvh ../shared/data/mocap/cmu \\
         --recipe 'base:--mirror --locomotion --contacts:' \\
@@ -134,14 +142,38 @@ def main():
     ap.add_argument("--config", default=os.path.join(SOURCE, "examples", "eval", "ablation.json"))
     ap.add_argument("--data-dir", default=None, help="the eval config's $DATA (default: ENVMOTION_DATA_DIR or ../shared/data)")
     ap.add_argument("--no-recorded", action="store_true", help="leave out the config's recorded takes")
+    ap.add_argument("--hold-out", default=None, help="instead of --splits: CMU subjects, comma-separated (e.g. 07,02), each held "
+                    "out whole: train on the other files, evaluate on the subject's")
     a = ap.parse_args()
     recipes = [parse_recipe(r) for r in a.recipe]
     if len({r[0] for r in recipes}) != len(recipes):
         raise SystemExit("--recipe: the names must differ")
     try:
-        splits = [int(s) for s in a.splits.split(",")]
+        splits = [str(int(s)) for s in a.splits.split(",")]
     except ValueError:
         raise SystemExit("--splits: expected comma-separated whole numbers, found '%s'" % a.splits)
+    held = {}  # subject -> (training BVH folder, evaluation BVH folder), with --hold-out
+    if a.hold_out is not None:
+        splits = a.hold_out.split(",")
+        if len(set(splits)) != len(splits) or not all(x.isdigit() for x in splits):
+            raise SystemExit("--hold-out: expected different CMU subject numbers, comma-separated (e.g. 07,02), found '%s'" % a.hold_out)
+        if not os.path.isdir(a.bvh):
+            raise SystemExit("--bvh: expected a folder of .bvh files, found '%s'" % a.bvh)
+        files = sorted(f for f in os.listdir(a.bvh) if f.lower().endswith(".bvh"))
+        for subject in splits:
+            mine = [f for f in files if f.startswith(subject + "_")]
+            if not mine:
+                raise SystemExit("--hold-out %s: no file named %s_*.bvh in %s" % (subject, subject, a.bvh))
+            if len(mine) == len(files):
+                raise SystemExit("--hold-out %s: every .bvh file of %s is that subject's; nothing is left to train on" % (subject, a.bvh))
+            folders = tuple(os.path.join(a.out, "holdout_%s" % subject, part) for part in ("train", "eval"))
+            for folder in folders:
+                shutil.rmtree(folder, ignore_errors=True)
+                os.makedirs(folder)
+            for f in files:
+                os.symlink(os.path.abspath(os.path.join(a.bvh, f)), os.path.join(folders[1] if f in mine else folders[0], f))
+            held[subject] = folders
+    manifest = os.path.join(os.path.dirname(os.path.abspath(a.bvh.rstrip("/"))), "manifest.csv")
     if a.seeds is not None:
         try:
             seeds = [int(k) for k in a.seeds.split(",")]
@@ -156,7 +188,7 @@ def main():
     os.makedirs(a.out, exist_ok=True)
     log = os.path.join(a.out, "crossval.log")
     env_py = dict(os.environ, PYTHONPATH=os.path.join(SOURCE, "python"))
-    results = {"splits": splits, "members": len(seeds), "seeds": seeds,
+    results = {"splits": splits if held else [int(x) for x in splits], "hold_out": bool(held), "members": len(seeds), "seeds": seeds,
                "recipes": [{"name": n, "dataset_args": d, "train_args": t, "foot_lock": f, "smoothing": sm}
                            for n, d, t, f, sm in recipes], "runs": {}}
 
@@ -167,11 +199,15 @@ def main():
         trained = {}  # (dataset args, train args) -> this split's ensemble
         for name, dargs, targs, foot_lock, smoothing in recipes:
             t0 = time.time()
-            tag = os.path.join(a.out, "%s_split%d" % (name, s))
+            tag = os.path.join(a.out, ("%s_subject%s" if held else "%s_split%s") % (name, s))
             key = (tuple(dargs), tuple(targs))
             if key not in trained:
                 if not made(tag + ".emds"):
-                    run([a.cli, "dataset", "build", "--bvh", a.bvh, "--seed", str(s)] + dargs + ["--out", tag + ".emds"], log)
+                    if held:
+                        dev = [] if "--dev-fraction" in dargs else ["--dev-fraction", "0.05"]
+                        run([a.cli, "dataset", "build", "--bvh", held[s][0], "--seed", "1"] + dev + dargs + ["--out", tag + ".emds"], log)
+                    else:
+                        run([a.cli, "dataset", "build", "--bvh", a.bvh, "--seed", s] + dargs + ["--out", tag + ".emds"], log)
                 members = []
                 for k in seeds:
                     m = "%s_m%d.emw" % (tag, k)
@@ -194,8 +230,12 @@ def main():
                 run([a.cli, "nn", "smoothing", "--model", model, "--out", filtered, "--rotations", smoothing], log)
                 model = filtered
             rows = [name] + ([net_row(name)] if a.network_alone else [])
-            ev = [a.cli, "eval", "--config", a.config, "--model", "%s=%s" % (name, model), "--seed", str(s),
-                  "--no-nearest-neighbour", "--no-mean-lower-body", "--out", tag + "_eval"]
+            ev = [a.cli, "eval", "--config", a.config, "--model", "%s=%s" % (name, model), "--no-nearest-neighbour",
+                  "--no-mean-lower-body", "--out", tag + "_eval"]
+            if held:
+                ev += ["--bvh", held[s][1], "--split", "all", "--seed", "1"] + (["--manifest", manifest] if os.path.exists(manifest) else [])
+            else:
+                ev += ["--seed", s]
             if a.network_alone:
                 ev += ["--model", "%s=%s:network-only" % (net_row(name), model)]
             if a.data_dir:
@@ -208,24 +248,24 @@ def main():
             for r in rows:
                 m = metrics(report, r)
                 m["seconds"] = round(time.time() - t0, 1)
-                results["runs"].setdefault(str(s), {})[r] = m
-                print("split %d %-12s %s  (%.0f s)" % (s, r, "  ".join("%s %s" % (c, fmt(m[c])) for c in COLUMNS), m["seconds"]),
+                results["runs"].setdefault(s, {})[r] = m
+                print("%s %s %-12s %s  (%.0f s)" % ("subject" if held else "split", s, r, "  ".join("%s %s" % (c, fmt(m[c])) for c in COLUMNS), m["seconds"]),
                       file=sys.stderr, flush=True)
     names = [n for r in recipes for n in ([r[0]] + ([net_row(r[0])] if a.network_alone else []))]
-    lines = ["| split | recipe | " + " | ".join(COLUMNS) + " |", "|---|---|" + "---:|" * len(COLUMNS)]
+    lines = ["| %s | recipe | " % ("subject held out" if held else "split") + " | ".join(COLUMNS) + " |", "|---|---|" + "---:|" * len(COLUMNS)]
     for s in splits:
         for n in names:
-            m = results["runs"][str(s)][n]
-            lines.append("| %d | %s | " % (s, n) + " | ".join(fmt(m[c]) for c in COLUMNS) + " |")
+            m = results["runs"][s][n]
+            lines.append("| %s | %s | " % (s, n) + " | ".join(fmt(m[c]) for c in COLUMNS) + " |")
     summary = {}
     for n in names:
         mean = {}
         wins = {}
         for c in COLUMNS:
-            vals = [results["runs"][str(s)][n][c] for s in splits]
+            vals = [results["runs"][s][n][c] for s in splits]
             mean[c] = sum(vals) / len(vals) if all(v is not None for v in vals) else None
             if n != names[0]:
-                ref = [results["runs"][str(s)][names[0]][c] for s in splits]
+                ref = [results["runs"][s][names[0]][c] for s in splits]
                 if c in NO_WINS:
                     wins[c] = "-"
                     continue
@@ -238,7 +278,7 @@ def main():
         lines.append("| better than %s | %s | " % (names[0], n) + " | ".join(w[c] for c in COLUMNS) + " |")
     mocap = {}
     for c in NO_WINS:  # the mocap's lags over the same crouch takes (every recipe of a split has the same takes)
-        vals = [results["runs"][str(s)][names[0]]["mocap_" + c] for s in splits]
+        vals = [results["runs"][s][names[0]]["mocap_" + c] for s in splits]
         mocap[c] = sum(vals) / len(vals) if all(v is not None for v in vals) else None
     lines.append("| mean | the mocap | " + " | ".join(fmt(mocap[c]) if c in mocap else "" for c in COLUMNS) + " |")
     results["summary"] = summary

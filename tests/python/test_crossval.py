@@ -76,3 +76,27 @@ def test_a_bad_recipe_is_refused_with_its_text(tmp_path, cli):
     r = subprocess.run(["/usr/bin/python3", TOOL, "--cli", cli, "--bvh", str(tmp_path), "--out", str(tmp_path / "o"),
                         "--recipe", "onlyname"], capture_output=True, text=True)
     assert r.returncode != 0 and "--recipe: expected NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK[:SMOOTHING]]" in r.stderr and "'onlyname'" in r.stderr
+
+
+def test_hold_out_trains_without_the_subject_and_evaluates_on_its_files_alone(tmp_path, cli, data_dir, torch):
+    bvh = tmp_path / "bvh"
+    bvh.mkdir()
+    for n in ("07_01.bvh", "07_04.bvh", "09_12.bvh", "05_01.bvh", "02_01.bvh"):
+        os.symlink(os.path.join(data_dir, "mocap", "cmu", n), bvh / n)
+    out = tmp_path / "cv"
+    r = run(["/usr/bin/python3", TOOL, "--cli", cli, "--bvh", str(bvh), "--out", str(out), "--hold-out", "07", "--seeds", "2",
+             "--no-recorded", "--data-dir", data_dir, "--recipe", "a:--locomotion --contacts:--hidden 8 --epochs 1 --threads 1"])
+    res = json.load(open(out / "crossval.json"))
+    assert res["splits"] == ["07"] and res["hold_out"] is True and "| subject held out | recipe |" in r.stdout
+    assert sorted(os.listdir(out / "holdout_07" / "train")) == ["02_01.bvh", "05_01.bvh", "09_12.bvh"]
+    assert sorted(os.listdir(out / "holdout_07" / "eval")) == ["07_01.bvh", "07_04.bvh"]
+    # Evaluated on every take of the held-out subject (the whole clips, --split all) and on nothing else.
+    assert res["runs"]["07"]["a"]["dev_takes"] == ["07_01", "07_01/crouch", "07_04", "07_04/crouch"]
+    report = json.load(open(out / "a_subject07_eval" / "report.json"))
+    assert report["split"] == "all" and report["clips"] == ["07_01.bvh", "07_04.bvh"]
+    # (No manifest.csv beside this --bvh folder: no walk column, the upright takes' MPJPE is there.)
+    assert res["runs"]["07"]["a"]["upright_cm"] > 0 and res["runs"]["07"]["a"]["walks_cm"] is None
+    for bad, says in (("99", "--hold-out 99: no file named 99_*.bvh in "), ("7x", "--hold-out: expected different CMU subject numbers")):
+        e = subprocess.run(["/usr/bin/python3", TOOL, "--cli", cli, "--bvh", str(bvh), "--out", str(tmp_path / "o"), "--hold-out", bad,
+                            "--recipe", "a::"], capture_output=True, text=True)
+        assert e.returncode != 0 and says in e.stderr, e.stderr
