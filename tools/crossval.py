@@ -17,7 +17,8 @@ ensemble with the driver's defaults (the config's takes and scenes; no nearest-n
 rows). FOOT_LOCK (optional) is what `envmotion nn foot-lock --set` writes into the ensemble before
 it is evaluated, e.g. `blend_out_frames=3`: the model then declares those foot-lock settings, as a
 shipped one would; SMOOTHING (optional) is what `envmotion nn smoothing --rotations` writes, e.g.
-`lag_compensation=1`. --network-alone adds a second eval row per recipe, NAME-net, the same model
+`lag_compensation=1`, and after a ';' what its `--root-height` writes, e.g. `lag_compensation=1;d_cutoff=2,beta=16`
+(default.emw's filter). --network-alone adds a second eval row per recipe, NAME-net, the same model
 with `network-only` (foot lock, safety net and filter off), whose crouch penetration columns say how
 much of the ceiling avoidance the network does itself (issue 13: <= 5 %). --reuse keeps a dataset,
 member or ensemble file already in OUT instead of making it again (to continue a run that was cut
@@ -62,7 +63,7 @@ NO_WINS = {"crouch_exit_frames", "crouch_onset_frames"}
 
 def parse_recipe(text):
     """NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK[:SMOOTHING]] -> (name, dataset args, train args, foot-lock fields or '',
-    smoothing rotation fields or '')."""
+    smoothing fields or '': rotations[;root height])."""
     parts = text.split(":")
     if len(parts) not in (3, 4, 5) or not parts[0] or "/" in parts[0]:
         raise SystemExit("--recipe: expected NAME:DATASET_ARGS:TRAIN_ARGS[:FOOT_LOCK[:SMOOTHING]] (a NAME without '/'; "
@@ -227,7 +228,9 @@ def main():
                 model = declared
             if smoothing:
                 filtered = tag + "_smoothing.emw"
-                run([a.cli, "nn", "smoothing", "--model", model, "--out", filtered, "--rotations", smoothing], log)
+                rotations, _, root_height = smoothing.partition(";")
+                run([a.cli, "nn", "smoothing", "--model", model, "--out", filtered] + (["--rotations", rotations.strip()] if rotations.strip() else [])
+                    + (["--root-height", root_height.strip()] if root_height.strip() else []), log)
                 model = filtered
             rows = [name] + ([net_row(name)] if a.network_alone else [])
             ev = [a.cli, "eval", "--config", a.config, "--model", "%s=%s" % (name, model), "--no-nearest-neighbour",

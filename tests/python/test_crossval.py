@@ -20,7 +20,7 @@ def test_two_recipes_on_two_splits_give_one_table(tmp_path, cli, data_dir, torch
     r = run(["/usr/bin/python3", TOOL, "--cli", cli, "--bvh", str(bvh), "--out", str(out), "--splits", "1,2", "--seeds", "3,5",
              "--no-recorded", "--data-dir", data_dir, "--network-alone",
              "--recipe", "a:--locomotion --contacts:" + tiny, "--recipe", "b:--locomotion --contacts --mirror:" + tiny,
-             "--recipe", "a3:--locomotion --contacts:" + tiny + ":blend_out_frames=1,max_root_distance=0.2:lag_compensation=0.5"])
+             "--recipe", "a3:--locomotion --contacts:" + tiny + ":blend_out_frames=1,max_root_distance=0.2:lag_compensation=0.5;beta=16"])
     res = json.load(open(out / "crossval.json"))
     assert res["splits"] == [1, 2] and [x["name"] for x in res["recipes"]] == ["a", "b", "a3"]
     # a3 shares a's dataset and ensemble (trained once) and declares the foot-lock settings it was given.
@@ -28,6 +28,7 @@ def test_two_recipes_on_two_splits_give_one_table(tmp_path, cli, data_dir, torch
     _, meta3, _, _ = emw.read_model(out / "a3_split1_smoothing.emw")
     assert meta3["foot_lock"] == {"blend_out_frames": 1, "max_root_distance": 0.2}
     assert meta3["smoothing"]["rotations"]["lag_compensation"] == 0.5
+    assert meta3["smoothing"]["root_height"]["beta"] == 16.0  # after the ';': nn smoothing --root-height
     # The training seeds are the ones asked for, not 1..N.
     assert (out / "a_split1_m3.emw").exists() and (out / "a_split1_m5.emw").exists() and not (out / "a_split1_m1.emw").exists()
     assert res["seeds"] == [3, 5] and res["members"] == 2
